@@ -1,0 +1,120 @@
+// Rigid-body dynamics of a serial arm (paper Sect. II): the terms of (1)–(6).
+//
+//   M(q) qdd + C(q,qd) qd + g(q) = tau                                           (1)
+//   p = M(q) qd,   T = 1/2 qd^T M qd,   U = U_g(q),   g = (dU/dq)^T               (3), (5)
+//   pdot = tau + C^T(q,qd) qd - g(q),   (C^T qd)_i = dT/dq_i                       (6)
+//
+// `Dynamics` is the workspace: it reads a shared immutable RobotModel and owns all scratch
+// memory, sized once in the constructor (which allocates). Every other member function is
+// real-time safe: no allocation, no exception, no lock, O(N) or O(N^2) work, and a Status
+// that says ok / wrong_size / not_finite / singular. Outputs are left untouched unless the
+// status is ok. One Dynamics per thread; many may share one model.
+//
+// Arguments: q [rad or m], qd [rad/s or m/s], qdd [rad/s^2 or m/s^2], tau [N m or N], each a
+// vector of model.dof() entries. Pass Eigen::VectorXd (or a Map of contiguous memory): an
+// expression argument would be evaluated into a temporary, which allocates.
+//
+// ---- The fused observer pass {p, C^T qd, g, T, U} in O(N) (derivation) --------------------
+// All spatial vectors are in the base (world) frame at the world origin O: a motion vector is
+// (w, v_O), a force vector (n_O, f). S_i is the motion axis of joint i (revolute about unit
+// axis z through o: S = (z, o x z); prismatic: S = (0, z)). Link velocities v_i = v_{i-1} +
+// S_i qd_i. Body momenta h_k = I_k v_k, with I_k the world-frame spatial inertia (it depends on
+// q), and subtree momenta H_i = sum_{k>=i} h_k.
+//  * p_i = S_i . H_i, since (M qd)_i = sum_{k>=i} S_i^T I_k v_k.
+//  * dT/dq_i: moving q_i by d turns the whole subtree k >= i rigidly by the screw d S_i. That
+//    changes (a) the axes S_j, j > i, by d S_i x S_j, so v_k changes by d S_i x (v_k - v_{i-1}),
+//    and (b) the inertias, I_k -> I_k + d (S_i x* I_k - I_k S_i x). With T = 1/2 sum v_k.h_k:
+//        dT/dq_i = sum_{k>=i} [ h_k.(S_i x (v_k - v_{i-1})) - h_k.(S_i x v_k) ]
+//                = -sum_{k>=i} h_k.(S_i x v_{i-1}) = (v_i x S_i) . H_i,
+//    using v_{i-1} x S_i = v_i x S_i. (v_i x S_i is dS_i/dt.) Term (b) is what one forgets:
+//    without it the result is sum_k h_k.(S_i x (v_k - v_{i-1})), plausible and wrong.
+//  * g_i = dU/dq_i = -S_i . W_i with W_i = sum_{k>=i} (c_k x m_k g, m_k g), the gravity wrench
+//    of the subtree (g the gravity vector, c_k the world COM): only subtree mass and first
+//    moment need accumulating.
+//  * T = 1/2 sum_k v_k . h_k,   U = -g . sum_k m_k c_k.
+// One forward pass (poses, axes, velocities, momenta) and one backward pass (H, W) give all.
+//
+// The other terms: M by the composite-rigid-body algorithm, RNEA for tau(q,qd,qdd) and for
+// C qd (RNEA with qdd = 0 and no gravity), forward dynamics by M qdd = tau - C qd - g solved
+// with a preallocated Cholesky factorisation.
+#pragma once
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <memory>
+#include <vector>
+
+#include "safereflex/model/robot_model.hpp"
+#include "safereflex/status.hpp"
+
+namespace safereflex {
+
+// The bundle the observers need each cycle.
+struct ObserverTerms {
+  Eigen::VectorXd p;      // M(q) qd, generalized momentum (5)          [N m s]
+  Eigen::VectorXd ct_qd;  // C(q,qd)^T qd = (dT/dq)^T (6)                 [N m]
+  Eigen::VectorXd g;      // gravity torque g(q) = (dU/dq)^T (3)          [N m]
+  double T = 0.0;         // kinetic energy                              [J]
+  double U = 0.0;         // potential energy (0 at the base origin)     [J]
+  explicit ObserverTerms(int n = 0) : p(n), ct_qd(n), g(n) {}
+};
+
+class Dynamics {
+ public:
+  using In = Eigen::Ref<const Eigen::VectorXd>;
+  using Out = Eigen::Ref<Eigen::VectorXd>;
+
+  // Not real-time: allocates the workspace.
+  explicit Dynamics(std::shared_ptr<const RobotModel> model);
+
+  const RobotModel& model() const { return *model_; }
+  int dof() const { return n_; }
+
+  // --- all below: real-time safe ---
+  // {p, C^T qd, g, T, U} in one O(N) pass; out must be sized dof() (ObserverTerms(dof())).
+  Status observer_terms(In q, In qd, ObserverTerms& out);
+  Status mass_matrix(In q, Eigen::Ref<Eigen::MatrixXd> M);  // M(q), dof x dof [kg m^2]
+  Status gravity(In q, Out g);                               // g(q) [N m]
+  Status coriolis(In q, In qd, Out c_qd);                    // C(q,qd) qd [N m]
+  Status coriolis_transpose(In q, In qd, Out ct_qd);         // C(q,qd)^T qd [N m]
+  Status momentum(In q, In qd, Out p);                       // M(q) qd [N m s]
+  Status kinetic_energy(In q, In qd, double& T);             // [J]
+  Status potential_energy(In q, double& U);                  // [J]
+  Status inverse_dynamics(In q, In qd, In qdd, Out tau);     // RNEA (1) [N m]
+  Status forward_dynamics(In q, In qd, In tau, Out qdd);     // qdd from (1) [rad/s^2]
+
+ private:
+  struct Vec6 {  // spatial vector in the world frame: (angular, linear)
+    Eigen::Vector3d a, l;
+  };
+  // wrong_size / not_finite / ok for a set of dof()-sized input vectors
+  template <class... V>
+  Status check(const V&... x) const {
+    for (const In* v : {&x...}) {
+      if (v->size() != n_) return Status::wrong_size;
+      if (!v->allFinite()) return Status::not_finite;
+    }
+    return Status::ok;
+  }
+  void kinematics(In q);                              // poses, world axes S_i, world COMs
+  void velocities(In qd);                             // v_i
+  Vec6 apply_inertia(int k, const Vec6& m) const;     // I_k m
+  void rnea(In qd, In qdd, bool with_gravity, Out tau);
+  void observer_pass(ObserverTerms& out);          // after kinematics() and velocities()
+  void crba(Eigen::Ref<Eigen::MatrixXd> M);
+
+  std::shared_ptr<const RobotModel> model_;
+  int n_;
+  // per body, world frame
+  std::vector<Eigen::Matrix3d> R_;  // body rotation
+  std::vector<Eigen::Vector3d> o_;  // body origin
+  std::vector<Eigen::Vector3d> c_;  // COM
+  std::vector<Vec6> S_, v_, a_, f_;
+  std::vector<Eigen::Matrix<double, 6, 6>> Ic_;  // composite inertias (CRBA)
+  ObserverTerms terms_;
+  Eigen::VectorXd zeros_, bias_;
+  Eigen::MatrixXd M_;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
+};
+
+}  // namespace safereflex

@@ -1,0 +1,137 @@
+// RobotModel: the immutable description of a serial robot arm that every other part reads.
+//
+// It holds
+//  - the Orocos KDL chain (one segment per URDF link on the base→tip path, fixed joints kept),
+//    used by the reference solvers in tests and benchmarks;
+//  - the same chain in the hot-path form (`Body`, one per moving joint, fixed joints merged),
+//    converted once to Eigen;
+//  - joint names and limits (position, velocity, torque), gravity in the base frame;
+//  - optional drive parameters for elastic joints (gear ratio, reflected motor inertia B,
+//    stiffness K, damping D) and a joint friction model.
+//
+// Building a model allocates and may throw std::invalid_argument with a message naming the
+// offending link, joint or value. A built model never changes: share it across threads
+// (std::shared_ptr<const RobotModel>) and give each loop its own workspace (e.g. Dynamics).
+// Nothing in this header is real-time code except the const accessors (real-time safe).
+#pragma once
+
+#include <Eigen/Core>
+#include <kdl/chain.hpp>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace safereflex {
+
+enum class JointType { revolute, prismatic };
+
+// One moving body of the chain in hot-path form: the links between this moving joint and the
+// next, merged. Its frame sits on the joint axis; at q_i = 0 its axes are those of the KDL
+// segment root (the parent link of the URDF joint), and it moves with the joint.
+struct Body {
+  std::string link_name;       // URDF link (KDL segment) carrying the joint
+  Eigen::Matrix3d R_parent;    // rotation of the body frame at q_i = 0, in the parent body frame
+  Eigen::Vector3d p_parent;    // origin of the body frame (on the joint axis), parent frame [m]
+  Eigen::Vector3d axis;        // unit joint axis, body frame
+  JointType type = JointType::revolute;
+  double mass = 0.0;           // [kg], including links merged through fixed joints
+  Eigen::Vector3d com;         // centre of mass, body frame [m]
+  Eigen::Matrix3d I_com;       // rotational inertia about the COM, body axes [kg m^2]
+};
+
+// Joint limits, one entry per moving joint. Units: rad or m, rad/s or m/s, N m or N.
+// +inf where a limit is absent (continuous joints, URDF effort or velocity given as 0).
+struct JointLimits {
+  Eigen::VectorXd q_min, q_max, qd_max, tau_max;
+};
+
+// Drive parameters of elastic joints (paper Sect. IV, (7)–(8)), link-side quantities.
+struct DriveParameters {
+  Eigen::VectorXd gear_ratio;  // motor turns per link turn [-]
+  Eigen::VectorXd B;           // motor inertia reflected to the link side [kg m^2]
+  Eigen::VectorXd K;           // joint stiffness [N m/rad]
+  Eigen::VectorXd D;           // joint viscous damping [N m s/rad]
+};
+
+// Joint friction: tau_f = viscous * qd + coulomb * tanh(qd / velocity_scale).
+struct FrictionParameters {
+  Eigen::VectorXd viscous;         // [N m s/rad]
+  Eigen::VectorXd coulomb;         // [N m]
+  Eigen::VectorXd velocity_scale;  // [rad/s], > 0
+};
+
+class RobotModel {
+ public:
+  // Gravity used when none is given: (0, 0, -9.81) m/s^2 in the base frame.
+  static Eigen::Vector3d default_gravity();
+
+  // Load a URDF and cut the serial chain from base_link to tip_link (see urdf_loader.hpp for
+  // what is accepted). drive_file: optional drive-parameter TOML (drive_parameters.hpp).
+  static RobotModel from_urdf(const std::string& path, const std::string& base_link,
+                              const std::string& tip_link,
+                              const Eigen::Vector3d& gravity = default_gravity(),
+                              const std::string& drive_file = "");
+  // Same from URDF text; `source` names it in error messages.
+  static RobotModel from_urdf_string(const std::string& xml, const std::string& base_link,
+                                     const std::string& tip_link,
+                                     const Eigen::Vector3d& gravity = default_gravity(),
+                                     const std::string& source = "<string>");
+
+  // Build from a KDL chain. limits: empty vectors mean "no limit" (+-inf). joint_names: empty
+  // means the KDL joint names.
+  static RobotModel from_kdl_chain(const KDL::Chain& chain, const std::string& name,
+                                   const JointLimits& limits = {},
+                                   const Eigen::Vector3d& gravity = default_gravity(),
+                                   std::vector<std::string> joint_names = {});
+
+  // A copy of this model with drive and friction parameters from a drive TOML file.
+  RobotModel with_drive_file(const std::string& drive_file) const;
+  // A copy with the given drive / friction parameters (sizes and signs checked).
+  RobotModel with_drive(const DriveParameters& drive) const;
+  RobotModel with_friction(const FrictionParameters& friction) const;
+  // A copy with another gravity vector (base frame, m/s^2).
+  RobotModel with_gravity(const Eigen::Vector3d& gravity) const;
+
+  // --- accessors (real-time safe) ---
+  const std::string& name() const { return name_; }
+  int dof() const { return static_cast<int>(bodies_.size()); }
+  const std::vector<std::string>& joint_names() const { return joint_names_; }
+  const std::vector<Body>& bodies() const { return bodies_; }
+  const Eigen::Matrix3d& tip_rotation() const { return R_tip_; }     // tip link in last body
+  const Eigen::Vector3d& tip_translation() const { return p_tip_; }  // [m]
+  const KDL::Chain& kdl_chain() const { return chain_; }
+  const JointLimits& limits() const { return limits_; }
+  const Eigen::VectorXd& q_min() const { return limits_.q_min; }
+  const Eigen::VectorXd& q_max() const { return limits_.q_max; }
+  const Eigen::VectorXd& qd_max() const { return limits_.qd_max; }
+  const Eigen::VectorXd& tau_max() const { return limits_.tau_max; }
+  const Eigen::Vector3d& gravity() const { return gravity_; }
+  bool has_drive() const { return drive_.has_value(); }
+  // Drive parameters; throws std::logic_error (not real-time) when has_drive() is false.
+  const DriveParameters& drive() const;
+  // Friction parameters; zero friction when none were given.
+  const FrictionParameters& friction() const { return friction_; }
+
+ private:
+  RobotModel() = default;
+
+  std::string name_;
+  KDL::Chain chain_;
+  std::vector<Body> bodies_;
+  Eigen::Matrix3d R_tip_ = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d p_tip_ = Eigen::Vector3d::Zero();
+  std::vector<std::string> joint_names_;
+  JointLimits limits_;
+  Eigen::Vector3d gravity_ = default_gravity();
+  std::optional<DriveParameters> drive_;
+  FrictionParameters friction_;
+};
+
+// Checks a rigid-body inertia and throws std::invalid_argument naming `link`: mass finite and
+// >= 0; inertia about the COM finite, symmetric, positive definite (all zero allowed only for a
+// massless link) and its principal moments satisfy the triangle inequality. Not real-time.
+void check_inertia(const std::string& link, double mass, const Eigen::Vector3d& com,
+                   const Eigen::Matrix3d& I_com);
+
+}  // namespace safereflex

@@ -1,0 +1,20 @@
+// Status codes returned by every per-cycle (real-time) call in safereflex.
+//
+// Real-time calls never throw: they report bad input through a Status that the caller cannot
+// silently drop ([[nodiscard]] on the type). Construction-time calls (model loading, workspace
+// creation) throw std::invalid_argument / std::runtime_error with a message instead.
+#pragma once
+
+namespace safereflex {
+
+enum class [[nodiscard]] Status {
+  ok = 0,
+  wrong_size,    // an input or output vector/matrix does not have the model's size
+  not_finite,    // an input holds NaN or Inf
+  singular,      // a matrix that must be positive definite was not (e.g. M(q) in forward dynamics)
+};
+
+// Human-readable name of a status, e.g. "wrong_size". Real-time safe (returns a literal).
+const char* to_string(Status s) noexcept;
+
+}  // namespace safereflex

@@ -1,0 +1,234 @@
+#include "safereflex/dynamics/dynamics.hpp"
+
+#include <Eigen/Geometry>
+
+namespace safereflex {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+Eigen::Matrix3d skew(const Vec3& x) {
+  Eigen::Matrix3d S;
+  S << 0, -x.z(), x.y(), x.z(), 0, -x.x(), -x.y(), x.x(), 0;
+  return S;
+}
+
+}  // namespace
+
+Dynamics::Dynamics(std::shared_ptr<const RobotModel> model)
+    : model_(std::move(model)),
+      n_(model_->dof()),
+      R_(n_),
+      o_(n_),
+      c_(n_),
+      S_(n_),
+      v_(n_),
+      a_(n_),
+      f_(n_),
+      Ic_(n_),
+      terms_(n_),
+      zeros_(Eigen::VectorXd::Zero(n_)),
+      bias_(n_),
+      M_(n_, n_),
+      llt_(n_) {}
+
+// Forward pass for poses: body i = parent * (R_parent, p_parent) * joint motion(q_i).
+void Dynamics::kinematics(In q) {
+  const auto& bodies = model_->bodies();
+  Eigen::Matrix3d R_prev = Eigen::Matrix3d::Identity();
+  Vec3 o_prev = Vec3::Zero();
+  for (int i = 0; i < n_; ++i) {
+    const Body& b = bodies[i];
+    const Eigen::Matrix3d R_joint = R_prev * b.R_parent;  // joint frame at q_i = 0
+    const Vec3 z = R_joint * b.axis;                      // world joint axis
+    o_[i] = o_prev + R_prev * b.p_parent;
+    if (b.type == JointType::revolute) {
+      R_[i].noalias() = R_joint * Eigen::AngleAxisd(q[i], b.axis).toRotationMatrix();
+      S_[i] = {z, o_[i].cross(z)};  // rotation about the line through o along z
+    } else {
+      R_[i] = R_joint;
+      o_[i] += z * q[i];
+      S_[i] = {Vec3::Zero(), z};
+    }
+    c_[i] = o_[i] + R_[i] * b.com;
+    R_prev = R_[i];
+    o_prev = o_[i];
+  }
+}
+
+// v_i = v_{i-1} + S_i qd_i
+void Dynamics::velocities(In qd) {
+  Vec6 v{Vec3::Zero(), Vec3::Zero()};
+  for (int i = 0; i < n_; ++i) {
+    v.a += S_[i].a * qd[i];
+    v.l += S_[i].l * qd[i];
+    v_[i] = v;
+  }
+}
+
+// I_k m for a motion m = (w, v_O): linear P = m_k (v_O + w x c), angular L_O = R Ic R^T w + c x P.
+Dynamics::Vec6 Dynamics::apply_inertia(int k, const Vec6& m) const {
+  const Body& b = model_->bodies()[k];
+  const Vec3 P = b.mass * (m.l + m.a.cross(c_[k]));
+  const Vec3 L = R_[k] * (b.I_com * (R_[k].transpose() * m.a)) + c_[k].cross(P);
+  return {L, P};
+}
+
+void Dynamics::observer_pass(ObserverTerms& out) {
+  const auto& bodies = model_->bodies();
+  const Vec3& gvec = model_->gravity();
+  Vec6 H{Vec3::Zero(), Vec3::Zero()};  // subtree momentum
+  double m_sub = 0.0;                  // subtree mass
+  Vec3 mc_sub = Vec3::Zero();          // subtree first moment sum m_k c_k
+  double T2 = 0.0;                     // 2 T
+  for (int i = n_ - 1; i >= 0; --i) {
+    // body momentum h_i = I_i v_i; accumulate H_i, subtree mass and first moment
+    const Vec6 h = apply_inertia(i, v_[i]);
+    T2 += v_[i].a.dot(h.a) + v_[i].l.dot(h.l);
+    H.a += h.a;
+    H.l += h.l;
+    m_sub += bodies[i].mass;
+    mc_sub += bodies[i].mass * c_[i];
+    const Vec6& S = S_[i];
+    // p_i = S_i . H_i
+    out.p[i] = S.a.dot(H.a) + S.l.dot(H.l);
+    // (C^T qd)_i = (v_i x S_i) . H_i, motion cross product (w x s_w, w x s_v + v x s_w)
+    const Vec3 dS_a = v_[i].a.cross(S.a);
+    const Vec3 dS_l = v_[i].a.cross(S.l) + v_[i].l.cross(S.a);
+    out.ct_qd[i] = dS_a.dot(H.a) + dS_l.dot(H.l);
+    // g_i = -S_i . W_i, W_i = (mc_sub x g, m_sub g)
+    out.g[i] = -(S.a.dot(mc_sub.cross(gvec)) + S.l.dot(m_sub * gvec));
+  }
+  out.T = 0.5 * T2;
+  out.U = -gvec.dot(mc_sub);
+}
+
+// RNEA in the world frame: a_i = a_{i-1} + S_i qdd_i + (v_i x S_i) qd_i, a_0 = (0, -g);
+// f_i = I_i a_i + v_i x* I_i v_i; backward F_i = f_i + F_{i+1}, tau_i = S_i . F_i.
+void Dynamics::rnea(In qd, In qdd, bool with_gravity, Out tau) {
+  velocities(qd);
+  Vec6 a{Vec3::Zero(), with_gravity ? Vec3(-model_->gravity()) : Vec3::Zero()};
+  for (int i = 0; i < n_; ++i) {
+    const Vec6& S = S_[i];
+    const Vec6& v = v_[i];
+    a.a += S.a * qdd[i] + v.a.cross(S.a) * qd[i];
+    a.l += S.l * qdd[i] + (v.a.cross(S.l) + v.l.cross(S.a)) * qd[i];
+    const Vec6 Ia = apply_inertia(i, a);
+    const Vec6 h = apply_inertia(i, v);
+    // force cross product v x* h = (w x n + v x f, w x f)
+    f_[i] = {Ia.a + v.a.cross(h.a) + v.l.cross(h.l), Ia.l + v.a.cross(h.l)};
+  }
+  Vec6 F{Vec3::Zero(), Vec3::Zero()};
+  for (int i = n_ - 1; i >= 0; --i) {
+    F.a += f_[i].a;
+    F.l += f_[i].l;
+    tau[i] = S_[i].a.dot(F.a) + S_[i].l.dot(F.l);
+  }
+}
+
+// CRBA: composite inertia Ic_i = sum_{k>=i} I_k (6x6, world frame at O);
+// M_ij = S_j . (Ic_i S_i) for j <= i.
+void Dynamics::crba(Eigen::Ref<Eigen::MatrixXd> M) {
+  const auto& bodies = model_->bodies();
+  Eigen::Matrix<double, 6, 6> Ic = Eigen::Matrix<double, 6, 6>::Zero();
+  for (int i = n_ - 1; i >= 0; --i) {
+    // world spatial inertia of body i: [[Ic - m [c]x[c]x, m [c]x], [-m [c]x, m 1]]
+    const Body& b = bodies[i];
+    const Eigen::Matrix3d cx = skew(c_[i]);
+    Ic.topLeftCorner<3, 3>().noalias() += R_[i] * b.I_com * R_[i].transpose() - b.mass * cx * cx;
+    Ic.topRightCorner<3, 3>() += b.mass * cx;
+    Ic.bottomLeftCorner<3, 3>() -= b.mass * cx;
+    Ic.bottomRightCorner<3, 3>().diagonal().array() += b.mass;
+    Eigen::Matrix<double, 6, 1> S;
+    S << S_[i].a, S_[i].l;
+    const Eigen::Matrix<double, 6, 1> F = Ic * S;
+    for (int j = 0; j <= i; ++j) {
+      M(i, j) = S_[j].a.dot(F.head<3>()) + S_[j].l.dot(F.tail<3>());
+      M(j, i) = M(i, j);
+    }
+  }
+}
+
+Status Dynamics::observer_terms(In q, In qd, ObserverTerms& out) {
+  if (Status s = check(q, qd); s != Status::ok) return s;
+  if (out.p.size() != n_ || out.ct_qd.size() != n_ || out.g.size() != n_) return Status::wrong_size;
+  kinematics(q);
+  velocities(qd);
+  observer_pass(out);
+  return Status::ok;
+}
+
+Status Dynamics::mass_matrix(In q, Eigen::Ref<Eigen::MatrixXd> M) {
+  if (Status s = check(q); s != Status::ok) return s;
+  if (M.rows() != n_ || M.cols() != n_) return Status::wrong_size;
+  kinematics(q);
+  crba(M);
+  return Status::ok;
+}
+
+Status Dynamics::gravity(In q, Out g) {
+  if (Status s = check(q); s != Status::ok) return s;
+  if (g.size() != n_) return Status::wrong_size;
+  kinematics(q);
+  velocities(zeros_);
+  observer_pass(terms_);
+  g = terms_.g;
+  return Status::ok;
+}
+
+Status Dynamics::coriolis(In q, In qd, Out c_qd) {
+  if (Status s = check(q, qd); s != Status::ok) return s;
+  if (c_qd.size() != n_) return Status::wrong_size;
+  kinematics(q);
+  rnea(qd, zeros_, false, c_qd);
+  return Status::ok;
+}
+
+Status Dynamics::coriolis_transpose(In q, In qd, Out ct_qd) {
+  if (Status s = observer_terms(q, qd, terms_); s != Status::ok) return s;
+  if (ct_qd.size() != n_) return Status::wrong_size;
+  ct_qd = terms_.ct_qd;
+  return Status::ok;
+}
+
+Status Dynamics::momentum(In q, In qd, Out p) {
+  if (Status s = observer_terms(q, qd, terms_); s != Status::ok) return s;
+  if (p.size() != n_) return Status::wrong_size;
+  p = terms_.p;
+  return Status::ok;
+}
+
+Status Dynamics::kinetic_energy(In q, In qd, double& T) {
+  if (Status s = observer_terms(q, qd, terms_); s != Status::ok) return s;
+  T = terms_.T;
+  return Status::ok;
+}
+
+Status Dynamics::potential_energy(In q, double& U) {
+  if (Status s = observer_terms(q, zeros_, terms_); s != Status::ok) return s;
+  U = terms_.U;
+  return Status::ok;
+}
+
+Status Dynamics::inverse_dynamics(In q, In qd, In qdd, Out tau) {
+  if (Status s = check(q, qd, qdd); s != Status::ok) return s;
+  if (tau.size() != n_) return Status::wrong_size;
+  kinematics(q);
+  rnea(qd, qdd, true, tau);
+  return Status::ok;
+}
+
+Status Dynamics::forward_dynamics(In q, In qd, In tau, Out qdd) {
+  if (Status s = check(q, qd, tau); s != Status::ok) return s;
+  if (qdd.size() != n_) return Status::wrong_size;
+  kinematics(q);
+  crba(M_);
+  rnea(qd, zeros_, true, bias_);  // C qd + g
+  llt_.compute(M_);
+  if (llt_.info() != Eigen::Success) return Status::singular;
+  qdd = tau - bias_;
+  llt_.solveInPlace(qdd);
+  return Status::ok;
+}
+
+}  // namespace safereflex

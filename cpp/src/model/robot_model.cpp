@@ -1,0 +1,257 @@
+#include "safereflex/model/robot_model.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "safereflex/model/drive_parameters.hpp"
+
+namespace safereflex {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+Eigen::Matrix3d to_eigen(const KDL::Rotation& R) {
+  Eigen::Matrix3d out;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out(r, c) = R(r, c);
+  return out;
+}
+
+Eigen::Vector3d to_eigen(const KDL::Vector& v) { return {v.x(), v.y(), v.z()}; }
+
+std::string fmt(double x) {
+  std::ostringstream s;
+  s.precision(6);
+  s << x;
+  return s.str();
+}
+
+// A rigid transform (R, p): x_parent = R x_child + p.
+struct Transform {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  Transform operator*(const Transform& b) const { return {R * b.R, R * b.p + p}; }
+  Transform inverse() const { return {R.transpose(), -(R.transpose() * p)}; }
+};
+
+Transform to_transform(const KDL::Frame& F) { return {to_eigen(F.M), to_eigen(F.p)}; }
+
+// Add a rigid body (mass m, COM c, inertia Ic about COM, all in frame X relative to the body)
+// into body b: combined mass, COM, and inertia about the new COM (parallel-axis theorem).
+void merge_inertia(Body& b, const Transform& X, double m, const Eigen::Vector3d& c,
+                   const Eigen::Matrix3d& Ic) {
+  if (m == 0.0 && Ic.isZero(0.0)) return;
+  const Eigen::Vector3d c_new = X.R * c + X.p;
+  const Eigen::Matrix3d I_new = X.R * Ic * X.R.transpose();
+  const double M = b.mass + m;
+  const Eigen::Vector3d com = M > 0.0 ? Eigen::Vector3d((b.mass * b.com + m * c_new) / M)
+                                      : Eigen::Vector3d(b.com);
+  auto shift = [](double mass, const Eigen::Vector3d& d) {  // m (d.d 1 - d d^T)
+    return Eigen::Matrix3d(mass * (d.squaredNorm() * Eigen::Matrix3d::Identity() - d * d.transpose()));
+  };
+  b.I_com = b.I_com + shift(b.mass, b.com - com) + I_new + shift(m, c_new - com);
+  b.com = com;
+  b.mass = M;
+}
+
+// Joint axis and the point it passes through, in the segment root frame; checks that the KDL
+// joint is a plain rotation/translation (no scale or offset), by comparing poses.
+void joint_axis(const KDL::Segment& seg, Eigen::Vector3d& origin, Eigen::Vector3d& axis) {
+  const KDL::Joint& j = seg.getJoint();
+  origin = to_eigen(j.JointOrigin());
+  axis = to_eigen(j.JointAxis());
+  const double n = axis.norm();
+  if (!(n > 1e-12) || !std::isfinite(n))
+    throw std::invalid_argument("joint '" + j.getName() + "' (segment '" + seg.getName() +
+                                "'): joint axis has zero length");
+  axis /= n;
+  const bool rot = j.getType() <= KDL::Joint::RotZ;
+  for (double q : {0.0, 0.7}) {
+    // KDL's joint pose: a frame at the origin o, rotated about / translated along the axis
+    Transform expected;
+    expected.p = origin;
+    if (rot)
+      expected.R = Eigen::AngleAxisd(q, axis).toRotationMatrix();
+    else
+      expected.p += axis * q;
+    const Transform got = to_transform(j.pose(q));
+    if (!got.R.isApprox(expected.R, 1e-12) || (got.p - expected.p).norm() > 1e-12)
+      throw std::invalid_argument("joint '" + j.getName() +
+                                  "': KDL joints with a scale or offset are not supported");
+  }
+}
+
+void check_vector(const Eigen::VectorXd& v, int n, const std::string& what) {
+  if (v.size() != n)
+    throw std::invalid_argument(what + ": expected " + std::to_string(n) + " values, got " +
+                                std::to_string(v.size()));
+}
+
+Eigen::VectorXd or_fill(const Eigen::VectorXd& v, int n, double fill, const std::string& what) {
+  if (v.size() == 0) return Eigen::VectorXd::Constant(n, fill);
+  check_vector(v, n, what);
+  return v;
+}
+
+}  // namespace
+
+Eigen::Vector3d RobotModel::default_gravity() { return {0.0, 0.0, -9.81}; }
+
+void check_inertia(const std::string& link, double mass, const Eigen::Vector3d& com,
+                   const Eigen::Matrix3d& I) {
+  const std::string where = "link '" + link + "': ";
+  if (!std::isfinite(mass) || mass < 0.0)
+    throw std::invalid_argument(where + "mass must be finite and >= 0 kg, got " + fmt(mass));
+  if (!com.allFinite() || !I.allFinite())
+    throw std::invalid_argument(where + "centre of mass and inertia must be finite");
+  const double scale = std::max(I.cwiseAbs().maxCoeff(), 1e-300);
+  if ((I - I.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale)
+    throw std::invalid_argument(where + "inertia matrix is not symmetric");
+  if (mass == 0.0 && I.isZero(0.0)) return;  // a massless link
+  const Eigen::Vector3d lambda = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(I).eigenvalues();
+  const double tol = 1e-9 * lambda.cwiseAbs().sum();
+  const std::string eig = "(principal moments " + fmt(lambda[0]) + ", " + fmt(lambda[1]) + ", " +
+                          fmt(lambda[2]) + " kg m^2)";
+  if (mass > 0.0 ? !(lambda[0] > 0.0) : !(lambda[0] >= -tol))
+    throw std::invalid_argument(where + "inertia is not positive definite " + eig);
+  // ascending eigenvalues: the only triangle inequality that can fail is l0 + l1 >= l2
+  if (lambda[0] + lambda[1] < lambda[2] - tol)
+    throw std::invalid_argument(where + "inertia breaks the triangle inequality " + eig +
+                                ": no rigid body has these moments");
+}
+
+RobotModel RobotModel::from_kdl_chain(const KDL::Chain& chain, const std::string& name,
+                                      const JointLimits& limits, const Eigen::Vector3d& gravity,
+                                      std::vector<std::string> joint_names) {
+  if (!gravity.allFinite()) throw std::invalid_argument("gravity must be finite");
+  RobotModel m;
+  m.name_ = name;
+  m.chain_ = chain;
+  m.gravity_ = gravity;
+
+  // Walk the segments: each moving joint starts a new body; fixed segments merge into the body
+  // before them (or, before the first joint, into the base transform).
+  Transform X;  // from the current body frame (or base) to the current segment root frame
+  for (unsigned s = 0; s < chain.getNrOfSegments(); ++s) {
+    const KDL::Segment& seg = chain.getSegment(s);
+    const KDL::RigidBodyInertia& rbi = seg.getInertia();
+    const Eigen::Vector3d c = to_eigen(rbi.getCOG());
+    // KDL stores the rotational inertia about the tip frame origin: shift it back to the COM.
+    const double mass = rbi.getMass();
+    const Eigen::Matrix3d I_origin = Eigen::Map<const Eigen::Matrix3d>(rbi.getRotationalInertia().data);
+    const Eigen::Matrix3d I_com = I_origin - mass * (c.squaredNorm() * Eigen::Matrix3d::Identity() - c * c.transpose());
+    check_inertia(seg.getName(), mass, c, I_com);
+
+    const Transform F_tip = to_transform(seg.getFrameToTip());
+    if (seg.getJoint().getType() == KDL::Joint::None) {
+      X = X * F_tip;  // root of the next segment, seen from the current body
+      if (!m.bodies_.empty()) merge_inertia(m.bodies_.back(), X, mass, c, I_com);
+      continue;
+    }
+    Eigen::Vector3d o, a;
+    joint_axis(seg, o, a);
+    // Body frame: at the joint point o, axes of the segment root; the segment tip is T(-o) F_tip.
+    Body b;
+    b.link_name = seg.getName();
+    b.R_parent = X.R;
+    b.p_parent = X.R * o + X.p;
+    b.axis = a;
+    b.type = seg.getJoint().getType() <= KDL::Joint::RotZ ? JointType::revolute : JointType::prismatic;
+    b.com.setZero();
+    b.I_com.setZero();
+    X = Transform{Eigen::Matrix3d::Identity(), -o} * F_tip;
+    merge_inertia(b, X, mass, c, I_com);
+    m.bodies_.push_back(b);
+  }
+  if (m.bodies_.empty()) throw std::invalid_argument("model '" + name + "' has no moving joint");
+  m.R_tip_ = X.R;
+  m.p_tip_ = X.p;
+
+  const int n = m.dof();
+  if (joint_names.empty()) {
+    for (unsigned s = 0; s < chain.getNrOfSegments(); ++s)
+      if (chain.getSegment(s).getJoint().getType() != KDL::Joint::None)
+        joint_names.push_back(chain.getSegment(s).getJoint().getName());
+  }
+  if (static_cast<int>(joint_names.size()) != n)
+    throw std::invalid_argument("joint_names: expected " + std::to_string(n) + " names, got " +
+                                std::to_string(joint_names.size()));
+  m.joint_names_ = std::move(joint_names);
+
+  m.limits_.q_min = or_fill(limits.q_min, n, -kInf, "q_min");
+  m.limits_.q_max = or_fill(limits.q_max, n, kInf, "q_max");
+  m.limits_.qd_max = or_fill(limits.qd_max, n, kInf, "qd_max");
+  m.limits_.tau_max = or_fill(limits.tau_max, n, kInf, "tau_max");
+  for (int i = 0; i < n; ++i) {
+    const std::string j = "joint '" + m.joint_names_[i] + "': ";
+    if (std::isnan(m.limits_.q_min[i]) || std::isnan(m.limits_.q_max[i]) || m.limits_.q_min[i] > m.limits_.q_max[i])
+      throw std::invalid_argument(j + "position limits must satisfy lower <= upper, got [" +
+                                  fmt(m.limits_.q_min[i]) + ", " + fmt(m.limits_.q_max[i]) + "]");
+    if (!(m.limits_.qd_max[i] > 0.0) || !(m.limits_.tau_max[i] > 0.0))
+      throw std::invalid_argument(j + "velocity and torque limits must be > 0, got " +
+                                  fmt(m.limits_.qd_max[i]) + " and " + fmt(m.limits_.tau_max[i]));
+  }
+  m.friction_ = {Eigen::VectorXd::Zero(n), Eigen::VectorXd::Zero(n), Eigen::VectorXd::Ones(n)};
+  return m;
+}
+
+const DriveParameters& RobotModel::drive() const {
+  if (!drive_) throw std::logic_error("model '" + name_ + "' has no drive parameters (load a drive file)");
+  return *drive_;
+}
+
+RobotModel RobotModel::with_drive(const DriveParameters& d) const {
+  const int n = dof();
+  check_vector(d.gear_ratio, n, "gear_ratio");
+  check_vector(d.B, n, "B");
+  check_vector(d.K, n, "K");
+  check_vector(d.D, n, "D");
+  for (int i = 0; i < n; ++i) {
+    const std::string j = "joint '" + joint_names_[i] + "': ";
+    if (!(d.gear_ratio[i] > 0.0) || !(d.B[i] > 0.0) || !(d.K[i] > 0.0) || !(d.D[i] >= 0.0) ||
+        !std::isfinite(d.gear_ratio[i] + d.B[i] + d.K[i] + d.D[i]))
+      throw std::invalid_argument(j + "drive parameters need gear_ratio > 0, B > 0, K > 0, D >= 0 (finite), got " +
+                                  fmt(d.gear_ratio[i]) + ", " + fmt(d.B[i]) + ", " + fmt(d.K[i]) + ", " + fmt(d.D[i]));
+  }
+  RobotModel m = *this;
+  m.drive_ = d;
+  return m;
+}
+
+RobotModel RobotModel::with_friction(const FrictionParameters& f) const {
+  const int n = dof();
+  check_vector(f.viscous, n, "friction viscous");
+  check_vector(f.coulomb, n, "friction coulomb");
+  check_vector(f.velocity_scale, n, "friction velocity_scale");
+  for (int i = 0; i < n; ++i)
+    if (!(f.viscous[i] >= 0.0) || !(f.coulomb[i] >= 0.0) || !(f.velocity_scale[i] > 0.0) ||
+        !std::isfinite(f.viscous[i] + f.coulomb[i] + f.velocity_scale[i]))
+      throw std::invalid_argument("joint '" + joint_names_[i] +
+                                  "': friction needs viscous >= 0, coulomb >= 0, velocity_scale > 0 (finite), got " +
+                                  fmt(f.viscous[i]) + ", " + fmt(f.coulomb[i]) + ", " + fmt(f.velocity_scale[i]));
+  RobotModel m = *this;
+  m.friction_ = f;
+  return m;
+}
+
+RobotModel RobotModel::with_gravity(const Eigen::Vector3d& gravity) const {
+  if (!gravity.allFinite()) throw std::invalid_argument("gravity must be finite");
+  RobotModel m = *this;
+  m.gravity_ = gravity;
+  return m;
+}
+
+RobotModel RobotModel::with_drive_file(const std::string& drive_file) const {
+  const DriveFile f = load_drive_file(drive_file, joint_names_);
+  try {
+    return with_drive(f.drive).with_friction(f.friction);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(drive_file + ": " + e.what());
+  }
+}
+
+}  // namespace safereflex

@@ -1,0 +1,166 @@
+#include "safereflex/model/urdf_loader.hpp"
+
+#include <console_bridge/console.h>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <mutex>
+#include <sstream>
+#include <stdexcept>
+#include <urdf_parser/urdf_parser.h>
+
+namespace safereflex {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Collects urdfdom's console_bridge messages while a parse runs, so that they end up in the
+// exception instead of on stderr. console_bridge's handler is global: a mutex serialises parses.
+class CaptureOutput : public console_bridge::OutputHandler {
+ public:
+  CaptureOutput() { console_bridge::useOutputHandler(this); }
+  ~CaptureOutput() override { console_bridge::restorePreviousOutputHandler(); }
+  void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) text_ += (text_.empty() ? "" : "; ") + text;
+  }
+  const std::string& text() const { return text_; }
+
+ private:
+  std::string text_;
+};
+std::mutex g_parse_mutex;
+
+KDL::Frame to_kdl(const urdf::Pose& p) {
+  return KDL::Frame(KDL::Rotation::Quaternion(p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w),
+                    KDL::Vector(p.position.x, p.position.y, p.position.z));
+}
+
+// The link's inertial in the link frame (KDL convention: inertia about the frame origin).
+KDL::RigidBodyInertia to_kdl(const urdf::InertialSharedPtr& in) {
+  if (!in) return KDL::RigidBodyInertia::Zero();
+  const KDL::Frame origin = to_kdl(in->origin);
+  const KDL::RotationalInertia I_frame(in->ixx, in->iyy, in->izz, in->ixy, in->ixz, in->iyz);
+  // rotate the inertia about the COM from the inertial frame into the link axes
+  const KDL::RigidBodyInertia rotated = origin.M * KDL::RigidBodyInertia(0.0, KDL::Vector::Zero(), I_frame);
+  return KDL::RigidBodyInertia(in->mass, origin.p, rotated.getRotationalInertia());
+}
+
+KDL::Joint to_kdl(const urdf::Joint& j, const std::string& source) {
+  const KDL::Frame F = to_kdl(j.parent_to_joint_origin_transform);
+  const KDL::Vector axis(j.axis.x, j.axis.y, j.axis.z);
+  const std::string where = source + ": joint '" + j.name + "'";
+  switch (j.type) {
+    case urdf::Joint::FIXED:
+      return KDL::Joint(j.name, KDL::Joint::None);
+    case urdf::Joint::REVOLUTE:
+    case urdf::Joint::CONTINUOUS:
+    case urdf::Joint::PRISMATIC: {
+      const double n = axis.Norm();
+      if (!(n > 1e-12) || !std::isfinite(n))
+        throw std::invalid_argument(where + ": axis (" + std::to_string(axis.x()) + ", " +
+                                    std::to_string(axis.y()) + ", " + std::to_string(axis.z()) +
+                                    ") has zero length");
+      const auto type = j.type == urdf::Joint::PRISMATIC ? KDL::Joint::TransAxis : KDL::Joint::RotAxis;
+      return KDL::Joint(j.name, F.p, F.M * (axis / n), type);
+    }
+    case urdf::Joint::FLOATING:
+      throw std::invalid_argument(where + " is floating: only revolute, continuous, prismatic and fixed joints can be on the chain");
+    case urdf::Joint::PLANAR:
+      throw std::invalid_argument(where + " is planar: only revolute, continuous, prismatic and fixed joints can be on the chain");
+    default:
+      throw std::invalid_argument(where + " has an unknown type");
+  }
+}
+
+std::string link_list(const urdf::ModelInterface& model) {
+  std::string s;
+  int count = 0;
+  for (const auto& [name, link] : model.links_) {
+    if (count++ == 12) return s + ", ...";
+    s += (s.empty() ? "" : ", ") + name;
+  }
+  return s;
+}
+
+}  // namespace
+
+UrdfChain urdf_chain_from_string(const std::string& xml, const std::string& base_link,
+                                 const std::string& tip_link, const std::string& source) {
+  urdf::ModelInterfaceSharedPtr model;
+  std::string messages;
+  {
+    std::lock_guard<std::mutex> lock(g_parse_mutex);
+    CaptureOutput capture;
+    model = urdf::parseURDF(xml);
+    messages = capture.text();
+  }
+  if (!model) throw std::invalid_argument(source + ": not a valid URDF: " + (messages.empty() ? "parse failed" : messages));
+
+  const std::string robot = "robot '" + model->getName() + "'";
+  for (const std::string* l : {&base_link, &tip_link}) {
+    if (!model->getLink(*l))
+      throw std::invalid_argument(source + ": " + robot + " has no link '" + *l + "' (" +
+                                  (l == &base_link ? "base_link" : "tip_link") + "); links: " + link_list(*model));
+  }
+
+  // Walk up from the tip to the base.
+  std::vector<urdf::LinkConstSharedPtr> path;  // tip first, base excluded
+  for (urdf::LinkConstSharedPtr l = model->getLink(tip_link); l->name != base_link;) {
+    path.push_back(l);
+    urdf::LinkConstSharedPtr parent = l->getParent();
+    if (!parent)
+      throw std::invalid_argument(source + ": no path from base link '" + base_link + "' to tip link '" + tip_link +
+                                  "': '" + tip_link + "' is not below '" + base_link + "' (its root is '" + l->name + "')");
+    l = parent;
+  }
+  if (path.empty()) throw std::invalid_argument(source + ": base link and tip link are both '" + base_link + "'");
+
+  UrdfChain out;
+  out.robot_name = model->getName();
+  std::vector<double> lo, hi, vel, eff;
+  for (auto it = path.rbegin(); it != path.rend(); ++it) {
+    const urdf::Link& link = **it;
+    const urdf::Joint& j = *link.parent_joint;
+    if (j.mimic)
+      throw std::invalid_argument(source + ": joint '" + j.name + "' mimics '" + j.mimic->joint_name +
+                                  "': mimic joints on the chain are not supported");
+    const KDL::Joint joint = to_kdl(j, source);
+    out.chain.addSegment(KDL::Segment(link.name, joint, to_kdl(j.parent_to_joint_origin_transform), to_kdl(link.inertial)));
+    if (j.type == urdf::Joint::FIXED) continue;
+    out.joint_names.push_back(j.name);
+    const bool bounded = j.type != urdf::Joint::CONTINUOUS && j.limits;
+    lo.push_back(bounded ? j.limits->lower : -kInf);
+    hi.push_back(bounded ? j.limits->upper : kInf);
+    // URDF writes 0 for an unspecified velocity or effort limit
+    vel.push_back(j.limits && j.limits->velocity > 0.0 ? j.limits->velocity : kInf);
+    eff.push_back(j.limits && j.limits->effort > 0.0 ? j.limits->effort : kInf);
+  }
+  auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), v.size()).eval(); };
+  out.limits = {vec(lo), vec(hi), vec(vel), vec(eff)};
+  return out;
+}
+
+RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::string& base_link,
+                                        const std::string& tip_link, const Eigen::Vector3d& gravity,
+                                        const std::string& source) {
+  UrdfChain c = urdf_chain_from_string(xml, base_link, tip_link, source);
+  try {
+    return from_kdl_chain(c.chain, c.robot_name, c.limits, gravity, c.joint_names);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(source + ": " + e.what());
+  }
+}
+
+RobotModel RobotModel::from_urdf(const std::string& path, const std::string& base_link,
+                                 const std::string& tip_link, const Eigen::Vector3d& gravity,
+                                 const std::string& drive_file) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument(path + ": URDF file not found or not readable");
+  std::stringstream xml;
+  xml << in.rdbuf();
+  RobotModel m = from_urdf_string(xml.str(), base_link, tip_link, gravity, path);
+  return drive_file.empty() ? m : m.with_drive_file(drive_file);
+}
+
+}  // namespace safereflex

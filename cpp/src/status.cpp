@@ -1,0 +1,15 @@
+#include "safereflex/status.hpp"
+
+namespace safereflex {
+
+const char* to_string(Status s) noexcept {
+  switch (s) {
+    case Status::ok: return "ok";
+    case Status::wrong_size: return "wrong_size";
+    case Status::not_finite: return "not_finite";
+    case Status::singular: return "singular";
+  }
+  return "unknown";
+}
+
+}  // namespace safereflex

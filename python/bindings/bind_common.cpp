@@ -1,0 +1,59 @@
+#include "bind_common.hpp"
+
+#include <stdexcept>
+
+namespace safereflex::python {
+
+std::string shape_string(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+namespace {
+
+py::array_t<double> as_float_array(const py::handle& obj, const char* name, const std::string& wanted) {
+  py::array_t<double, py::array::c_style | py::array::forcecast> a;
+  try {
+    a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+  } catch (const py::error_already_set&) {
+  }
+  if (!a || py::isinstance<py::str>(obj) || py::isinstance<py::bytes>(obj))
+    throw py::value_error(std::string(name) + ": expected a float array of shape " + wanted + ", got " +
+                          std::string(py::str(py::type::handle_of(obj).attr("__name__"))));
+  return a;
+}
+
+void check_finite(const double* data, py::ssize_t size, const char* name) {
+  for (py::ssize_t i = 0; i < size; ++i)
+    if (!std::isfinite(data[i]))
+      throw py::value_error(std::string(name) + ": non-finite value " + std::to_string(data[i]) +
+                            " at flat index " + std::to_string(i));
+}
+
+}  // namespace
+
+Eigen::VectorXd vector_arg(const py::handle& obj, const char* name, Eigen::Index n) {
+  const std::string wanted = n < 0 ? "(n,)" : "(" + std::to_string(n) + ",)";
+  py::array_t<double> a = as_float_array(obj, name, wanted);
+  if (a.ndim() != 1 || (n >= 0 && a.shape(0) != n))
+    throw py::value_error(std::string(name) + ": expected shape " + wanted + ", got " + shape_string(a));
+  check_finite(a.data(), a.size(), name);
+  return Eigen::Map<const Eigen::VectorXd>(a.data(), a.shape(0));
+}
+
+Eigen::MatrixXd matrix_arg(const py::handle& obj, const char* name, Eigen::Index rows, Eigen::Index cols) {
+  const std::string wanted = "(" + (rows < 0 ? std::string("N") : std::to_string(rows)) + ", " + std::to_string(cols) + ")";
+  py::array_t<double> a = as_float_array(obj, name, wanted);
+  if (a.ndim() != 2 || (rows >= 0 && a.shape(0) != rows) || a.shape(1) != cols)
+    throw py::value_error(std::string(name) + ": expected shape " + wanted + ", got " + shape_string(a));
+  check_finite(a.data(), a.size(), name);
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  return Eigen::Map<const RowMajor>(a.data(), a.shape(0), a.shape(1));
+}
+
+void throw_on_error(Status s, const char* what) {
+  if (s != Status::ok) throw std::runtime_error(std::string(what) + " failed: " + to_string(s));
+}
+
+}  // namespace safereflex::python

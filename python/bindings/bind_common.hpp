@@ -1,0 +1,30 @@
+// Helpers shared by the bind_<module>.cpp files: argument conversion with the errors the
+// Python API promises (ValueError naming the argument, the shape it got and the shape wanted).
+#pragma once
+
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <Eigen/Core>
+#include <string>
+
+#include "safereflex/status.hpp"
+
+namespace safereflex::python {
+
+namespace py = pybind11;
+
+// Shape of a numpy array as "(a, b)".
+std::string shape_string(const py::array& a);
+
+// Convert `obj` to a float64 vector of length n (n < 0: any length); raise ValueError naming
+// `name` for a non-numeric input, a wrong shape or a non-finite value.
+Eigen::VectorXd vector_arg(const py::handle& obj, const char* name, Eigen::Index n);
+// Same for a (rows, cols) matrix; rows < 0 means any number of rows.
+Eigen::MatrixXd matrix_arg(const py::handle& obj, const char* name, Eigen::Index rows, Eigen::Index cols);
+
+// Raise RuntimeError for a non-ok status that argument checking should have prevented.
+void throw_on_error(Status s, const char* what);
+
+}  // namespace safereflex::python

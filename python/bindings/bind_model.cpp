@@ -1,0 +1,99 @@
+// Python bindings of model/: RobotModel and the built-in models.
+#include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
+
+#include <filesystem>
+
+#include "bind_common.hpp"
+#include "safereflex/model/builtin_models.hpp"
+#include "safereflex/model/robot_model.hpp"
+
+namespace safereflex::python {
+
+namespace {
+
+using ModelPtr = std::shared_ptr<RobotModel>;
+
+ModelPtr share(RobotModel m) { return std::make_shared<RobotModel>(std::move(m)); }
+
+Eigen::Vector3d gravity_arg(const py::handle& g) { return vector_arg(g, "gravity", 3); }
+
+const DriveParameters& drive_of(const RobotModel& m) {
+  if (!m.has_drive())
+    throw py::value_error("model '" + m.name() +
+                          "' has no drive parameters: load it with drive_file=... (see docs/drive-parameters.md)");
+  return m.drive();
+}
+
+}  // namespace
+
+void bind_model(py::module_& m) {
+  py::class_<RobotModel, ModelPtr>(m, "RobotModel", R"doc(
+Immutable description of a serial arm: chain, inertias, limits, gravity, drive parameters.
+
+Build it with RobotModel.from_urdf(...) or safereflex.models.lwr3() / planar_2r() / elbow_3r().
+Vectors are float64 numpy arrays in model joint order (base to tip), SI units.)doc")
+      .def_static(
+          "from_urdf",
+          [](const std::filesystem::path& path, const std::string& base_link, const std::string& tip_link,
+             const py::object& gravity, const std::optional<std::filesystem::path>& drive_file) {
+            return share(RobotModel::from_urdf(path.string(), base_link, tip_link, gravity_arg(gravity),
+                                               drive_file ? drive_file->string() : ""));
+          },
+          py::arg("path"), py::kw_only(), py::arg("base_link"), py::arg("tip_link"),
+          py::arg("gravity") = py::make_tuple(0.0, 0.0, -9.81), py::arg("drive_file") = py::none(),
+          R"doc(Load the serial chain base_link -> tip_link of a URDF file.
+
+gravity: (3,) base-frame gravity [m/s^2]. drive_file: optional drive-parameter TOML.
+Raises ValueError naming the file, element and value for bad input.)doc")
+      .def_static(
+          "from_urdf_string",
+          [](const std::string& xml, const std::string& base_link, const std::string& tip_link,
+             const py::object& gravity) {
+            return share(RobotModel::from_urdf_string(xml, base_link, tip_link, gravity_arg(gravity)));
+          },
+          py::arg("xml"), py::kw_only(), py::arg("base_link"), py::arg("tip_link"),
+          py::arg("gravity") = py::make_tuple(0.0, 0.0, -9.81), "Same as from_urdf, from URDF text.")
+      .def("with_drive_file", [](const RobotModel& self, const std::filesystem::path& p) {
+             return share(self.with_drive_file(p.string()));
+           }, py::arg("path"), "A copy with drive and friction parameters from a drive TOML file.")
+      .def("with_gravity", [](const RobotModel& self, const py::object& g) { return share(self.with_gravity(gravity_arg(g))); },
+           py::arg("gravity"), "A copy with another gravity vector (3,) [m/s^2].")
+      .def_property_readonly("name", &RobotModel::name)
+      .def_property_readonly("dof", &RobotModel::dof, "number of moving joints")
+      .def_property_readonly("joint_names", &RobotModel::joint_names)
+      .def_property_readonly("link_names", [](const RobotModel& self) {
+        std::vector<std::string> names;
+        for (const Body& b : self.bodies()) names.push_back(b.link_name);
+        return names;
+      }, "the link moved by each joint")
+      .def_property_readonly("q_min", &RobotModel::q_min, "(dof,) lower position limits [rad or m]")
+      .def_property_readonly("q_max", &RobotModel::q_max, "(dof,) upper position limits [rad or m]")
+      .def_property_readonly("qd_max", &RobotModel::qd_max, "(dof,) speed limits [rad/s or m/s]")
+      .def_property_readonly("tau_max", &RobotModel::tau_max, "(dof,) torque limits [N m or N]")
+      .def_property_readonly("gravity", &RobotModel::gravity, "(3,) gravity in the base frame [m/s^2]")
+      .def_property_readonly("masses", [](const RobotModel& self) {
+        Eigen::VectorXd m(self.dof());
+        for (int i = 0; i < self.dof(); ++i) m[i] = self.bodies()[i].mass;
+        return m;
+      }, "(dof,) mass moved by each joint alone (fixed links merged) [kg]")
+      .def_property_readonly("has_drive", &RobotModel::has_drive)
+      .def_property_readonly("gear_ratio", [](const RobotModel& s) { return drive_of(s).gear_ratio; }, "(dof,) [-]")
+      .def_property_readonly("B", [](const RobotModel& s) { return drive_of(s).B; }, "(dof,) reflected motor inertia [kg m^2]")
+      .def_property_readonly("K", [](const RobotModel& s) { return drive_of(s).K; }, "(dof,) joint stiffness [N m/rad]")
+      .def_property_readonly("D", [](const RobotModel& s) { return drive_of(s).D; }, "(dof,) joint damping [N m s/rad]")
+      .def_property_readonly("friction_viscous", [](const RobotModel& s) { return s.friction().viscous; }, "(dof,) [N m s/rad]")
+      .def_property_readonly("friction_coulomb", [](const RobotModel& s) { return s.friction().coulomb; }, "(dof,) [N m]")
+      .def_property_readonly("friction_velocity_scale", [](const RobotModel& s) { return s.friction().velocity_scale; }, "(dof,) [rad/s]")
+      .def("__repr__", [](const RobotModel& self) {
+        return "<RobotModel '" + self.name() + "' dof=" + std::to_string(self.dof()) +
+               (self.has_drive() ? " with drive parameters>" : ">");
+      });
+
+  m.def("builtin_model", [](const std::string& name, const std::filesystem::path& dir) {
+          return share(builtin_model(name, dir.string()));
+        }, py::arg("name"), py::arg("model_dir"), "Load a built-in model from the folder of its data files.");
+  m.def("builtin_model_names", &builtin_model_names);
+}
+
+}  // namespace safereflex::python

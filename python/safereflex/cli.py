@@ -1,0 +1,89 @@
+"""The `safereflex` command line.
+
+    safereflex demo                  the built-in DLR-III-like arm: model and dynamics summary
+    safereflex model URDF --base B --tip T [--drive FILE]
+                                     validate a robot description and print its chain
+
+Exit codes: 0 ok, 2 bad input, 1 internal error.
+"""
+
+import argparse
+import math
+import sys
+
+import numpy as np
+
+from . import Dynamics, RobotModel, models
+
+# The paper's balloon experiment postures (SPEC.md section 3), degrees.
+THETA_IN_DEG = [60, 31, -78, 23, 158, -15, -15]
+THETA_FIN_DEG = [60, 65, -78, 53, 158, -15, -15]
+
+
+def _fmt(x, digits=3):
+    return "inf" if math.isinf(x) else f"{x:.{digits}f}"
+
+
+def print_model(model, out=sys.stdout):
+    """A table of the chain: joint, link, mass, limits, and drive parameters when present."""
+    head = f"{'joint':<16}{'link':<16}{'mass kg':>9}{'q_min deg':>11}{'q_max deg':>11}{'qd_max deg/s':>14}{'tau_max':>9}"
+    if model.has_drive:
+        head += f"{'gear':>7}{'B kgm2':>9}{'K Nm/rad':>10}{'D':>7}"
+    print(f"model '{model.name}': {model.dof} joints, gravity {np.array2string(model.gravity)} m/s^2", file=out)
+    print(head, file=out)
+    for i in range(model.dof):
+        row = (f"{model.joint_names[i]:<16}{model.link_names[i]:<16}{model.masses[i]:>9.3f}"
+               f"{_fmt(math.degrees(model.q_min[i]), 1):>11}{_fmt(math.degrees(model.q_max[i]), 1):>11}"
+               f"{_fmt(math.degrees(model.qd_max[i]), 1):>14}{_fmt(model.tau_max[i], 1):>9}")
+        if model.has_drive:
+            row += f"{model.gear_ratio[i]:>7.0f}{model.B[i]:>9.3f}{model.K[i]:>10.0f}{model.D[i]:>7.2f}"
+        print(row, file=out)
+    print(f"moving mass {model.masses.sum():.3f} kg", file=out)
+
+
+def cmd_demo(args):
+    model = models.lwr3()
+    print_model(model)
+    dyn = Dynamics(model)
+    print("\ngravity torque g(q) [N m] at the paper's balloon postures:")
+    for name, deg in (("theta_in ", THETA_IN_DEG), ("theta_fin", THETA_FIN_DEG)):
+        g = dyn.gravity(np.radians(deg))
+        print(f"  {name}  " + " ".join(f"{x:8.3f}" for x in g))
+    q, qd = np.radians(THETA_IN_DEG), np.radians([0, 100, 0, 100, 0, 0, 0])
+    t = dyn.observer_terms(q, qd)
+    print(f"\nat theta_in moving joints 2 and 4 at 100 deg/s: T = {t['T']:.3f} J, "
+          f"p = {np.array2string(t['p'], precision=3)} N m s")
+    return 0
+
+
+def cmd_model(args):
+    model = RobotModel.from_urdf(args.urdf, base_link=args.base, tip_link=args.tip,
+                                 drive_file=args.drive)
+    print_model(model)
+    return 0
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="safereflex", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    sub.add_parser("demo", help="summary of the built-in DLR-III-like arm").set_defaults(func=cmd_demo)
+    m = sub.add_parser("model", help="validate a URDF chain and print it")
+    m.add_argument("urdf", help="path to the URDF file")
+    m.add_argument("--base", required=True, help="base link of the chain")
+    m.add_argument("--tip", required=True, help="tip link of the chain")
+    m.add_argument("--drive", default=None, help="drive-parameter TOML (optional)")
+    m.set_defaults(func=cmd_model)
+    return p
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"safereflex: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

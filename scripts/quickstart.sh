@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# The README's quick start: sets everything up on a Debian 12 machine (as root) and runs a job.
+#
+#   bash scripts/quickstart.sh main   # the main job (the paper's experiment on the built-in arm)
+#   bash scripts/quickstart.sh test   # every test: C++ (ctest), the installed-package consumer, Python (pytest)
+#
+# Set-up, each step skipped when already done: Debian packages (apt), a virtual environment in
+# .venv, the C++ build in build/cpp, and the Python package (pip install . into .venv, with an
+# incremental CMake build in build/py).
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+job="${1:-}"
+case "$job" in main | test) ;; *) echo "usage: bash scripts/quickstart.sh main|test" >&2; exit 2 ;; esac
+
+step() { printf '\n==> %s\n' "$*"; }
+
+APT_PACKAGES=(g++ libeigen3-dev liborocos-kdl-dev liburdfdom-dev libtomlplusplus-dev libgtest-dev libbenchmark-dev)
+
+install_debian_packages() {
+  local missing=()
+  command -v python3 >/dev/null || missing+=(python3)
+  for p in "${APT_PACKAGES[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+  if command -v python3 >/dev/null; then
+    python3 -c 'import venv, ensurepip' 2>/dev/null || missing+=(python3-venv)
+    [ -f "$(python3 -c 'import sysconfig; print(sysconfig.get_paths()["include"])')/Python.h" ] || missing+=(python3-dev)
+  else
+    missing+=(python3-venv python3-dev)
+  fi
+  if [ "${#missing[@]}" -gt 0 ]; then
+    step "installing Debian packages: ${missing[*]}"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null
+  fi
+}
+
+setup_venv() {
+  if [ ! -x .venv/bin/python ]; then
+    step "creating the virtual environment .venv"
+    python3 -m venv .venv
+  fi
+  local want=("scikit-build-core>=0.8" "pybind11>=2.10" "numpy>=1.21" "cmake>=3.18" ninja)
+  [ "$job" = test ] && want+=("pytest>=7" "pin>=2.7")
+  step "Python packages: ${want[*]}"
+  .venv/bin/python -m pip install -q --disable-pip-version-check "${want[@]}"
+  step "building and installing safereflex into .venv"
+  .venv/bin/python -m pip install -q --disable-pip-version-check --no-build-isolation --no-deps .
+}
+
+run_tests() {
+  local prefix="$PWD/build/install"
+  step "C++ library and tests (build/cpp)"
+  cmake -S . -B build/cpp -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DCMAKE_INSTALL_PREFIX="$prefix" >/dev/null
+  cmake --build build/cpp
+  ctest --test-dir build/cpp --output-on-failure
+  step "installing the C++ package into $prefix and building a consumer against it"
+  cmake --install build/cpp >/dev/null
+  cmake -S tests/packaging/consumer -B build/consumer -G Ninja -DCMAKE_PREFIX_PATH="$prefix" >/dev/null
+  cmake --build build/consumer
+  build/consumer/consumer "$prefix/share/safereflex/models"
+  step "Python tests"
+  .venv/bin/python -m pytest -q tests/python
+}
+
+install_debian_packages
+setup_venv
+export PATH="$PWD/.venv/bin:$PATH"
+if [ "$job" = main ]; then
+  step "main job"
+  safereflex demo
+else
+  run_tests
+fi

@@ -1,0 +1,15 @@
+# C++ tests (GoogleTest), one file per header, named like it. Run with ctest.
+find_package(GTest REQUIRED)
+
+# Test-build allocation guard: counts every global operator new while a guard is armed.
+add_library(alloc_guard STATIC alloc_guard.cpp)
+target_include_directories(alloc_guard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
+file(GLOB SAFEREFLEX_TEST_SOURCES CONFIGURE_DEPENDS test_*.cpp)
+add_executable(safereflex_tests ${SAFEREFLEX_TEST_SOURCES})
+target_link_libraries(safereflex_tests PRIVATE safereflex alloc_guard GTest::gtest_main)
+target_compile_definitions(safereflex_tests PRIVATE
+  SAFEREFLEX_MODEL_SOURCE_DIR="${SAFEREFLEX_MODEL_SOURCE_DIR}"
+  SAFEREFLEX_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
+include(GoogleTest)
+gtest_discover_tests(safereflex_tests DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,240 @@
+// Dynamics against independent computations: KDL's solvers, finite differences of the
+// energies and of M, the identities of (2), the planar 2R closed form, RNEA vs CRBA.
+#include "safereflex/dynamics/dynamics.hpp"
+
+#include <gtest/gtest.h>
+#include <kdl/chaindynparam.hpp>
+#include <kdl/chainidsolver_recursive_newton_euler.hpp>
+
+#include "alloc_guard.hpp"
+#include "test_helpers.hpp"
+
+namespace safereflex {
+namespace {
+
+using testing::all_test_models;
+using testing::random_vector;
+using testing::rel_err;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+KDL::JntArray to_kdl(const VectorXd& v) {
+  KDL::JntArray a(v.size());
+  a.data = v;
+  return a;
+}
+
+// Random states inside the joint limits (or +-pi for unbounded joints).
+struct State {
+  VectorXd q, qd, qdd;
+};
+std::vector<State> random_states(const RobotModel& m, int count, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::vector<State> out;
+  const int n = m.dof();
+  for (int k = 0; k < count; ++k) {
+    State s;
+    s.q = random_vector(rng, n, 1.0);
+    for (int i = 0; i < n; ++i) {
+      const double lo = std::max(m.q_min()[i], -M_PI), hi = std::min(m.q_max()[i], M_PI);
+      s.q[i] = lo + (s.q[i] + 1.0) / 2.0 * (hi - lo);
+    }
+    s.qd = random_vector(rng, n, 2.0);
+    s.qdd = random_vector(rng, n, 5.0);
+    out.push_back(s);
+  }
+  return out;
+}
+
+class EachModel : public ::testing::TestWithParam<testing::NamedModel> {};
+
+TEST_P(EachModel, MatchesKdlChainDynParamAndRne) {
+  const RobotModel& m = *GetParam().model;
+  Dynamics dyn(GetParam().model);
+  const int n = m.dof();
+  const KDL::Vector grav(m.gravity().x(), m.gravity().y(), m.gravity().z());
+  KDL::ChainDynParam kdl_dyn(m.kdl_chain(), grav);
+  KDL::ChainIdSolver_RNE kdl_rne(m.kdl_chain(), grav);
+  double worst = 0.0;
+  for (const State& s : random_states(m, 20, 1)) {
+    MatrixXd M(n, n);
+    VectorXd g(n), c(n), tau(n);
+    ASSERT_EQ(dyn.mass_matrix(s.q, M), Status::ok);
+    ASSERT_EQ(dyn.gravity(s.q, g), Status::ok);
+    ASSERT_EQ(dyn.coriolis(s.q, s.qd, c), Status::ok);
+    ASSERT_EQ(dyn.inverse_dynamics(s.q, s.qd, s.qdd, tau), Status::ok);
+
+    KDL::JntSpaceInertiaMatrix M_kdl(n);
+    KDL::JntArray g_kdl(n), c_kdl(n), tau_kdl(n);
+    ASSERT_GE(kdl_dyn.JntToMass(to_kdl(s.q), M_kdl), 0);
+    ASSERT_GE(kdl_dyn.JntToGravity(to_kdl(s.q), g_kdl), 0);
+    ASSERT_GE(kdl_dyn.JntToCoriolis(to_kdl(s.q), to_kdl(s.qd), c_kdl), 0);
+    KDL::Wrenches no_wrench(m.kdl_chain().getNrOfSegments(), KDL::Wrench::Zero());
+    ASSERT_GE(kdl_rne.CartToJnt(to_kdl(s.q), to_kdl(s.qd), to_kdl(s.qdd), no_wrench, tau_kdl), 0);
+
+    worst = std::max({worst, rel_err(M, M_kdl.data), rel_err(g, g_kdl.data),
+                      rel_err(c, c_kdl.data), rel_err(tau, tau_kdl.data)});
+  }
+  EXPECT_LT(worst, 1e-9) << GetParam().name;
+}
+
+TEST_P(EachModel, CoriolisTransposeIsGradientOfKineticEnergy) {
+  // (C^T qd)_i = dT/dq_i at fixed qd, by central differences (pins the sign of (6)).
+  Dynamics dyn(GetParam().model);
+  const int n = dyn.dof();
+  for (const State& s : random_states(dyn.model(), 10, 2)) {
+    VectorXd ct(n), fd(n);
+    ASSERT_EQ(dyn.coriolis_transpose(s.q, s.qd, ct), Status::ok);
+    const double h = 1e-6;
+    for (int i = 0; i < n; ++i) {
+      VectorXd qp = s.q, qm = s.q;
+      qp[i] += h;
+      qm[i] -= h;
+      double Tp, Tm;
+      ASSERT_EQ(dyn.kinetic_energy(qp, s.qd, Tp), Status::ok);
+      ASSERT_EQ(dyn.kinetic_energy(qm, s.qd, Tm), Status::ok);
+      fd[i] = (Tp - Tm) / (2 * h);
+    }
+    EXPECT_LT(rel_err(ct, fd, 1e-3), 1e-6) << GetParam().name << "\n" << ct.transpose() << "\n" << fd.transpose();
+    EXPECT_NE(ct, fd);  // analytic and numeric are not the same computation
+  }
+}
+
+TEST_P(EachModel, GravityIsGradientOfPotentialEnergy) {
+  Dynamics dyn(GetParam().model);
+  const int n = dyn.dof();
+  for (const State& s : random_states(dyn.model(), 10, 3)) {
+    VectorXd g(n), fd(n);
+    ASSERT_EQ(dyn.gravity(s.q, g), Status::ok);
+    const double h = 1e-6;
+    for (int i = 0; i < n; ++i) {
+      VectorXd qp = s.q, qm = s.q;
+      qp[i] += h;
+      qm[i] -= h;
+      double Up, Um;
+      ASSERT_EQ(dyn.potential_energy(qp, Up), Status::ok);
+      ASSERT_EQ(dyn.potential_energy(qm, Um), Status::ok);
+      fd[i] = (Up - Um) / (2 * h);
+    }
+    EXPECT_LT(rel_err(g, fd, 1e-3), 1e-6) << GetParam().name;
+  }
+}
+
+TEST_P(EachModel, MassMatrixDerivativeIsCPlusCTranspose) {
+  // Mdot qd = C qd + C^T qd (2), Mdot by central differences of CRBA along qd;
+  // and the skew-symmetry identity qd^T (Mdot - 2C) qd = 0.
+  Dynamics dyn(GetParam().model);
+  const int n = dyn.dof();
+  for (const State& s : random_states(dyn.model(), 10, 4)) {
+    MatrixXd Mp(n, n), Mm(n, n);
+    const double h = 1e-6;
+    ASSERT_EQ(dyn.mass_matrix(s.q + h * s.qd, Mp), Status::ok);
+    ASSERT_EQ(dyn.mass_matrix(s.q - h * s.qd, Mm), Status::ok);
+    const MatrixXd Mdot = (Mp - Mm) / (2 * h);
+    VectorXd c(n), ct(n);
+    ASSERT_EQ(dyn.coriolis(s.q, s.qd, c), Status::ok);
+    ASSERT_EQ(dyn.coriolis_transpose(s.q, s.qd, ct), Status::ok);
+    EXPECT_LT(rel_err(Mdot * s.qd, c + ct, 1e-3), 1e-6) << GetParam().name;
+    const double skew = s.qd.dot(Mdot * s.qd) - 2 * s.qd.dot(c);
+    EXPECT_LT(std::abs(skew), 1e-6 * std::max(1.0, std::abs(s.qd.dot(Mdot * s.qd)))) << GetParam().name;
+  }
+}
+
+TEST_P(EachModel, FusedPassAgreesWithCrbaAndRnea) {
+  // p = M qd and T = 1/2 qd^T M qd (CRBA vs the fused pass); RNEA = M qdd + C qd + g;
+  // forward dynamics inverts RNEA.
+  Dynamics dyn(GetParam().model);
+  const int n = dyn.dof();
+  ObserverTerms terms(n);
+  for (const State& s : random_states(dyn.model(), 10, 5)) {
+    MatrixXd M(n, n);
+    VectorXd c(n), g(n), tau(n), qdd(n);
+    ASSERT_EQ(dyn.observer_terms(s.q, s.qd, terms), Status::ok);
+    ASSERT_EQ(dyn.mass_matrix(s.q, M), Status::ok);
+    ASSERT_EQ(dyn.coriolis(s.q, s.qd, c), Status::ok);
+    ASSERT_EQ(dyn.gravity(s.q, g), Status::ok);
+    EXPECT_LT(rel_err(terms.p, M * s.qd), 1e-12) << GetParam().name;
+    EXPECT_NEAR(terms.T, 0.5 * s.qd.dot(M * s.qd), 1e-12 * std::max(1.0, terms.T));
+    EXPECT_LT(rel_err(terms.g, g), 1e-12);
+    ASSERT_EQ(dyn.inverse_dynamics(s.q, s.qd, s.qdd, tau), Status::ok);
+    EXPECT_LT(rel_err(tau, M * s.qdd + c + g), 1e-11) << GetParam().name;
+    ASSERT_EQ(dyn.forward_dynamics(s.q, s.qd, tau, qdd), Status::ok);
+    EXPECT_LT(rel_err(qdd, s.qdd), 1e-8) << GetParam().name;
+  }
+}
+
+TEST_P(EachModel, PerCycleCallsDoNotAllocate) {
+  Dynamics dyn(GetParam().model);
+  const int n = dyn.dof();
+  ObserverTerms terms(n);
+  MatrixXd M(n, n);
+  VectorXd out(n);
+  double e;
+  const auto states = random_states(dyn.model(), 4, 6);
+  testing::AllocationGuard guard;
+  for (int k = 0; k < 10000; ++k) {
+    const State& s = states[k % states.size()];
+    (void)dyn.observer_terms(s.q, s.qd, terms);
+    (void)dyn.mass_matrix(s.q, M);
+    (void)dyn.gravity(s.q, out);
+    (void)dyn.coriolis(s.q, s.qd, out);
+    (void)dyn.coriolis_transpose(s.q, s.qd, out);
+    (void)dyn.momentum(s.q, s.qd, out);
+    (void)dyn.kinetic_energy(s.q, s.qd, e);
+    (void)dyn.potential_energy(s.q, e);
+    (void)dyn.inverse_dynamics(s.q, s.qd, s.qdd, out);
+    (void)dyn.forward_dynamics(s.q, s.qd, s.qdd, out);
+  }
+  EXPECT_EQ(guard.count(), 0u);
+}
+
+INSTANTIATE_TEST_SUITE_P(Models, EachModel, ::testing::ValuesIn(all_test_models()),
+                         [](const auto& info) { return info.param.name; });
+
+TEST(PlanarTwoR, MatchesClosedForm) {
+  // Parameters from the header of planar_2r.urdf.
+  const double m2 = 1.5, l1 = 1.0, lc1 = 0.5, lc2 = 0.4, I1 = 1.0 / 6.0, I2 = 0.08, m1 = 2.0, g0 = 9.81;
+  Dynamics dyn(testing::builtin("planar_2r"));
+  std::mt19937 rng(7);
+  for (int k = 0; k < 20; ++k) {
+    const VectorXd q = random_vector(rng, 2, 3.0), qd = random_vector(rng, 2, 2.0);
+    const double c2 = std::cos(q[1]), h = m2 * l1 * lc2 * std::sin(q[1]);
+    MatrixXd M_ref(2, 2);
+    M_ref(0, 0) = I1 + m1 * lc1 * lc1 + I2 + m2 * (l1 * l1 + lc2 * lc2 + 2 * l1 * lc2 * c2);
+    M_ref(0, 1) = M_ref(1, 0) = I2 + m2 * (lc2 * lc2 + l1 * lc2 * c2);
+    M_ref(1, 1) = I2 + m2 * lc2 * lc2;
+    const VectorXd c_ref = (VectorXd(2) << -h * (2 * qd[0] * qd[1] + qd[1] * qd[1]), h * qd[0] * qd[0]).finished();
+    const double s1 = std::sin(q[0]), s12 = std::sin(q[0] + q[1]);
+    const VectorXd g_ref = (VectorXd(2) << -g0 * ((m1 * lc1 + m2 * l1) * s1 + m2 * lc2 * s12), -g0 * m2 * lc2 * s12).finished();
+    // C^T qd = dT/dq: only q2 enters M, dM/dq2 = -h [[2, 1], [1, 0]]
+    const VectorXd ct_ref = (VectorXd(2) << 0.0, -h * (qd[0] * qd[0] + qd[0] * qd[1])).finished();
+    MatrixXd M(2, 2);
+    VectorXd c(2), g(2), ct(2);
+    ASSERT_EQ(dyn.mass_matrix(q, M), Status::ok);
+    ASSERT_EQ(dyn.coriolis(q, qd, c), Status::ok);
+    ASSERT_EQ(dyn.gravity(q, g), Status::ok);
+    ASSERT_EQ(dyn.coriolis_transpose(q, qd, ct), Status::ok);
+    EXPECT_LT(rel_err(M, M_ref), 1e-10);
+    EXPECT_LT(rel_err(c, c_ref, 1e-6), 1e-10);
+    EXPECT_LT(rel_err(g, g_ref), 1e-10);
+    EXPECT_LT(rel_err(ct, ct_ref, 1e-6), 1e-10);
+  }
+}
+
+TEST(DynamicsInput, WrongSizeAndNonFiniteAreReportedAndOutputUntouched) {
+  Dynamics dyn(testing::builtin("lwr3"));
+  VectorXd q = VectorXd::Zero(7), qd = VectorXd::Zero(7), out = VectorXd::Constant(7, 42.0);
+  VectorXd short_q = VectorXd::Zero(6);
+  EXPECT_EQ(dyn.gravity(short_q, out), Status::wrong_size);
+  VectorXd short_out(6);
+  EXPECT_EQ(dyn.gravity(q, short_out), Status::wrong_size);
+  qd[3] = std::nan("");
+  EXPECT_EQ(dyn.coriolis(q, qd, out), Status::not_finite);
+  qd[3] = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(dyn.inverse_dynamics(q, qd, q, out), Status::not_finite);
+  EXPECT_EQ(out, VectorXd::Constant(7, 42.0));
+  EXPECT_STREQ(to_string(Status::not_finite), "not_finite");
+}
+
+}  // namespace
+}  // namespace safereflex
