@@ -14,6 +14,8 @@ namespace {
 
 py::array_t<double> as_float_array(const py::handle& obj, const char* name, const std::string& wanted) {
   py::array_t<double, py::array::c_style | py::array::forcecast> a;
+  if (obj.is_none())
+    throw py::value_error(std::string(name) + ": expected a float array of shape " + wanted + ", got None");
   try {
     a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
   } catch (const py::error_already_set&) {

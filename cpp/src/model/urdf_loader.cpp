@@ -15,14 +15,16 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Collects urdfdom's console_bridge messages while a parse runs, so that they end up in the
-// exception instead of on stderr. console_bridge's handler is global: a mutex serialises parses.
+// Collects urdfdom's console_bridge error messages while a parse runs, so that they end up in
+// the exception instead of on stderr. An error fails the load even when urdfdom still returns a
+// model (urdfdom 3.0 does that for a malformed <inertial>, dropping it: a "nan" mass would
+// silently become a massless link). console_bridge's handler is global: a mutex serialises parses.
 class CaptureOutput : public console_bridge::OutputHandler {
  public:
   CaptureOutput() { console_bridge::useOutputHandler(this); }
   ~CaptureOutput() override { console_bridge::restorePreviousOutputHandler(); }
   void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
-    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) text_ += (text_.empty() ? "" : "; ") + text;
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_ERROR) text_ += (text_.empty() ? "" : "; ") + text;
   }
   const std::string& text() const { return text_; }
 
@@ -95,7 +97,8 @@ UrdfChain urdf_chain_from_string(const std::string& xml, const std::string& base
     model = urdf::parseURDF(xml);
     messages = capture.text();
   }
-  if (!model) throw std::invalid_argument(source + ": not a valid URDF: " + (messages.empty() ? "parse failed" : messages));
+  if (!model || !messages.empty())
+    throw std::invalid_argument(source + ": not a valid URDF: " + (messages.empty() ? "parse failed" : messages));
 
   const std::string robot = "robot '" + model->getName() + "'";
   for (const std::string* l : {&base_link, &tip_link}) {

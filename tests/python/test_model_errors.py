@@ -1,0 +1,165 @@
+"""Bad robot descriptions and bad API input: each gets a clear error naming what is wrong."""
+
+import math
+
+import numpy as np
+import pytest
+
+import safereflex
+from conftest import REAL_ROBOTS
+
+GOOD_LINK = """<link name="{name}"><inertial><origin xyz="0 0 0.1"/><mass value="{mass}"/>
+  <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial></link>"""
+
+
+def urdf(joint_type="revolute", axis="0 0 1", mass="1.0", ixx="0.01", iyy="0.01", izz="0.01", extra=""):
+    """A two-link robot base -> a (joint j1) -> b (joint j2), with one thing to break."""
+    return f"""<robot name="r">
+  <link name="base"/>
+  {GOOD_LINK.format(name="a", mass=mass, ixx=ixx, iyy=iyy, izz=izz)}
+  {GOOD_LINK.format(name="b", mass="1.0", ixx="0.01", iyy="0.01", izz="0.01")}
+  <joint name="j1" type="{joint_type}"><parent link="base"/><child link="a"/>
+    <axis xyz="{axis}"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 0.3"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  {extra}
+</robot>"""
+
+
+def load(xml, base="base", tip="b"):
+    return safereflex.RobotModel.from_urdf_string(xml, base_link=base, tip_link=tip)
+
+
+def test_the_good_robot_loads():
+    m = load(urdf())
+    assert (m.dof, m.joint_names, m.link_names) == (2, ["j1", "j2"], ["a", "b"])
+    assert np.allclose(m.tau_max, [10, 10]) and np.allclose(m.q_max, [1, 1])
+
+
+@pytest.mark.parametrize("xml, base, tip, message", [
+    ("<robot name='r'><link name='a'>", "base", "b", "not a valid URDF"),
+    (urdf(), "nope", "b", "has no link 'nope' (base_link)"),
+    (urdf(), "base", "nope", "has no link 'nope' (tip_link)"),
+    (urdf(), "b", "base", "no path from base link 'b' to tip link 'base'"),
+    (urdf(joint_type="floating"), "base", "b", "joint 'j1' is floating"),
+    (urdf(joint_type="planar"), "base", "b", "joint 'j1' is planar"),
+    (urdf(axis="0 0 0"), "base", "b", "joint 'j1': axis (0.000000, 0.000000, 0.000000) has zero length"),
+    (urdf(mass="-1.0"), "base", "b", "link 'a': mass must be finite and >= 0 kg, got -1"),
+    (urdf(ixx="-0.01"), "base", "b", "link 'a': inertia is not positive definite"),
+    (urdf(ixx="0.01", iyy="0.01", izz="0.05"), "base", "b", "link 'a': inertia breaks the triangle inequality"),
+])
+def test_bad_urdf_is_refused_with_its_message(xml, base, tip, message):
+    with pytest.raises(ValueError) as e:
+        load(xml, base, tip)
+    assert message in str(e.value), str(e.value)
+    assert str(e.value).startswith("<string>: "), "the message names its source"
+
+
+def test_nan_mass_is_refused():
+    for bad in ("nan", "inf", "heavy"):
+        with pytest.raises(ValueError, match=rf"not a valid URDF: Inertial: mass \[{bad}\] is not a float"):
+            load(urdf(mass=bad))
+
+
+def test_file_errors_name_the_file(tmp_path):
+    missing = tmp_path / "missing.urdf"
+    with pytest.raises(ValueError, match="missing.urdf: URDF file not found"):
+        safereflex.RobotModel.from_urdf(missing, base_link="base", tip_link="b")
+    broken = tmp_path / "broken.urdf"
+    broken.write_text(urdf(mass="-2"))
+    with pytest.raises(ValueError, match=r"broken.urdf: link 'a': mass must be finite and >= 0 kg, got -2"):
+        safereflex.RobotModel.from_urdf(broken, base_link="base", tip_link="b")
+
+
+def test_mimic_joint_on_the_chain_is_refused():
+    xml = urdf().replace('<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><mimic joint="j1"/>')
+    with pytest.raises(ValueError, match="joint 'j2' mimics 'j1'"):
+        load(xml)
+
+
+def test_fixed_joints_are_merged_into_the_moving_body():
+    # A 0.5 kg sensor on a fixed joint between the two moving joints moves with link a.
+    xml = urdf(extra="").replace(
+        '<joint name="j2" type="revolute"><parent link="a"/>',
+        '<link name="s"><inertial><origin xyz="0.1 0 0"/><mass value="0.5"/>'
+        '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>'
+        '<joint name="fix" type="fixed"><parent link="a"/><child link="s"/><origin xyz="0 0 0.1"/></joint>'
+        '<joint name="j2" type="revolute"><parent link="s"/>')
+    m = load(xml)
+    assert m.dof == 2 and m.joint_names == ["j1", "j2"]
+    assert m.masses == pytest.approx([1.5, 1.0])
+
+
+def test_continuous_joint_is_unbounded_and_zero_effort_means_no_limit():
+    xml = urdf(joint_type="continuous").replace('effort="10" velocity="1"/></joint>\n  <joint name="j2"',
+                                                'effort="0" velocity="0"/></joint>\n  <joint name="j2"')
+    m = load(xml)
+    assert m.q_min[0] == -math.inf and m.q_max[0] == math.inf
+    assert m.tau_max[0] == math.inf and m.qd_max[0] == math.inf
+
+
+def test_model_without_drive_parameters_says_how_to_get_them():
+    path, base, tip = REAL_ROBOTS["panda"]
+    m = safereflex.RobotModel.from_urdf(path, base_link=base, tip_link=tip)
+    assert not m.has_drive
+    with pytest.raises(ValueError, match="has no drive parameters: load it with drive_file="):
+        m.K
+
+
+def test_builtin_models_have_drive_parameters():
+    m = safereflex.models.lwr3()
+    assert m.has_drive and m.dof == 7
+    assert list(m.gear_ratio) == [160, 160, 160, 160, 100, 160, 160]
+    assert np.all((m.K >= 10e3) & (m.K <= 15e3))
+    assert list(m.tau_max) == [180, 180, 80, 80, 30, 30, 30]
+    with pytest.raises(ValueError, match="no built-in model 'lwr4' \\(known: planar_2r, elbow_3r, lwr3\\)"):
+        safereflex.models.builtin("lwr4")
+
+
+@pytest.mark.parametrize("body, message", [
+    ('format = "other"', 'key \'format\' must be "safereflex-drive-1", got "other"'),
+    ('format = "safereflex-drive-1"\n[joints.joint_1]\ngear_ratio = 100\nB = 0.5\nK = 5000\nD = 5\n',
+     "missing table [joints.joint_2]"),
+    ('format = "safereflex-drive-1"\n[joints.joint_9]\nB = 1\n', "[joints.joint_9] names no moving joint"),
+    ('format = "safereflex-drive-1"\n[joints.joint_1]\nstiffness = 1\n', "unknown key 'joints.joint_1.stiffness'"),
+    ('format = "safereflex-drive-1"\n[joints.joint_1]\ngear_ratio = "x"\nB = 1\nK = 1\nD = 1\n',
+     "key 'joints.joint_1.gear_ratio' must be a finite number"),
+    ('format = "safereflex-drive-1"\nextra = 1\n', "unknown top-level key 'extra'"),
+    ('format = = 1', "TOML error at line 1"),
+])
+def test_bad_drive_file_is_refused_with_its_message(tmp_path, body, message):
+    f = tmp_path / "drive.toml"
+    f.write_text(body)
+    with pytest.raises(ValueError) as e:
+        safereflex.models.planar_2r().with_drive_file(f)
+    assert message in str(e.value) and "drive.toml" in str(e.value), str(e.value)
+
+
+def test_out_of_range_drive_value_names_file_joint_and_value(tmp_path):
+    good = (safereflex.models.MODEL_DIR / "planar_2r.drive.toml").read_text()
+    f = tmp_path / "neg.toml"
+    f.write_text(good.replace("K = 5000.0", "K = -5000.0", 1))
+    assert "K = -5000.0" in f.read_text()
+    with pytest.raises(ValueError, match=r"neg.toml: joint 'joint_1': drive parameters need .* got 100, 0.5, -5000, 5"):
+        safereflex.models.planar_2r().with_drive_file(f)
+
+
+@pytest.mark.parametrize("arg, message", [
+    (np.zeros(6), "q: expected shape (7,), got (6,)"),
+    (np.zeros((7, 1)), "q: expected shape (7,), got (7, 1)"),
+    ("abc", "q: expected a float array of shape (7,), got str"),
+    (None, "q: expected a float array of shape (7,), got None"),
+    (np.array([0, 0, 0, np.nan, 0, 0, 0]), "q: non-finite value nan at flat index 3"),
+])
+def test_dynamics_input_errors_name_the_argument_and_shapes(arg, message):
+    dyn = safereflex.Dynamics(safereflex.models.lwr3())
+    with pytest.raises(ValueError) as e:
+        dyn.gravity(arg)
+    assert message in str(e.value), str(e.value)
+
+
+def test_second_argument_is_named_too():
+    dyn = safereflex.Dynamics(safereflex.models.lwr3())
+    with pytest.raises(ValueError, match=r"qd: expected shape \(7,\), got \(3,\)"):
+        dyn.coriolis(np.zeros(7), np.zeros(3))
+    assert dyn.gravity([0.0] * 7).shape == (7,), "lists are accepted"
