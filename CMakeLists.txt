@@ -78,6 +78,12 @@ if(SAFEREFLEX_BUILD_TESTS)
   add_subdirectory(tests/cpp)
 endif()
 
+# --- benchmarks (Google Benchmark) ------------------------------------------------------------
+option(SAFEREFLEX_BUILD_BENCHES "Build the C++ benchmarks (Google Benchmark)" OFF)
+if(SAFEREFLEX_BUILD_BENCHES)
+  add_subdirectory(benches)
+endif()
+
 # --- Python extension -------------------------------------------------------------------------
 if(SAFEREFLEX_BUILD_PYTHON)
   find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)

@@ -8,6 +8,8 @@ const char* to_string(Status s) noexcept {
     case Status::wrong_size: return "wrong_size";
     case Status::not_finite: return "not_finite";
     case Status::singular: return "singular";
+    case Status::bad_time: return "bad_time";
+    case Status::not_started: return "not_started";
   }
   return "unknown";
 }

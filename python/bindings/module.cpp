@@ -4,10 +4,12 @@
 namespace safereflex::python {
 void bind_model(py::module_& m);
 void bind_dynamics(py::module_& m);
+void bind_observers(py::module_& m);
 }  // namespace safereflex::python
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "safereflex C++ core: robot models, dynamics, observers (see the safereflex package)";
   safereflex::python::bind_model(m);
   safereflex::python::bind_dynamics(m);
+  safereflex::python::bind_observers(m);
 }

@@ -12,8 +12,8 @@ Safe Reaction with the DLR-III Lightweight Manipulator Arm", IROS 2006.
 SI units everywhere (rad, rad/s, N m, s); arrays are float64 numpy arrays.
 """
 
-from ._core import Dynamics, RobotModel
+from ._core import Dynamics, RobotModel, TorqueMode, energy_signal, momentum_residual
 from . import models
 
-__all__ = ["Dynamics", "RobotModel", "models"]
+__all__ = ["Dynamics", "RobotModel", "TorqueMode", "energy_signal", "models", "momentum_residual"]
 __version__ = "0.1.0"

@@ -12,6 +12,8 @@ enum class [[nodiscard]] Status {
   wrong_size,    // an input or output vector/matrix does not have the model's size
   not_finite,    // an input holds NaN or Inf
   singular,      // a matrix that must be positive definite was not (e.g. M(q) in forward dynamics)
+  bad_time,      // a time step that is not finite and > 0
+  not_started,   // an update before the first reset
 };
 
 // Human-readable name of a status, e.g. "wrong_size". Real-time safe (returns a literal).

@@ -52,9 +52,11 @@ DriveFile load_drive_file(const std::string& path, const std::vector<std::string
   const auto format = doc["format"].value<std::string>();
   if (format != kFormat)
     fail(path, "key 'format' must be \"" + std::string(kFormat) + "\"" +
-                   (format ? ", got \"" + *format + "\"" : std::string(", but it is missing")));
+                   (format ? ", got \"" + *format + "\""
+                           : doc.contains("format") ? std::string(", got a value that is not a string")
+                                                    : std::string(", but it is missing")));
   const toml::table* joints = doc["joints"].as_table();
-  if (!joints) fail(path, "missing table [joints]");
+  if (!joints) fail(path, doc.contains("joints") ? "key 'joints' must be a table ([joints.<name>] sections)" : "missing table [joints]");
 
   const int n = static_cast<int>(joint_names.size());
   std::map<std::string, int> index;

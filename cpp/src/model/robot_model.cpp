@@ -195,7 +195,7 @@ RobotModel RobotModel::from_kdl_chain(const KDL::Chain& chain, const std::string
       throw std::invalid_argument(j + "velocity and torque limits must be > 0, got " +
                                   fmt(m.limits_.qd_max[i]) + " and " + fmt(m.limits_.tau_max[i]));
   }
-  m.friction_ = {Eigen::VectorXd::Zero(n), Eigen::VectorXd::Zero(n), Eigen::VectorXd::Ones(n)};
+  m.friction_ = {Eigen::VectorXd::Zero(n), Eigen::VectorXd::Zero(n), Eigen::VectorXd::Constant(n, 0.01)};  // as a drive file's default
   return m;
 }
 

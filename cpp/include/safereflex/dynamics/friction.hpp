@@ -1,0 +1,16 @@
+// Joint friction torque of the model's friction parameters (robot_model.hpp):
+//   tau_f,i = viscous_i qd_i + coulomb_i tanh(qd_i / velocity_scale_i)        [N m]
+// It opposes motion: the arm obeys M qdd + C qd + g = tau - tau_f + tau_K.
+// Real-time safe (no allocation; sizes are the caller's responsibility, checked by callers).
+#pragma once
+
+#include <Eigen/Core>
+
+#include "safereflex/model/robot_model.hpp"
+
+namespace safereflex {
+
+void friction_torque(const FrictionParameters& f, const Eigen::Ref<const Eigen::VectorXd>& qd,
+                     Eigen::Ref<Eigen::VectorXd> tau_f);
+
+}  // namespace safereflex

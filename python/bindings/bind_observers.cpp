@@ -1,0 +1,129 @@
+// Python bindings of observers/: the streaming MomentumResidual and EnergySignal, and the batch
+// functions momentum_residual() / energy_signal() for logs (loops in C++, GIL released).
+#include <pybind11/stl.h>
+
+#include "bind_common.hpp"
+#include "safereflex/observers/momentum_residual.hpp"
+
+namespace safereflex::python {
+namespace {
+
+using ModelPtr = std::shared_ptr<RobotModel>;
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+TorqueMode torque_mode_arg(const std::string& s) {
+  if (s == "held") return TorqueMode::held;
+  if (s == "sampled") return TorqueMode::sampled;
+  throw py::value_error("torque: expected \"held\" or \"sampled\", got \"" + s + "\"");
+}
+
+Eigen::VectorXd gains_arg(const py::object& K, const char* name, int n) {
+  Eigen::VectorXd g;
+  if (py::isinstance<py::float_>(K) || py::isinstance<py::int_>(K))
+    g = Eigen::VectorXd::Constant(n, K.cast<double>());
+  else
+    g = vector_arg(K, name, n);
+  for (int i = 0; i < n; ++i)
+    if (!(g[i] > 0.0))
+      throw py::value_error(std::string(name) + ": gains must be > 0 [1/s], got " + std::to_string(g[i]) +
+                            " at index " + std::to_string(i));
+  return g;
+}
+
+// The N-1 sample intervals from exactly one of dt (uniform) and t (N time stamps).
+Eigen::VectorXd intervals_arg(const py::object& dt, const py::object& t, Eigen::Index N) {
+  if (dt.is_none() == t.is_none()) throw py::value_error("give exactly one of dt (uniform step) and t (time stamps)");
+  Eigen::VectorXd h(std::max<Eigen::Index>(N - 1, 0));
+  if (!dt.is_none()) {
+    const double step = dt.cast<double>();
+    if (!(step > 0.0) || !std::isfinite(step)) throw py::value_error("dt: expected a finite step > 0 s, got " + std::to_string(step));
+    h.setConstant(step);
+    return h;
+  }
+  const Eigen::VectorXd ts = vector_arg(t, "t", N);
+  for (Eigen::Index k = 0; k + 1 < N; ++k) {
+    h[k] = ts[k + 1] - ts[k];
+    if (!(h[k] > 0.0))
+      throw py::value_error("t: time stamps must increase strictly; t[" + std::to_string(k + 1) + "] = " +
+                            std::to_string(ts[k + 1]) + " follows t[" + std::to_string(k) + "] = " + std::to_string(ts[k]));
+  }
+  return h;
+}
+
+struct Trajectory {
+  RowMatrix q, qd, tau;
+  Eigen::VectorXd h;
+};
+Trajectory trajectory_arg(const RobotModel& m, const py::object& q, const py::object& qd, const py::object& tau,
+                          const py::object& dt, const py::object& t) {
+  Trajectory tr;
+  tr.q = matrix_arg(q, "q", -1, m.dof());
+  tr.qd = matrix_arg(qd, "qd", tr.q.rows(), m.dof());
+  tr.tau = matrix_arg(tau, "tau", tr.q.rows(), m.dof());
+  if (tr.q.rows() < 1) throw py::value_error("q: need at least one sample, got shape (0, " + std::to_string(m.dof()) + ")");
+  tr.h = intervals_arg(dt, t, tr.q.rows());
+  return tr;
+}
+
+// Run a streaming observer over a trajectory; out_row(k) stores its output after sample k.
+template <class Observer, class Store>
+void run_batch(Observer& obs, const Trajectory& tr, Store store) {
+  py::gil_scoped_release release;
+  const auto row = [&](const RowMatrix& M, Eigen::Index k) { return Eigen::VectorXd(M.row(k).transpose()); };
+  throw_on_error(obs.reset(row(tr.q, 0), row(tr.qd, 0), row(tr.tau, 0)), "reset");
+  store(0);
+  Eigen::VectorXd q(tr.q.cols()), qd(tr.q.cols()), tau(tr.q.cols());
+  for (Eigen::Index k = 1; k < tr.q.rows(); ++k) {
+    q = tr.q.row(k).transpose();
+    qd = tr.qd.row(k).transpose();
+    // held: tau[k-1] acted over [t_k-1, t_k); sampled: tau[k] was measured at t_k
+    tau = tr.tau.row(obs.mode() == TorqueMode::held ? k - 1 : k).transpose();
+    throw_on_error(obs.update(tr.h[k - 1], q, qd, tau), "update");
+    store(k);
+  }
+}
+
+}  // namespace
+
+void bind_observers(py::module_& m) {
+  py::enum_<TorqueMode>(m, "TorqueMode")
+      .value("held", TorqueMode::held, "tau with sample k+1 was applied over [t_k, t_k+1)")
+      .value("sampled", TorqueMode::sampled, "tau with sample k+1 was measured at t_k+1");
+
+  m.def("momentum_residual",
+        [](const ModelPtr& model, const py::object& q, const py::object& qd, const py::object& tau,
+           const py::object& dt, const py::object& t, const py::object& K_I, const std::string& torque) {
+          const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
+          MomentumResidual obs(model, gains_arg(K_I, "K_I", model->dof()), torque_mode_arg(torque));
+          RowMatrix r(tr.q.rows(), model->dof());
+          run_batch(obs, tr, [&](Eigen::Index k) { r.row(k) = obs.r().transpose(); });
+          return r;
+        },
+        py::arg("model"), py::arg("q"), py::arg("qd"), py::arg("tau"), py::kw_only(), py::arg("dt") = py::none(),
+        py::arg("t") = py::none(), py::arg("K_I") = 25.0, py::arg("torque") = "held",
+        R"doc(Momentum residual r (13) over a trajectory: r ~ K_I/(s + K_I) tau_K.
+
+q, qd, tau: (N, n) [rad, rad/s, N m]; give dt [s] (uniform) or t (N,) [s] (strictly increasing).
+K_I: scalar or (n,) gains [1/s]. torque="held": tau[k] acts over [t_k, t_k+1) (a command);
+"sampled": tau[k] is a measurement at t_k. Returns r of shape (N, n) [N m], r[0] = 0.
+The discretisation is exact for a piecewise-constant tau_K (observers/momentum_residual.hpp).)doc");
+
+  m.def("energy_signal",
+        [](const ModelPtr& model, const py::object& q, const py::object& qd, const py::object& tau,
+           const py::object& dt, const py::object& t, double k_D, const std::string& torque) {
+          const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
+          if (!(k_D > 0.0)) throw py::value_error("k_D: expected a gain > 0 [1/s], got " + std::to_string(k_D));
+          EnergySignal obs(model, k_D, torque_mode_arg(torque));
+          Eigen::VectorXd sigma(tr.q.rows());
+          run_batch(obs, tr, [&](Eigen::Index k) { sigma[k] = obs.sigma(); });
+          return sigma;
+        },
+        py::arg("model"), py::arg("q"), py::arg("qd"), py::arg("tau"), py::kw_only(), py::arg("dt") = py::none(),
+        py::arg("t") = py::none(), py::arg("k_D") = 25.0, py::arg("torque") = "held",
+        R"doc(Energy-based detection signal sigma (11) over a trajectory: sigma ~ k_D/(s + k_D) qd^T tau_K.
+
+Arguments as momentum_residual; returns sigma of shape (N,) [W], sigma[0] = 0.
+Blind spots: sigma sees nothing when qd = 0 or when the contact velocity is orthogonal to the force.)doc");
+}
+
+}  // namespace safereflex::python
