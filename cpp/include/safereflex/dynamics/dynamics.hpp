@@ -109,8 +109,7 @@ class Dynamics {
   std::vector<Eigen::Matrix3d> R_;  // body rotation
   std::vector<Eigen::Vector3d> o_;  // body origin
   std::vector<Eigen::Vector3d> c_;  // COM
-  std::vector<Vec6> S_, v_, a_, f_;
-  std::vector<Eigen::Matrix<double, 6, 6>> Ic_;  // composite inertias (CRBA)
+  std::vector<Vec6> S_, v_, f_;
   ObserverTerms terms_;
   Eigen::VectorXd zeros_, bias_;
   Eigen::MatrixXd M_;
