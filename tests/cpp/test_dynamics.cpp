@@ -46,6 +46,20 @@ std::vector<State> random_states(const RobotModel& m, int count, unsigned seed) 
   return out;
 }
 
+// Gradient of a scalar function of q by central differences, step 1e-6.
+template <class F>
+VectorXd central_gradient(const VectorXd& q, F f) {
+  const double h = 1e-6;
+  VectorXd grad(q.size());
+  for (int i = 0; i < q.size(); ++i) {
+    VectorXd qp = q, qm = q;
+    qp[i] += h;
+    qm[i] -= h;
+    grad[i] = (f(qp) - f(qm)) / (2 * h);
+  }
+  return grad;
+}
+
 class EachModel : public ::testing::TestWithParam<testing::NamedModel> {};
 
 TEST_P(EachModel, MatchesKdlChainDynParamAndRne) {
@@ -83,18 +97,13 @@ TEST_P(EachModel, CoriolisTransposeIsGradientOfKineticEnergy) {
   Dynamics dyn(GetParam().model);
   const int n = dyn.dof();
   for (const State& s : random_states(dyn.model(), 10, 2)) {
-    VectorXd ct(n), fd(n);
+    VectorXd ct(n);
     ASSERT_EQ(dyn.coriolis_transpose(s.q, s.qd, ct), Status::ok);
-    const double h = 1e-6;
-    for (int i = 0; i < n; ++i) {
-      VectorXd qp = s.q, qm = s.q;
-      qp[i] += h;
-      qm[i] -= h;
-      double Tp, Tm;
-      ASSERT_EQ(dyn.kinetic_energy(qp, s.qd, Tp), Status::ok);
-      ASSERT_EQ(dyn.kinetic_energy(qm, s.qd, Tm), Status::ok);
-      fd[i] = (Tp - Tm) / (2 * h);
-    }
+    const VectorXd fd = central_gradient(s.q, [&](const VectorXd& q) {
+      double T = 0.0;
+      EXPECT_EQ(dyn.kinetic_energy(q, s.qd, T), Status::ok);
+      return T;
+    });
     EXPECT_LT(rel_err(ct, fd, 1e-3), 1e-6) << GetParam().name << "\n" << ct.transpose() << "\n" << fd.transpose();
     EXPECT_NE(ct, fd);  // analytic and numeric are not the same computation
   }
@@ -104,18 +113,13 @@ TEST_P(EachModel, GravityIsGradientOfPotentialEnergy) {
   Dynamics dyn(GetParam().model);
   const int n = dyn.dof();
   for (const State& s : random_states(dyn.model(), 10, 3)) {
-    VectorXd g(n), fd(n);
+    VectorXd g(n);
     ASSERT_EQ(dyn.gravity(s.q, g), Status::ok);
-    const double h = 1e-6;
-    for (int i = 0; i < n; ++i) {
-      VectorXd qp = s.q, qm = s.q;
-      qp[i] += h;
-      qm[i] -= h;
-      double Up, Um;
-      ASSERT_EQ(dyn.potential_energy(qp, Up), Status::ok);
-      ASSERT_EQ(dyn.potential_energy(qm, Um), Status::ok);
-      fd[i] = (Up - Um) / (2 * h);
-    }
+    const VectorXd fd = central_gradient(s.q, [&](const VectorXd& q) {
+      double U = 0.0;
+      EXPECT_EQ(dyn.potential_energy(q, U), Status::ok);
+      return U;
+    });
     EXPECT_LT(rel_err(g, fd, 1e-3), 1e-6) << GetParam().name;
   }
 }
