@@ -88,6 +88,17 @@ def test_fixed_joints_are_merged_into_the_moving_body():
     m = load(xml)
     assert m.dof == 2 and m.joint_names == ["j1", "j2"]
     assert m.masses == pytest.approx([1.5, 1.0])
+    # the merged inertia and the shifted joint frame are right: M, g and C^T qd as Pinocchio
+    import pinocchio as pin
+    pm = pin.buildModelFromXML(xml)
+    pd = pm.createData()
+    dyn = safereflex.Dynamics(m)
+    q, qd = np.array([0.3, -0.7]), np.array([1.1, 0.4])
+    M = np.triu(pin.crba(pm, pd, q)); M = M + np.triu(M, 1).T
+    assert np.allclose(dyn.mass_matrix(q), M, rtol=1e-12, atol=1e-14)
+    assert np.allclose(dyn.gravity(q), pin.computeGeneralizedGravity(pm, pd, q), rtol=1e-12, atol=1e-14)
+    C = pin.computeCoriolisMatrix(pm, pd, q, qd)
+    assert np.allclose(dyn.coriolis_transpose(q, qd), C.T @ qd, rtol=1e-12, atol=1e-14)
 
 
 def test_continuous_joint_is_unbounded_and_zero_effort_means_no_limit():
