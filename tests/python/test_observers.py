@@ -188,3 +188,27 @@ def test_batch_input_errors():
         safereflex.momentum_residual(model, z, z, z, dt=1e-3, K_I=-1.0)
     with pytest.raises(ValueError, match="dt: expected a finite step > 0 s"):
         safereflex.energy_signal(model, z, z, z, dt=0.0)
+
+
+def test_friction_in_the_model_is_accounted_for(tmp_path):
+    # The plant has viscous + Coulomb friction; a residual built with the same friction model
+    # reads only the contact, one built without it reads the friction as a false contact.
+    plain = safereflex.models.planar_2r()
+    text = (safereflex.models.MODEL_DIR / "planar_2r.drive.toml").read_text()
+    text = text.replace("friction_viscous = 0.0", "friction_viscous = 2.0").replace("friction_coulomb = 0.0", "friction_coulomb = 1.5")
+    assert text.count("friction_viscous = 2.0") == 2 and text.count("friction_coulomb = 1.5") == 2
+    (tmp_path / "f.toml").write_text(text)
+    rough = plain.with_drive_file(tmp_path / "f.toml")
+    assert list(rough.friction_coulomb) == [1.5, 1.5]
+    q0 = np.array([0.2, 0.5])
+    hold = safereflex.Dynamics(rough).gravity
+    swing = lambda t, q, qd: hold(q) + np.array([6.0 * np.sin(4 * t), 4.0 * np.cos(5 * t)])
+    s = simulate(rough, q0, 0.8, bump(0.4, 0.2, [3.0, -2.0]), torque_fn=swing)
+    with_f = safereflex.momentum_residual(rough, s["q"], s["qd"], s["tau"], dt=DT, torque="sampled")
+    without_f = safereflex.momentum_residual(plain, s["q"], s["qd"], s["tau"], dt=DT, torque="sampled")
+    peak = np.abs(s["r_ideal"]).max()
+    # The error (0.4 % of the peak, seen) comes from the Coulomb switches, at start-up and at
+    # each velocity reversal: tanh(qd / 0.01 rad/s) turns over within one sample, which the
+    # trapezoid cannot follow; the low-pass then carries it off with time constant 1/K_I.
+    assert np.abs(with_f - s["r_ideal"]).max() / peak < 6e-3
+    assert np.abs(without_f - s["r_ideal"]).max() / peak > 0.3
