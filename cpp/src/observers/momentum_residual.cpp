@@ -80,15 +80,20 @@ EnergySignal::EnergySignal(std::shared_ptr<const RobotModel> model, double k_D, 
     : dyn_(std::move(model)), k_D_(k_D), mode_(mode), terms_(dyn_.dof()) {
   if (!(k_D > 0.0) || !std::isfinite(k_D))
     throw std::invalid_argument("k_D must be finite and > 0 [1/s], got " + std::to_string(k_D));
-  for (Eigen::VectorXd* v : {&q_prev_, &qd_prev_, &tau_prev_, &tau_f_}) v->setZero(dyn_.dof());
+  for (Eigen::VectorXd* v : {&q_prev_, &tau_prev_, &tau_f_}) v->setZero(dyn_.dof());
+}
+
+Status EnergySignal::energy_at(In q, In qd, double& E, double& friction_power) {
+  if (Status s = dyn_.observer_terms(q, qd, terms_); s != Status::ok) return s;
+  friction_torque(dyn_.model().friction(), qd, tau_f_);
+  E = terms_.T + terms_.U;
+  friction_power = qd.dot(tau_f_);
+  return Status::ok;
 }
 
 Status EnergySignal::reset(In q, In qd, In tau) {
   if (Status s = check_vector(tau, dyn_.dof()); s != Status::ok) return s;
-  if (Status s = dyn_.observer_terms(q, qd, terms_); s != Status::ok) return s;
-  friction_torque(dyn_.model().friction(), qd, tau_f_);
-  E_prev_ = terms_.T + terms_.U;
-  friction_power_prev_ = qd.dot(tau_f_);
+  if (Status s = energy_at(q, qd, E_prev_, friction_power_prev_); s != Status::ok) return s;
   q_prev_ = q;
   tau_prev_ = tau;
   sigma_ = 0.0;
@@ -100,9 +105,8 @@ Status EnergySignal::update(double h, In q, In qd, In tau) {
   if (!started_) return Status::not_started;
   if (!good_step(h)) return Status::bad_time;
   if (Status s = check_vector(tau, dyn_.dof()); s != Status::ok) return s;
-  if (Status s = dyn_.observer_terms(q, qd, terms_); s != Status::ok) return s;
-  friction_torque(dyn_.model().friction(), qd, tau_f_);
-  const double E = terms_.T + terms_.U, friction_power = qd.dot(tau_f_);
+  double E = 0.0, friction_power = 0.0;
+  if (Status s = energy_at(q, qd, E, friction_power); s != Status::ok) return s;
   // work of tau over the step: held, exactly tau_k . (q_k+1 - q_k); sampled, the trapezoid
   const double work = mode_ == TorqueMode::held ? tau.dot(q - q_prev_) : 0.5 * (tau_prev_ + tau).dot(q - q_prev_);
   // dz = E_k+1 - E_k - work + friction energy (trapezoid)

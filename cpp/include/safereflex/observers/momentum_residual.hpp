@@ -89,11 +89,13 @@ class EnergySignal {
   TorqueMode mode() const { return mode_; }
 
  private:
+  Status energy_at(In q, In qd, double& E, double& friction_power);  // E = T + U, qd . tau_f
+
   Dynamics dyn_;
   double k_D_;
   TorqueMode mode_;
   ObserverTerms terms_;
-  Eigen::VectorXd q_prev_, qd_prev_, tau_prev_, tau_f_;
+  Eigen::VectorXd q_prev_, tau_prev_, tau_f_;
   double E_prev_ = 0.0, friction_power_prev_ = 0.0, sigma_ = 0.0;
   bool started_ = false;
 };
