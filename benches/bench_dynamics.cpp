@@ -17,8 +17,6 @@
 //   KdlRne/<robot>       KDL::ChainIdSolver_RNE::CartToJnt (RNEA)
 //   OurRnea/<robot>      Dynamics::inverse_dynamics (RNEA)
 //   OurCrba/<robot>      Dynamics::mass_matrix (CRBA)
-//   ProtoFused/<robot>   not the library: observer_terms with the faster kinematics that
-//                        docs/performance.md proposes (proto_dynamics.hpp), to size that gain
 //
 // Robots: lwr3 (built in), panda and ur5 (tests/data/robots), and synthetic serial chains
 // chain2, chain7, chain14, chain28 (RobotModel::from_kdl_chain) for the scaling in DoF. The
@@ -62,7 +60,6 @@
 
 #include "alloc_guard.hpp"
 #include "bench_common.hpp"
-#include "proto_dynamics.hpp"
 #include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/model/builtin_models.hpp"
 #include "safereflex/model/robot_model.hpp"
@@ -154,18 +151,6 @@ void cycle(benchmark::State& st, Call&& call) {
 
 void bm_fused(benchmark::State& st, const Robot& r) {
   Dynamics dyn(r.model);
-  ObserverTerms out(dyn.dof());
-  const States s = make_states(*r.model);
-  cycle(st, [&](int i) {
-    const bool ok = dyn.observer_terms(s.q[i], s.qd[i], out) == Status::ok;
-    benchmark::DoNotOptimize(out);
-    return ok;
-  });
-}
-
-// Not the library: the prototype of proto_dynamics.hpp (faster kinematics), to size the gain.
-void bm_proto_fused(benchmark::State& st, const Robot& r) {
-  bench::ProtoDynamics dyn(r.model);
   ObserverTerms out(dyn.dof());
   const States s = make_states(*r.model);
   cycle(st, [&](int i) {
@@ -301,7 +286,6 @@ const std::vector<Kind>& kinds() {
     {"KdlRne", bm_kdl_rne},
     {"OurRnea", bm_our_rnea},
     {"OurCrba", bm_our_crba},
-    {"ProtoFused", bm_proto_fused},
   };
   return k;
 }
@@ -324,9 +308,6 @@ std::string check_routes(const Robot& r) {
   KDL::JntArray kg(n), ktau(n);
   const States s = make_states(m);
   double e_kdl = 0;    // KDL vs ours: p, g, tau, M
-  double e_proto = 0;  // the prototype vs ours: p, C^T qd, g, T
-  bench::ProtoDynamics proto(r.model);
-  ObserverTerms pterms(n);
 #ifdef SAFEREFLEX_HAVE_PINOCCHIO
   pinocchio::Data data(*r.pin);
   PinTerms stock(n), expert(n);
@@ -340,9 +321,6 @@ std::string check_routes(const Robot& r) {
       return "FAILED: a call returned an error";
     e_kdl = std::max({e_kdl, rel_err(terms.p, kM.data * s.qd[i]), rel_err(terms.g, kg.data), rel_err(tau, ktau.data),
                       rel_err(M, kM.data)});
-    if (proto.observer_terms(s.q[i], s.qd[i], pterms) != Status::ok) return "FAILED: the prototype returned an error";
-    e_proto = std::max({e_proto, rel_err(pterms.p, terms.p), rel_err(pterms.ct_qd, terms.ct_qd), rel_err(pterms.g, terms.g),
-                        std::abs(pterms.T - terms.T) / std::max(std::abs(terms.T), 1e-9)});
 #ifdef SAFEREFLEX_HAVE_PINOCCHIO
     auto err = [&](const PinTerms& t) {
       return std::max({rel_err(t.p, terms.p), rel_err(t.ct_qd, terms.ct_qd), rel_err(t.g, terms.g),
@@ -358,8 +336,8 @@ std::string check_routes(const Robot& r) {
   }
   char buf[400];
   int len = std::snprintf(buf, sizeof buf,
-                          "dof %d, %u KDL segments; max rel. error vs ours: KDL (p, g, tau, M) %.1e, ProtoFused %.1e", n,
-                          m.kdl_chain().getNrOfSegments(), e_kdl, e_proto);
+                          "dof %d, %u KDL segments; max rel. error vs ours: KDL (p, g, tau, M) %.1e", n,
+                          m.kdl_chain().getNrOfSegments(), e_kdl);
 #ifdef SAFEREFLEX_HAVE_PINOCCHIO
   std::snprintf(buf + len, sizeof buf - len,
                 "; Pinocchio (%s, nv %d) stock (p, C^T qd, g, T) %.1e, expert %.1e, rnea %.1e",
@@ -521,10 +499,6 @@ class RatioReporter : public benchmark::BenchmarkReporter {
         }
       };
       print_targets("Fused");
-      if (std::any_of(arms.begin(), arms.end(), [&](const std::string& r) { return has("ProtoFused", r); })) {
-        os << "The same with ProtoFused, the prototype of the proposed kinematics (not the library):\n";
-        print_targets("ProtoFused");
-      }
     }
     // scaling in DoF
     if (!chains.empty() && has("Fused", "chain7")) {

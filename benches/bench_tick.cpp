@@ -62,7 +62,6 @@
 
 #include "alloc_guard.hpp"
 #include "bench_common.hpp"
-#include "proto_dynamics.hpp"
 #include "safereflex/control/elastic_control.hpp"
 #include "safereflex/control/elastic_gravity.hpp"
 #include "safereflex/control/rigid_control.hpp"
@@ -550,22 +549,13 @@ int main(int argc, char** argv) {
     part("part/inverse_dynamics (RNEA)",
          [&](int i) { check(dyn.inverse_dynamics(st.q[i], st.qd[i], st.qdd[i], tau)); });
     part("part/gravity", [&](int i) { check(dyn.gravity(st.q[i], g)); });
-    bench::ProtoDynamics proto(lwr3);
-    part("what-if/observer_terms, faster kinematics", [&](int i) { check(proto.observer_terms(st.q[i], st.qd[i], terms)); },
-         "proto_dynamics.hpp: rotations about coordinate axes by two columns");
-    part("what-if/gravity pass of its own", [&](int i) { check(proto.gravity(st.q[i], g)); },
-         "proto_dynamics.hpp: faster kinematics + subtree mass and first moment only");
     RigidController ctrl(lwr3);
     const RigidPipelineConfig rc = RigidPipelineConfig::defaults(*lwr3);
-    part("part/rigid pd_feedforward (RNEA + gravity at q_d)", [&](int i) {
+    part("part/rigid pd_feedforward (RNEA without gravity at q_d)", [&](int i) {
       check(ctrl.pd_feedforward(st.q[i], st.qd[i], st.q[(i + 1) % S], st.qd[(i + 1) % S], st.qdd[i], rc.K_P, rc.K_D, tau));
     });
-    // what pd_feedforward needs is RNEA(q_d, qd_d, qdd_d) - g(q_d) = M qdd_d + C qd_d: one RNEA
-    // without gravity, here as the RNEA of a copy of the model with zero gravity
-    Dynamics dyn0(std::make_shared<const RobotModel>(lwr3->with_gravity(Eigen::Vector3d::Zero())));
-    part("what-if/RNEA without gravity (M qdd + C qd)",
-         [&](int i) { check(dyn0.inverse_dynamics(st.q[i], st.qd[i], st.qdd[i], tau)); },
-         "what pd_feedforward's RNEA + gravity pass compute together");
+    part("part/inverse_dynamics_without_gravity (M qdd + C qd)",
+         [&](int i) { check(dyn.inverse_dynamics_without_gravity(st.q[i], st.qd[i], st.qdd[i], tau)); });
     MomentumResidual res(lwr3, rc.K_I);
     check(res.reset(st.q[0], st.qd[0], zero));
     part("part/MomentumResidual::update", [&](int i) { check(res.update(1e-3, st.q[i], st.qd[i], st.qdd[i])); });

@@ -162,6 +162,9 @@ TEST_P(EachModel, FusedPassAgreesWithCrbaAndRnea) {
     EXPECT_LT(rel_err(terms.g, g), 1e-12);
     ASSERT_EQ(dyn.inverse_dynamics(s.q, s.qd, s.qdd, tau), Status::ok);
     EXPECT_LT(rel_err(tau, M * s.qdd + c + g), 1e-11) << GetParam().name;
+    VectorXd tau_no_g(n);
+    ASSERT_EQ(dyn.inverse_dynamics_without_gravity(s.q, s.qd, s.qdd, tau_no_g), Status::ok);
+    EXPECT_LT(rel_err(tau_no_g, M * s.qdd + c), 1e-11) << GetParam().name;
     ASSERT_EQ(dyn.forward_dynamics(s.q, s.qd, tau, qdd), Status::ok);
     EXPECT_LT(rel_err(qdd, s.qdd), 1e-8) << GetParam().name;
   }
@@ -187,6 +190,7 @@ TEST_P(EachModel, PerCycleCallsDoNotAllocate) {
     (void)dyn.kinetic_energy(s.q, s.qd, e);
     (void)dyn.potential_energy(s.q, e);
     (void)dyn.inverse_dynamics(s.q, s.qd, s.qdd, out);
+    (void)dyn.inverse_dynamics_without_gravity(s.q, s.qd, s.qdd, out);
     (void)dyn.forward_dynamics(s.q, s.qd, s.qdd, out);
   }
   EXPECT_EQ(guard.count(), 0u);

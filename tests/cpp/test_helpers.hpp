@@ -21,7 +21,35 @@ inline std::shared_ptr<const RobotModel> builtin(const std::string& name) {
   return std::make_shared<const RobotModel>(builtin_model(name, model_dir()));
 }
 
-// The robots every dynamics test runs on: the built-ins and three real arms (tests/data/robots).
+// A chain that takes every general route of Dynamics' pose pass: joint axes off the
+// coordinate axes, origin rotations that are not signed permutations, a prismatic joint,
+// and one axis-aligned joint behind a signed permutation (-y after a quarter turn about z).
+inline const char* kObliqueChainUrdf = R"(<robot name="oblique_4">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.05 0.02 0.2" rpy="0 0 0"/><mass value="3.0"/>
+    <inertia ixx="0.05" ixy="0.004" ixz="-0.002" iyy="0.04" iyz="0.003" izz="0.02"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.2 -0.03 0.01" rpy="0.1 0.2 0.3"/><mass value="2.0"/>
+    <inertia ixx="0.01" ixy="0.001" ixz="0" iyy="0.03" iyz="-0.002" izz="0.03"/></inertial></link>
+  <link name="l3"><inertial><origin xyz="0.0 0.01 0.1" rpy="0 0 0"/><mass value="1.5"/>
+    <inertia ixx="0.02" ixy="0" ixz="0.001" iyy="0.02" iyz="0" izz="0.005"/></inertial></link>
+  <link name="l4"><inertial><origin xyz="0.03 0.0 0.05" rpy="0 0 0"/><mass value="0.8"/>
+    <inertia ixx="0.004" ixy="0.0005" ixz="0" iyy="0.003" iyz="0.0002" izz="0.002"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.1" rpy="0.3 -0.2 0.5"/><axis xyz="0.6 0 0.8"/>
+    <limit lower="-2.9" upper="2.9" effort="100" velocity="2"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.05 0 0.4" rpy="0 0 1.5707963267948966"/><axis xyz="0 -1 0"/>
+    <limit lower="-2.0" upper="2.0" effort="80" velocity="2"/></joint>
+  <joint name="j3" type="prismatic"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.3 0 0" rpy="-0.4 0.1 0"/><axis xyz="0 0 1"/>
+    <limit lower="-0.2" upper="0.2" effort="200" velocity="0.5"/></joint>
+  <joint name="j4" type="revolute"><parent link="l3"/><child link="l4"/>
+    <origin xyz="0 0.02 0.2" rpy="0 0 0"/><axis xyz="0.5773502691896258 0.5773502691896258 0.5773502691896258"/>
+    <limit lower="-2.9" upper="2.9" effort="30" velocity="3"/></joint>
+</robot>)";
+
+// The robots every dynamics test runs on: the built-ins, three real arms (tests/data/robots)
+// and the oblique chain above.
 struct NamedModel {
   std::string name;
   std::shared_ptr<const RobotModel> model;
@@ -36,6 +64,8 @@ inline std::vector<NamedModel> all_test_models() {
   for (const auto& [n, links] : real)
     out.push_back({n, std::make_shared<const RobotModel>(
                           RobotModel::from_urdf(robot_urdf(n), links.first, links.second))});
+  out.push_back({"oblique_4", std::make_shared<const RobotModel>(
+                                  RobotModel::from_urdf_string(kObliqueChainUrdf, "base", "l4"))});
   return out;
 }
 

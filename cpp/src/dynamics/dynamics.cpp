@@ -1,6 +1,7 @@
 #include "safereflex/dynamics/dynamics.hpp"
 
 #include <Eigen/Geometry>
+#include <cmath>
 
 namespace safereflex {
 namespace {
@@ -28,7 +29,35 @@ Dynamics::Dynamics(std::shared_ptr<const RobotModel> model)
       zeros_(Eigen::VectorXd::Zero(n_)),
       bias_(n_),
       M_(n_, n_),
-      llt_(n_) {}
+      llt_(n_) {
+  for (const Body& b : model_->bodies()) shapes_.push_back(classify(b));
+}
+
+Dynamics::JointShape Dynamics::classify(const Body& b) {
+  constexpr double tol = 1e-12;
+  JointShape j;
+  for (int k = 0; k < 3; ++k)
+    for (double sign : {1.0, -1.0})
+      if ((b.axis - sign * Vec3::Unit(k)).cwiseAbs().maxCoeff() < tol) j.axis = k, j.sign = sign;
+  if (b.R_parent.isIdentity(0.0)) {
+    j.parent = JointShape::Parent::identity;
+    return j;
+  }
+  bool permutation = true;
+  for (int c = 0; c < 3 && permutation; ++c) {
+    int found = -1;
+    for (int r = 0; r < 3; ++r) {
+      const double x = b.R_parent(r, c);
+      if (std::abs(std::abs(x) - 1.0) < tol && found < 0)
+        found = r, j.perm[c] = r, j.perm_sign[c] = x > 0 ? 1.0 : -1.0;
+      else if (std::abs(x) >= tol)
+        permutation = false;
+    }
+    if (found < 0) permutation = false;
+  }
+  if (permutation) j.parent = JointShape::Parent::permutation;
+  return j;
+}
 
 // Forward pass for poses: body i = parent * (R_parent, p_parent) * joint motion(q_i).
 void Dynamics::kinematics(In q) {
@@ -37,20 +66,54 @@ void Dynamics::kinematics(In q) {
   Vec3 o_prev = Vec3::Zero();
   for (int i = 0; i < n_; ++i) {
     const Body& b = bodies[i];
-    const Eigen::Matrix3d R_joint = R_prev * b.R_parent;  // joint frame at q_i = 0
-    const Vec3 z = R_joint * b.axis;                      // world joint axis
-    o_[i] = o_prev + R_prev * b.p_parent;
+    const JointShape& j = shapes_[i];
+    Eigen::Matrix3d& R = R_[i];  // first the joint frame at q_i = 0, R_prev * R_parent
+    switch (j.parent) {
+      case JointShape::Parent::identity: R = R_prev; break;
+      case JointShape::Parent::permutation:
+        for (int c = 0; c < 3; ++c) R.col(c) = j.perm_sign[c] * R_prev.col(j.perm[c]);
+        break;
+      case JointShape::Parent::general: R.noalias() = R_prev * b.R_parent; break;
+    }
+    o_[i] = o_prev;
+    o_[i].noalias() += R_prev * b.p_parent;
     if (b.type == JointType::revolute) {
-      R_[i].noalias() = R_joint * Eigen::AngleAxisd(q[i], b.axis).toRotationMatrix();
+      Vec3 z;  // world joint axis
+      if (j.axis >= 0) {
+        z = j.sign * R.col(j.axis);
+        // R * rotation(sign e_k, q): the columns k1, k2 cyclic after k turn by sign * q
+        const int k1 = (j.axis + 1) % 3, k2 = (j.axis + 2) % 3;
+        const double c = std::cos(q[i]), s = j.sign * std::sin(q[i]);
+        const Vec3 a = R.col(k1), d = R.col(k2);
+        R.col(k1) = c * a + s * d;
+        R.col(k2) = c * d - s * a;
+      } else {
+        z.noalias() = R * b.axis;
+        R = R * Eigen::AngleAxisd(q[i], b.axis).toRotationMatrix();
+      }
       S_[i] = {z, o_[i].cross(z)};  // rotation about the line through o along z
     } else {
-      R_[i] = R_joint;
+      const Vec3 z = R * b.axis;
       o_[i] += z * q[i];
       S_[i] = {Vec3::Zero(), z};
     }
-    c_[i] = o_[i] + R_[i] * b.com;
-    R_prev = R_[i];
+    c_[i] = o_[i];
+    c_[i].noalias() += R * b.com;
+    R_prev = R;
     o_prev = o_[i];
+  }
+}
+
+// g_i = -S_i . W_i with the subtree's gravity wrench W_i = (mc_sub x g, m_sub g)
+void Dynamics::gravity_pass(Out g) {
+  const auto& bodies = model_->bodies();
+  const Vec3& gvec = model_->gravity();
+  double m_sub = 0.0;
+  Vec3 mc_sub = Vec3::Zero();
+  for (int i = n_ - 1; i >= 0; --i) {
+    m_sub += bodies[i].mass;
+    mc_sub += bodies[i].mass * c_[i];
+    g[i] = -(S_[i].a.dot(mc_sub.cross(gvec)) + S_[i].l.dot(m_sub * gvec));
   }
 }
 
@@ -168,9 +231,7 @@ Status Dynamics::gravity(In q, Out g) {
   if (Status s = check(q); s != Status::ok) return s;
   if (g.size() != n_) return Status::wrong_size;
   kinematics(q);
-  velocities(zeros_);
-  observer_pass(terms_);
-  g = terms_.g;
+  gravity_pass(g);
   return Status::ok;
 }
 
@@ -208,12 +269,18 @@ Status Dynamics::potential_energy(In q, double& U) {
   return Status::ok;
 }
 
-Status Dynamics::inverse_dynamics(In q, In qd, In qdd, Out tau) {
+Status Dynamics::checked_rnea(In q, In qd, In qdd, bool with_gravity, Out tau) {
   if (Status s = check(q, qd, qdd); s != Status::ok) return s;
   if (tau.size() != n_) return Status::wrong_size;
   kinematics(q);
-  rnea(qd, qdd, true, tau);
+  rnea(qd, qdd, with_gravity, tau);
   return Status::ok;
+}
+
+Status Dynamics::inverse_dynamics(In q, In qd, In qdd, Out tau) { return checked_rnea(q, qd, qdd, true, tau); }
+
+Status Dynamics::inverse_dynamics_without_gravity(In q, In qd, In qdd, Out tau) {
+  return checked_rnea(q, qd, qdd, false, tau);
 }
 
 Status Dynamics::forward_dynamics(In q, In qd, In tau, Out qdd) {

@@ -35,8 +35,19 @@
 // One forward pass (poses, axes, velocities, momenta) and one backward pass (H, W) give all.
 //
 // The other terms: M by the composite-rigid-body algorithm, RNEA for tau(q,qd,qdd) and for
-// C qd (RNEA with qdd = 0 and no gravity), forward dynamics by M qdd = tau - C qd - g solved
-// with a preallocated Cholesky factorisation.
+// C qd (RNEA with qdd = 0 and no gravity), g alone by the backward sums of subtree mass and
+// first moment, forward dynamics by M qdd = tau - C qd - g solved with a preallocated
+// Cholesky factorisation.
+//
+// ---- Speed: joints about a coordinate axis ------------------------------------------------
+// The forward pose pass is where most of the time goes. The constructor classifies each
+// joint once: an axis along +-x, +-y or +-z of its frame (within 1e-12; every joint of the
+// lwr3, Panda, UR5, xArm) turns two columns of the rotation by (cos q, sin q), 12
+// multiplications instead of building and multiplying a 3x3 matrix; the world axis is then a
+// column of R. A URDF origin rotation that is the identity is a copy, one that is a signed
+// permutation (rpy of multiples of pi/2, entries within 1e-12 of 0 or +-1, as the Panda's
+// and UR5's) a column shuffle; such entries are read as exact 0 / +-1, which moves results
+// by ~1e-16 relative. Any other axis or rotation takes the general route.
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -81,6 +92,8 @@ class Dynamics {
   Status kinetic_energy(In q, In qd, double& T);             // [J]
   Status potential_energy(In q, double& U);                  // [J]
   Status inverse_dynamics(In q, In qd, In qdd, Out tau);     // RNEA (1) [N m]
+  // M(q) qdd + C(q,qd) qd: RNEA without gravity, for a feedforward that adds g separately [N m]
+  Status inverse_dynamics_without_gravity(In q, In qd, In qdd, Out tau);
   Status forward_dynamics(In q, In qd, In tau, Out qdd);     // qdd from (1) [rad/s^2]
 
   // Kinematics of a point fixed on a moving body, for tau_K = J_K^T(q) F_K (9), (10).
@@ -111,15 +124,27 @@ class Dynamics {
     return Status::ok;
   }
   Status check_point(In q, int body, const Eigen::Vector3d& point) const;  // for point_*()
+  // How the pose pass treats joint i (see "Speed" above), fixed at construction.
+  struct JointShape {
+    int axis = -1;     // 0, 1, 2: about sign * x, y or z of the joint frame; -1: another axis
+    double sign = 1.0;
+    enum class Parent { identity, permutation, general } parent = Parent::general;
+    int perm[3] = {0, 1, 2};  // permutation: R_parent.col(c) = perm_sign[c] * e_perm[c]
+    double perm_sign[3] = {1.0, 1.0, 1.0};
+  };
+  static JointShape classify(const Body& b);
   void kinematics(In q);                              // poses, world axes S_i, world COMs
+  void gravity_pass(Out g);                           // after kinematics()
   void velocities(In qd);                             // v_i
   Vec6 apply_inertia(int k, const Vec6& m) const;     // I_k m
   void rnea(In qd, In qdd, bool with_gravity, Out tau);
+  Status checked_rnea(In q, In qd, In qdd, bool with_gravity, Out tau);  // checks, kinematics, rnea
   void observer_pass(ObserverTerms& out);          // after kinematics() and velocities()
   void crba(Eigen::Ref<Eigen::MatrixXd> M);
 
   std::shared_ptr<const RobotModel> model_;
   int n_;
+  std::vector<JointShape> shapes_;
   // per body, world frame
   std::vector<Eigen::Matrix3d> R_;  // body rotation
   std::vector<Eigen::Vector3d> o_;  // body origin
