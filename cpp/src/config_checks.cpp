@@ -7,8 +7,22 @@
 namespace safereflex::detail {
 namespace {
 
-bool within(double x, Bound bound) { return std::isfinite(x) && (bound == Bound::positive ? x > 0.0 : x >= 0.0); }
-const char* wanted(Bound bound) { return bound == Bound::positive ? "finite and > 0" : "finite and >= 0"; }
+bool within(double x, Bound bound) {
+  switch (bound) {
+    case Bound::positive: return std::isfinite(x) && x > 0.0;
+    case Bound::nonnegative: return std::isfinite(x) && x >= 0.0;
+    case Bound::positive_or_inf: return x > 0.0;  // NaN fails
+  }
+  return false;
+}
+const char* wanted(Bound bound) {
+  switch (bound) {
+    case Bound::positive: return "finite and > 0";
+    case Bound::nonnegative: return "finite and >= 0";
+    case Bound::positive_or_inf: return "> 0 (inf: no limit)";
+  }
+  return "";
+}
 
 }  // namespace
 

@@ -7,7 +7,7 @@
 
 namespace safereflex::detail {
 
-enum class Bound { positive, nonnegative };
+enum class Bound { positive, nonnegative, positive_or_inf };  // positive_or_inf: > 0, +inf allowed (off)
 
 // v has n entries, each finite and > 0 (positive) or >= 0 (nonnegative); `unit` ends the message.
 void check_vector(const char* field, const Eigen::VectorXd& v, int n, Bound bound, const char* unit);

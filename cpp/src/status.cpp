@@ -11,6 +11,10 @@ const char* to_string(Status s) noexcept {
     case Status::bad_time: return "bad_time";
     case Status::not_started: return "not_started";
     case Status::not_converged: return "not_converged";
+    case Status::stale_input: return "stale_input";
+    case Status::sample_gap: return "sample_gap";
+    case Status::implausible_input: return "implausible_input";
+    case Status::deadline_missed: return "deadline_missed";
   }
   return "unknown";
 }

@@ -73,6 +73,18 @@ void bind_rt(py::module_& m) {
       .def_readwrite("qd_stop", &SupervisorConfig::qd_stop, "every |qd_i| below it counts as stopped [rad/s]")
       .def_readwrite("event_capacity", &SupervisorConfig::event_capacity);
 
+  py::class_<InputMonitorConfig>(m, "InputMonitorConfig",
+                                 "Plausibility and timing checks of each tick (supervisor/input_monitor.hpp)")
+      .def(py::init<>())
+      .def_readwrite("max_sample_gap", &InputMonitorConfig::max_sample_gap,
+                     "sequence advance a tick may span (elastic pipeline: 1)")
+      .def_readwrite("max_speed_factor", &InputMonitorConfig::max_speed_factor,
+                     "encoder jump: a step faster than this factor times qd_max (inf: off)")
+      .def_readwrite("max_torque_factor", &InputMonitorConfig::max_torque_factor,
+                     "measured joint torque beyond this factor times tau_max (inf: off)")
+      .def_readwrite("max_deadline_misses", &InputMonitorConfig::max_deadline_misses,
+                     "overruns in a row that send the arm to FAULT (0: never)");
+
   py::class_<RigidPipelineConfig>(m, "RigidPipelineConfig",
                                   "Configuration of RigidPipeline; start from RigidPipelineConfig.defaults(model). "
                                   "Assign whole arrays (cfg.K_R = ...): element writes act on a copy.")
@@ -91,6 +103,8 @@ void bind_rt(py::module_& m) {
       .def_readwrite("K_P_hold", &RigidPipelineConfig::K_P_hold)
       .def_readwrite("K_D_hold", &RigidPipelineConfig::K_D_hold)
       .def_readwrite("D_fault", &RigidPipelineConfig::D_fault)
+      .def_readwrite("tau_rate_max", &RigidPipelineConfig::tau_rate_max, "(n,) torque-rate limit [N m/s] (inf: none)")
+      .def_readwrite("input", &RigidPipelineConfig::input)
       .def("validate", &RigidPipelineConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
 
   py::class_<TickResult>(m, "TickOutput", "One tick's output (arrays are copies)")
@@ -121,9 +135,12 @@ control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc")
       .def(
           "tick",
           [](RigidPipeline& p, const py::object& q, const py::object& qd, const py::object& tau_applied,
-             const py::object& q_d, const py::object& qd_d, const py::object& qdd_d, const std::string& request) {
+             const py::object& q_d, const py::object& qd_d, const py::object& qdd_d, const std::string& request,
+             std::int64_t sequence, bool deadline_missed) {
             const int n = p.dof();
             RigidInput in;
+            in.sequence = sequence;
+            in.deadline_missed = deadline_missed;
             in.n = n;
             fill(in.q, q, "q", n);
             fill(in.qd, qd, "qd", n);
@@ -138,9 +155,11 @@ control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc")
           },
           py::arg("q"), py::arg("qd"), py::arg("tau_applied"), py::kw_only(), py::arg("q_d") = py::none(),
           py::arg("qd_d") = py::none(), py::arg("qdd_d") = py::none(), py::arg("request") = "none",
+          py::arg("sequence") = -1, py::arg("deadline_missed") = false,
           R"doc(One period. q, qd [rad, rad/s]; tau_applied: the torque that acted over the previous period [N m];
 q_d, qd_d, qdd_d: the desired sample (default: hold q, zero velocity and acceleration).
 request: "none", "resume" (leave STOPPED; refused while a residual is over threshold) or "reset" (leave FAULT).
+sequence: the drives' sample counter (-1: none); deadline_missed: the previous cycle overran (InputMonitorConfig).
 Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick would go to FAULT).)doc")
       .def("events", [](RigidPipeline& p) { return drain(p.events()); },
            "The events since the last call (oldest first), as dicts; drains the log.")
@@ -181,6 +200,8 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_readwrite("K_R", &ElasticPipelineConfig::K_R)
       .def_readwrite("gains", &ElasticPipelineConfig::gains)
       .def_readwrite("hold_gains", &ElasticPipelineConfig::hold_gains)
+      .def_readwrite("tau_rate_max", &ElasticPipelineConfig::tau_rate_max, "(n,) motor torque-rate limit [N m/s] (inf: none)")
+      .def_readwrite("input", &ElasticPipelineConfig::input)
       .def("validate", &ElasticPipelineConfig::validate, py::arg("model"));
 
   py::class_<ElasticTickResult>(m, "ElasticTickOutput", "One joint tick's output (arrays are copies)")
@@ -217,9 +238,11 @@ r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc")
           "tick",
           [](ElasticPipeline& p, const py::object& theta, const py::object& tau_J, const py::object& q_d,
              const py::object& qd_d, const py::object& qdd_d, const py::object& qddd_d, const py::object& theta_dot,
-             const std::string& request) {
+             const std::string& request, std::int64_t sequence, bool deadline_missed) {
             const int n = p.dof();
             ElasticInput in;
+            in.sequence = sequence;
+            in.deadline_missed = deadline_missed;
             in.n = n;
             fill(in.theta, theta, "theta", n);
             fill(in.tau_J, tau_J, "tau_J", n);
@@ -236,7 +259,7 @@ r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc")
           },
           py::arg("theta"), py::arg("tau_J"), py::kw_only(), py::arg("q_d"), py::arg("qd_d") = py::none(),
           py::arg("qdd_d") = py::none(), py::arg("qddd_d") = py::none(), py::arg("theta_dot") = py::none(),
-          py::arg("request") = "none",
+          py::arg("request") = "none", py::arg("sequence") = -1, py::arg("deadline_missed") = false,
           "One joint tick: motor positions theta [rad], joint torques tau_J [N m], the desired link sample q_d ... "
           "Returns an ElasticTickOutput (tau_cmd is the motor torque for the next joint period).")
       .def("events", [](ElasticPipeline& p) { return drain(p.events()); }, "The events since the last call; drains the log.")

@@ -15,6 +15,10 @@ enum class [[nodiscard]] Status {
   bad_time,      // a time step that is not finite and > 0
   not_started,   // an update before the first reset
   not_converged, // a bounded iteration stopped before its tolerance (e.g. the elastic gravity g_bar(theta))
+  stale_input,   // a sample whose sequence number did not advance: repeated (a dropped frame) or out of order
+  sample_gap,    // the sequence number jumped by more than the samples a tick may span
+  implausible_input,  // an encoder jump (faster than the joint can move) or a torque beyond the sensor's range
+  deadline_missed,    // the loop overran its period too many times in a row
 };
 
 // Human-readable name of a status, e.g. "wrong_size". Real-time safe (returns a literal).

@@ -5,7 +5,7 @@
 namespace safereflex {
 
 RigidController::RigidController(std::shared_ptr<const RobotModel> model)
-    : dyn_(std::move(model)), id_(dyn_.dof()), g_d_(dyn_.dof()), slope_max_(dyn_.dof()),
+    : dyn_(std::move(model)), id_(dyn_.dof()), slope_max_(dyn_.dof()),
       p_(dyn_.dof()),
       tau_B_(dyn_.dof()),
       work_(dyn_.dof()),
@@ -15,14 +15,13 @@ RigidController::RigidController(std::shared_ptr<const RobotModel> model)
 
 Status RigidController::pd_feedforward(ConstVec q, ConstVec qd, ConstVec q_d, ConstVec qd_d, ConstVec qdd_d,
                                        ConstVec K_P, ConstVec K_D, OutVec tau_prime) {
-  // M(q_d) qdd_d + C(q_d, qd_d) qd_d = RNEA(q_d, qd_d, qdd_d) - g(q_d)
-  if (Status s = dyn_.inverse_dynamics(q_d, qd_d, qdd_d, id_); s != Status::ok) return s;
-  if (Status s = dyn_.gravity(q_d, g_d_); s != Status::ok) return s;
+  // M(q_d) qdd_d + C(q_d, qd_d) qd_d: RNEA without gravity
+  if (Status s = dyn_.inverse_dynamics_without_gravity(q_d, qd_d, qdd_d, id_); s != Status::ok) return s;
   if (q.size() != id_.size() || qd.size() != id_.size() || K_P.size() != id_.size() || K_D.size() != id_.size() ||
       tau_prime.size() != id_.size())
     return Status::wrong_size;
-  // tau' = tau'_d + K_P (q_d - q) - K_D qd, with tau'_d = (RNEA - g(q_d)) + K_D qd_d
-  tau_prime = id_ - g_d_ + K_P.cwiseProduct(q_d - q) + K_D.cwiseProduct(qd_d - qd);
+  // tau' = tau'_d + K_P (q_d - q) - K_D qd, with tau'_d = M qdd_d + C qd_d + K_D qd_d
+  tau_prime = id_ + K_P.cwiseProduct(q_d - q) + K_D.cwiseProduct(qd_d - qd);
   return Status::ok;
 }
 
@@ -78,6 +77,16 @@ bool saturate(ConstVec tau_max, OutVec tau) {
   bool clamped = false;
   for (Eigen::Index i = 0; i < tau.size(); ++i) {
     const double t = std::clamp(tau[i], -tau_max[i], tau_max[i]);
+    clamped |= t != tau[i];
+    tau[i] = t;
+  }
+  return clamped;
+}
+
+bool limit_rate(ConstVec tau_prev, ConstVec max_step, OutVec tau) {
+  bool clamped = false;
+  for (Eigen::Index i = 0; i < tau.size(); ++i) {
+    const double t = std::clamp(tau[i], tau_prev[i] - max_step[i], tau_prev[i] + max_step[i]);
     clamped |= t != tau[i];
     tau[i] = t;
   }

@@ -1,6 +1,7 @@
 #include "safereflex/rt/elastic_pipeline.hpp"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -22,6 +23,7 @@ ElasticPipelineConfig ElasticPipelineConfig::defaults(const RobotModel& model, i
   c.K_R = Eigen::VectorXd::Constant(n, strategy == 3 ? 1.4 : strategy == 4 ? 0.05 : 0.0);
   c.gains = ElasticGains::defaults(model);
   c.hold_gains = ElasticGains::defaults(model, 20.0);
+  c.tau_rate_max = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
   return c;
 }
 
@@ -42,6 +44,11 @@ void ElasticPipelineConfig::validate(const RobotModel& model) const {
                                 std::to_string(kMaxReactionDelay));
   gains.check(model);
   hold_gains.check(model);
+  detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
+  input.validate();
+  if (input.max_sample_gap != 1)
+    throw std::invalid_argument("input.max_sample_gap = " + std::to_string(input.max_sample_gap) +
+                                ": expected 1 for elastic joints (the joint level differentiates over ticks)");
 }
 
 namespace {
@@ -59,6 +66,7 @@ ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, Elasti
       residual_(model_, config_.K_I, config_.differentiator_window),
       detector_(config_.detection, config_.K_I),
       supervisor_(config_.supervisor, config_.detection.r_low, config_.detection.r_norm_low),
+      monitor_(config_.input, *model_),
       controller_(model_),
       gravity_(model_, config_.gravity),
       gravity_d_(model_, config_.gravity),
@@ -66,8 +74,10 @@ ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, Elasti
       floating_(normal_.with_zero_stiffness()),
       hold_(ElasticTorqueGains::from(*model_, config_.hold_gains)) {
   for (Eigen::VectorXd* v : {&theta_prev_, &tau_J_prev_, &theta_dot_, &tau_J_dot_, &zero_, &tau_J_d_, &tau_J_d_dot_,
-                             &theta_d_, &theta_d_dot_, &q_bar_, &g_bar_, &tau_, &qd_link_, &theta_hold_, &r_acting_})
+                             &theta_d_, &theta_d_dot_, &q_bar_, &g_bar_, &tau_, &qd_link_, &theta_hold_, &r_acting_,
+                             &tau_prev_})
     v->setZero(n_);
+  rate_step_ = config_.tau_rate_max * clock_.joint_dt();
   r_delay_.setZero(n_, config_.reaction_delay_ticks + 1);
   state_delay_.assign(config_.reaction_delay_ticks + 1, OperationState::normal);
 }
@@ -144,7 +154,22 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
   Detection d = detection_;
   if (in.request != Request::none) pending_ = in.request;  // a request waits for the next high-level tick
   const bool restart = !started_ || (state() == OperationState::fault && pending_ == Request::reset);
-  derivatives(in);
+  if (restart) monitor_.restart();
+  const Status timing = monitor_.timing(in.deadline_missed);  // counted on every tick
+  Status plausible = Status::ok;  // a stale, jumped or out-of-range sample is not used at all
+  // the velocity that explains a step: measured, or the last differentiated one
+  const double* velocity = in.has_theta_dot ? in.theta_dot : theta_dot_.data();
+  if (s == Status::ok)
+    plausible = monitor_.check(in.sequence, in.theta, velocity, in.tau_J, clock_.joint_dt(),
+                               clock_.joint_ticks() - last_accepted_tick_);
+  if (s == Status::ok && plausible == Status::ok) {
+    monitor_.accept(in.sequence, in.theta, velocity);
+    last_accepted_tick_ = clock_.joint_ticks();
+  }
+  if (plausible == Status::ok) derivatives(in);
+  else theta_dot_fresh_ = false;
+  if (s == Status::ok) s = plausible;
+  if (s == Status::ok) s = timing;
   if (s == Status::ok) {
     if (restart || clock_.high_level_due()) {
       s = high_level(in, restart, d);
@@ -173,6 +198,10 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
     if (c != Status::ok) state = supervisor_.step(out.tick, c, d, 0.0, Request::none), s = c;
   }
   if (state == OperationState::fault) safe_command(in, out);
+  // the torque-rate limit around the previous command
+  if (has_previous_command_) out.saturated |= limit_rate(tau_prev_, rate_step_, tau_);
+  tau_prev_ = tau_;
+  has_previous_command_ = true;
   previous_state_ = state == OperationState::fault ? state : acting;
   // report
   out.status = s;

@@ -1,6 +1,7 @@
 #include "safereflex/rt/rigid_pipeline.hpp"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -33,6 +34,7 @@ RigidPipelineConfig RigidPipelineConfig::defaults(const RobotModel& model) {
   c.K_P_hold = c.K_P;
   c.K_D_hold = c.K_D;
   c.D_fault = c.K_D;
+  c.tau_rate_max = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
   return c;
 }
 
@@ -57,6 +59,8 @@ void RigidPipelineConfig::validate(const RobotModel& model) const {
   detail::check_vector("K_P_hold", K_P_hold, n, Bound::nonnegative, "[N m/rad]");
   detail::check_vector("K_D_hold", K_D_hold, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_vector("D_fault", D_fault, n, Bound::nonnegative, "[N m s/rad]");
+  detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
+  input.validate();
 }
 
 namespace {
@@ -74,8 +78,10 @@ RigidPipeline::RigidPipeline(std::shared_ptr<const RobotModel> model, RigidPipel
       energy_(model_, config_.k_D, TorqueMode::held),
       detector_(config_.detection, config_.K_I),
       supervisor_(config_.supervisor, config_.detection.r_low, config_.detection.r_norm_low),
+      monitor_(config_.input, *model_),
       controller_(model_) {
   for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_, &zero_}) v->setZero(n_);
+  rate_step_ = config_.tau_rate_max * config_.dt;
 }
 
 // ---- the tick --------------------------------------------------------------------------------
@@ -97,8 +103,9 @@ Status RigidPipeline::start_observers(Map q, Map qd, Map tau) noexcept {
 }
 
 Status RigidPipeline::observe(Map q, Map qd, Map tau, Map qdd_d, Detection& d) noexcept {
-  // h spans any bad samples skipped since the last good one
-  const double h = static_cast<double>(tick_ - last_good_tick_) * config_.dt;
+  // h spans any bad samples skipped since the last good one: by sequence number when given
+  const std::int64_t steps = monitor_.advance() > 0 ? monitor_.advance() : tick_ - last_good_tick_;
+  const double h = static_cast<double>(steps) * config_.dt;
   if (Status s = residual_.update(h, q, qd, tau); s != Status::ok) return s;
   if (Status s = energy_.update(h, q, qd, tau, residual_.terms()); s != Status::ok) return s;
   return detector_.update(h, residual_.r(), qd, qdd_d, tau, d);
@@ -108,11 +115,16 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
   out.tick = tick_;
   out.saturated = false;
   Detection d;
+  const bool restart = !started_ || (state() == OperationState::fault && in.request == Request::reset);
+  if (restart) monitor_.restart();
   Status s = check(in);
+  const Status timing = monitor_.timing(in.deadline_missed);  // counted on every tick
+  if (s == Status::ok) s = timing;
+  if (s == Status::ok) s = monitor_.check(in.sequence, in.q, in.qd, nullptr, config_.dt, tick_ - last_good_tick_);
   if (s == Status::ok) {
     const Map q(in.q, n_), qd(in.qd, n_), tau(in.tau_applied, n_), qdd_d(in.qdd_d, n_);
-    const bool restart = !started_ || (state() == OperationState::fault && in.request == Request::reset);
     s = restart ? start_observers(q, qd, tau) : observe(q, qd, tau, qdd_d, d);
+    if (s == Status::ok) monitor_.accept(in.sequence, in.q, in.qd);
   }
   const double qd_abs_max = s == Status::ok ? Map(in.qd, n_).cwiseAbs().maxCoeff() : 0.0;
   const OperationState state = supervisor_.step(tick_, s, d, qd_abs_max, in.request);
@@ -127,6 +139,9 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
     if (c != Status::ok) acting = supervisor_.step(tick_, c, d, 0.0, Request::none), s = c;
   }
   if (acting == OperationState::fault) safe_command(in, out);
+  // the torque-rate limit around what the drives executed last (when that is known)
+  if (in.n == n_ && Map(in.tau_applied, n_).allFinite())
+    out.saturated |= limit_rate(Map(in.tau_applied, n_), rate_step_, tau_);
   previous_state_ = acting;
   // report
   out.status = s;

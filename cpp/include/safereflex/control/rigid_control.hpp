@@ -67,7 +67,7 @@ class RigidController {
 
  private:
   Dynamics dyn_;
-  Eigen::VectorXd id_, g_d_, slope_max_, p_, tau_B_, work_;
+  Eigen::VectorXd id_, slope_max_, p_, tau_B_, work_;
   Eigen::MatrixXd M_, M_inv_;
   Eigen::LLT<Eigen::MatrixXd> llt_;
 };
@@ -81,5 +81,9 @@ void dissipation_torque(ConstVec qd, ConstVec g, ConstVec tau_max, ConstVec eps,
 void hold_torque(ConstVec q, ConstVec qd, ConstVec q_hold, ConstVec K_P, ConstVec K_D, OutVec tau_prime);
 // Clamp each tau_i to [-tau_max,i, tau_max,i] (+inf: no limit); returns true if any was clamped.
 bool saturate(ConstVec tau_max, OutVec tau);
+// Torque-rate limit: clamp each tau_i to [tau_prev,i - max_step,i, tau_prev,i + max_step,i]
+// (max_step = rate limit * period; +inf: no limit); returns true if any was clamped. With
+// tau_prev within the torque limits, a saturated tau stays within them.
+bool limit_rate(ConstVec tau_prev, ConstVec max_step, OutVec tau);
 
 }  // namespace safereflex

@@ -20,7 +20,8 @@
 //   FAULT: motor torque g_bar(last finite theta) - K_D theta_dot (only with a velocity from this
 //          tick's data), brake requested.
 //   Strategy 0 never holds, so it never requests the brake outside FAULT.
-// Every command is clamped to +-tau_max.
+// Every command is clamped to +-tau_max and rate-limited to tau_rate_max around the previous
+// command (not on the first tick: there is none).
 //
 // Communication delay (the paper saw 4-6 ms): on the DLR-III the joint controllers are local
 // and fast while the high level talks to them over a bus. reaction_delay_ticks delays what the
@@ -30,7 +31,10 @@
 // Contract of tick(): plain structs in and out, no allocation, no exception, no lock, bounded
 // work (per joint tick: one feedforward (3 RNEA), at most max_iterations gravity passes for
 // g_bar; per high-level tick one observer pass), bitwise-deterministic. Time is integer joint
-// ticks (rt/tick_clock.hpp). Wrong sizes or NaN/Inf put the supervisor in FAULT in the same tick.
+// ticks (rt/tick_clock.hpp). Wrong sizes or NaN/Inf, and the implausible inputs of
+// supervisor/input_monitor.hpp (repeated sequence number, a lost sample: max_sample_gap must be
+// 1 here, since the joint level differentiates over ticks; an encoder jump; tau_J beyond the
+// sensor range; overruns in a row), put the supervisor in FAULT in the same tick.
 #pragma once
 
 #include <Eigen/Core>
@@ -45,6 +49,7 @@
 #include "safereflex/observers/elastic_residual.hpp"
 #include "safereflex/rt/rigid_pipeline.hpp"  // kMaxDof, Request
 #include "safereflex/rt/tick_clock.hpp"
+#include "safereflex/supervisor/input_monitor.hpp"
 #include "safereflex/supervisor/supervisor.hpp"
 
 namespace safereflex {
@@ -63,6 +68,8 @@ struct ElasticInput {
   double qdd_d[kMaxDof] = {};         //   acceleration [rad/s^2],
   double qddd_d[kMaxDof] = {};        //   jerk [rad/s^3] (0 if unknown)
   Request request = Request::none;    // resume (leave STOPPED) or reset (leave FAULT)
+  std::int64_t sequence = -1;         // the drives' sample counter (-1: none; see input_monitor.hpp)
+  bool deadline_missed = false;       // the previous cycle overran its period (PeriodicRunner)
 };
 
 struct ElasticOutput {
@@ -100,6 +107,8 @@ struct ElasticPipelineConfig {
   ElasticGains gains;                 // NORMAL tracking and strategy 4
   ElasticGains hold_gains;            // strategy 1 and STOPPED: high-gain position hold
   ElasticGravityOptions gravity;
+  Eigen::VectorXd tau_rate_max;       // motor torque-rate limit [N m/s] (+inf: none)
+  InputMonitorConfig input;           // plausibility and timing checks (max_sample_gap must be 1)
 
   // K_I = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, strategy as given with
   // the paper's K_R (1.4 for strategy 3, 0.05 for 4, else 0), ElasticGains::defaults, hold gains
@@ -135,6 +144,7 @@ class ElasticPipeline {
   ElasticResidual residual_;
   CollisionDetector detector_;
   Supervisor supervisor_;
+  InputMonitor monitor_;
   ElasticController controller_;
   ElasticGravity gravity_, gravity_d_;  // g_bar(theta) for reactions, g_bar(theta_d) for a motor reference
   ElasticTorqueGains normal_, floating_, hold_;
@@ -143,7 +153,9 @@ class ElasticPipeline {
   std::int64_t theta_tick_ = -1, tau_J_tick_ = -1;  // joint tick of the last finite theta, tau_J
   bool theta_dot_fresh_ = false;                     // theta_dot_ comes from this tick's data
   Eigen::VectorXd tau_J_d_, tau_J_d_dot_, theta_d_, theta_d_dot_, q_bar_, g_bar_, tau_, qd_link_;
-  Eigen::VectorXd theta_hold_, r_acting_;
+  Eigen::VectorXd theta_hold_, r_acting_, tau_prev_, rate_step_;
+  bool has_previous_command_ = false;
+  std::int64_t last_accepted_tick_ = -1;
   Eigen::MatrixXd r_delay_;                      // ring of the high level's r_EJ, one column per joint tick
   std::vector<OperationState> state_delay_;      // ring of the high level's state
   int delay_head_ = 0;

@@ -10,15 +10,18 @@
 //   DISSIPATION  g + braking within the torque bounds (Sect. III-D)          no
 //   STOPPED      g + hold at the position where motion stopped               yes
 //   FAULT        g(last good q) - D_fault qd (qd if finite)                  yes
-// and every command is clamped to +-tau_max.
+// and every command is clamped to +-tau_max and rate-limited to tau_rate_max around
+// tau_applied (the torque the drives executed last).
 //
 // Contract of tick(): plain structs in and out (no pointers, no ownership), no allocation, no
 // exception, no lock, a bounded amount of work (one observer pass; then one RNEA and one gravity
 // pass in NORMAL, one CRBA and an N x N Cholesky in DISSIPATION; O(N) logic), and bitwise-deterministic: the output depends only on the configuration and the
 // sequence of inputs. Time is the integer tick count times dt; nothing reads a clock.
 // The first tick starts the observers at its measurement (r = 0). Inputs of the wrong size or
-// with NaN/Inf put the supervisor in FAULT in the same tick, with the safe command above; the
-// observers skip the bad sample and carry on over the longer interval at the next good one.
+// with NaN/Inf, and the implausible ones of supervisor/input_monitor.hpp (a repeated sequence
+// number, too many lost samples, an encoder jump, too many overruns in a row) put the supervisor
+// in FAULT in the same tick, with the safe command above; the observers skip the bad sample and
+// carry on over the longer interval at the next good one (by sequence number when given).
 //
 // tau_applied is the torque that acted over the previous period: the last command as the drives
 // executed it (the observers treat it as held over the period, TorqueMode::held).
@@ -31,6 +34,7 @@
 #include "safereflex/control/rigid_control.hpp"
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
+#include "safereflex/supervisor/input_monitor.hpp"
 #include "safereflex/supervisor/supervisor.hpp"
 
 namespace safereflex {
@@ -46,6 +50,8 @@ struct RigidInput {
   double qd_d[kMaxDof] = {};         //   velocity [rad/s],
   double qdd_d[kMaxDof] = {};        //   acceleration [rad/s^2]
   Request request = Request::none;   // resume (leave STOPPED) or reset (leave FAULT)
+  std::int64_t sequence = -1;        // the drives' sample counter (-1: none; see input_monitor.hpp)
+  bool deadline_missed = false;      // the previous cycle overran its period (PeriodicRunner)
 };
 
 struct RigidOutput {
@@ -55,7 +61,7 @@ struct RigidOutput {
   bool collision = false;            // the collision flag
   bool over = false;                 // a residual over threshold at this tick
   bool brake = false;                // brake request (STOPPED, FAULT)
-  bool saturated = false;            // the command was clamped to tau_max
+  bool saturated = false;            // the command was clamped to tau_max or rate-limited
   int joint = -1;                    // joint most over threshold, or -1
   int isolated_link = -1;            // (15) colliding link of the episode, or -1
   double peak = 0.0;                 // peak |r_j| of the episode [N m]
@@ -78,9 +84,12 @@ struct RigidPipelineConfig {
   Eigen::VectorXd eps_dissipation;   // linear zone of the braking law [rad/s]
   Eigen::VectorXd K_P_hold, K_D_hold;  // hold in STOPPED [N m/rad], [N m s/rad]
   Eigen::VectorXd D_fault;           // damping in FAULT [N m s/rad]
+  Eigen::VectorXd tau_rate_max;      // torque-rate limit [N m/s] (+inf: none)
+  InputMonitorConfig input;          // plausibility and timing checks of each tick
 
   // Defaults: dt 1 ms, K_I = k_D = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest
-  // threshold, qd_stop 0.01 rad/s, K_R = 1, braking at tau_max with eps 0.05 rad/s, PD gains
+  // threshold, qd_stop 0.01 rad/s, K_R = 1, braking at tau_max with eps 0.05 rad/s, no
+  // torque-rate limit, the InputMonitorConfig defaults, PD gains
   // from the joint inertia at the middle of the limits (omega 30 rad/s, critically damped; hold
   // the same). The PD gains are a starting point only: at mid-range (the lwr3 stretched upward)
   // joint 1 sees almost no inertia, so a bent arm gets a soft base joint; set K_P and K_D for
@@ -120,8 +129,9 @@ class RigidPipeline {
   EnergySignal energy_;
   CollisionDetector detector_;
   Supervisor supervisor_;
+  InputMonitor monitor_;
   RigidController controller_;
-  Eigen::VectorXd tau_, tau_prime_, g_safe_, q_hold_, zero_;
+  Eigen::VectorXd tau_, tau_prime_, g_safe_, q_hold_, zero_, rate_step_;
   Detection last_detection_;
   std::int64_t tick_ = 0, last_good_tick_ = -1;
   bool started_ = false;
