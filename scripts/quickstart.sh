@@ -40,7 +40,7 @@ setup_venv() {
     python3 -m venv .venv
   fi
   local want=("scikit-build-core>=0.8" "pybind11>=2.10" "numpy>=1.21" "cmake>=3.18" ninja "matplotlib>=3.5")
-  [ "$job" = test ] && want+=("pytest>=7" "pin>=2.7" "mujoco>=3.14")
+  [ "$job" = test ] && want+=("pytest>=7" "pin>=2.7" "mujoco>=3.14" "rosbags>=0.11")
   step "Python packages: ${want[*]}"
   .venv/bin/python -m pip install -q --disable-pip-version-check "${want[@]}"
   step "building and installing safereflex into .venv"
@@ -68,6 +68,10 @@ run_tests() {
   cmake -S tests/packaging/consumer -B build/consumer -G Ninja -DCMAKE_PREFIX_PATH="$prefix" >/dev/null
   cmake --build build/consumer
   build/consumer/consumer "$prefix/share/safereflex/models"
+  step "examples/embed_in_controller.cpp against the install tree: the pipeline against the simulator in real time"
+  cmake -S examples -B build/embed -G Ninja -DCMAKE_PREFIX_PATH="$prefix" >/dev/null
+  cmake --build build/embed
+  build/embed/embed_in_controller "$prefix/share/safereflex/models" 3 1000 1.0
   step "Python tests"
   .venv/bin/python -m pytest -q tests/python
 }

@@ -5,6 +5,11 @@
     safereflex demo                  the built-in DLR-III-like arm: model and dynamics summary
     safereflex model URDF --base B --tip T [--drive FILE]
                                      validate a robot description and print its chain
+    safereflex simulate CONFIG       a simulation described by a TOML file
+    safereflex replay LOG            the residual, sigma and detected events of a recorded log
+    safereflex tune CONFIG           Monte Carlo threshold tuning
+    safereflex bench [--python]      binding call costs, batch residual throughput vs NumPy + Pinocchio
+                                     (C++: bash benches/run.sh)
 
 Exit codes: 0 ok, 2 bad input, 1 internal error.
 """
@@ -100,16 +105,54 @@ def build_parser():
     m.add_argument("--tip", required=True, help="tip link of the chain")
     m.add_argument("--drive", default=None, help="drive-parameter TOML (optional)")
     m.set_defaults(func=cmd_model)
+    for name, help_text in _PLUGGED.items():
+        _plug(sub, name, help_text)
     return p
 
 
+# Subcommands that live in their own module safereflex.<name>, each with
+# add_arguments(parser) and run(args) -> exit code; a module not present yet is not offered.
+_PLUGGED = {
+    "simulate": "run a simulation described by a TOML configuration",
+    "replay": "replay a recorded joint log: residual, sigma, detected events, floor report",
+    "tune": "Monte Carlo threshold tuning: false alarms against detection delay",
+    "bench": "loop-latency and throughput benchmarks",
+}
+
+
+def _plug(sub, name, help_text):
+    import importlib
+
+    try:
+        module = importlib.import_module(f".{name}", __package__)
+    except ModuleNotFoundError as e:
+        if e.name == f"{__package__}.{name}":
+            return
+        raise
+    doc = (module.__doc__ or help_text).strip()
+    parser = sub.add_parser(name, help=help_text, description=doc,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+    module.add_arguments(parser)
+    parser.set_defaults(func=module.run)
+
+
 def main(argv=None):
+    """Exit codes: 0 ok, 2 bad input (argparse errors too), 1 internal error."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as e:
         print(f"safereflex: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("safereflex: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # noqa: BLE001 - the contract is exit code 1 with the cause printed
+        import traceback
+
+        traceback.print_exc()
+        print(f"safereflex: internal error: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

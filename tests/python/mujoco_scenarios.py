@@ -1,8 +1,9 @@
 """MuJoCo as an independent plant for the momentum residual (tests/python/test_mujoco_residual.py).
 
-MuJoCo reads the same URDF as safereflex. The arm is tracked by a PD + gravity controller
-evaluated every 1 ms and held over the period (qfrc_applied). MuJoCo steps it with its RK4
-integrator at a finer step (DT / substeps). Recorded:
+MuJoCo reads the same URDF as safereflex: the model, M(q) / bias and the quintic reference are
+safereflex.mujoco_plant's (the package's MuJoCo plant, docs/mujoco.md). The arm is tracked by a
+PD + gravity controller evaluated every 1 ms and held over the period (qfrc_applied). MuJoCo
+steps it with its RK4 integrator at a finer step (DT / substeps). Recorded:
 
 - at the 1 ms samples: q, qd, and the torque command tau held over [t_k, t_k+1)
 - on every fine step i: the external joint torque tau_K that MuJoCo applied, at the start of
@@ -21,67 +22,7 @@ import mujoco
 import numpy as np
 
 import safereflex
-
-DT = 1e-3  # control and sample period [s]
-
-
-def _zero(obj, attr):
-    # scalars in MuJoCo 3.x specs, 3-vectors (polynomial coefficients) in 4.x
-    value = getattr(obj, attr)
-    setattr(obj, attr, np.zeros_like(value) if np.ndim(value) else 0.0)
-
-
-def mujoco_model(urdf, edit=None):
-    """The URDF as a MuJoCo model of the same rigid chain as safereflex's.
-
-    MuJoCo's URDF import keeps the <inertial> elements (full tensors are diagonalised into a
-    principal frame: exact to rounding from MuJoCo 3.14 on, only to ~1e-7 relative before,
-    measured on the Panda with 3.13), discards visuals, and fuses bodies on fixed joints
-    into their parent (fusestatic). Changed here: inertia never from geoms (geoms added for
-    contact must not add mass), no inertia balancing; on every joint no limit, damping
-    (the Panda URDF carries damping 0.003, which safereflex ignores), friction loss,
-    armature or spring. Gravity stays MuJoCo's default (0, 0, -9.81), the same as ours.
-    edit(spec): optional hook to add geoms or change options before compiling.
-    """
-    spec = mujoco.MjSpec.from_file(str(urdf))
-    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
-    spec.compiler.balanceinertia = False
-    for joint in spec.joints:
-        joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-        for attr in ("damping", "stiffness"):
-            _zero(joint, attr)
-        joint.frictionloss = 0.0
-        joint.armature = 0.0
-    if edit is not None:
-        edit(spec)
-    model = spec.compile()
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    return model
-
-
-def mass_matrix_and_bias(m, d, q, qd):
-    """MuJoCo's M(q) (mj_fullM) and qfrc_bias = C(q, qd) qd + g(q)."""
-    d.qpos[:] = q
-    d.qvel[:] = qd
-    mujoco.mj_forward(m, d)
-    M = np.zeros((m.nv, m.nv))
-    mujoco.mj_fullM(m, d, M)
-    return M, d.qfrc_bias.copy()
-
-
-def quintic(q0, q1, t0, duration):
-    """Rest-to-rest quintic reference from q0 (before t0) to q1 (after t0 + duration)."""
-    q0, dq = np.asarray(q0, float), np.asarray(q1, float) - np.asarray(q0, float)
-
-    def ref(t):
-        s = (t - t0) / duration
-        if s <= 0.0 or s >= 1.0:
-            return q0 + (s >= 1.0) * dq, 0.0 * dq, 0.0 * dq
-        p = 10 * s**3 - 15 * s**4 + 6 * s**5
-        v = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
-        a = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
-        return q0 + p * dq, v * dq, a * dq
-    return ref
+from safereflex.mujoco_plant import DT  # control and sample period [s]
 
 
 def pd_tracking(model, ref, omega=50.0, zeta=0.7):

@@ -1,6 +1,6 @@
 """The momentum residual (13) against an independent physics engine, MuJoCo.
 
-MuJoCo loads the same URDF (mujoco_scenarios.mujoco_model) and is checked to be the same
+MuJoCo loads the same URDF (safereflex.mujoco_plant.mujoco_model) and is checked to be the same
 robot first: M(q) and C qd + g agree with safereflex to ~1e-15. Then it simulates the arm
 under a PD + gravity controller (1 ms, held) while something pushes it: a smooth force pulse
 on one link (lwr3 and Panda), or a soft obstacle that the lwr3 forearm runs into (MuJoCo's
@@ -26,9 +26,9 @@ import mujoco  # noqa: E402
 
 import safereflex  # noqa: E402
 from conftest import rel_err, robot_source  # noqa: E402
-from mujoco_scenarios import (  # noqa: E402
-    PointForce, figures, mass_matrix_and_bias, mujoco_model, pd_tracking, quintic,
-    raised_cosine, simulate)
+from mujoco_scenarios import PointForce, figures, pd_tracking, raised_cosine, simulate  # noqa: E402
+from safereflex.mujoco_plant import (  # noqa: E402
+    SoftContact, add_geom, mass_matrix_and_bias, mujoco_model, quintic)
 
 GAINS = (25.0, 100.0)
 ERR_MAX = 1e-2        # max |r - r_ideal| / peak
@@ -45,27 +45,17 @@ PANDA_FIN = PANDA_IN + np.array([0.5, 0.4, -0.3, 0.5, 0.4, -0.4, 0.3])
 def add_soft_ball(spec):
     """A sphere on the lwr3 forearm (link 4) and a soft ball fixed in the world in its path.
 
-    Only these two geoms exist, and only arm-geom/world-geom pairs collide (contype 1 /
-    conaffinity 1 on one side each), so every contact force acts on link 4. The ball sits on
-    the approach path so that, at the goal posture, the forearm sphere would overlap it by 3 cm.
-    Soft: solref (time constant 50 ms, damping ratio 1), solimp impedance ramping from 1e-4 at
-    first touch to 0.95 at 5 cm (the force starts from ~0 and stiffens), friction 0.5.
+    Only these two geoms exist, and only arm-geom/world-geom pairs collide (add_geom's roles:
+    contype 1 / conaffinity 1 on one side each), so every contact force acts on link 4. The
+    ball sits on the approach path so that, at the goal posture, the forearm sphere would
+    overlap it by 3 cm. Soft (SoftContact's defaults): solref (time constant 50 ms, damping
+    ratio 1), solimp impedance ramping from 1e-4 at first touch to 0.95 at 5 cm (the force
+    starts from ~0 and stiffens), friction 0.5.
     """
-    geoms = (
-        (spec.body("lwr3_link_4"), 0.05, [0.0, 0.0, 0.1], 1, 0),
-        (spec.worldbody, 0.04, [-0.1431, -0.419, 0.4657], 0, 1),
-    )
-    for body, radius, pos, contype, conaffinity in geoms:
-        g = body.add_geom()
-        g.type = mujoco.mjtGeom.mjGEOM_SPHERE
-        g.size = [radius, 0.0, 0.0]
-        g.pos = pos
-        g.contype, g.conaffinity = contype, conaffinity
-        g.condim = 3
-        g.friction = [0.5, 0.005, 0.0001]
-        g.solref = [0.05, 1.0]
-        g.solimp = [0.0001, 0.95, 0.05, 0.5, 2.0]
-        g.margin = 0.0
+    soft = SoftContact()
+    assert soft.solref == (0.05, 1.0) and soft.solimp == (0.0001, 0.95, 0.05, 0.5, 2.0)  # as documented
+    add_geom(spec.body("lwr3_link_4"), "sphere", 0.05, [0.0, 0.0, 0.1], "arm", soft)
+    add_geom(spec.worldbody, "sphere", 0.04, [-0.1431, -0.419, 0.4657], "obstacle", soft)
     spec.option.tolerance = 1e-12  # solve the contact forces to round-off
 
 

@@ -1,0 +1,7 @@
+"""`python -m safereflex ...` is the `safereflex` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

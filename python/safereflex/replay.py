@@ -1,0 +1,464 @@
+"""Replay a recorded joint log: the momentum residual r (13) (or r_EJ (22) for elastic joints), the
+energy signal sigma (11), the collisions the paper's detector finds in it (isolation by (15)),
+and a per-joint residual-floor report. See docs/replay.md.
+
+  safereflex replay run.csv --robot lwr3
+  safereflex replay ../shared/data/panda-exciting-trajectory --urdf tests/data/robots/panda.urdf \\
+      --base panda_link0 --tip panda_link8 [--friction tests/data/robots/panda_friction.drive.toml]
+
+LOG is a CSV (header t, q_1..q_n, qd_1..qd_n, tau_1..tau_n; or theta_j, tau_J_j for elastic
+joints), an NPZ, a ROS 1 / ROS 2 bag or MCAP with sensor_msgs/JointState (needs
+pip install 'safereflex[rosbags]'), or the Panda text folder. Written into --out: traces.npz and
+traces.csv (t, r_j, sigma, collision), events.csv, summary.json and residual.png; the floor
+table and the events are printed, and the output folder last.
+
+From Python:
+    from safereflex import logs, replay
+    result = replay.replay(logs.load_log("run.csv"), model, thresholds="10%")
+    result.detections.events          # [Event(t_start, joint, isolated_link, peak, ...)]
+    replay.detect(t, r, thresholds)   # the detector alone, on any residual (N, n)
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from . import logs as _logs
+from . import models as _models
+
+DEFAULT_THRESHOLDS = "10%"  # the paper's experiments: 10 % of tau_max per joint
+
+
+# ---- the detector ------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class Event:
+    """One collision episode: the flag up from sample `start` to `end` (None: still up at the end).
+
+    joint: the joint with the largest |r_j| / threshold_j at the rise (0-based). isolated_link:
+    the paper's rule (15), the highest joint over threshold at any sample of the episode
+    (0-based: the body moved by that joint). peak: the largest |r_j| over the episode [N m], on
+    peak_joint at t_peak."""
+
+    start: int
+    end: int | None
+    t_start: float
+    t_end: float | None
+    joint: int
+    isolated_link: int
+    peak: float
+    peak_joint: int
+    t_peak: float
+
+    def as_dict(self, names=None) -> dict:
+        """JSON form, joints numbered from 1 as in the paper (and their names when given)."""
+        name = (lambda j: None) if names is None else (lambda j: names[j])
+        return {"t_start_s": self.t_start, "t_end_s": self.t_end, "duration_s": None if self.t_end is None
+                else self.t_end - self.t_start, "joint": self.joint + 1, "joint_name": name(self.joint),
+                "isolated_link": self.isolated_link + 1, "isolated_joint_name": name(self.isolated_link),
+                "peak_Nm": self.peak, "peak_joint": self.peak_joint + 1, "t_peak_s": self.t_peak}
+
+
+@dataclasses.dataclass
+class Detections:
+    """The detector over a whole residual: per sample flags (N,) and the episodes."""
+
+    thresholds: np.ndarray
+    over: np.ndarray
+    collision: np.ndarray
+    events: list
+
+
+def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 0.5) -> Detections:
+    """The collision detector of detection/collision_detector.hpp with static thresholds, over a log.
+
+    t (N,) [s]; r (N, n) [N m]; thresholds: scalar or (n,) [N m], > 0. A sample is over when some
+    |r_j| > threshold_j; the flag rises after min_samples over samples in a row and drops when
+    every |r_j| < release_fraction threshold_j. Same rule as the C++ detector (its dynamic
+    threshold part and norm test are not used here)."""
+    t = np.asarray(t, float)
+    r = np.atleast_2d(np.asarray(r, float))
+    N, n = r.shape
+    if len(t) != N:
+        raise ValueError(f"detect: t has {len(t)} samples, r has {N}")
+    th = np.broadcast_to(np.asarray(thresholds, float), (n,)).copy()
+    if not np.all(np.isfinite(th) & (th > 0)):
+        raise ValueError(f"thresholds: expected finite values > 0 [N m], got {th}")
+    if int(min_samples) != min_samples or min_samples < 1:
+        raise ValueError(f"min_samples: expected an integer >= 1, got {min_samples}")
+    if not 0.0 < release_fraction <= 1.0:
+        raise ValueError(f"release_fraction: expected a value in (0, 1], got {release_fraction}")
+    a = np.abs(r)
+    over_j = a > th
+    over = over_j.any(axis=1)
+    released = (a < release_fraction * th).all(axis=1)
+    idx = np.arange(N)
+    run = idx - np.maximum.accumulate(np.where(over, -1, idx))  # over samples in a row, ending at k
+    # highest joint over threshold at each sample, -1 when none
+    highest = np.where(over, n - 1 - np.argmax(over_j[:, ::-1], axis=1), -1)
+    collision = np.zeros(N, bool)
+    events = []
+    k = 0
+    while k < N:
+        rise = np.nonzero(run[k:] >= min_samples)[0]
+        if not rise.size:
+            break
+        s = k + int(rise[0])
+        drop = np.nonzero(released[s + 1:])[0]
+        e = s + 1 + int(drop[0]) if drop.size else None
+        stop = N if e is None else e
+        collision[s:stop] = True
+        seg = a[s:stop]
+        kp, jp = np.unravel_index(int(np.argmax(seg)), seg.shape)
+        events.append(Event(start=s, end=e, t_start=float(t[s]), t_end=None if e is None else float(t[e]),
+                            joint=int(np.argmax(a[s] / th)), isolated_link=int(highest[s:stop].max()),
+                            peak=float(seg[kp, jp]), peak_joint=int(jp), t_peak=float(t[s + kp])))
+        if e is None:
+            break
+        k = e
+    return Detections(thresholds=th, over=over, collision=collision, events=events)
+
+
+def parse_thresholds(spec, model) -> np.ndarray:
+    """Thresholds (n,) [N m] from "10%" (of tau_max), "5" (every joint) or "20,20,8,8,3,3,3"."""
+    n = model.dof
+    text = str(spec).strip()
+    if text.endswith("%"):
+        frac = _number(text[:-1], "thresholds") / 100.0
+        if not frac > 0:
+            raise ValueError(f"thresholds: expected a fraction of tau_max > 0 %, got {spec!r}")
+        tau_max = np.asarray(model.tau_max, float)
+        if not np.all(np.isfinite(tau_max)):
+            bad = [model.joint_names[j] for j in range(n) if not math.isfinite(tau_max[j])]
+            raise ValueError(f"thresholds {spec!r}: joint(s) {bad} of model '{model.name}' have no torque limit "
+                             f"(URDF <limit effort>); give the thresholds in N m (--thresholds 5 or a list)")
+        return frac * tau_max
+    return _per_joint(text, n, "thresholds", "[N m]")
+
+
+def _number(text, what):
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"{what}: {text!r} is not a number") from None
+
+
+def _per_joint(text, n, what, unit):
+    vals = np.array([_number(x, what) for x in str(text).split(",") if x.strip()], float)
+    if vals.size == 1:
+        vals = np.full(n, vals[0])
+    if vals.size != n:
+        raise ValueError(f"{what}: expected one value or {n} (one per joint), got {vals.size}: {text!r}")
+    if not np.all(np.isfinite(vals) & (vals > 0)):
+        raise ValueError(f"{what}: expected finite values > 0 {unit}, got {text!r}")
+    return vals
+
+
+# ---- residuals ---------------------------------------------------------------------------------
+
+def match_joints(log, model):
+    """The log with its columns in the model's joint order (by name when the log has names)."""
+    if log.names is not None and log.names != list(model.joint_names):
+        if set(model.joint_names) <= set(log.names):
+            return log.select(list(model.joint_names))
+        if log.dof == model.dof:
+            warnings.warn(f"{log.source}: joint names {log.names} differ from model '{model.name}''s "
+                          f"{list(model.joint_names)}; using the log's column order", _logs.LogWarning, stacklevel=2)
+            return log
+        raise ValueError(f"{log.source}: the log's joints {log.names} do not include model '{model.name}''s "
+                         f"{list(model.joint_names)}")
+    if log.dof != model.dof:
+        raise ValueError(f"{log.source}: the log has {log.dof} joints, model '{model.name}' has {model.dof} "
+                         f"({', '.join(model.joint_names)})")
+    return log
+
+
+def residual_kind(log, kind="auto"):
+    """'rigid' (q, qd, tau) or 'elastic' (theta, tau_J); auto: rigid when the log has q, qd, tau."""
+    if kind not in ("auto", "rigid", "elastic"):
+        raise ValueError(f"residual: expected auto, rigid or elastic, got {kind!r}")
+    if kind == "auto":
+        kind = "rigid" if log.has_rigid else "elastic"
+    need = _logs.RIGID if kind == "rigid" else _logs.ELASTIC
+    missing = [k for k in need if getattr(log, k) is None]
+    if missing:
+        raise ValueError(f"{log.source}: the {kind} residual needs {', '.join(need)}; the log lacks "
+                         f"{', '.join(missing)} (it has {', '.join(log.channels)})")
+    return kind
+
+
+def residuals(log, model, *, kind="auto", K_I=25.0, k_D=25.0, torque="sampled"):
+    """(kind, r (N, n) [N m], sigma (N,) [W]) of a log whose columns are in the model's order.
+
+    rigid: r = momentum_residual(q, qd, tau), sigma = energy_signal(q, qd, tau) over the stamps.
+    elastic: r = elastic_residual(theta, tau_J[, theta_dot]) (r_EJ, one sample of lag), and sigma
+    on the link side, q = theta - K^-1 tau_J with qd from its derivative and
+    tau = tau_J + D K^-1 tau_J_dot (the torque (20) puts on the links)."""
+    kind = residual_kind(log, kind)
+    if kind == "rigid":
+        r = _core.momentum_residual(model, log.q, log.qd, log.tau, t=log.t, K_I=K_I, torque=torque)
+        sigma = _core.energy_signal(model, log.q, log.qd, log.tau, t=log.t, k_D=k_D, torque=torque)
+        return kind, r, sigma
+    if not model.has_drive:
+        raise ValueError(f"the elastic residual needs the joint stiffness K and damping D: model '{model.name}' "
+                         f"has no drive parameters; give a drive file (--drive FILE, docs/drive-parameters.md)")
+    r = _core.elastic_residual(model, log.theta, log.tau_J, t=log.t, K_I=K_I, theta_dot=log.theta_dot)
+    K, D = np.asarray(model.K), np.asarray(model.D)
+    tau_J_dot = np.gradient(log.tau_J, log.t, axis=0)
+    q = log.theta - log.tau_J / K
+    qd = (np.gradient(q, log.t, axis=0) if log.theta_dot is None else log.theta_dot - tau_J_dot / K)
+    sigma = _core.energy_signal(model, q, qd, log.tau_J + D / K * tau_J_dot, t=log.t, k_D=k_D, torque="sampled")
+    return kind, r, sigma
+
+
+def floor_report(t, r, thresholds) -> list:
+    """Per joint: max |r_j| [N m], its time, the rms, the threshold and max |r_j| / threshold."""
+    a = np.abs(r)
+    k = np.argmax(a, axis=0)
+    return [{"joint": j + 1, "max_abs_r_Nm": float(a[k[j], j]), "t_max_s": float(t[k[j]]),
+             "rms_r_Nm": float(np.sqrt(np.mean(r[:, j] ** 2))), "threshold_Nm": float(thresholds[j]),
+             "ratio": float(a[k[j], j] / thresholds[j])} for j in range(r.shape[1])]
+
+
+@dataclasses.dataclass
+class Replay:
+    """What replay() found in a log."""
+
+    log: _logs.JointLog
+    kind: str
+    r: np.ndarray
+    sigma: np.ndarray
+    detections: Detections
+    floor: list
+
+
+def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=25.0, k_D=25.0, torque="sampled",
+           min_samples=1, release_fraction=0.5) -> Replay:
+    """Residual, sigma, detections and floor of a log. thresholds: "10%" (of tau_max), a number or
+    a list [N m] (parse_thresholds), or an (n,) array."""
+    log = match_joints(log, model)
+    th = (parse_thresholds(thresholds, model) if isinstance(thresholds, str)
+          else np.broadcast_to(np.asarray(thresholds, float), (model.dof,)).copy())
+    kind, r, sigma = residuals(log, model, kind=kind, K_I=K_I, k_D=k_D, torque=torque)
+    det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction)
+    return Replay(log=log, kind=kind, r=r, sigma=sigma, detections=det, floor=floor_report(log.t, r, th))
+
+
+# ---- outputs -----------------------------------------------------------------------------------
+
+def write_outputs(out: Path, res: Replay, model, plots=True, title="") -> dict:
+    """traces.npz, traces.csv, events.csv and residual.png into out; returns {name: path}."""
+    out.mkdir(parents=True, exist_ok=True)
+    log, det, names = res.log, res.detections, list(model.joint_names)
+    files = {"traces_npz": out / "traces.npz", "traces_csv": out / "traces.csv", "events_csv": out / "events.csv"}
+    np.savez_compressed(files["traces_npz"], t=log.t, r=res.r, sigma=res.sigma, thresholds=det.thresholds,
+                        collision=det.collision, names=np.array(names))
+    _logs.save_csv(files["traces_csv"], log.t, {"r": res.r, "sigma": res.sigma,
+                                                "collision": det.collision.astype(float)})
+    with open(files["events_csv"], "w", newline="") as f:
+        fields = ["t_start_s", "t_end_s", "duration_s", "joint", "joint_name", "isolated_link",
+                  "isolated_joint_name", "peak_Nm", "peak_joint", "t_peak_s"]
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        for e in det.events:
+            w.writerow(e.as_dict(names))
+    if plots:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            print("matplotlib is not installed: no plot (pip install 'safereflex[plots]')", file=sys.stderr)
+        else:
+            files["plot"] = out / "residual.png"
+            _plot(res, model, files["plot"], title or Path(res.log.source).name)
+    return {k: str(v) for k, v in files.items()}
+
+
+def _plot(res, model, path, title):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, r, det, n = res.log.t, res.r, res.detections, model.dof
+    fig, axes = plt.subplots(n + 1, 1, figsize=(9, 1.35 * (n + 1) + 1.0), sharex=True)
+    symbol = "r" if res.kind == "rigid" else "r_EJ"
+    for j, ax in enumerate(axes[:n]):
+        ax.plot(t, r[:, j], lw=0.7, color="C0")
+        th = det.thresholds[j]
+        ax.axhline(th, color="C3", ls="--", lw=0.8)
+        ax.axhline(-th, color="C3", ls="--", lw=0.8)
+        f = res.floor[j]
+        ax.plot(f["t_max_s"], r[np.argmax(np.abs(r[:, j])), j], "o", ms=3, color="k")
+        ax.set_ylabel(f"{symbol}{j + 1}\n[N m]", fontsize=8)
+        ax.text(0.995, 0.96, f"max |{symbol}{j + 1}| {f['max_abs_r_Nm']:.3g} N m = {100 * f['ratio']:.0f} % of "
+                f"{th:.3g}", transform=ax.transAxes, ha="right", va="top", fontsize=7,
+                bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+        ax.grid(alpha=0.3)
+    axes[n].plot(t, res.sigma, lw=0.7, color="C2")
+    axes[n].set_ylabel("σ [W]", fontsize=8)
+    axes[n].grid(alpha=0.3)
+    axes[n].set_xlabel("time [s]" + (" (shaded: collision flag up)" if det.events else ""))
+    for e in det.events:
+        for ax in axes:
+            ax.axvspan(e.t_start, t[-1] if e.t_end is None else e.t_end, color="C3", alpha=0.15, lw=0)
+    n_ev = len(det.events)
+    fig.suptitle(f"{title}: {res.kind} residual per joint against "
+                 f"± thresholds (dashed), dot: max |{symbol}j|; {n_ev} collision event{'s' if n_ev != 1 else ''}",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def print_report(res: Replay, model, out=None):
+    out = out or sys.stdout
+    names = list(model.joint_names)
+    w = max(8, max(len(s) for s in names))
+    print(f"\nresidual floor ({res.kind}; max |r_j| over the log against its threshold):", file=out)
+    print(f"  {'joint':<6}{'name':<{w + 2}}{'max |r| N m':>12}{'at t s':>10}{'rms N m':>10}{'threshold':>11}"
+          f"{'ratio':>8}", file=out)
+    for f in res.floor:
+        mark = "  OVER" if f["ratio"] > 1 else ""
+        print(f"  {f['joint']:<6}{names[f['joint'] - 1]:<{w + 2}}{f['max_abs_r_Nm']:>12.3f}{f['t_max_s']:>10.3f}"
+              f"{f['rms_r_Nm']:>10.3f}{f['threshold_Nm']:>11.3f}{f['ratio']:>8.3f}{mark}", file=out)
+    events = res.detections.events
+    if not events:
+        print("\nno collision detected", file=out)
+        return
+    print(f"\n{len(events)} collision event(s) (joints from 1; isolated link by (15): the highest joint over "
+          f"threshold):", file=out)
+    print(f"  {'#':<4}{'start s':>10}{'end s':>10}{'joint':>7}{'isolated link':>15}{'peak N m':>10}"
+          f"{'on joint':>10}{'at t s':>10}", file=out)
+    for i, e in enumerate(events, 1):
+        end = "-" if e.t_end is None else f"{e.t_end:.4f}"
+        print(f"  {i:<4}{e.t_start:>10.4f}{end:>10}{e.joint + 1:>7}{e.isolated_link + 1:>15}{e.peak:>10.3f}"
+              f"{e.peak_joint + 1:>10}{e.t_peak:>10.4f}", file=out)
+
+
+# ---- the subcommand ----------------------------------------------------------------------------
+
+def add_arguments(p):
+    p.add_argument("log", help="the log: .csv, .npz, .bag, .mcap, a ROS 2 bag folder or the Panda text folder")
+    m = p.add_argument_group("model")
+    m.add_argument("--robot", help=f"a built-in model ({', '.join(_models.names())})")
+    m.add_argument("--urdf", help="a URDF file (with --base and --tip)")
+    m.add_argument("--base", help="base link of the chain in --urdf")
+    m.add_argument("--tip", help="tip link of the chain in --urdf")
+    m.add_argument("--drive", "--friction", dest="drive", metavar="FILE",
+                   help="a drive-parameter TOML (docs/drive-parameters.md): its friction enters the rigid "
+                        "residual, its K and D the elastic one")
+    i = p.add_argument_group("log input")
+    i.add_argument("--columns", help="map quantities to your column names: QUANTITY=NAME,... with {j} (1-based) "
+                                     "or {i} (0-based), e.g. 't=time,q=pos{i},qd=vel{i},tau=eff{i}'")
+    i.add_argument("--time-unit", default="s", choices=sorted(_logs.TIME_UNITS), help="unit of t (default s)")
+    i.add_argument("--topic", help="the sensor_msgs/JointState topic of a bag (when it has several)")
+    i.add_argument("--time-source", default="header", choices=("header", "receive"),
+                   help="bags: header.stamp (default) or the record time")
+    i.add_argument("--nan", default="error", choices=("error", "drop"),
+                   help="a non-finite value: an error (default) or drop its rows (warned)")
+    i.add_argument("--gap-factor", type=float, default=5.0,
+                   help="a step over this many median steps is reported as a gap (default 5)")
+    o = p.add_argument_group("residual and detection")
+    o.add_argument("--residual", default="auto", choices=("auto", "rigid", "elastic"),
+                   help="rigid r from q, qd, tau; elastic r_EJ from theta, tau_J (auto: rigid when q, qd, tau exist)")
+    o.add_argument("--K-I", dest="K_I", default="25", help="residual gain(s) [1/s]: one value or one per joint (default 25)")
+    o.add_argument("--k-D", dest="k_D", type=float, default=25.0, help="energy-signal gain [1/s] (default 25)")
+    o.add_argument("--torque", default="sampled", choices=("sampled", "held"),
+                   help="tau[k] measured at t_k (default, a log of measured torques) or held over [t_k, t_k+1) (commands)")
+    o.add_argument("--thresholds", default=DEFAULT_THRESHOLDS,
+                   help="'10%%' of tau_max (default), one value [N m], or one per joint '20,20,8,8,3,3,3'")
+    o.add_argument("--min-samples", type=int, default=1, help="over samples in a row before the flag rises (default 1)")
+    o.add_argument("--release", type=float, default=0.5,
+                   help="the flag drops when every |r_j| is below this fraction of its threshold (default 0.5)")
+    p.add_argument("--out", help="output folder (default results/replay/<log name>)")
+    p.add_argument("--no-plot", action="store_true", help="skip residual.png")
+
+
+def load_model(args):
+    """The model from --robot or --urdf/--base/--tip, with --drive."""
+    if args.robot and args.urdf:
+        raise ValueError("give either --robot NAME or --urdf FILE --base B --tip T, not both")
+    if args.robot:
+        model = _models.builtin(args.robot)
+        source = {"robot": args.robot}
+    elif args.urdf:
+        missing = [o for o, v in (("--base", args.base), ("--tip", args.tip)) if not v]
+        if missing:
+            raise ValueError(f"--urdf {args.urdf} needs {' and '.join(missing)} (the chain's base and tip links)")
+        if not Path(args.urdf).is_file():
+            raise FileNotFoundError(f"--urdf: no such file {args.urdf}")
+        model = _core.RobotModel.from_urdf(args.urdf, base_link=args.base, tip_link=args.tip)
+        source = {"urdf": str(Path(args.urdf).resolve()), "base": args.base, "tip": args.tip}
+    else:
+        raise ValueError(f"which robot? give --robot NAME ({', '.join(_models.names())}) or "
+                         f"--urdf FILE --base B --tip T")
+    if args.drive:
+        if not Path(args.drive).is_file():
+            raise FileNotFoundError(f"--drive/--friction: no such file {args.drive}")
+        model = model.with_drive_file(args.drive)
+        source["drive_file"] = str(Path(args.drive).resolve())
+    return model, source
+
+
+def run(args) -> int:
+    start = time.monotonic()
+    model, model_source = load_model(args)
+    K_I = _per_joint(args.K_I, model.dof, "--K-I", "[1/s]")
+    columns = _logs.parse_columns(args.columns)
+    print(f"safereflex replay: {args.log}", file=sys.stderr)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        # a MissingExtra (rosbags not installed) is a ValueError: exit code 2 with the pip hint
+        log = _logs.load_log(args.log, columns=columns or None, time_unit=args.time_unit, topic=args.topic,
+                             time_source=args.time_source, nan=args.nan, gap_factor=args.gap_factor)
+        log = match_joints(log, model)
+    notes = [str(w.message) for w in caught]
+    for msg in notes:
+        print(f"safereflex: warning: {msg}", file=sys.stderr)
+    steps = log.step_stats()
+    print(f"log: {log.format}, {log.samples} samples over {log.t[-1] - log.t[0]:.3f} s "
+          f"(step {1e3 * steps['dt_min_s']:.3g} / {1e3 * steps['dt_median_s']:.3g} / {1e3 * steps['dt_max_s']:.3g} ms "
+          f"min / median / max), channels {', '.join(log.channels)}")
+    print(f"model: '{model.name}', {model.dof} joints" + (f", drive file {args.drive}" if args.drive else ""))
+    t0 = time.monotonic()
+    print(f"computing the residual and sigma over {log.samples} samples ...", file=sys.stderr, flush=True)
+    res = replay(log, model, thresholds=args.thresholds, kind=args.residual, K_I=K_I, k_D=args.k_D,
+                 torque=args.torque, min_samples=args.min_samples, release_fraction=args.release)
+    print(f"  done in {time.monotonic() - t0:.2f} s", file=sys.stderr)
+    kind_text = ("rigid momentum residual r (13)" if res.kind == "rigid" else "elastic-joint residual r_EJ (22)")
+    print(f"residual: {kind_text}, K_I = {np.array2string(K_I, precision=3)} 1/s, torque {args.torque}; "
+          f"thresholds {args.thresholds} = {np.array2string(res.detections.thresholds, precision=3)} N m")
+    print_report(res, model)
+    out = Path(args.out if args.out else Path("results") / "replay" / (Path(args.log).stem or "log")).resolve()
+    print(f"writing traces{'' if args.no_plot else ', plot'} and summary ...", file=sys.stderr, flush=True)
+    files = write_outputs(out, res, model, plots=not args.no_plot, title=Path(args.log).name)
+    names = list(model.joint_names)
+    summary = {
+        "log": {"path": str(Path(args.log).resolve()), "format": log.format, "samples": log.samples,
+                "duration_s": float(log.t[-1] - log.t[0]), "t_origin_s": log.t_origin, "joints": names,
+                "channels": log.channels, **steps, "warnings": notes},
+        "model": {"name": model.name, "dof": model.dof, **model_source},
+        "residual": {"kind": res.kind, "K_I_per_s": K_I.tolist(), "k_D_per_s": args.k_D, "torque": args.torque},
+        "detection": {"thresholds_spec": args.thresholds, "thresholds_Nm": res.detections.thresholds.tolist(),
+                      "min_samples": args.min_samples, "release_fraction": args.release},
+        "collision_detected": bool(res.detections.events),
+        "events": [e.as_dict(names) for e in res.detections.events],
+        "floor": [dict(f, name=names[f["joint"] - 1]) for f in res.floor],
+        "sigma": {"max_abs_W": float(np.abs(res.sigma).max()),
+                  "t_max_s": float(log.t[int(np.argmax(np.abs(res.sigma)))])},
+        "outputs": files,
+        "elapsed_s": time.monotonic() - start,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"\noutput: {out}")
+    return 0
