@@ -3,7 +3,8 @@
 #
 #   bash scripts/quickstart.sh main   # the main job: the paper's experiments on the built-in arm -> results/reproduce
 #   bash scripts/quickstart.sh test   # every test: C++ (ctest, also under ASan + UBSan; threads under TSan),
-#                                     # the installed-package consumer, Python (pytest)
+#                                     # the 10^7-tick soak, the installed-package consumer and the embedding
+#                                     # example, Python (pytest)
 #
 # Set-up, each step skipped when already done: Debian packages (apt), a virtual environment in
 # .venv, the C++ build in build/cpp, and the Python package (pip install . into .venv, with an
@@ -53,6 +54,8 @@ run_tests() {
   cmake -S . -B build/cpp -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DCMAKE_INSTALL_PREFIX="$prefix" >/dev/null
   cmake --build build/cpp
   ctest --test-dir build/cpp --output-on-failure
+  step "the soak: 10^7 ticks of noisy free motion in closed loop (tests/cpp/soak.cpp)"
+  build/cpp/tests/cpp/safereflex_soak 10000000
   step "C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (build/asan)"
   cmake -S . -B build/asan -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DSAFEREFLEX_SANITIZE=address,undefined \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null

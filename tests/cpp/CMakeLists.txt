@@ -22,3 +22,10 @@ target_compile_definitions(safereflex_thread_tests PRIVATE
   SAFEREFLEX_MODEL_SOURCE_DIR="${SAFEREFLEX_MODEL_SOURCE_DIR}"
   SAFEREFLEX_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
 gtest_discover_tests(safereflex_thread_tests DISCOVERY_TIMEOUT 60)
+
+# The 10^7-tick soak (soak.cpp), not a ctest test: scripts/quickstart.sh test runs it as its own step.
+add_executable(safereflex_soak soak.cpp)
+target_link_libraries(safereflex_soak PRIVATE safereflex alloc_guard)
+target_compile_definitions(safereflex_soak PRIVATE
+  SAFEREFLEX_MODEL_SOURCE_DIR="${SAFEREFLEX_MODEL_SOURCE_DIR}"
+  SAFEREFLEX_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")

@@ -115,6 +115,12 @@ TEST(CollisionDetector, UserThresholds) {
   EXPECT_FALSE(b.feed(at(1, 1.5)).over);
   EXPECT_EQ(b.det.set_r_low(VectorXd::Constant(3, 2.0)), Status::wrong_size);
   EXPECT_EQ(b.det.set_r_low(VectorXd::Constant(4, -1.0)), Status::not_finite);
+  // a rejected set is not half-applied: good entries before a bad one change nothing
+  const VectorXd partly = (VectorXd(4) << 9.0, 9.0, 9.0, NAN).finished();
+  EXPECT_EQ(b.det.set_r_low(partly), Status::not_finite);
+  EXPECT_EQ(b.det.threshold(), VectorXd::Constant(4, 2.0));
+  EXPECT_FALSE(b.feed(at(1, 1.5)).over);
+  EXPECT_TRUE(b.feed(at(1, 2.5)).over);
 }
 
 TEST(CollisionDetector, BadInputIsReportedAndLeavesTheStateAlone) {

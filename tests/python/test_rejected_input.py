@@ -1,0 +1,72 @@
+"""A rejected input is never half-applied (issue 8): what was in force stays in force.
+
+- A bad drive file raises and leaves the model it was applied to unchanged (models are
+  immutable; with_drive_file returns a new one only on success).
+- A bad pipeline configuration raises at construction, naming the field; a pipeline already
+  running with the previous configuration goes on exactly (bitwise) as an untouched twin.
+- A bad TOML configuration for `safereflex simulate` exits with code 2 before anything runs
+  and writes no output folder.
+"""
+
+import re
+
+import numpy as np
+import pytest
+
+import safereflex
+from safereflex import cli
+
+
+def test_bad_drive_file_leaves_the_model_as_it_was(tmp_path):
+    model = safereflex.models.lwr3()
+    before = (model.has_drive, model.K.copy(), model.B.copy(), model.D.copy())
+    bad = tmp_path / "bad.drive.toml"
+    bad.write_text((safereflex.models.MODEL_DIR / "lwr3.drive.toml").read_text().replace("K = ", "K = -", 1))
+    with pytest.raises(ValueError, match="bad.drive.toml"):
+        model.with_drive_file(bad)
+    assert model.has_drive == before[0]
+    for now, then in zip((model.K, model.B, model.D), before[1:]):
+        assert np.array_equal(now, then)
+
+
+def _run(pipe, plant, q0, ticks, tau):
+    rows = []
+    for k in range(ticks):
+        out = pipe.tick(plant.q, plant.qd, tau, q_d=q0, sequence=k)
+        tau = out.tau_cmd
+        rows.append(np.concatenate([out.r, tau]))
+        plant.step(1e-3, tau, tau_K=np.array([0, -25.0, 0, 20.0, 0, 0, 0]) if 200 <= k < 240 else None)
+    return np.array(rows), tau
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("K_I", np.full(7, -1.0), "K_I[0] = -1"),
+    ("tau_rate_max", np.zeros(7), "tau_rate_max[0] = 0"),
+    ("K_P", np.ones(6), "K_P: expected 7 values"),
+])
+def test_rejected_pipeline_config_leaves_the_running_pipeline_alone(field, value, message):
+    model = safereflex.models.lwr3()
+    q0 = np.array([0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3])
+    runs = []
+    for attempt_bad in (False, True):
+        pipe, plant = safereflex.RigidPipeline(model), safereflex.RigidPlant(model)
+        plant.set_state(q0, np.zeros(7))
+        first, tau = _run(pipe, plant, q0, 150, np.zeros(7))
+        if attempt_bad:  # try to swap in a bad configuration mid-run
+            bad = safereflex.RigidPipelineConfig.defaults(model)
+            setattr(bad, field, value)
+            with pytest.raises(ValueError, match=re.escape(message)):
+                safereflex.RigidPipeline(model, bad)
+        second, _ = _run(pipe, plant, q0, 300, tau)
+        runs.append(np.vstack([first, second]))
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_bad_simulate_config_runs_nothing_and_writes_nothing(tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text('[robot]\nbuiltin = "lwr3"\n[observer]\nK_l = 25\n')
+    out = tmp_path / "out"
+    assert cli.main(["simulate", str(cfg), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "K_l" in err
+    assert not out.exists()
