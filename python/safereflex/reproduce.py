@@ -313,7 +313,7 @@ def _plot_human(traces, path):
     plt.close(fig)
 
 
-def _save_trace(trace, path):
+def save_trace(trace, path):
     flat = {k: np.asarray(v) for k, v in trace.items() if k not in ("contacts", "events")}
     for i, c in enumerate(trace["contacts"]):
         for k, v in c.items():
@@ -460,7 +460,7 @@ def run_all(out_dir, quick: bool = False, progress=print, balloon: Balloon | Non
         m = balloon_metrics(trace, speed, strategy)
         rows.append(m)
         traces[speed][strategy] = (trace, m)
-        _save_trace(trace, out / "traces" / f"balloon_{speed}_s{strategy}.npz")
+        save_trace(trace, out / "traces" / f"balloon_{speed}_s{strategy}.npz")
         progress(f"[{i:2d}/{len(runs)}] balloon {speed:4s} strategy {strategy}: detected "
                  f"{_fmt(m['detected_at_s'], ' s')}, final contact torque4 {m['final_contact_torque4_Nm']:.2f} N m "
                  f"({time.monotonic() - start:.1f} s)")
@@ -483,7 +483,7 @@ def run_all(out_dir, quick: bool = False, progress=print, balloon: Balloon | Non
             trace = simulate(model, cfg)
             human.append(human_metrics(trace, v))
             human_traces.append(trace)
-            _save_trace(trace, out / "traces" / f"human_arm_{v:g}.npz")
+            save_trace(trace, out / "traces" / f"human_arm_{v:g}.npz")
             progress(f"[{j}/{len(HUMAN_SPEEDS_DEG)}] human arm at {v:g} deg/s: contact at "
                      f"{_fmt(human[-1]['contact_speed_m_s'], ' m/s')}, {human[-1]['detections']} detection(s)")
         if figures:

@@ -137,18 +137,22 @@ def push_shape(spec, t):
     return 1.0
 
 
-def simulate_rigid(cfg, progress=None) -> dict:
+def simulate_rigid(cfg, progress=None, plant_model=None) -> dict:
     """The RigidPipeline once per period dt against the RK4 RigidPlant (as tests/python's rigid
     closed loops do): measure (true state plus noise), tick (with the torque applied over the last
     period), then step the plant by dt with the command and the external torque held: the push
     forces evaluated at mid-period, J_v^T F with J_v at the period's start, minus the unmodelled
-    friction of the period's start velocity. The arm starts at rest at trajectory.start_deg."""
+    friction of the period's start velocity. The arm starts at rest at trajectory.start_deg.
+    plant_model: the plant's own model (model error, as safereflex tune makes it: other masses, a
+    payload; same chain); the pipeline and the contact geometry keep cfg.model. Default cfg.model."""
     model, v = cfg.model, cfg.values
     n = model.dof
+    if plant_model is not None and plant_model.dof != n:
+        raise ValueError(f"plant_model has {plant_model.dof} joints, the configuration's model {n}")
     pcfg = cfg.rigid_pipeline_config()
     pipe = _core.RigidPipeline(model, pcfg)
     dt = pcfg.dt
-    plant = _core.RigidPlant(model, substeps=v["simulation.substeps"] or 8)
+    plant = _core.RigidPlant(model if plant_model is None else plant_model, substeps=v["simulation.substeps"] or 8)
     traj = Trapezoid(*cfg.trajectory())
     q0 = traj.sample(0.0)[0]
     plant.set_state(q0, np.zeros(n))
@@ -326,7 +330,7 @@ def print_summary(s, out=None):
 def write_outputs(cfg, trace, summary, out: Path):
     out.mkdir(parents=True, exist_ok=True)
     if cfg["output.traces"]:
-        _reproduce._save_trace(trace, out / "traces.npz")
+        _reproduce.save_trace(trace, out / "traces.npz")
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "effective_config.toml").write_text(cfg.to_toml())
     if cfg["output.plot"]:

@@ -39,6 +39,7 @@ void ElasticPipelineConfig::validate(const RobotModel& model) const {
   detail::check_vector("K_I", K_I, n, Bound::positive, "[1/s]");
   detail::check_vector("K_R", K_R, n, Bound::nonnegative, "");
   detection.validate(n);
+  supervisor.validate(detection.r_low, detection.r_norm_low);
   if (reaction_delay_ticks < 0 || reaction_delay_ticks > kMaxReactionDelay)
     throw std::invalid_argument("reaction_delay_ticks = " + std::to_string(reaction_delay_ticks) + ": expected 0.." +
                                 std::to_string(kMaxReactionDelay));

@@ -47,6 +47,7 @@ void RigidPipelineConfig::validate(const RobotModel& model) const {
   detail::check_vector("K_I", K_I, n, Bound::positive, "[1/s]");
   detail::check_scalar("k_D", k_D, Bound::positive, "[1/s]");
   detection.validate(n);
+  supervisor.validate(detection.r_low, detection.r_norm_low);
   detail::check_vector("K_P", K_P, n, Bound::nonnegative, "[N m/rad]");
   detail::check_vector("K_D", K_D, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_vector("K_R", K_R, n, Bound::nonnegative, "[-]");

@@ -57,19 +57,29 @@ bool EventLog::pop(Event& e) noexcept {
 
 // ---- Supervisor ------------------------------------------------------------------------------
 
-Supervisor::Supervisor(const SupervisorConfig& config, const Eigen::VectorXd& r_low, double r_norm_low)
-    : config_(config), log_(config.event_capacity) {
-  detail::check_scalar("r_stop", config.r_stop, detail::Bound::positive, "[N m]");
-  detail::check_scalar("qd_stop", config.qd_stop, detail::Bound::positive, "[rad/s]");
+void SupervisorConfig::validate(const Eigen::VectorXd& r_low, double r_norm_low) const {
+  detail::check_scalar("r_stop", r_stop, detail::Bound::positive, "[N m]");
+  detail::check_scalar("qd_stop", qd_stop, detail::Bound::positive, "[rad/s]");
+  if (event_capacity == 0) throw std::invalid_argument("event_capacity = 0: expected at least 1 event");
   // ||r|| <= r_stop must mean every |r_j| is under its threshold, or the reflex could end mid-contact
-  if (r_low.size() > 0 && !(config.r_stop < r_low.minCoeff()))
-    throw std::invalid_argument("r_stop = " + detail::number(config.r_stop) +
+  if (r_low.size() > 0 && !(r_stop < r_low.minCoeff()))
+    throw std::invalid_argument("r_stop = " + detail::number(r_stop) +
                                 ": expected below the smallest detection threshold r_low = " +
                                 detail::number(r_low.minCoeff()) + " [N m]");
-  if (!(config.r_stop < r_norm_low))
-    throw std::invalid_argument("r_stop = " + detail::number(config.r_stop) + ": expected below the norm threshold r_norm_low = " +
+  if (!(r_stop < r_norm_low))
+    throw std::invalid_argument("r_stop = " + detail::number(r_stop) + ": expected below the norm threshold r_norm_low = " +
                                 detail::number(r_norm_low) + " [N m]");
 }
+
+namespace {
+const SupervisorConfig& validated(const SupervisorConfig& c, const Eigen::VectorXd& r_low, double r_norm_low) {
+  c.validate(r_low, r_norm_low);
+  return c;
+}
+}  // namespace
+
+Supervisor::Supervisor(const SupervisorConfig& config, const Eigen::VectorXd& r_low, double r_norm_low)
+    : config_(validated(config, r_low, r_norm_low)), log_(config.event_capacity) {}
 
 void Supervisor::go(std::int64_t tick, OperationState to, EventCause cause, const Detection& d, Status s) noexcept {
   log_.push(Event{tick, state_, to, cause, s, d.joint, d.isolated_link, d.peak});

@@ -83,6 +83,10 @@ struct SupervisorConfig {
   double r_stop = 0.0;         // [N m] ||r|| at which the reflex ends; > 0 and below every r_low,j
   double qd_stop = 0.01;       // [rad/s] every |qd_i| below it counts as stopped; > 0
   std::size_t event_capacity = 1024;
+
+  // Against the detector's static thresholds (r_stop below all of them, or REFLEX and
+  // DISSIPATION could alternate). Throws std::invalid_argument naming the field and values.
+  void validate(const Eigen::VectorXd& r_low, double r_norm_low = std::numeric_limits<double>::infinity()) const;
 };
 
 class Supervisor {
