@@ -32,8 +32,9 @@ def _fmt(x, digits=3):
     return "inf" if math.isinf(x) else f"{x:.{digits}f}"
 
 
-def print_model(model, out=sys.stdout):
+def print_model(model, out=None):
     """A table of the chain: joint, link, mass, limits, and drive parameters when present."""
+    out = out or sys.stdout
     head = f"{'joint':<16}{'link':<16}{'mass kg':>9}{'q_min deg':>11}{'q_max deg':>11}{'qd_max deg/s':>14}{'tau_max':>9}"
     if model.has_drive:
         head += f"{'gear':>7}{'B kgm2':>9}{'K Nm/rad':>10}{'D':>7}"

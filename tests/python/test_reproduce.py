@@ -14,14 +14,16 @@ import numpy as np
 import pytest
 
 import safereflex
-from safereflex import reproduce
+from safereflex import cli, reproduce
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
+    """The main job's command on the quick configuration, through the CLI; the rows as written."""
     out = tmp_path_factory.mktemp("reproduce")
-    rows, human, checks = reproduce.run_all(out, quick=True, progress=print)
-    return out, {(m["speed"], m["strategy"]): m for m in rows}, checks
+    assert cli.main(["reproduce", "--quick", "--out", str(out)]) == 0
+    rows = json.loads((out / "summary.json").read_text())
+    return out, {(m["speed"], m["strategy"]): m for m in rows}, reproduce.check_against_paper(rows)
 
 
 def test_strategy_0_ends_pressing_with_35_Nm(quick):
