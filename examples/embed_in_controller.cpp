@@ -6,7 +6,7 @@
 //   embed_in_controller MODEL_DIR [SECONDS=5] [PERIOD_US=1000] [PUSH_AT_S=-1]
 //
 // MODEL_DIR: the installed models (<prefix>/share/safereflex/models). PUSH_AT_S >= 0 pushes
-// link 4 for 50 ms from then, so the run goes through a reflex. Exit code 0 when the loop ran
+// link 4 for 0.2 s from then, so the run goes through a reflex. Exit code 0 when the loop ran
 // with no more misses than 1 in 100 cycles and the pipeline never faulted, else 1; 2 for bad
 // arguments.
 //
@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   const int n = model->dof();
   sr::RigidPipelineConfig config = sr::RigidPipelineConfig::defaults(*model);
   config.dt = period;
+  config.D_reflex = config.K_D;  // damp the reflex (18): without it a light joint whips while the arm yields
   sr::RigidPipeline pipeline(model, config);
   sr::RigidPlant plant(model, 4);
   Eigen::VectorXd q0(n), tau = Eigen::VectorXd::Zero(n), push = Eigen::VectorXd::Zero(n);
@@ -90,7 +91,7 @@ int main(int argc, char** argv) {
     else in.request = sr::Request::none;
     for (int j = 0; j < n; ++j) tau[j] = out.tau_cmd[j];
     const double t = static_cast<double>(c.index) * period;
-    const bool pushing = push_at >= 0 && t >= push_at && t < push_at + 0.05;
+    const bool pushing = push_at >= 0 && t >= push_at && t < push_at + 0.2;
     plant.step(period, tau, [&](double, const Eigen::VectorXd&, const Eigen::VectorXd&, Eigen::VectorXd& tau_K) {
       if (pushing) tau_K = push;
       else tau_K.setZero();

@@ -50,15 +50,16 @@ py::list drain(EventLog& log) {
 
 void bind_rt(py::module_& m) {
   py::enum_<OperationState>(m, "OperationState", "The operation states of the paper's Fig. 1, plus FAULT")
-      .value("normal", OperationState::normal)
-      .value("reflex", OperationState::reflex)
-      .value("dissipation", OperationState::dissipation)
-      .value("stopped", OperationState::stopped)
-      .value("fault", OperationState::fault);
+      .value("normal", OperationState::normal, "tracking the desired trajectory with the PD (17) (elastic: (25))")
+      .value("reflex", OperationState::reflex, "collision detected: the reaction (18) (elastic: strategy 1-4)")
+      .value("dissipation", OperationState::dissipation, "braking within the torque bounds once ||r|| <= r_stop")
+      .value("stopped", OperationState::stopped, "at rest, position held, brake requested; request=\"resume\" leaves it")
+      .value("fault", OperationState::fault, "bad input: damping only, brake requested; request=\"reset\" leaves it");
 
   py::class_<DetectionConfig>(m, "DetectionConfig", "Thresholds of the collision detector (detection/collision_detector.hpp)")
       .def(py::init<>())
-      .def_static("from_torque_limits", &DetectionConfig::from_torque_limits, py::arg("model"), py::arg("fraction") = 0.1)
+      .def_static("from_torque_limits", &DetectionConfig::from_torque_limits, py::arg("model"), py::arg("fraction") = 0.1,
+                  "r_low = fraction * tau_max per joint (the paper: 10 %); ValueError for a joint without a finite limit")
       .def_readwrite("r_low", &DetectionConfig::r_low, "(n,) static thresholds [N m]")
       .def_readwrite("r_norm_low", &DetectionConfig::r_norm_low, "threshold on ||r|| [N m] (inf: off)")
       .def_readwrite("min_samples", &DetectionConfig::min_samples, "samples in a row over threshold before the flag rises")
@@ -67,11 +68,12 @@ void bind_rt(py::module_& m) {
       .def_readwrite("k_qd", &DetectionConfig::k_qd, "(n,) dynamic threshold per |qd| [N m s/rad] (empty: none)")
       .def_readwrite("k_qdd", &DetectionConfig::k_qdd, "(n,) dynamic threshold per |qdd_d| [N m s^2/rad] (empty: none)");
 
-  py::class_<SupervisorConfig>(m, "SupervisorConfig")
+  py::class_<SupervisorConfig>(m, "SupervisorConfig", "When the Fig. 1 supervisor leaves REFLEX and counts the arm as stopped (supervisor/supervisor.hpp)")
       .def(py::init<>())
-      .def_readwrite("r_stop", &SupervisorConfig::r_stop, "||r|| that ends the reflex [N m]")
+      .def_readwrite("r_stop", &SupervisorConfig::r_stop, "||r|| at which the reflex ends [N m], > 0 and below every r_low")
       .def_readwrite("qd_stop", &SupervisorConfig::qd_stop, "every |qd_i| below it counts as stopped [rad/s]")
-      .def_readwrite("event_capacity", &SupervisorConfig::event_capacity);
+      .def_readwrite("event_capacity", &SupervisorConfig::event_capacity,
+                     "events the log holds between two events() calls; more are counted in events_dropped");
 
   py::class_<InputMonitorConfig>(m, "InputMonitorConfig",
                                  "Plausibility and timing checks of each tick (supervisor/input_monitor.hpp)")
@@ -89,40 +91,50 @@ void bind_rt(py::module_& m) {
                                   "Configuration of RigidPipeline; start from RigidPipelineConfig.defaults(model). "
                                   "Assign whole arrays (cfg.K_R = ...): element writes act on a copy.")
       .def(py::init<>())
-      .def_static("defaults", &RigidPipelineConfig::defaults, py::arg("model"))
+      .def_static("defaults", &RigidPipelineConfig::defaults, py::arg("model"),
+                  "dt 1 ms, K_I = k_D = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, K_R = 1, braking at "
+                  "tau_max, PD gains from the joint inertia at mid-range (a starting point: set K_P, K_D for your postures)")
       .def_readwrite("dt", &RigidPipelineConfig::dt, "period [s]")
       .def_readwrite("K_I", &RigidPipelineConfig::K_I, "(n,) residual gains [1/s]")
       .def_readwrite("k_D", &RigidPipelineConfig::k_D, "energy-signal gain [1/s]")
-      .def_readwrite("detection", &RigidPipelineConfig::detection)
-      .def_readwrite("supervisor", &RigidPipelineConfig::supervisor)
+      .def_readwrite("detection", &RigidPipelineConfig::detection, "DetectionConfig: thresholds")
+      .def_readwrite("supervisor", &RigidPipelineConfig::supervisor, "SupervisorConfig")
       .def_readwrite("K_P", &RigidPipelineConfig::K_P, "(n,) PD stiffness of (17) [N m/rad]")
       .def_readwrite("K_D", &RigidPipelineConfig::K_D, "(n,) PD damping of (17) [N m s/rad]")
-      .def_readwrite("K_R", &RigidPipelineConfig::K_R, "(n,) reflex gains of (18)")
+      .def_readwrite("K_R", &RigidPipelineConfig::K_R, "(n,) reflex gains of (18), tau' = K_R r [-]")
+      .def_readwrite("D_reflex", &RigidPipelineConfig::D_reflex,
+                     "(n,) damping added to the reflex (18) [N m s/rad]; 0 (default): the paper's law")
       .def_readwrite("tau_dissipation", &RigidPipelineConfig::tau_dissipation, "(n,) braking bound [N m]")
       .def_readwrite("eps_dissipation", &RigidPipelineConfig::eps_dissipation, "(n,) linear zone of the braking law [rad/s]")
-      .def_readwrite("K_P_hold", &RigidPipelineConfig::K_P_hold)
-      .def_readwrite("K_D_hold", &RigidPipelineConfig::K_D_hold)
-      .def_readwrite("D_fault", &RigidPipelineConfig::D_fault)
+      .def_readwrite("K_P_hold", &RigidPipelineConfig::K_P_hold, "(n,) position hold in STOPPED [N m/rad]")
+      .def_readwrite("K_D_hold", &RigidPipelineConfig::K_D_hold, "(n,) damping of the hold in STOPPED [N m s/rad]")
+      .def_readwrite("D_fault", &RigidPipelineConfig::D_fault, "(n,) damping in FAULT [N m s/rad]")
       .def_readwrite("tau_rate_max", &RigidPipelineConfig::tau_rate_max, "(n,) torque-rate limit [N m/s] (inf: none)")
-      .def_readwrite("input", &RigidPipelineConfig::input)
+      .def_readwrite("input", &RigidPipelineConfig::input, "InputMonitorConfig: plausibility and timing checks")
       .def("validate", &RigidPipelineConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
 
   py::class_<TickResult>(m, "TickOutput", "One tick's output (arrays are copies)")
-      .def_property_readonly("tick", [](const TickResult& t) { return t.out.tick; })
-      .def_property_readonly("status", [](const TickResult& t) { return std::string(to_string(t.out.status)); })
-      .def_property_readonly("state", [](const TickResult& t) { return t.out.state; })
-      .def_property_readonly("collision", [](const TickResult& t) { return t.out.collision; })
-      .def_property_readonly("over", [](const TickResult& t) { return t.out.over; })
-      .def_property_readonly("brake", [](const TickResult& t) { return t.out.brake; })
-      .def_property_readonly("saturated", [](const TickResult& t) { return t.out.saturated; })
-      .def_property_readonly("joint", [](const TickResult& t) { return t.out.joint; })
-      .def_property_readonly("isolated_link", [](const TickResult& t) { return t.out.isolated_link; })
-      .def_property_readonly("peak", [](const TickResult& t) { return t.out.peak; })
-      .def_property_readonly("r_norm", [](const TickResult& t) { return t.out.r_norm; })
-      .def_property_readonly("sigma", [](const TickResult& t) { return t.out.sigma; })
-      .def_property_readonly("tau_cmd", [](const TickResult& t) { return head(t.out.tau_cmd, t.n); })
-      .def_property_readonly("r", [](const TickResult& t) { return head(t.out.r, t.n); })
-      .def_property_readonly("threshold", [](const TickResult& t) { return head(t.out.threshold, t.n); });
+      .def_property_readonly("tick", [](const TickResult& t) { return t.out.tick; }, "index of this tick (0 for the first)")
+      .def_property_readonly("status", [](const TickResult& t) { return std::string(to_string(t.out.status)); },
+                             "this tick's input status, \"ok\" or the fault (\"stale_input\", ...; state is then FAULT)")
+      .def_property_readonly("state", [](const TickResult& t) { return t.out.state; }, "OperationState after this tick")
+      .def_property_readonly("collision", [](const TickResult& t) { return t.out.collision; }, "the collision flag")
+      .def_property_readonly("over", [](const TickResult& t) { return t.out.over; }, "some |r_j| over its threshold at this tick")
+      .def_property_readonly("brake", [](const TickResult& t) { return t.out.brake; }, "brake request (STOPPED, FAULT)")
+      .def_property_readonly("saturated", [](const TickResult& t) { return t.out.saturated; },
+                             "the command was clamped to tau_max or rate-limited")
+      .def_property_readonly("joint", [](const TickResult& t) { return t.out.joint; },
+                             "0-based joint most over its threshold, -1 when none")
+      .def_property_readonly("isolated_link", [](const TickResult& t) { return t.out.isolated_link; },
+                             "0-based colliding link of the episode by (15), -1 when none")
+      .def_property_readonly("peak", [](const TickResult& t) { return t.out.peak; }, "peak |r_j| of the episode [N m]")
+      .def_property_readonly("r_norm", [](const TickResult& t) { return t.out.r_norm; }, "||r|| [N m]")
+      .def_property_readonly("sigma", [](const TickResult& t) { return t.out.sigma; }, "energy signal sigma (11) [W]")
+      .def_property_readonly("tau_cmd", [](const TickResult& t) { return head(t.out.tau_cmd, t.n); },
+                             "(n,) torque command for the next period [N m]")
+      .def_property_readonly("r", [](const TickResult& t) { return head(t.out.r, t.n); }, "(n,) momentum residual (13) [N m]")
+      .def_property_readonly("threshold", [](const TickResult& t) { return head(t.out.threshold, t.n); },
+                             "(n,) detection thresholds in force (static plus dynamic part) [N m]");
 
   py::class_<RigidPipeline>(m, "RigidPipeline",
                             R"doc(The rigid arm's per-cycle pipeline: observers, detection, the Fig. 1 supervisor and the
@@ -163,16 +175,19 @@ sequence: the drives' sample counter (-1: none); deadline_missed: the previous c
 Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick would go to FAULT).)doc")
       .def("events", [](RigidPipeline& p) { return drain(p.events()); },
            "The events since the last call (oldest first), as dicts; drains the log.")
-      .def_property_readonly("events_dropped", [](RigidPipeline& p) { return p.events().dropped(); })
-      .def_property_readonly("state", &RigidPipeline::state)
-      .def_property_readonly("ticks", &RigidPipeline::ticks)
-      .def_property_readonly("dof", &RigidPipeline::dof)
-      .def_property_readonly("config", &RigidPipeline::config);
+      .def_property_readonly("events_dropped", [](RigidPipeline& p) { return p.events().dropped(); },
+                             "events lost because the log was full (SupervisorConfig.event_capacity)")
+      .def_property_readonly("state", &RigidPipeline::state, "the current OperationState")
+      .def_property_readonly("ticks", &RigidPipeline::ticks, "ticks run so far")
+      .def_property_readonly("dof", &RigidPipeline::dof, "number of joints n")
+      .def_property_readonly("config", &RigidPipeline::config, "a copy of the RigidPipelineConfig in use");
 
   py::class_<ElasticGains>(m, "ElasticGains", "Gains of the DLR-III controller (23)-(24) (control/elastic_control.hpp)")
       .def(py::init<>())
       .def_static("defaults", &ElasticGains::defaults, py::arg("model"), py::arg("bandwidth_hz") = 5.0,
-                  py::arg("inertia_ratio") = 0.3, py::arg("zeta") = 0.7, py::arg("passivity_margin") = 4.0)
+                  py::arg("inertia_ratio") = 0.3, py::arg("zeta") = 0.7, py::arg("passivity_margin") = 4.0,
+                  "B_theta = inertia_ratio B; the slow mode of each joint at bandwidth_hz [Hz] with damping ratio zeta; "
+                  "D_s passive with passivity_margin (docs/elastic-control.md). ValueError without drive parameters")
       .def_readwrite("B_theta", &ElasticGains::B_theta, "(n,) desired motor inertia, 0 < B_theta < B [kg m^2]")
       .def_readwrite("D_s", &ElasticGains::D_s, "(n,) torque damping [N m s/rad]")
       .def_readwrite("K_theta", &ElasticGains::K_theta, "(n,) motor-side stiffness [N m/rad]")
@@ -186,44 +201,59 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
   py::class_<ElasticPipelineConfig>(m, "ElasticPipelineConfig",
                                     "Configuration of ElasticPipeline; start from ElasticPipelineConfig.defaults(model, strategy).")
       .def(py::init<>())
-      .def_static("defaults", &ElasticPipelineConfig::defaults, py::arg("model"), py::arg("strategy") = 3)
-      .def_readwrite("joint_rate_hz", &ElasticPipelineConfig::joint_rate_hz)
+      .def_static("defaults", &ElasticPipelineConfig::defaults, py::arg("model"), py::arg("strategy") = 3,
+                  "K_I = 25, thresholds 10 % tau_max, the strategy with the paper's K_R (1.4 for 3, 0.05 for 4, else 0), "
+                  "ElasticGains.defaults, hold gains at 4x the bandwidth; ValueError without drive parameters")
+      .def_readwrite("joint_rate_hz", &ElasticPipelineConfig::joint_rate_hz, "joint-level rate [Hz] (3000: 333 us)")
       .def_readwrite("divider", &ElasticPipelineConfig::divider, "high level every divider-th joint tick")
-      .def_readwrite("K_I", &ElasticPipelineConfig::K_I)
-      .def_readwrite("differentiator_window", &ElasticPipelineConfig::differentiator_window)
-      .def_readwrite("detection", &ElasticPipelineConfig::detection)
-      .def_readwrite("supervisor", &ElasticPipelineConfig::supervisor)
+      .def_readwrite("K_I", &ElasticPipelineConfig::K_I, "(n,) r_EJ gains [1/s]")
+      .def_readwrite("differentiator_window", &ElasticPipelineConfig::differentiator_window,
+                     "samples of r_EJ's centred differentiator of q and tau_J")
+      .def_readwrite("detection", &ElasticPipelineConfig::detection, "DetectionConfig: thresholds")
+      .def_readwrite("supervisor", &ElasticPipelineConfig::supervisor, "SupervisorConfig")
       .def_readwrite("strategy", &ElasticPipelineConfig::strategy, "reaction strategy 0-4")
       .def_readwrite("reference", &ElasticPipelineConfig::reference, "ReferenceKind.link (default) or .motor")
       .def_readwrite("reaction_delay_ticks", &ElasticPipelineConfig::reaction_delay_ticks,
                      "high level -> joint level delay [joint ticks] (the paper's 4-6 ms bus delay)")
-      .def_readwrite("K_R", &ElasticPipelineConfig::K_R)
-      .def_readwrite("gains", &ElasticPipelineConfig::gains)
-      .def_readwrite("hold_gains", &ElasticPipelineConfig::hold_gains)
+      .def_readwrite("K_R", &ElasticPipelineConfig::K_R, "(n,) strategy 3: reflex gain [-]; strategy 4: [rad/s per N m]")
+      .def_readwrite("gains", &ElasticPipelineConfig::gains, "ElasticGains of NORMAL tracking and strategy 4")
+      .def_readwrite("hold_gains", &ElasticPipelineConfig::hold_gains, "ElasticGains of strategy 1 and STOPPED (high-gain hold)")
       .def_readwrite("tau_rate_max", &ElasticPipelineConfig::tau_rate_max, "(n,) motor torque-rate limit [N m/s] (inf: none)")
-      .def_readwrite("input", &ElasticPipelineConfig::input)
-      .def("validate", &ElasticPipelineConfig::validate, py::arg("model"));
+      .def_readwrite("input", &ElasticPipelineConfig::input, "InputMonitorConfig (max_sample_gap must be 1)")
+      .def("validate", &ElasticPipelineConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
 
   py::class_<ElasticTickResult>(m, "ElasticTickOutput", "One joint tick's output (arrays are copies)")
-      .def_property_readonly("tick", [](const ElasticTickResult& t) { return t.out.tick; })
-      .def_property_readonly("high_level", [](const ElasticTickResult& t) { return t.out.high_level; })
-      .def_property_readonly("status", [](const ElasticTickResult& t) { return std::string(to_string(t.out.status)); })
-      .def_property_readonly("state", [](const ElasticTickResult& t) { return t.out.state; })
-      .def_property_readonly("collision", [](const ElasticTickResult& t) { return t.out.collision; })
-      .def_property_readonly("over", [](const ElasticTickResult& t) { return t.out.over; })
-      .def_property_readonly("brake", [](const ElasticTickResult& t) { return t.out.brake; })
-      .def_property_readonly("saturated", [](const ElasticTickResult& t) { return t.out.saturated; })
-      .def_property_readonly("trajectory_stopped", [](const ElasticTickResult& t) { return t.out.trajectory_stopped; })
-      .def_property_readonly("joint", [](const ElasticTickResult& t) { return t.out.joint; })
-      .def_property_readonly("isolated_link", [](const ElasticTickResult& t) { return t.out.isolated_link; })
-      .def_property_readonly("peak", [](const ElasticTickResult& t) { return t.out.peak; })
-      .def_property_readonly("r_norm", [](const ElasticTickResult& t) { return t.out.r_norm; })
-      .def_property_readonly("gravity_iterations", [](const ElasticTickResult& t) { return t.out.gravity_iterations; })
-      .def_property_readonly("tau_cmd", [](const ElasticTickResult& t) { return head(t.out.tau_cmd, t.n); })
-      .def_property_readonly("r", [](const ElasticTickResult& t) { return head(t.out.r, t.n); })
-      .def_property_readonly("threshold", [](const ElasticTickResult& t) { return head(t.out.threshold, t.n); })
-      .def_property_readonly("theta_d", [](const ElasticTickResult& t) { return head(t.out.theta_d, t.n); })
-      .def_property_readonly("tau_J_d", [](const ElasticTickResult& t) { return head(t.out.tau_J_d, t.n); });
+      .def_property_readonly("tick", [](const ElasticTickResult& t) { return t.out.tick; }, "joint tick index")
+      .def_property_readonly("high_level", [](const ElasticTickResult& t) { return t.out.high_level; },
+                             "the observer and the supervisor ran at this tick (every divider-th)")
+      .def_property_readonly("status", [](const ElasticTickResult& t) { return std::string(to_string(t.out.status)); },
+                             "this tick's input status, \"ok\" or the fault")
+      .def_property_readonly("state", [](const ElasticTickResult& t) { return t.out.state; }, "OperationState after this tick")
+      .def_property_readonly("collision", [](const ElasticTickResult& t) { return t.out.collision; }, "the collision flag")
+      .def_property_readonly("over", [](const ElasticTickResult& t) { return t.out.over; }, "some |r_j| over its threshold")
+      .def_property_readonly("brake", [](const ElasticTickResult& t) { return t.out.brake; }, "brake request (STOPPED, FAULT)")
+      .def_property_readonly("saturated", [](const ElasticTickResult& t) { return t.out.saturated; },
+                             "the motor torque was clamped to tau_max or rate-limited")
+      .def_property_readonly("trajectory_stopped", [](const ElasticTickResult& t) { return t.out.trajectory_stopped; },
+                             "the reference no longer follows q_d (strategies 1-4 after a detection)")
+      .def_property_readonly("joint", [](const ElasticTickResult& t) { return t.out.joint; },
+                             "0-based joint most over its threshold, -1 when none")
+      .def_property_readonly("isolated_link", [](const ElasticTickResult& t) { return t.out.isolated_link; },
+                             "0-based colliding link of the episode by (15), -1 when none")
+      .def_property_readonly("peak", [](const ElasticTickResult& t) { return t.out.peak; }, "peak |r_EJ,j| of the episode [N m]")
+      .def_property_readonly("r_norm", [](const ElasticTickResult& t) { return t.out.r_norm; }, "||r_EJ|| [N m]")
+      .def_property_readonly("gravity_iterations", [](const ElasticTickResult& t) { return t.out.gravity_iterations; },
+                             "g_bar(theta) passes at this tick (0 when not needed)")
+      .def_property_readonly("tau_cmd", [](const ElasticTickResult& t) { return head(t.out.tau_cmd, t.n); },
+                             "(n,) motor torque command for the next joint period [N m]")
+      .def_property_readonly("r", [](const ElasticTickResult& t) { return head(t.out.r, t.n); },
+                             "(n,) r_EJ (22), one differentiator lag old [N m]")
+      .def_property_readonly("threshold", [](const ElasticTickResult& t) { return head(t.out.threshold, t.n); },
+                             "(n,) detection thresholds in force [N m]")
+      .def_property_readonly("theta_d", [](const ElasticTickResult& t) { return head(t.out.theta_d, t.n); },
+                             "(n,) motor reference used [rad]")
+      .def_property_readonly("tau_J_d", [](const ElasticTickResult& t) { return head(t.out.tau_J_d, t.n); },
+                             "(n,) desired joint torque used [N m]");
 
   py::class_<ElasticPipeline>(m, "ElasticPipeline",
                               R"doc(The elastic-joint pipeline (rt/elastic_pipeline.hpp): the controller (25) every joint tick,
@@ -260,13 +290,17 @@ r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc")
           py::arg("theta"), py::arg("tau_J"), py::kw_only(), py::arg("q_d"), py::arg("qd_d") = py::none(),
           py::arg("qdd_d") = py::none(), py::arg("qddd_d") = py::none(), py::arg("theta_dot") = py::none(),
           py::arg("request") = "none", py::arg("sequence") = -1, py::arg("deadline_missed") = false,
-          "One joint tick: motor positions theta [rad], joint torques tau_J [N m], the desired link sample q_d ... "
-          "Returns an ElasticTickOutput (tau_cmd is the motor torque for the next joint period).")
+          R"doc(One joint tick. theta (n,): motor positions through the gear (link side) [rad]; tau_J (n,): joint
+torques [N m]; q_d, qd_d, qdd_d, qddd_d (n,): the desired sample [rad, rad/s, rad/s^2, rad/s^3] of the link
+trajectory (config.reference = link) or of the motor reference theta_d (= motor); theta_dot (n,): measured
+motor velocities [rad/s] (default: differentiated). request, sequence, deadline_missed as in RigidPipeline.tick.
+Returns an ElasticTickOutput (tau_cmd is the motor torque for the next joint period).)doc")
       .def("events", [](ElasticPipeline& p) { return drain(p.events()); }, "The events since the last call; drains the log.")
-      .def_property_readonly("state", &ElasticPipeline::state)
+      .def_property_readonly("state", &ElasticPipeline::state, "the current OperationState")
       .def_property_readonly("time", [](const ElasticPipeline& p) { return p.clock().time(); }, "[s], from the integer tick count")
-      .def_property_readonly("joint_dt", [](const ElasticPipeline& p) { return p.clock().joint_dt(); })
-      .def_property_readonly("dof", &ElasticPipeline::dof);
+      .def_property_readonly("joint_dt", [](const ElasticPipeline& p) { return p.clock().joint_dt(); },
+                             "joint period 1 / joint_rate_hz [s]")
+      .def_property_readonly("dof", &ElasticPipeline::dof, "number of joints n");
 }
 
 }  // namespace safereflex::python

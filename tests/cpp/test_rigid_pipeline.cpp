@@ -64,10 +64,10 @@ RigidInput input_from(const RigidPlant& plant, const VectorXd& tau_applied, cons
 
 // lwr3 holding q0 (NORMAL, PD + gravity), hit by the pulse; `requests` maps tick -> request.
 ScenarioRun run_scenario(const Pulse& pulse, int ticks, std::vector<std::pair<int, Request>> requests = {},
-                 int nan_at = -1) {
+                 int nan_at = -1, const RigidPipelineConfig* config = nullptr) {
   auto model = testing::builtin("lwr3");
   const int n = model->dof();
-  RigidPipeline pipe(model, RigidPipelineConfig::defaults(*model));
+  RigidPipeline pipe(model, config ? *config : RigidPipelineConfig::defaults(*model));
   RigidPlant plant(model, 8);
   const VectorXd q0 = (VectorXd(n) << 0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3).finished();
   plant.set_state(q0, VectorXd::Zero(n));
@@ -169,6 +169,27 @@ TEST(RigidPipeline, ReactsAlongFigureOneAndResumesOnlyOnRequest) {
   std::printf("events at ticks: collision %lld, residual_low %lld, motion_stopped %lld, resume %lld\n",
               (long long)run.events[0].tick, (long long)run.events[1].tick, (long long)run.events[2].tick,
               (long long)run.events[3].tick);
+}
+
+// The paper's reflex (18) has no damping: the joints the contact does not load can whip while the
+// arm yields. D_reflex adds damping; the arm must still yield along the contact (sigma > 0).
+TEST(RigidPipeline, ReflexDampingLimitsTheWhipAndStillYields) {
+  auto peak_speed = [](const ScenarioRun& run) {
+    const int hit = static_cast<int>(run.events[0].tick), low = static_cast<int>(run.events[1].tick);
+    double qd = 0.0, sigma = 0.0;
+    for (int k = hit; k < low; ++k) qd = std::max(qd, run.qd[k].cwiseAbs().maxCoeff()), sigma = std::max(sigma, run.out[k].sigma);
+    return std::make_pair(qd, sigma);
+  };
+  const ScenarioRun paper = run_scenario(link3_pulse(), 700);
+  RigidPipelineConfig damped = RigidPipelineConfig::defaults(*testing::builtin("lwr3"));
+  damped.D_reflex = damped.K_D;
+  const ScenarioRun with = run_scenario(link3_pulse(), 700, {}, -1, &damped);
+  const auto [qd_paper, sigma_paper] = peak_speed(paper);
+  const auto [qd_damped, sigma_damped] = peak_speed(with);
+  std::printf("peak joint speed in REFLEX: %.1f rad/s with (18), %.1f rad/s with D_reflex = K_D\n", qd_paper, qd_damped);
+  EXPECT_LT(qd_damped, 0.5 * qd_paper);
+  EXPECT_GT(sigma_damped, 0.0);
+  EXPECT_EQ(with.events[0].isolated_link, 3);
 }
 
 // sigma (12) is the low-pass k_D/(s + k_D) of the contact power qd^T tau_K: compared with the exact

@@ -20,6 +20,7 @@ RigidPipelineConfig RigidPipelineConfig::defaults(const RobotModel& model) {
   c.detection = DetectionConfig::from_torque_limits(model, 0.1);
   c.supervisor.r_stop = 0.25 * c.detection.r_low.minCoeff();
   c.K_R = Eigen::VectorXd::Ones(n);
+  c.D_reflex = Eigen::VectorXd::Zero(n);
   c.tau_dissipation = model.tau_max();
   c.eps_dissipation = Eigen::VectorXd::Constant(n, 0.05);
   // PD: K_P = omega^2 M_jj, K_D = 2 omega M_jj at the middle of the joint range (0 if unlimited)
@@ -51,6 +52,7 @@ void RigidPipelineConfig::validate(const RobotModel& model) const {
   detail::check_vector("K_P", K_P, n, Bound::nonnegative, "[N m/rad]");
   detail::check_vector("K_D", K_D, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_vector("K_R", K_R, n, Bound::nonnegative, "[-]");
+  detail::check_vector("D_reflex", D_reflex, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_vector("tau_dissipation", tau_dissipation, n, Bound::positive, "[N m]");
   for (int j = 0; j < n; ++j)
     if (tau_dissipation[j] > model.tau_max()[j])
@@ -173,7 +175,10 @@ Status RigidPipeline::command(OperationState state, const RigidInput& in, RigidO
           s != Status::ok)
         return s;
       break;
-    case OperationState::reflex: reflex_torque(config_.K_R, residual_.r(), tau_prime_); break;
+    case OperationState::reflex:
+      reflex_torque(config_.K_R, residual_.r(), tau_prime_);
+      tau_prime_.noalias() -= config_.D_reflex.cwiseProduct(qd);
+      break;
     case OperationState::dissipation:
       if (Status s = controller_.dissipation(q, qd, g, config_.tau_dissipation, config_.eps_dissipation, config_.dt,
                                              tau_prime_);
