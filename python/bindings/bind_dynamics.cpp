@@ -14,7 +14,7 @@ All methods take float64 arrays of shape (dof,): q [rad], qd [rad/s], qdd [rad/s
 tau [N m], and return new arrays. Bad shapes or non-finite values raise ValueError.)doc")
       .def(py::init([](std::shared_ptr<RobotModel> model) { return std::make_unique<Dynamics>(std::move(model)); }),
            py::arg("model"))
-      .def_property_readonly("dof", &Dynamics::dof)
+      .def_property_readonly("dof", &Dynamics::dof, "number of joints n")
       .def("mass_matrix", [](Dynamics& d, const py::object& q) {
              Eigen::MatrixXd M(d.dof(), d.dof());
              throw_on_error(d.mass_matrix(vector_arg(q, "q", d.dof()), M), "mass_matrix");
@@ -73,7 +73,8 @@ tau [N m], and return new arrays. Bad shapes or non-finite values raise ValueErr
              out["T"] = t.T;
              out["U"] = t.U;
              return out;
-           }, py::arg("q"), py::arg("qd"), "The fused pass: dict with p, ct_qd, g, T, U.");
+           }, py::arg("q"), py::arg("qd"), "The fused O(n) pass at q (n,) [rad], qd (n,) [rad/s]: dict with p = M qd (n,) [N m s], "
+           "ct_qd = C^T qd (n,) [N m], g (n,) [N m], T [J], U [J].");
 }
 
 }  // namespace safereflex::python

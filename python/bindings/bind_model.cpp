@@ -59,9 +59,9 @@ Raises ValueError naming the file, element and value for bad input.)doc")
            }, py::arg("path"), "A copy with drive and friction parameters from a drive TOML file.")
       .def("with_gravity", [](const RobotModel& self, const py::object& g) { return share(self.with_gravity(gravity_arg(g))); },
            py::arg("gravity"), "A copy with another gravity vector (3,) [m/s^2].")
-      .def_property_readonly("name", &RobotModel::name)
+      .def_property_readonly("name", &RobotModel::name, "the model's name (the URDF robot name, or the built-in's)")
       .def_property_readonly("dof", &RobotModel::dof, "number of moving joints")
-      .def_property_readonly("joint_names", &RobotModel::joint_names)
+      .def_property_readonly("joint_names", &RobotModel::joint_names, "(dof,) names of the moving joints, base to tip")
       .def_property_readonly("link_names", [](const RobotModel& self) {
         std::vector<std::string> names;
         for (const Body& b : self.bodies()) names.push_back(b.link_name);
@@ -77,14 +77,15 @@ Raises ValueError naming the file, element and value for bad input.)doc")
         for (int i = 0; i < self.dof(); ++i) m[i] = self.bodies()[i].mass;
         return m;
       }, "(dof,) mass moved by each joint alone (fixed links merged) [kg]")
-      .def_property_readonly("has_drive", &RobotModel::has_drive)
-      .def_property_readonly("gear_ratio", [](const RobotModel& s) { return drive_of(s).gear_ratio; }, "(dof,) [-]")
-      .def_property_readonly("B", [](const RobotModel& s) { return drive_of(s).B; }, "(dof,) reflected motor inertia [kg m^2]")
-      .def_property_readonly("K", [](const RobotModel& s) { return drive_of(s).K; }, "(dof,) joint stiffness [N m/rad]")
-      .def_property_readonly("D", [](const RobotModel& s) { return drive_of(s).D; }, "(dof,) joint damping [N m s/rad]")
-      .def_property_readonly("friction_viscous", [](const RobotModel& s) { return s.friction().viscous; }, "(dof,) [N m s/rad]")
-      .def_property_readonly("friction_coulomb", [](const RobotModel& s) { return s.friction().coulomb; }, "(dof,) [N m]")
-      .def_property_readonly("friction_velocity_scale", [](const RobotModel& s) { return s.friction().velocity_scale; }, "(dof,) [rad/s]")
+      .def_property_readonly("has_drive", &RobotModel::has_drive,
+                             "True when drive parameters (gear_ratio, B, K, D) were loaded from a drive file")
+      .def_property_readonly("gear_ratio", [](const RobotModel& s) { return drive_of(s).gear_ratio; }, "(dof,) gear ratio, motor to link [-]")
+      .def_property_readonly("B", [](const RobotModel& s) { return drive_of(s).B; }, "(dof,) motor inertia reflected through the gear (link side) [kg m^2]")
+      .def_property_readonly("K", [](const RobotModel& s) { return drive_of(s).K; }, "(dof,) joint stiffness, tau_J = K (theta - q) [N m/rad]")
+      .def_property_readonly("D", [](const RobotModel& s) { return drive_of(s).D; }, "(dof,) joint viscosity D of (20), (21) [N m s/rad]")
+      .def_property_readonly("friction_viscous", [](const RobotModel& s) { return s.friction().viscous; }, "(dof,) viscous coefficient of tau_f = viscous qd + coulomb tanh(qd / velocity_scale) [N m s/rad]")
+      .def_property_readonly("friction_coulomb", [](const RobotModel& s) { return s.friction().coulomb; }, "(dof,) Coulomb level of the friction law [N m]")
+      .def_property_readonly("friction_velocity_scale", [](const RobotModel& s) { return s.friction().velocity_scale; }, "(dof,) tanh smoothing velocity of the Coulomb term [rad/s]")
       .def("__repr__", [](const RobotModel& self) {
         return "<RobotModel '" + self.name() + "' dof=" + std::to_string(self.dof()) +
                (self.has_drive() ? " with drive parameters>" : ">");
@@ -92,8 +93,8 @@ Raises ValueError naming the file, element and value for bad input.)doc")
 
   m.def("builtin_model", [](const std::string& name, const std::filesystem::path& dir) {
           return share(builtin_model(name, dir.string()));
-        }, py::arg("name"), py::arg("model_dir"), "Load a built-in model from the folder of its data files.");
-  m.def("builtin_model_names", &builtin_model_names);
+        }, py::arg("name"), py::arg("model_dir"), "Load a built-in model by name from the folder of its data files (safereflex.models.builtin(name) passes the package's).");
+  m.def("builtin_model_names", &builtin_model_names, "Names of the built-in models (safereflex.models.names()).");
 }
 
 }  // namespace safereflex::python

@@ -131,7 +131,7 @@ The model needs drive parameters (model.K, model.D). q = theta - K^-1 tau_J and 
 r[0] = r[1] = r[2] = 0.
 Returns r of shape (N, n) [N m] ~ K_I/(s + K_I) tau_K (observers/elastic_residual.hpp).)doc");
 
-  py::enum_<TorqueMode>(m, "TorqueMode")
+  py::enum_<TorqueMode>(m, "TorqueMode", "How a logged torque relates to its sample time (the torque= argument takes the names)")
       .value("held", TorqueMode::held, "tau with sample k+1 was applied over [t_k, t_k+1)")
       .value("sampled", TorqueMode::sampled, "tau with sample k+1 was measured at t_k+1");
 

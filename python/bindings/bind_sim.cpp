@@ -38,15 +38,15 @@ void bind_rigid_plant(py::module_& m) {
             const int n = p.dynamics().dof();
             p.set_state(vector_arg(q, "q", n), vector_arg(qd, "qd", n), t);
           },
-          py::arg("q"), py::arg("qd"), py::arg("t") = 0.0)
+          py::arg("q"), py::arg("qd"), py::arg("t") = 0.0, "Set q (n,) [rad], qd (n,) [rad/s] and the time t [s].")
       .def(
           "step",
           &step_held<RigidPlant>,
           py::arg("h"), py::arg("tau"), py::arg("tau_K") = py::none(),
           "Advance by h [s] with tau held; tau_K: an external joint torque held over the step [N m].")
-      .def_property_readonly("q", [](RigidPlant& p) { return p.q(); })
-      .def_property_readonly("qd", [](RigidPlant& p) { return p.qd(); })
-      .def_property_readonly("t", &RigidPlant::t);
+      .def_property_readonly("q", [](RigidPlant& p) { return p.q(); }, "(n,) position [rad]")
+      .def_property_readonly("qd", [](RigidPlant& p) { return p.qd(); }, "(n,) velocity [rad/s]")
+      .def_property_readonly("t", &RigidPlant::t, "time [s]");
 }
 
 void bind_elastic_plant(py::module_& m) {
@@ -93,13 +93,13 @@ sub-step resolves the fastest two-mass mode (lwr3: 8 at h = 333 us, 24 at h = 1 
           &step_held<ElasticPlant>,
           py::arg("h"), py::arg("tau"), py::arg("tau_K") = py::none(),
           "Advance by h [s] with the motor torque tau held; tau_K: an external link-side torque held over the step [N m].")
-      .def_property_readonly("q", [](const ElasticPlant& p) { return p.q(); }, "link position [rad]")
-      .def_property_readonly("qd", [](const ElasticPlant& p) { return p.qd(); }, "link velocity [rad/s]")
-      .def_property_readonly("theta", [](const ElasticPlant& p) { return p.theta(); }, "motor position [rad]")
-      .def_property_readonly("theta_dot", [](const ElasticPlant& p) { return p.theta_dot(); }, "motor velocity [rad/s]")
-      .def_property_readonly("tau_J", [](const ElasticPlant& p) { return p.tau_J(); }, "joint torque K (theta - q) [N m]")
+      .def_property_readonly("q", [](const ElasticPlant& p) { return p.q(); }, "(n,) link position [rad]")
+      .def_property_readonly("qd", [](const ElasticPlant& p) { return p.qd(); }, "(n,) link velocity [rad/s]")
+      .def_property_readonly("theta", [](const ElasticPlant& p) { return p.theta(); }, "(n,) motor position through the gear [rad]")
+      .def_property_readonly("theta_dot", [](const ElasticPlant& p) { return p.theta_dot(); }, "(n,) motor velocity [rad/s]")
+      .def_property_readonly("tau_J", [](const ElasticPlant& p) { return p.tau_J(); }, "(n,) joint torque K (theta - q) [N m]")
       .def_property_readonly("t", &ElasticPlant::t, "time [s]")
-      .def_property_readonly("substeps", &ElasticPlant::substeps)
+      .def_property_readonly("substeps", &ElasticPlant::substeps, "RK4 sub-steps per step()")
       .def_property_readonly("energy", &ElasticPlant::energy,
                              "T + U + 1/2 (theta-q)^T K (theta-q) + 1/2 theta_dot^T B theta_dot [J]");
 }

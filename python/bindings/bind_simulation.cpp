@@ -140,8 +140,8 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
           py::arg("force"), py::arg("t0"), py::arg("t1"), py::kw_only(), py::arg("ramp") = 0.05, py::arg("body") = 6,
           py::arg("point") = Eigen::Vector3d::Zero().eval(), py::arg("label") = "push",
           "A scripted push: world force [N] on the point of body over [t0, t1] [s], raised-cosine ramps of ramp [s].")
-      .def_readwrite("kind", &ContactSpec::kind)
-      .def_readwrite("label", &ContactSpec::label)
+      .def_readwrite("kind", &ContactSpec::kind, "ContactKind")
+      .def_readwrite("label", &ContactSpec::label, "name in traces and summaries")
       .def_readwrite("body", &ContactSpec::body, "probe body index, 0 .. dof-1")
       .def_readwrite("point", &ContactSpec::point, "probe centre in the body frame [m]")
       .def_readwrite("probe_radius", &ContactSpec::probe_radius, "[m]")
@@ -157,7 +157,8 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
       .def_readwrite("t0", &ContactSpec::t0, "push start [s]")
       .def_readwrite("t1", &ContactSpec::t1, "push end [s]")
       .def_readwrite("ramp", &ContactSpec::ramp, "push ramp time [s]")
-      .def("validate", [](const ContactSpec& s, const ModelPtr& model) { s.validate(*model); }, py::arg("model"))
+      .def("validate", [](const ContactSpec& s, const ModelPtr& model) { s.validate(*model); }, py::arg("model"),
+           "raise ValueError naming a bad field")
       .def("__repr__", [](const ContactSpec& s) {
         return "ContactSpec(" + std::string(to_string(s.kind)) + ", label='" + s.label + "', body=" + std::to_string(s.body) + ")";
       });
@@ -176,7 +177,8 @@ plus bias, a measurement delay in joint ticks, and the plant-side clamp of the m
       .def_readwrite("delay_ticks", &SensorConfig::delay_ticks, "measurement delay [joint ticks]")
       .def_readwrite("seed", &SensorConfig::seed, "seed of the torque noise")
       .def_readwrite("saturate", &SensorConfig::saturate, "clamp the applied motor torque to +-tau_max")
-      .def("validate", [](const SensorConfig& c, const ModelPtr& model) { c.validate(*model); }, py::arg("model"));
+      .def("validate", [](const SensorConfig& c, const ModelPtr& model) { c.validate(*model); }, py::arg("model"),
+           "raise ValueError naming a bad field");
 }
 
 }  // namespace
@@ -189,14 +191,17 @@ void bind_simulation(py::module_& m) {
 Start from SimulationConfig.defaults(model, strategy): the paper's balloon motion on the motor reference.
 Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes act on a copy.)doc")
       .def(py::init<>())
-      .def_static("defaults", &SimulationConfig::defaults, py::arg("model"), py::arg("strategy") = 3)
+      .def_static("defaults", &SimulationConfig::defaults, py::arg("model"), py::arg("strategy") = 3,
+                  "The paper's balloon motion: theta_in -> theta_fin at 10 deg/s, 10 rad/s^2, from 0.1 s, 3 s long, "
+                  "ElasticPipelineConfig.defaults(model, strategy) with reference = motor, ideal sensors, no contact "
+                  "(a 7-joint model)")
       .def_readwrite("pipeline", &SimulationConfig::pipeline, "ElasticPipelineConfig (reference = motor for the paper)")
       .def_readwrite("theta_in", &SimulationConfig::theta_in, "(n,) start of the reference [rad]")
       .def_readwrite("theta_fin", &SimulationConfig::theta_fin, "(n,) end of the reference [rad]")
       .def_readwrite("cruise_speed", &SimulationConfig::cruise_speed, "[rad/s] of the longest-path joint")
       .def_readwrite("acceleration", &SimulationConfig::acceleration, "[rad/s^2]")
       .def_readwrite("t_start", &SimulationConfig::t_start, "when the motion begins [s]")
-      .def_readwrite("sensors", &SimulationConfig::sensors)
+      .def_readwrite("sensors", &SimulationConfig::sensors, "SensorConfig")
       .def_readwrite("contacts", &SimulationConfig::contacts, "list of ContactSpec")
       .def_readwrite("duration", &SimulationConfig::duration, "simulated time [s]")
       .def_readwrite("record_every", &SimulationConfig::record_every, "record every k-th joint tick")
