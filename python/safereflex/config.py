@@ -89,12 +89,14 @@ AT_LEAST_1 = Check(1.0)
 
 # Value types: float, int, bool, str, path (a file, relative to the config's folder), dir (relative
 # to the current directory), vec3 (3 numbers), joints (one number for every joint, or a list of dof
-# numbers), posture (a list of dof numbers), link (a body index 0 .. dof-1 or a link name).
+# numbers), posture (a list of dof numbers), link (a body index 0 .. dof-1 or a link name), range
+# (2 numbers, low <= high).
 TYPE_TEXT = {
     "float": "a number", "int": "an integer", "bool": "true or false", "str": "a string",
     "path": "a file path (string)", "dir": "a folder path (string)", "vec3": "a list of 3 numbers",
     "joints": "a number or a list with one number per joint", "posture": "a list with one number per joint",
     "link": "a body index (integer, 0-based) or a link name",
+    "range": "a list of 2 numbers [low, high]",
 }
 
 
@@ -260,14 +262,41 @@ FIELDS: tuple[Field, ...] = (
     F("output.dir", "dir", "", DERIVED, "output folder (the command line's --out overrides it)",
       derived="results/simulate/<config file name without .toml>"),
     F("output.traces", "bool", "", True, "write the traces (traces.npz)"),
-    F("output.plot", "bool", "", True, "write the figure (simulation.png; needs matplotlib)"),
+    F("output.plot", "bool", "", True, "write the figure (simulation.png; safereflex tune: tuning.png; needs "
+      "matplotlib)"),
+    # ---- tune (safereflex tune CONFIG, docs/tuning.md; safereflex simulate ignores the table)
+    F("tune.runs", "int", "", 100, "Monte Carlo runs; each is one free motion and one with the [[contacts]]",
+      AT_LEAST_1),
+    F("tune.seed", "int", "", 1, "base seed: run i draws everything from (seed, i), whatever the number of "
+      "workers", NONNEGATIVE),
+    F("tune.workers", "int", "", 0, "worker processes (0: os.cpu_count()); the results do not depend on it",
+      NONNEGATIVE),
+    F("tune.target_false_alarm_rate", "float", "", 0.05, "per joint: the accepted fraction of free motions with a "
+      "false alarm on that joint", Check(0.0, 1.0, lo_open=True, hi_open=True)),
+    F("tune.confidence", "float", "", 0.95, "one-sided confidence of the false-alarm bound (Clopper-Pearson "
+      "upper limit) that must meet the target", Check(0.0, 1.0, lo_open=True, hi_open=True)),
+    F("tune.mass_error_percent", "float", "%", 0.0, "model error: the plant's link i has mass and inertia x (1 + "
+      "u_i e / 100), u_i uniform in [-1, 1] per link and run; the pipeline keeps the nominal model (rigid mode "
+      "only)", Check(0.0, 100.0, hi_open=True)),
+    F("tune.payload_kg", "float", "kg", 0.0, "model error: an unmodelled payload at the tip, mass uniform in "
+      "[0, payload_kg] per run (a sphere of radius 0.05 m; rigid mode only)", NONNEGATIVE),
+    F("tune.payload_offset", "vec3", "m", (0.0, 0.0, 0.0), "payload centre in the tip link's frame"),
+    F("tune.noise_scale", "range", "", (1.0, 1.0), "the sensors' noise standard deviations (rigid: position_noise "
+      "and velocity_noise; elastic: torque_noise) times a factor uniform in [low, high] per run", NONNEGATIVE),
+    F("tune.speed_deg_s", "range", "deg/s", DERIVED, "cruise speed uniform in [low, high] per run", POSITIVE,
+      derived="trajectory.speed_deg_s at both ends"),
+    F("tune.trajectory_offset_deg", "joints", "deg", 0.0, "start and end postures shifted together by u_j x "
+      "offset_j, u_j uniform in [-1, 1] per joint and run; both must stay within the joint limits",
+      NONNEGATIVE),
+    F("tune.grid_points", "int", "", 60, "thresholds per joint on the curves (the recommendation itself is "
+      "exact, not read off the grid)", Check(2.0)),
 )
 del F
 
 BY_PATH: dict[str, Field] = {f.path: f for f in FIELDS}
 CONTACT_PREFIX = "contacts[]."
 SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "reaction", "control", "trajectory",
-            "sensors", "contacts", "output")
+            "sensors", "contacts", "output", "tune")
 # Tables that hold keys (a dotted prefix of some field), and every known name for suggestions.
 TABLES = sorted({f.path.rsplit(".", 1)[0] for f in FIELDS} | {"robot.friction"})
 KNOWN = sorted(set(BY_PATH) | set(TABLES))
@@ -296,6 +325,17 @@ class Config:
         """Same resolved values and contacts (the source file may differ)."""
         return dict(self.values) == dict(other.values) and [dict(c) for c in self.contacts] == [
             dict(c) for c in other.contacts]
+
+    def with_values(self, changes: Mapping[str, Any], contacts=None) -> "Config":
+        """A copy with some resolved values (and, if given, the contacts) replaced, NOT validated
+        again: for programs that vary a validated configuration (safereflex tune)."""
+        values = dict(self.values)
+        for key, value in changes.items():
+            if key not in values:
+                raise KeyError(f"with_values: {key!r} is not a key of this configuration")
+            values[key] = value
+        frozen = self.contacts if contacts is None else tuple(types.MappingProxyType(dict(c)) for c in contacts)
+        return dataclasses.replace(self, values=types.MappingProxyType(values), contacts=frozen)
 
     def with_output_dir(self, path) -> "Config":
         """A copy with output.dir replaced (the command line's --out)."""
@@ -482,6 +522,11 @@ class _Loader:
             return value
         if t == "vec3":
             return self._list(field, value, shown, 3, "a list of 3 numbers")
+        if t == "range":
+            lo, hi = self._list(field, value, shown, 2, _expected(field))
+            if lo > hi:
+                raise self.error(shown, value, _expected(field) + " with low <= high")
+            return lo, hi
         if t in ("joints", "posture"):
             n = self.model.dof
             what = f"a list of {n} numbers (one per joint of '{self.model.name}')"
@@ -640,6 +685,8 @@ class _Loader:
             v["trajectory.end_deg"] = v["trajectory.start_deg"]
         if "trajectory.move_time" in v:
             v["trajectory.speed_deg_s"] = self.speed_for(v.pop("trajectory.move_time"), v)
+        if "tune.speed_deg_s" not in v:
+            v["tune.speed_deg_s"] = (v["trajectory.speed_deg_s"],) * 2
         if "thresholds.r_low" not in v:
             v["thresholds.r_low"] = _tuple(_core.DetectionConfig.from_torque_limits(m, v["thresholds.r_low_fraction"]).r_low)
         if "supervisor.r_stop" not in v:
@@ -674,6 +721,14 @@ class _Loader:
                 if not lo <= x <= hi:
                     raise self.error(f"{key}[{i}]", x, f"within the limits of joint '{m.joint_names[i]}', "
                                                        f"[{lo:g}, {hi:g}] deg")
+        for i, off in enumerate(v["tune.trajectory_offset_deg"]):
+            lo, hi = math.degrees(m.q_min[i]), math.degrees(m.q_max[i])
+            a, b = sorted((v["trajectory.start_deg"][i], v["trajectory.end_deg"][i]))
+            room = min(a - lo, hi - b)
+            if off > room:
+                raise self.error(f"tune.trajectory_offset_deg[{i}]", off, f"a number <= {room:g} [deg] (the "
+                                 f"trajectory of joint '{m.joint_names[i]}' spans [{a:g}, {b:g}] deg within its "
+                                 f"limits [{lo:g}, {hi:g}] deg)")
 
     def contact(self, i, raw: dict, values) -> dict:
         where = f"contacts[{i}]"
@@ -743,7 +798,7 @@ def _tuple(a):
 def _expected(field: Field, model=None, scalar=False) -> str:
     if field.choices:
         return "one of " + ", ".join(repr(c) if isinstance(c, str) else str(c) for c in field.choices)
-    t = "float" if scalar and field.type in ("joints", "posture", "vec3") else field.type
+    t = "float" if scalar and field.type in ("joints", "posture", "vec3", "range") else field.type
     what = TYPE_TEXT[t]
     if t in ("joints", "posture") and model is not None:
         what = (("a number or " if t == "joints" else "") + f"a list of {model.dof} numbers "
@@ -980,6 +1035,8 @@ Rules:
 - Paths (`robot.urdf`, `robot.drive`) are relative to the configuration file's folder;
   `output.dir` is relative to the current directory.
 - Defaults in parentheses are derived; the effective configuration shows the values they took.
+- The same file drives `safereflex tune CONFIG` (Monte Carlo threshold tuning, its `[tune]`
+  table; [docs/tuning.md](tuning.md)).
 - Units are SI except the trajectory (degrees). Body indices are 0-based: body *i* is the link
   moved by joint *i + 1* (`model.link_names[i]`).
 
@@ -999,6 +1056,9 @@ SECTION_DOCS = {
     "sensors": "Simulated measurement errors (elastic: motor encoders and joint torque sensors; rigid: q and qd).",
     "contacts": "Any number of `[[contacts]]` tables, point contacts on the links (SPEC (9), (10)).",
     "output": "What is written into the output folder.",
+    "tune": "Monte Carlo threshold tuning (`safereflex tune CONFIG`, [docs/tuning.md](tuning.md)): the run "
+            "variations, the target and its confidence. `safereflex simulate` ignores this table. The "
+            "`[[contacts]]` are the probe whose detection delay is measured.",
 }
 
 

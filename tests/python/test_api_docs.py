@@ -1,6 +1,6 @@
 """docs/api.md, the API reference, against the installed package it documents.
 
-tools/gen_api.py writes the page from the docstrings and signatures of safereflex._core (the
+scripts/gen_api.py writes the page from the docstrings and signatures of safereflex._core (the
 pybind11 bindings) and of the Python modules. The page must be exactly what the generator
 makes now: a docstring, a signature or a name changed since (in python/bindings/*.cpp after a
 rebuild, or in python/safereflex/*.py) fails here until the page is regenerated.
@@ -17,12 +17,12 @@ from safereflex import _core
 
 ROOT = Path(__file__).resolve().parents[2]
 API = ROOT / "docs" / "api.md"
-REGENERATE = ".venv/bin/python tools/gen_api.py > docs/api.md"
+REGENERATE = ".venv/bin/python scripts/gen_api.py > docs/api.md"
 
 
 @pytest.fixture(scope="module")
 def generated():
-    done = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_api.py")], capture_output=True, text=True,
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "gen_api.py")], capture_output=True, text=True,
                           cwd=ROOT, timeout=120)
     assert done.returncode == 0, done.stderr
     return done.stdout
@@ -32,7 +32,7 @@ def test_api_reference_is_up_to_date(generated):
     current = API.read_text()
     if current != generated:
         diff = "".join(list(difflib.unified_diff(current.splitlines(True), generated.splitlines(True),
-                                                 "docs/api.md", "tools/gen_api.py output", n=1))[:40])
+                                                 "docs/api.md", "scripts/gen_api.py output", n=1))[:40])
         pytest.fail(f"docs/api.md is out of date with the installed package; regenerate it with\n    {REGENERATE}\n"
                     f"(after a rebuild and reinstall when the bindings changed). First differences:\n{diff}")
 

@@ -2,9 +2,9 @@
 
 Every public name of safereflex._core (functions, classes, and each class's methods,
 properties and enum members) must be in the stub, and the stub must name nothing the module
-lacks. When pybind11-stubgen is installed, the stub must also be what tools/gen_stubs.py
+lacks. When pybind11-stubgen is installed, the stub must also be what scripts/gen_stubs.py
 generates from the installed module now (a rebuild that changed a signature or docstring
-needs `.venv/bin/python tools/gen_stubs.py`).
+needs `.venv/bin/python scripts/gen_stubs.py`).
 """
 
 import ast
@@ -17,7 +17,7 @@ from safereflex import _core
 
 ROOT = Path(__file__).resolve().parents[2]
 STUB = ROOT / "python" / "safereflex" / "_core.pyi"
-REGENERATE = ".venv/bin/python tools/gen_stubs.py"
+REGENERATE = ".venv/bin/python scripts/gen_stubs.py"
 
 
 def _stub_tree():
@@ -82,7 +82,7 @@ def test_array_arguments_are_typed_not_any():
 @pytest.mark.skipif(importlib.util.find_spec("pybind11_stubgen") is None,
                     reason="pybind11-stubgen is not installed (.venv/bin/pip install pybind11-stubgen)")
 def test_stub_is_what_the_generator_makes_from_the_installed_module():
-    spec = importlib.util.spec_from_file_location("gen_stubs", ROOT / "tools" / "gen_stubs.py")
+    spec = importlib.util.spec_from_file_location("gen_stubs", ROOT / "scripts" / "gen_stubs.py")
     gen = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(gen)
     fresh = gen.generate()

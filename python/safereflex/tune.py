@@ -1,0 +1,630 @@
+"""Monte Carlo threshold tuning: false alarms against detection delay, per joint (docs/tuning.md).
+
+    safereflex tune CONFIG [--out DIR] [--runs N] [--seed S] [--workers W]
+
+CONFIG is a simulation configuration (docs/configuration.md) with a [tune] table. Each run i
+draws its variation from (tune.seed, i) alone: link masses of the plant x (1 +- mass_error),
+an unmodelled payload, a cruise speed, a shift of the trajectory, a sensor-noise scale (the
+pipeline keeps the nominal model). It then simulates the motion twice, with the same sensor
+noise and the detector watching but never reacting (thresholds out of reach): without contacts
+(its largest residual per joint: a false alarm for every threshold below it) and with the
+[[contacts]] (the first time after the first touch that each joint's residual exceeds a
+threshold: the detection delay for every threshold at once). Residual means |r| minus the
+dynamic part of the threshold, held min_samples samples in a row. Runs go in parallel over the
+cores; the results are bitwise the same whatever the number of workers.
+
+The recommendation per joint is the smallest r_low whose false-alarm rate meets
+tune.target_false_alarm_rate with tune.confidence: the one-sided Clopper-Pearson upper bound
+of the binomial rate (runs over r_low / runs) must not exceed the target. It prints a table
+per joint and writes into the output folder (--out, default results/tune/<config name>):
+  results.json           the recommendation, the curves (false-alarm rate, bound and delay
+                         against the threshold) and every run's variation and statistics
+  recommendation.toml    [thresholds] r_low = [...] to paste into a configuration
+  tuning.png             per joint: false-alarm rate and delay against the threshold, the
+                         recommendation marked; and false-alarm bound against delay (unless
+                         output.plot = false)
+  effective_config.toml  the configuration with every default (and --runs/--seed/--workers)
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as _futures
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from . import config as _config
+from . import models as _models
+from . import simulate as _simulate
+from .progress import Progress
+
+# The free and probe runs set every r_low out of reach so that the pipeline never reacts: the
+# residual is the one the detector would see up to its first detection, for any threshold.
+OUT_OF_REACH = 1.0e6  # [N m]
+PAYLOAD_RADIUS = 0.05  # [m] the payload is a solid sphere of this radius
+PAYLOAD_LINK = "safereflex_tune_payload"
+
+
+def add_arguments(parser):
+    parser.add_argument("config", help="the TOML configuration with a [tune] table (docs/tuning.md)")
+    parser.add_argument("--out", default=None, help="output folder (default: results/tune/<config name>)")
+    parser.add_argument("--runs", type=int, default=None, help="Monte Carlo runs (overrides tune.runs)")
+    parser.add_argument("--seed", type=int, default=None, help="base seed (overrides tune.seed)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes, 0: os.cpu_count() (overrides tune.workers)")
+
+
+def run(args) -> int:
+    cfg = _config.load_config(args.config)
+    overrides = {}
+    for key, value, lo in (("tune.runs", args.runs, 1), ("tune.seed", args.seed, 0), ("tune.workers", args.workers, 0)):
+        if value is not None:
+            if value < lo:
+                raise ValueError(f"--{key.split('.')[1]} = {value}: expected an integer >= {lo}")
+            overrides[key] = value
+    cfg = cfg.with_values(overrides)
+    check_tunable(cfg)
+    out = Path(args.out) if args.out is not None else Path("results", "tune", Path(cfg.source).name.removesuffix(".toml"))
+    out = out.resolve()
+    workers = worker_count(cfg)
+    runs = cfg["tune.runs"]
+    print(f"safereflex tune: {cfg.source} ({cfg.mode}, model '{cfg.model.name}', {runs} runs x 2 simulations of "
+          f"{cfg['simulation.duration']:g} s, seed {cfg['tune.seed']}, {workers} worker{'s' * (workers != 1)})")
+    if math.isfinite(cfg["thresholds.r_norm"]):
+        print(f"  note: thresholds.r_norm = {cfg['thresholds.r_norm']:g} is not tuned; its alarms are not counted")
+    start = time.monotonic()
+    results = run_all(cfg, workers, overrides, Progress(f"  tuning ({runs} runs, {workers} workers)"))
+    wall = time.monotonic() - start
+    report = analyse(cfg, results)
+    report["wall_time_s"], report["workers"] = wall, workers
+    print_table(report)
+    write_outputs(cfg, report, out)
+    print(f"\n{runs} runs in {wall:.1f} s; output written to {out}")
+    return 0
+
+
+# ---- what can be tuned -----------------------------------------------------------------------
+
+def check_tunable(cfg):
+    """What the configuration asks that the tuner cannot do, as a ValueError naming the key."""
+    src = cfg.source
+    if cfg.mode == "elastic":
+        for key in ("tune.mass_error_percent", "tune.payload_kg"):
+            if cfg[key] > 0:
+                raise ValueError(f"{src}: {key} = {cfg[key]:g}: model error needs a plant model apart from the "
+                                 "pipeline's, which the elastic simulator (simulate_elastic) does not take; "
+                                 "expected 0 in elastic mode (or simulation.mode = 'rigid')")
+        dynamic = cfg["thresholds.model_uncertainty"] > 0 or any(cfg["thresholds.k_qd"]) or any(cfg["thresholds.k_qdd"])
+        if dynamic:
+            raise ValueError(f"{src}: thresholds.model_uncertainty / k_qd / k_qdd: the elastic trace does not record "
+                             "the dynamic threshold; expected them 0 to tune r_low in elastic mode")
+
+
+def worker_count(cfg) -> int:
+    w = cfg["tune.workers"]
+    return max(1, min(w if w > 0 else (os.cpu_count() or 1), cfg["tune.runs"]))
+
+
+# ---- model error: the plant's own model ----------------------------------------------------------
+
+def _chain_source(cfg):
+    """(URDF path, base link, tip link, drive file or None) of the configuration's arm."""
+    v = cfg.values
+    model = cfg.model
+    if "robot.urdf" in v:
+        return Path(v["robot.urdf"]), v["robot.base"], v["robot.tip"], v.get("robot.drive")
+    name = v["robot.builtin"]
+    urdf = _models.MODEL_DIR / f"{name}.urdf"
+    drive = v.get("robot.drive") or (_models.MODEL_DIR / f"{name}.drive.toml")
+    root = ET.parse(urdf).getroot()
+    joints = root.findall("joint")
+    first = next(j for j in joints if j.get("name") == model.joint_names[0])
+    tip = model.link_names[-1]
+    while True:  # the built-ins end in massless fixed frames (lwr3_link_7 -> lwr3_flange)
+        fixed = [j for j in joints if j.find("parent").get("link") == tip and j.get("type") == "fixed"]
+        if len(fixed) != 1:
+            break
+        tip = fixed[0].find("child").get("link")
+    return urdf, first.find("parent").get("link"), tip, drive if model.has_drive else None
+
+
+def perturbed_urdf(text: str, link_names, tip: str, mass_scale, payload_kg: float, payload_offset) -> str:
+    """The URDF with the mass and inertia of body i (link_names[i] and the links fixed to it)
+    times mass_scale[i], and a payload sphere (payload_kg, radius PAYLOAD_RADIUS) fixed to the tip
+    at payload_offset (link PAYLOAD_LINK, the new tip). Centres of mass stay where they are."""
+    root = ET.fromstring(text)
+    links = {l.get("name"): l for l in root.findall("link")}
+    joints = root.findall("joint")
+    for name, s in zip(link_names, mass_scale):
+        todo = [name]
+        while todo:
+            link = links[todo.pop()]
+            inertial = link.find("inertial")
+            if inertial is not None:
+                mass = inertial.find("mass")
+                mass.set("value", repr(float(mass.get("value")) * s))
+                inertia = inertial.find("inertia")
+                if inertia is not None:
+                    for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+                        inertia.set(k, repr(float(inertia.get(k, "0")) * s))
+            todo += [j.find("child").get("link") for j in joints
+                     if j.get("type") == "fixed" and j.find("parent").get("link") == link.get("name")]
+    payload = ET.SubElement(root, "link", name=PAYLOAD_LINK)
+    inertial = ET.SubElement(payload, "inertial")
+    ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=repr(float(payload_kg)))
+    i = 0.4 * payload_kg * PAYLOAD_RADIUS ** 2
+    ET.SubElement(inertial, "inertia", ixx=repr(i), ixy="0", ixz="0", iyy=repr(i), iyz="0", izz=repr(i))
+    joint = ET.SubElement(root, "joint", name=PAYLOAD_LINK + "_joint", type="fixed")
+    ET.SubElement(joint, "parent", link=tip)
+    ET.SubElement(joint, "child", link=PAYLOAD_LINK)
+    ET.SubElement(joint, "origin", xyz=" ".join(repr(float(x)) for x in payload_offset), rpy="0 0 0")
+    return ET.tostring(root, encoding="unicode")
+
+
+def plant_model(cfg, mass_scale, payload_kg: float):
+    """The plant's RobotModel of a run: cfg.model with scaled link masses and inertias and a
+    payload at the tip (perturbed_urdf), same chain, gravity and drive/friction parameters."""
+    urdf, base, tip, drive = _chain_source(cfg)
+    text = perturbed_urdf(urdf.read_text(encoding="utf-8"), cfg.model.link_names, tip, mass_scale, payload_kg,
+                          cfg["tune.payload_offset"])
+    model = _core.RobotModel.from_urdf_string(text, base_link=base, tip_link=PAYLOAD_LINK,
+                                              gravity=np.array(cfg["robot.gravity"]))
+    return model.with_drive_file(drive) if drive is not None else model
+
+
+# ---- one run ---------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Variation:
+    """What run `index` changes, drawn from (tune.seed, index) in a fixed order."""
+
+    index: int
+    mass_scale: tuple      # per body, the plant's mass and inertia factor
+    payload_kg: float
+    speed_deg_s: float
+    offset_deg: tuple      # per joint, added to start and end postures
+    noise_scale: float
+    noise_seed: int        # sensor-noise seed of both simulations (the same noise up to the touch)
+
+    def as_dict(self):
+        return dataclasses.asdict(self)
+
+
+def draw_variation(cfg, index: int) -> Variation:
+    n = cfg.model.dof
+    rng = np.random.default_rng([cfg["tune.seed"], index])
+    e = cfg["tune.mass_error_percent"] / 100.0
+    mass = 1.0 + e * rng.uniform(-1.0, 1.0, n)
+    payload = cfg["tune.payload_kg"] * rng.uniform()
+    speed = rng.uniform(*cfg["tune.speed_deg_s"])
+    offset = np.asarray(cfg["tune.trajectory_offset_deg"]) * rng.uniform(-1.0, 1.0, n)
+    noise = rng.uniform(*cfg["tune.noise_scale"])
+    seed = int(rng.integers(0, 2 ** 31 - 1))
+    return Variation(index, _config._tuple(mass), float(payload), float(speed), _config._tuple(offset), float(noise),
+                     seed)
+
+
+def variant_config(cfg, var: Variation, probe: bool, r_low=None):
+    """The configuration of one of the run's simulations: its speed, postures, noise and seed;
+    without contacts unless `probe`; r_low out of reach (the pipeline never reacts) unless given
+    (then r_stop is lowered below it if need be); r_norm off; every detector sample recorded."""
+    n = cfg.model.dof
+    off = np.asarray(var.offset_deg)
+    changes = {
+        "trajectory.start_deg": _config._tuple(np.asarray(cfg["trajectory.start_deg"]) + off),
+        "trajectory.end_deg": _config._tuple(np.asarray(cfg["trajectory.end_deg"]) + off),
+        "trajectory.speed_deg_s": var.speed_deg_s,
+        "simulation.seed": var.noise_seed,
+        "thresholds.r_low": (OUT_OF_REACH,) * n if r_low is None else _config._tuple(r_low),
+        "thresholds.r_norm": math.inf,
+    }
+    if r_low is not None:  # the supervisor needs r_stop below every threshold (the configuration's rule)
+        changes["supervisor.r_stop"] = min(cfg["supervisor.r_stop"], 0.25 * min(r_low))
+    if cfg.mode == "rigid":
+        changes["simulation.record_every"] = 1
+        for key in ("sensors.position_noise", "sensors.velocity_noise"):
+            changes[key] = _config._tuple(var.noise_scale * np.asarray(cfg[key]))
+    else:  # the detector runs on every divider-th joint tick, tick 0 first: one sample each
+        changes["simulation.record_every"] = cfg["simulation.divider"]
+        changes["sensors.torque_noise"] = _config._tuple(var.noise_scale * np.asarray(cfg["sensors.torque_noise"]))
+    return cfg.with_values(changes, contacts=None if probe else ())
+
+
+def simulate_variant(cfg, var: Variation, probe: bool, r_low=None) -> dict:
+    """Simulate one of the run's motions (the rigid plant with the run's model error)."""
+    vcfg = variant_config(cfg, var, probe, r_low)
+    silent = Progress("", after=math.inf)
+    if cfg.mode == "elastic":
+        return _simulate.simulate_elastic(vcfg, progress=silent)
+    return _simulate.simulate_rigid(vcfg, progress=silent, plant_model=plant_model(cfg, var.mass_scale, var.payload_kg))
+
+
+def excess(trace) -> np.ndarray:
+    """(S, n): |r| minus the dynamic part of the threshold at each detector sample; the
+    detector's test finds joint j over r_low_j at sample k iff excess[k, j] > r_low_j."""
+    r = np.abs(np.asarray(trace["r"], dtype=float))
+    return r - (np.asarray(trace["threshold"]) - OUT_OF_REACH) if "threshold" in trace else r
+
+
+def joint_alone(s: np.ndarray, m: int) -> np.ndarray:
+    """(S, n): the largest r_low that joint j alone exceeds for m samples in a row ending at k
+    (the minimum of s over them; -inf for k < m - 1)."""
+    if m <= 1:
+        return s
+    w = np.lib.stride_tricks.sliding_window_view(s, m, axis=0).min(axis=-1)
+    return np.vstack([np.full((m - 1, s.shape[1]), -np.inf), w])
+
+
+def first_alarm(s: np.ndarray, r_low, m: int, start: int = 0):
+    """The detector's rule for the whole arm: the first sample k >= start that ends m samples in
+    a row on which some joint is over its threshold; None when there is none."""
+    over = (s > np.asarray(r_low)).any(axis=1).astype(np.int64)
+    run = np.convolve(over, np.ones(m, np.int64))[:over.size] if m > 1 else over  # overs among the last m
+    hits = np.flatnonzero(run[start:] >= m)
+    return int(start + hits[0]) if hits.size else None
+
+
+def first_touch_index(trace):
+    touching = [np.asarray(c["touching"], bool) for c in trace["contacts"]]
+    firsts = [int(np.argmax(t)) for t in touching if t.any()]
+    return min(firsts) if firsts else None
+
+
+def run_one(cfg, index: int) -> dict:
+    """Run `index`: its variation; per joint the free motion's largest joint_alone exceedance
+    (a false alarm for every r_low below it) and the records (delay after the first touch [s],
+    running maximum of the exceedance) from which the delay for any r_low follows (the first
+    record whose value exceeds it); and the excess arrays of both motions (the whole arm's rule
+    couples the joints when min_samples > 1: `arm` evaluates it once the thresholds are known)."""
+    m = cfg["thresholds.min_samples"]
+    var = draw_variation(cfg, index)
+    free_s = excess(simulate_variant(cfg, var, probe=False))
+    result = {"variation": var.as_dict(), "free_max": _config._tuple(joint_alone(free_s, m).max(axis=0)),
+              "onset_s": None, "records": None, "free_excess": free_s, "probe_excess": None, "probe_t": None,
+              "touch_index": None}
+    if cfg.contacts:
+        trace = simulate_variant(cfg, var, probe=True)
+        k0 = first_touch_index(trace)
+        if k0 is not None:
+            t = np.asarray(trace["t"])
+            s = excess(trace)
+            e = joint_alone(s, m)[k0:]
+            running = np.maximum.accumulate(e, axis=0)
+            records = []
+            for j in range(e.shape[1]):
+                idx = np.concatenate([[0], np.flatnonzero(running[1:, j] > running[:-1, j]) + 1])
+                records.append((_config._tuple(t[k0 + idx] - t[k0]), _config._tuple(running[idx, j])))
+            result.update(onset_s=float(t[k0]), records=records, probe_excess=s, probe_t=t, touch_index=k0)
+    return result
+
+
+def arm(cfg, result, r_low):
+    """The whole arm with thresholds r_low, by the detector's own rule: (false alarm in the free
+    motion, detection delay of the probe [s] or None)."""
+    m = cfg["thresholds.min_samples"]
+    alarm = first_alarm(result["free_excess"], r_low, m) is not None
+    if result["probe_excess"] is None:
+        return alarm, None
+    k0 = result["touch_index"]
+    k = first_alarm(result["probe_excess"], r_low, m, start=k0)
+    return alarm, None if k is None else float(result["probe_t"][k] - result["probe_t"][k0])
+
+
+def delay_for(records_j, threshold: float):
+    """The detection delay [s] of one joint for a threshold, None when it never exceeds it."""
+    times, values = records_j
+    k = int(np.searchsorted(np.asarray(values), threshold, side="right"))
+    return times[k] if k < len(times) else None
+
+
+# ---- all runs, in parallel ---------------------------------------------------------------------
+
+_WORKER_CFG = None
+
+
+def _init_worker(path, overrides):
+    global _WORKER_CFG
+    _WORKER_CFG = _config.load_config(path).with_values(overrides)
+
+
+def _run_in_worker(index):
+    return run_one(_WORKER_CFG, index)
+
+
+def run_all(cfg, workers: int, overrides=None, progress=None) -> list:
+    """run_one for every run index, in index order; in `workers` processes (each loads the
+    configuration file again, with `overrides`) when more than one."""
+    runs = cfg["tune.runs"]
+    progress = progress or Progress("  tuning")
+    results = [None] * runs
+    if workers <= 1:
+        for i in range(runs):
+            results[i] = run_one(cfg, i)
+            progress.update((i + 1) / runs)
+    else:
+        with _futures.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                          initargs=(cfg.source, dict(overrides or {}))) as pool:
+            pending = {pool.submit(_run_in_worker, i): i for i in range(runs)}
+            done = 0
+            while pending:
+                finished, _ = _futures.wait(pending, timeout=0.25, return_when=_futures.FIRST_COMPLETED)
+                for f in finished:
+                    results[pending.pop(f)] = f.result()
+                    done += 1
+                progress.update(done / runs)
+    progress.done()
+    return results
+
+
+# ---- statistics ---------------------------------------------------------------------------------
+
+def binomial_cdf(x: int, n: int, p: float) -> float:
+    """P(X <= x) for X ~ Binomial(n, p)."""
+    if p <= 0.0:
+        return 1.0
+    if p >= 1.0:
+        return 1.0 if x >= n else 0.0
+    lp, lq = math.log(p), math.log1p(-p)
+    terms = [math.lgamma(n + 1) - math.lgamma(k + 1) - math.lgamma(n - k + 1) + k * lp + (n - k) * lq
+             for k in range(0, min(x, n) + 1)]
+    top = max(terms)
+    return min(1.0, math.exp(top) * math.fsum(math.exp(t - top) for t in terms))
+
+
+def upper_bound(x: int, n: int, confidence: float) -> float:
+    """One-sided Clopper-Pearson upper confidence limit of a binomial rate after x of n: the p
+    with P(X <= x; n, p) = 1 - confidence (1 when x = n). x = 0: 1 - (1 - confidence)^(1/n)."""
+    if x >= n:
+        return 1.0
+    alpha = 1.0 - confidence
+    if x == 0:
+        return -math.expm1(math.log(alpha) / n)
+    lo, hi = x / n, 1.0
+    for _ in range(100):  # bisection: the CDF falls as p grows
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if binomial_cdf(x, n, mid) > alpha else (lo, mid)
+    return hi
+
+
+def allowed_exceedances(n: int, target: float, confidence: float):
+    """The most runs over the threshold (of n) whose upper bound still meets the target; None
+    when even 0 of n does not (too few runs)."""
+    x = -1
+    while x + 1 < n and upper_bound(x + 1, n, confidence) <= target:
+        x += 1
+    return None if x < 0 else x
+
+
+def runs_needed(target: float, confidence: float) -> int:
+    """The fewest runs for which 0 false alarms meets the target: (1 - target)^n <= 1 - confidence."""
+    return int(math.ceil(math.log(1.0 - confidence) / math.log1p(-target)))
+
+
+def _ceil_sig(x: float, digits: int = 4) -> float:
+    """x rounded up to `digits` significant digits (never below x: a safe threshold to paste)."""
+    if x <= 0.0:
+        return 0.0
+    e = math.floor(math.log10(x)) - digits + 1
+    y = math.ceil(x / 10.0 ** e) * 10.0 ** e
+    y = float(f"{y:.{digits}g}")
+    return y if y >= x else float(np.nextafter(y, math.inf))
+
+
+def _quantile(delays, q):
+    """Quantile of delays with misses as +inf; None when it falls on a miss."""
+    if not len(delays):
+        return None
+    a = np.sort(np.array([math.inf if d is None else d for d in delays]))
+    v = a[min(len(a) - 1, int(math.ceil(q * len(a))) - 1) if q > 0 else 0]
+    return None if math.isinf(v) else float(v)
+
+
+def _delay_stats(delays):
+    hits = [d for d in delays if d is not None]
+    return {"median_s": _quantile(delays, 0.5), "p90_s": _quantile(delays, 0.9),
+            "detected_fraction": len(hits) / len(delays) if delays else None}
+
+
+def analyse(cfg, results) -> dict:
+    """The report: per joint the recommendation, its statistics and the curves; arm-level figures."""
+    model = cfg.model
+    n, N = model.dof, len(results)
+    target, conf = cfg["tune.target_false_alarm_rate"], cfg["tune.confidence"]
+    free = np.array([r["free_max"] for r in results])  # (N, n)
+    probes = [r for r in results if r["records"] is not None]
+    x_allowed = allowed_exceedances(N, target, conf)
+    configured = np.asarray(cfg["thresholds.r_low"])
+    joints, recommended = [], []
+    for j in range(n):
+        desc = np.sort(free[:, j])[::-1]
+        exact = float(desc[x_allowed]) if x_allowed is not None else float(desc[0])
+        rec = max(_ceil_sig(exact), 1e-6)
+        recommended.append(rec)
+        over = int(np.sum(free[:, j] > rec))
+        at = lambda th: _delay_stats([delay_for(p["records"][j], th) for p in probes]) if probes else None
+        peaks = [p["records"][j][1][-1] for p in probes]
+        # log-spaced from below the smallest free-motion residual to above the configured r_low and
+        # the probe's typical peak (where the delay curve ends: the probe is missed)
+        hi = max(1.2 * float(desc[0]), 1.2 * configured[j], 1.1 * float(np.median(peaks)) if peaks else 0.0)
+        lo = 0.5 * float(desc[-1]) if desc[-1] > 0 else 1e-4 * hi
+        grid = np.geomspace(lo, hi, cfg["tune.grid_points"])
+        curve = {"threshold_Nm": _config._tuple(grid), "false_alarms": [], "false_alarm_rate": [],
+                 "false_alarm_upper": [], "delay_median_s": [], "delay_p90_s": [], "detected_fraction": []}
+        for th in grid:
+            x = int(np.sum(free[:, j] > th))
+            curve["false_alarms"].append(x)
+            curve["false_alarm_rate"].append(x / N)
+            curve["false_alarm_upper"].append(upper_bound(x, N, conf))
+            s = at(th) or {"median_s": None, "p90_s": None, "detected_fraction": None}
+            curve["delay_median_s"].append(s["median_s"])
+            curve["delay_p90_s"].append(s["p90_s"])
+            curve["detected_fraction"].append(s["detected_fraction"])
+        x_cfg = int(np.sum(free[:, j] > configured[j]))
+        joints.append({
+            "index": j, "name": model.joint_names[j],
+            "free_max_Nm": float(desc[0]), "free_median_Nm": float(np.median(free[:, j])),
+            "recommended_r_low_Nm": rec, "order_statistic_Nm": exact,
+            "false_alarms": over, "false_alarm_rate": over / N, "false_alarm_upper": upper_bound(over, N, conf),
+            "delay_at_recommended": at(rec),
+            "probe_peak_median_Nm": float(np.median(peaks)) if peaks else None,
+            "configured_r_low_Nm": float(configured[j]), "configured_false_alarms": x_cfg,
+            "configured_false_alarm_upper": upper_bound(x_cfg, N, conf), "delay_at_configured": at(configured[j]),
+            "curve": curve,
+        })
+    rec = np.array(recommended)
+    any_over, arm_delays, per_run = 0, [], []
+    for r in results:
+        d = [delay_for(r["records"][j], rec[j]) for j in range(n)] if r["records"] is not None else None
+        alarm, arm_delay = arm(cfg, r, rec)
+        any_over += alarm
+        if r["records"] is not None:
+            arm_delays.append(arm_delay)
+        per_run.append({**r["variation"], "free_max_Nm": list(r["free_max"]), "onset_s": r["onset_s"],
+                        "delay_at_recommended_s": d, "arm_false_alarm": alarm, "arm_delay_s": arm_delay})
+    return {
+        "config": cfg.source, "mode": cfg.mode, "model": model.name, "dof": n, "runs": N,
+        "seed": cfg["tune.seed"], "duration_s": cfg["simulation.duration"],
+        "target_false_alarm_rate": target, "confidence": conf,
+        "bound": "one-sided Clopper-Pearson upper limit of the binomial false-alarm rate",
+        "allowed_false_alarms": x_allowed, "target_demonstrated": x_allowed is not None,
+        "runs_needed_for_target": runs_needed(target, conf),
+        "probe_runs": len(probes), "probe_runs_without_touch": len(results) - len(probes) if cfg.contacts else None,
+        "joints": joints, "recommended_r_low_Nm": list(map(float, rec)),
+        "arm": {"false_alarms": any_over, "false_alarm_rate": any_over / N,
+                "false_alarm_upper": upper_bound(any_over, N, conf),
+                "delay": _delay_stats(arm_delays) if arm_delays else None},
+        "per_run": per_run,
+    }
+
+
+# ---- output -------------------------------------------------------------------------------------
+
+def _ms(x):
+    return "–" if x is None else f"{1e3 * x:.1f}"
+
+
+def _pct(x):
+    return "–" if x is None else f"{100 * x:.1f}"
+
+
+def print_table(rep, out=None):
+    out = out or sys.stdout
+    N, conf = rep["runs"], rep["confidence"]
+    x = rep["allowed_false_alarms"]
+    print(f"\n  target: false-alarm rate <= {rep['target_false_alarm_rate']:g} per joint and run, "
+          f"{100 * conf:g} % one-sided Clopper-Pearson bound", file=out)
+    if x is None:
+        print(f"  NOT DEMONSTRATED with {N} runs (0 false alarms in {N} bounds the rate at "
+              f"{upper_bound(0, N, conf):.4f}); needs >= {rep['runs_needed_for_target']} runs. Recommended: the "
+              "largest free-motion residual seen.", file=out)
+    else:
+        print(f"  with {N} runs: at most {x} free motions over the threshold", file=out)
+    print(f"\n  {'':<16}{'--- configured ---':^27}{'':10}{'----------------- recommended ------------------':^59}",
+          file=out)
+    print(f"  {'joint':<16}{'r_low':>8}{'FA':>5}{'delay med ms':>14}{'free max':>10}{'r_low':>10}{'FA':>5}"
+          f"{'FA bound':>10}{'delay med ms':>14}{'p90 ms':>8}{'detected %':>12}", file=out)
+    for j in rep["joints"]:
+        d = j["delay_at_recommended"] or {}
+        now = j["delay_at_configured"] or {}
+        print(f"  {j['name'][:15]:<16}{j['configured_r_low_Nm']:>8.4g}{j['configured_false_alarms']:>5}"
+              f"{_ms(now.get('median_s')):>14}"
+              f"{j['free_max_Nm']:>10.4g}{j['recommended_r_low_Nm']:>10.4g}{j['false_alarms']:>5}"
+              f"{j['false_alarm_upper']:>10.4f}{_ms(d.get('median_s')):>14}{_ms(d.get('p90_s')):>8}"
+              f"{_pct(d.get('detected_fraction')):>12}", file=out)
+    arm = rep["arm"]
+    d = arm["delay"] or {}
+    print(f"\n  whole arm with the recommendation: {arm['false_alarms']} of {N} free motions alarm (bound "
+          f"{arm['false_alarm_upper']:.4f}); detection delay median {_ms(d.get('median_s'))} ms, p90 "
+          f"{_ms(d.get('p90_s'))} ms, detected in {_pct(d.get('detected_fraction'))} % of the probe runs", file=out)
+
+
+def recommendation_toml(rep) -> str:
+    x = rep["allowed_false_alarms"]
+    what = (f"at most {x} of {rep['runs']} free motions over r_low per joint" if x is not None else
+            f"NOT DEMONSTRATED: the largest of {rep['runs']} free-motion residuals (needs >= "
+            f"{rep['runs_needed_for_target']} runs)")
+    return (f"# safereflex tune {rep['config']}: {rep['runs']} runs, seed {rep['seed']}\n"
+            f"# per joint false-alarm rate <= {rep['target_false_alarm_rate']:g} at {100 * rep['confidence']:g} % "
+            f"confidence (one-sided Clopper-Pearson): {what}\n"
+            "[thresholds]\n" + "r_low = " + _config._toml_value(rep["recommended_r_low_Nm"]) + "\n")
+
+
+def write_outputs(cfg, rep, out: Path):
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(rep, indent=1) + "\n")
+    (out / "recommendation.toml").write_text(recommendation_toml(rep))
+    (out / "effective_config.toml").write_text(cfg.to_toml())
+    if not cfg["output.plot"]:
+        return
+    try:
+        plot(rep, out / "tuning.png")
+    except ImportError:
+        print("matplotlib is not installed: no figure (pip install 'safereflex[plots]')", file=sys.stderr)
+
+
+def plot(rep, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = rep["dof"]
+    cols = 2
+    rows = (n + 2) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 2.6 * rows), squeeze=False)
+    nan = lambda a: np.array([np.nan if v is None else v for v in a], dtype=float)
+    for j, ax in zip(rep["joints"], axes.flat):
+        c = j["curve"]
+        th = np.array(c["threshold_Nm"])
+        ax.step(th, c["false_alarm_rate"], where="post", color="C0", label="false-alarm rate")
+        ax.plot(th, c["false_alarm_upper"], color="C0", ls="--", lw=0.9, label=f"{100 * rep['confidence']:g} % bound")
+        ax.axhline(rep["target_false_alarm_rate"], color="C0", ls=":", lw=0.8)
+        ax.axvline(j["recommended_r_low_Nm"], color="C3", lw=1.2, label=f"recommended {j['recommended_r_low_Nm']:.4g}")
+        ax.axvline(j["configured_r_low_Nm"], color="0.5", ls=":", lw=1.0, label="configured")
+        ax.set_xscale("log")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_ylabel("false alarms", color="C0", fontsize=8)
+        ax.set_title(f"joint {j['index'] + 1} ({j['name']})", fontsize=9)
+        ax2 = ax.twinx()
+        ax2.plot(th, 1e3 * nan(c["delay_median_s"]), color="C1", label="delay median")
+        ax2.plot(th, 1e3 * nan(c["delay_p90_s"]), color="C1", ls="--", lw=0.8, label="delay p90")
+        ax2.set_ylabel("delay [ms]", color="C1", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax2.tick_params(labelsize=7)
+        if j["index"] == 0:
+            h1, l1 = ax.get_legend_handles_labels()
+            h2, l2 = ax2.get_legend_handles_labels()
+            ax.legend(h1 + h2, l1 + l2, fontsize=6, loc="center left")
+        else:
+            ax.legend(fontsize=6, loc="center left", handles=ax.get_legend_handles_labels()[0][2:3])
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    ax = list(axes.flat)[n]
+    ax.axis("on")
+    for j in rep["joints"]:
+        c = j["curve"]
+        ax.plot(1e3 * nan(c["delay_median_s"]), c["false_alarm_upper"], marker=".", ms=2, lw=0.9,
+                label=f"joint {j['index'] + 1}")
+    ax.axhline(rep["target_false_alarm_rate"], color="k", ls=":", lw=0.8)
+    ax.set_xlabel("median detection delay [ms]", fontsize=8)
+    ax.set_ylabel("false-alarm bound", fontsize=8)
+    ax.set_title("trade-off per joint", fontsize=9)
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=6, ncol=2)
+    for ax in axes[-1]:
+        if ax.axison and ax is not list(axes.flat)[n]:
+            ax.set_xlabel("threshold r_low [N m]", fontsize=8)
+    fig.suptitle(f"{Path(rep['config']).name}: {rep['runs']} runs, seed {rep['seed']}, target "
+                 f"{rep['target_false_alarm_rate']:g} at {100 * rep['confidence']:g} %", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
