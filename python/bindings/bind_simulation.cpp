@@ -211,18 +211,19 @@ Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes 
 
   m.def(
       "simulate_elastic",
-      [](const ModelPtr& model, const SimulationConfig& config) {
+      [](const ModelPtr& model, const SimulationConfig& config, const ModelPtr& plant_model) {
         if (!model) throw py::value_error("model: expected a RobotModel, got None");
         SimulationTrace trace;
         {
           py::gil_scoped_release release;
-          trace = simulate(model, config);
+          trace = simulate(model, config, plant_model);
         }
         return trace_dict(trace);
       },
-      py::arg("model"), py::arg("config"),
+      py::arg("model"), py::arg("config"), py::arg("plant_model") = py::none(),
       R"doc(Run the elastic-joint arm with the ElasticPipeline in closed loop at the joint rate (sim/simulation.hpp),
-with the GIL released. Returns a dict of numpy arrays, S samples (every record_every-th joint tick), n joints:
+with the GIL released. plant_model: the arm the plant simulates when it differs from the pipeline's model
+(model error: other masses, a payload; same joints, with drive parameters); None: the same. Returns a dict of numpy arrays, S samples (every record_every-th joint tick), n joints:
   t (S,) [s], tick (S,), q, qd, theta, theta_dot, tau_J, tau_cmd, r, theta_d, tau_J_d, tau_K (S, n),
   state (S,) uint8 (int(OperationState); names in state_names), collision (S,) bool,
   contacts: list of dicts {label, kind, force (S, 3) [N], probe (S, 3) [m], other (S, 3) [m],

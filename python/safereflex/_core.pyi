@@ -1614,10 +1614,11 @@ def point_position(model: RobotModel, q: numpy.typing.ArrayLike, link: int | str
     """
     World position (3,) [m] of a point (3,) fixed on a link (body frame), at q (n,) [rad].
     """
-def simulate_elastic(model: RobotModel, config: SimulationConfig) -> dict:
+def simulate_elastic(model: RobotModel, config: SimulationConfig, plant_model: RobotModel = None) -> dict:
     """
     Run the elastic-joint arm with the ElasticPipeline in closed loop at the joint rate (sim/simulation.hpp),
-    with the GIL released. Returns a dict of numpy arrays, S samples (every record_every-th joint tick), n joints:
+    with the GIL released. plant_model: the arm the plant simulates when it differs from the pipeline's model
+    (model error: other masses, a payload; same joints, with drive parameters); None: the same. Returns a dict of numpy arrays, S samples (every record_every-th joint tick), n joints:
       t (S,) [s], tick (S,), q, qd, theta, theta_dot, tau_J, tau_cmd, r, theta_d, tau_J_d, tau_K (S, n),
       state (S,) uint8 (int(OperationState); names in state_names), collision (S,) bool,
       contacts: list of dicts {label, kind, force (S, 3) [N], probe (S, 3) [m], other (S, 3) [m],

@@ -70,14 +70,15 @@ def simulate(cfg) -> dict:
     return simulate_rigid(cfg)
 
 
-def simulate_elastic(cfg, progress=None) -> dict:
-    """safereflex.simulate_elastic in a worker thread (it releases the GIL) with an elapsed-time display."""
+def simulate_elastic(cfg, progress=None, plant_model=None) -> dict:
+    """safereflex.simulate_elastic in a worker thread (it releases the GIL) with an elapsed-time display.
+    plant_model: the arm the plant simulates when it differs from cfg.model (model error)."""
     sim_cfg = cfg.simulation_config()
     result: dict = {}
 
     def work():
         try:
-            result["trace"] = _core.simulate_elastic(cfg.model, sim_cfg)
+            result["trace"] = _core.simulate_elastic(cfg.model, sim_cfg, plant_model)
         except BaseException as e:  # noqa: BLE001 - re-raised in the caller's thread
             result["error"] = e
 

@@ -97,11 +97,6 @@ def check_tunable(cfg):
     """What the configuration asks that the tuner cannot do, as a ValueError naming the key."""
     src = cfg.source
     if cfg.mode == "elastic":
-        for key in ("tune.mass_error_percent", "tune.payload_kg"):
-            if cfg[key] > 0:
-                raise ValueError(f"{src}: {key} = {cfg[key]:g}: model error needs a plant model apart from the "
-                                 "pipeline's, which the elastic simulator (simulate_elastic) does not take; "
-                                 "expected 0 in elastic mode (or simulation.mode = 'rigid')")
         dynamic = cfg["thresholds.model_uncertainty"] > 0 or any(cfg["thresholds.k_qd"]) or any(cfg["thresholds.k_qdd"])
         if dynamic:
             raise ValueError(f"{src}: thresholds.model_uncertainty / k_qd / k_qdd: the elastic trace does not record "
@@ -240,12 +235,13 @@ def variant_config(cfg, var: Variation, probe: bool, r_low=None):
 
 
 def simulate_variant(cfg, var: Variation, probe: bool, r_low=None) -> dict:
-    """Simulate one of the run's motions (the rigid plant with the run's model error)."""
+    """Simulate one of the run's motions (the plant with the run's model error)."""
     vcfg = variant_config(cfg, var, probe, r_low)
     silent = Progress("", after=math.inf)
+    plant = plant_model(cfg, var.mass_scale, var.payload_kg)
     if cfg.mode == "elastic":
-        return _simulate.simulate_elastic(vcfg, progress=silent)
-    return _simulate.simulate_rigid(vcfg, progress=silent, plant_model=plant_model(cfg, var.mass_scale, var.payload_kg))
+        return _simulate.simulate_elastic(vcfg, progress=silent, plant_model=plant)
+    return _simulate.simulate_rigid(vcfg, progress=silent, plant_model=plant)
 
 
 def excess(trace) -> np.ndarray:

@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/trajectory/trapezoid.hpp"
 #include "test_helpers.hpp"
 
@@ -291,6 +292,30 @@ TEST(Simulation, SameConfigGivesABitwiseIdenticalTrace) {
   c.sensors.seed = 99;
   const SimulationTrace other = simulate(lwr3(), c);
   EXPECT_FALSE(same(a.r, other.r));
+}
+
+TEST(Simulation, APlantModelApartFromThePipelinesIsTheModelError) {
+  // The same model as plant_model changes nothing, bitwise. A plant with gravity 5 % stronger (all
+  // masses 5 % heavier, statically) standing still: the residual reads exactly the gravity the
+  // pipeline's model misses, g_model(q) - g_plant(q), at the plant's final q.
+  SimulationConfig c = config(3, 10.0, 0.8);
+  c.theta_fin = c.theta_in;  // hold still
+  c.sensors = SensorConfig{};
+  const SimulationTrace a = simulate(lwr3(), c), same = simulate(lwr3(), c, lwr3());
+  EXPECT_EQ(std::memcmp(a.r.data(), same.r.data(), sizeof(double) * a.r.size()), 0);
+  auto heavy = std::make_shared<const RobotModel>(lwr3()->with_gravity(1.05 * lwr3()->gravity()));
+  const SimulationTrace tr = simulate(lwr3(), c, heavy);
+  const int last = tr.samples() - 1;
+  const Eigen::VectorXd q = tr.q.row(last).transpose(), r = tr.r.row(last).transpose();
+  Eigen::VectorXd g_model(7), g_plant(7);
+  ASSERT_EQ(Dynamics(lwr3()).gravity(q, g_model), Status::ok);
+  ASSERT_EQ(Dynamics(heavy).gravity(q, g_plant), Status::ok);
+  const Eigen::VectorXd expected = g_model - g_plant;
+  std::printf("plant 5 %% heavier: max |r - (g_model - g_plant)| = %.2e N m of %.2f N m\n",
+              (r - expected).cwiseAbs().maxCoeff(), expected.cwiseAbs().maxCoeff());
+  EXPECT_LT((r - expected).cwiseAbs().maxCoeff(), 0.01 * expected.cwiseAbs().maxCoeff());
+  auto two = testing::builtin("planar_2r");
+  EXPECT_THROW((void)simulate(lwr3(), c, two), std::invalid_argument);
 }
 
 TEST(Simulation, StartsAtRestAtThetaIn) {

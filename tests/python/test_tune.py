@@ -245,7 +245,8 @@ def test_more_model_error_or_noise_raises_the_thresholds(tmp_path, capsys):
 
 def test_elastic_mode_tunes_the_balloon(tmp_path, capsys):
     path = tmp_path / "balloon_tune.toml"
-    path.write_text(BALLOON.read_text() + "\n[tune]\nnoise_scale = [0.5, 2.0]\nspeed_deg_s = [90.0, 110.0]\n")
+    path.write_text(BALLOON.read_text() + "\n[tune]\nnoise_scale = [0.5, 2.0]\nspeed_deg_s = [90.0, 110.0]\n"
+                    "mass_error_percent = 5.0\npayload_kg = 0.3\n")  # model error reaches the elastic plant
     code, out, err = run_cli(["tune", path, "--out", tmp_path / "o", "--runs", "2", "--workers", "2"], capsys)
     assert code == 0, err
     rep = results(tmp_path / "o")
@@ -276,10 +277,6 @@ def test_bad_tune_tables_exit_with_code_2(text, expected, tmp_path, capsys):
 
 
 def test_what_the_tuner_cannot_do_exits_with_code_2(tmp_path, capsys):
-    elastic = tmp_path / "elastic_mass.toml"
-    elastic.write_text(BALLOON.read_text() + "\n[tune]\nmass_error_percent = 5.0\n")
-    code, _, err = run_cli(["tune", elastic, "--out", tmp_path / "o"], capsys)
-    assert code == 2 and "tune.mass_error_percent = 5: model error needs a plant model" in err, err
     dynamic = tmp_path / "elastic_dynamic.toml"
     dynamic.write_text(BALLOON.read_text().replace("[reaction]", "[thresholds]\nk_qd = 0.5\n\n[reaction]"))
     code, _, err = run_cli(["tune", dynamic, "--out", tmp_path / "o"], capsys)

@@ -118,18 +118,25 @@ void start_at_rest(ElasticPlant& plant, std::shared_ptr<const RobotModel> model,
 
 }  // namespace
 
-SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const SimulationConfig& config) {
+SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const SimulationConfig& config,
+                         std::shared_ptr<const RobotModel> plant_model) {
   if (!model) throw std::invalid_argument("simulate: model is null");
   config.validate(*model);
   const int n = model->dof();
+  if (!plant_model) plant_model = model;
+  if (plant_model->dof() != n)
+    throw std::invalid_argument("plant_model '" + plant_model->name() + "' has " + std::to_string(plant_model->dof()) +
+                                " joints: expected " + std::to_string(n) + ", as the pipeline's model");
+  if (!plant_model->has_drive())
+    throw std::invalid_argument("plant_model '" + plant_model->name() + "' has no drive parameters: expected an elastic arm");
   ElasticPipeline pipe(model, config.pipeline);
   const double dt = pipe.clock().joint_dt();
-  const int substeps = config.substeps > 0 ? config.substeps : ElasticPlant::substeps_for(*model, dt);
-  ElasticPlant plant(model, substeps);
-  start_at_rest(plant, model, config);
-  Sensors sensors(model, config.sensors);
+  const int substeps = config.substeps > 0 ? config.substeps : ElasticPlant::substeps_for(*plant_model, dt);
+  ElasticPlant plant(plant_model, substeps);
+  start_at_rest(plant, plant_model, config);
+  Sensors sensors(plant_model, config.sensors);
   sensors.reset(plant.theta(), plant.tau_J());
-  ContactSet contacts(model, config.contacts);
+  ContactSet contacts(plant_model, config.contacts);
   const TrapezoidProfile profile(config.theta_in, config.theta_fin, config.cruise_speed, config.acceleration,
                                  config.t_start);
 

@@ -108,6 +108,10 @@ struct SimulationTrace {
 
 // Run the configured simulation (see the header comment). Throws std::invalid_argument for a
 // bad model or config (naming the field), std::runtime_error if the plant's state diverges.
-SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const SimulationConfig& config);
+// plant_model (optional): the arm the plant, sensors and contacts simulate, when it differs from
+// the model the pipeline uses (model error: other masses, a payload); same joints, with drive
+// parameters. Null: the plant is `model`.
+SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const SimulationConfig& config,
+                         std::shared_ptr<const RobotModel> plant_model = nullptr);
 
 }  // namespace safereflex
