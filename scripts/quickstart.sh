@@ -4,7 +4,7 @@
 #   bash scripts/quickstart.sh main   # the main job: the paper's experiments on the built-in arm -> results/reproduce
 #   bash scripts/quickstart.sh test   # every test: C++ (ctest, also under ASan + UBSan; threads under TSan),
 #                                     # the 10^7-tick soak, the installed-package consumer and the embedding
-#                                     # example, Python (pytest)
+#                                     # example, Python (pytest), the fuzz targets (10 s each)
 #
 # Set-up, each step skipped when already done: Debian packages (apt), a virtual environment in
 # .venv, the C++ build in build/cpp, and the Python package (pip install . into .venv, with an
@@ -16,7 +16,7 @@ case "$job" in main | test) ;; *) echo "usage: bash scripts/quickstart.sh main|t
 
 step() { printf '\n==> %s\n' "$*"; }
 
-APT_PACKAGES=(g++ libeigen3-dev liborocos-kdl-dev liburdfdom-dev libtomlplusplus-dev libgtest-dev libbenchmark-dev)
+APT_PACKAGES=(g++ clang libeigen3-dev liborocos-kdl-dev liburdfdom-dev libtomlplusplus-dev libgtest-dev libbenchmark-dev)
 
 install_debian_packages() {
   local missing=()
@@ -41,7 +41,7 @@ setup_venv() {
     python3 -m venv .venv
   fi
   local want=("scikit-build-core>=0.8" "pybind11>=2.10" "numpy>=1.21" "cmake>=3.18" ninja "matplotlib>=3.5")
-  [ "$job" = test ] && want+=("pytest>=7" "pin>=2.7" "mujoco>=3.14" "rosbags>=0.11" "pybind11-stubgen==3.0.0")
+  [ "$job" = test ] && want+=("pytest>=7" "pin>=2.7" "mujoco>=3.14" "rosbags>=0.11" "pybind11-stubgen==3.0.0" "atheris>=3.0")
   step "Python packages: ${want[*]}"
   .venv/bin/python -m pip install -q --disable-pip-version-check "${want[@]}"
   step "building and installing safereflex into .venv"
@@ -77,6 +77,8 @@ run_tests() {
   build/embed/embed_in_controller "$prefix/share/safereflex/models" 3 1000 1.0
   step "Python tests"
   .venv/bin/python -m pytest -q tests/python
+  step "fuzzing: every libFuzzer and atheris target for 10 s (scripts/fuzz.sh; seeds in tests/fuzz/corpus)"
+  bash scripts/fuzz.sh 10
 }
 
 install_debian_packages

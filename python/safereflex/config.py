@@ -51,6 +51,9 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.9/3.10 with the tomli
     import tomli as _toml
 
 
+INT_LIMIT = 2 ** 31  # integer keys go into C++ int fields
+
+
 class ConfigError(ValueError):
     """A configuration that cannot be used; the message names the file, the key and the value."""
 
@@ -558,6 +561,8 @@ class _Loader:
         if isinstance(value, bool) or not ok:
             raise self.error(shown, value, _expected(field, self.model, scalar=True))
         x = int(value) if integer else float(value)
+        if integer and not -INT_LIMIT < x < INT_LIMIT:  # what the C++ fields (int) hold
+            raise self.error(shown, value, f"an integer of magnitude below 2^31 ({_expected(field, self.model, scalar=True)})")
         if math.isnan(x) or (math.isinf(x) and not field.allow_inf):
             raise self.error(shown, value, _expected(field, self.model, scalar=True))
         if field.choices and x not in field.choices:

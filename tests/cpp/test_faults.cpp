@@ -154,6 +154,16 @@ TEST(Faults, EncoderJumpFaultsWhileUncheckedItKicksTheCommand) {
   for (int k = 250; k < 300; ++k) EXPECT_FALSE(unchecked.out[k].collision) << k;
 }
 
+TEST(Faults, FiniteInputThatOverflowsTheLawFaults) {
+  // Found by fuzzing (tests/fuzz/corpus/fuzz_rigid_tick): a desired velocity of 1e300 is finite,
+  // but the feedforward overflows; the command was NaN with status ok. Now: FAULT, finite command.
+  RigidLoop L(RigidLoop::defaults());
+  L.run(60, [](int k, RigidInput& i) {
+    if (k == 50) i.qd_d[2] = 1e300;
+  });
+  expect_safe_fault(L, 50, Status::not_finite);
+}
+
 TEST(Faults, TorqueRateLimitHoldsOnEveryTickThroughAFault) {
   RigidPipelineConfig c = RigidLoop::defaults();
   c.tau_rate_max = VectorXd::Constant(7, 500.0);  // [N m/s]: 0.5 N m per 1 ms tick

@@ -174,3 +174,25 @@ def test_second_argument_is_named_too():
     with pytest.raises(ValueError, match=r"qd: expected shape \(7,\), got \(3,\)"):
         dyn.coriolis(np.zeros(7), np.zeros(3))
     assert dyn.gravity([0.0] * 7).shape == (7,), "lists are accepted"
+
+
+# ---- found by fuzzing (tests/fuzz; docs/fuzzing.md) -------------------------------------------
+
+def test_a_joint_that_is_its_own_parent_is_refused_not_looped_on():
+    xml = """<robot name="r"><link name="base"/><link name="a"/>
+      <joint name="j" type="revolute"><parent link="a"/><child link="a"/><axis xyz="0 0 1"/>
+      <limit effort="1" velocity="1"/></joint></robot>"""
+    with pytest.raises(ValueError, match="joint 'j' has link 'a' as both parent and child: expected a tree"):
+        load(xml, base="base", tip="a")
+
+
+@pytest.mark.parametrize("g, message", [
+    ([1e308, 1e308, 1e308], r"gravity = \(1e\+308, 1e\+308, 1e\+308\): expected finite, with a norm <= 1000 m/s\^2"),
+    ([0, 0, -2000.0], r"gravity = \(0, 0, -2000\): expected finite, with a norm <= 1000 m/s\^2"),
+    ([0, np.nan, 0], r"gravity: non-finite value nan at flat index 1"),
+])
+def test_absurd_gravity_is_refused(g, message):
+    with pytest.raises(ValueError, match=message):
+        safereflex.RobotModel.from_urdf_string(urdf(), base_link="base", tip_link="b", gravity=np.array(g))
+    with pytest.raises(ValueError, match=message):
+        safereflex.models.lwr3().with_gravity(np.array(g))

@@ -70,3 +70,13 @@ def test_bad_simulate_config_runs_nothing_and_writes_nothing(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "bad.toml" in err and "K_l" in err
     assert not out.exists()
+
+
+def test_an_integer_beyond_what_the_cpp_field_holds_is_a_config_error():
+    """Found by fuzzing (atheris, tests/fuzz/corpus/atheris_config): it was a TypeError from the binding."""
+    from safereflex import config
+
+    src = '[robot]\nbuiltin = "lwr3"\n[reaction]\ndelay_ticks = 44444444444444444444\n'
+    with pytest.raises(config.ConfigError, match=r"reaction.delay_ticks = 44444444444444444444: expected an integer "
+                                                 r"of magnitude below 2\^31"):
+        config.loads_config(src, "big.toml")

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
@@ -37,9 +38,19 @@ std::string known_keys() {
 
 DriveFile load_drive_file(const std::string& path, const std::vector<std::string>& joint_names) {
   if (!std::filesystem::is_regular_file(path)) fail(path, "drive-parameter file not found");
+  std::ifstream file(path, std::ios::binary);
+  std::ostringstream text;
+  text << file.rdbuf();
+  if (!file) fail(path, "could not be read");
+  return drive_file_from_string(text.str(), joint_names, path);
+}
+
+DriveFile drive_file_from_string(std::string_view toml_text, const std::vector<std::string>& joint_names,
+                                 const std::string& source) {
+  const std::string& path = source;  // every message starts with it
   toml::table doc;
   try {
-    doc = toml::parse_file(path);
+    doc = toml::parse(toml_text, source);
   } catch (const toml::parse_error& e) {
     std::ostringstream s;
     s << "TOML error at line " << e.source().begin.line << ", column " << e.source().begin.column

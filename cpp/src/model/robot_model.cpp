@@ -97,6 +97,15 @@ Eigen::VectorXd or_fill(const Eigen::VectorXd& v, int n, double fill, const std:
   return v;
 }
 
+// Gravity: finite and at most 1000 m/s^2 (~100 g), so that no product in the dynamics overflows.
+void check_gravity(const Eigen::Vector3d& g) {
+  if (!g.allFinite() || g.norm() > 1000.0) {
+    std::ostringstream s;
+    s << "gravity = (" << g.x() << ", " << g.y() << ", " << g.z() << "): expected finite, with a norm <= 1000 m/s^2";
+    throw std::invalid_argument(s.str());
+  }
+}
+
 }  // namespace
 
 Eigen::Vector3d RobotModel::default_gravity() { return {0.0, 0.0, -9.81}; }
@@ -127,7 +136,7 @@ void check_inertia(const std::string& link, double mass, const Eigen::Vector3d& 
 RobotModel RobotModel::from_kdl_chain(const KDL::Chain& chain, const std::string& name,
                                       const JointLimits& limits, const Eigen::Vector3d& gravity,
                                       std::vector<std::string> joint_names) {
-  if (!gravity.allFinite()) throw std::invalid_argument("gravity must be finite");
+  check_gravity(gravity);
   RobotModel m;
   m.name_ = name;
   m.chain_ = chain;
@@ -239,7 +248,7 @@ RobotModel RobotModel::with_friction(const FrictionParameters& f) const {
 }
 
 RobotModel RobotModel::with_gravity(const Eigen::Vector3d& gravity) const {
-  if (!gravity.allFinite()) throw std::invalid_argument("gravity must be finite");
+  check_gravity(gravity);
   RobotModel m = *this;
   m.gravity_ = gravity;
   return m;

@@ -107,9 +107,16 @@ UrdfChain urdf_chain_from_string(const std::string& xml, const std::string& base
                                   (l == &base_link ? "base_link" : "tip_link") + "); links: " + link_list(*model));
   }
 
-  // Walk up from the tip to the base.
+  // urdfdom accepts a joint whose parent is its child, which would make the walk below endless
+  for (const auto& [name, joint] : model->joints_)
+    if (joint && joint->parent_link_name == joint->child_link_name)
+      throw std::invalid_argument(source + ": joint '" + name + "' has link '" + joint->child_link_name +
+                                  "' as both parent and child: expected a tree");
+  // Walk up from the tip to the base, at most one step per link (a cycle cannot loop forever).
   std::vector<urdf::LinkConstSharedPtr> path;  // tip first, base excluded
   for (urdf::LinkConstSharedPtr l = model->getLink(tip_link); l->name != base_link;) {
+    if (path.size() > model->links_.size())
+      throw std::invalid_argument(source + ": the links above '" + tip_link + "' form a cycle: expected a tree");
     path.push_back(l);
     urdf::LinkConstSharedPtr parent = l->getParent();
     if (!parent)

@@ -280,6 +280,7 @@ Status ElasticPipeline::command(OperationState state, const ElasticInput& in, El
   if (Status s = elastic_torque(*gains, theta, theta_dot_, tau_J, tau_J_dot_, theta_d_, theta_d_dot_, tau_J_d_, tau_);
       s != Status::ok)
     return s;
+  if (!tau_.allFinite()) return Status::not_finite;  // finite inputs that overflow the law
   out.saturated = saturate(model_->tau_max(), tau_);
   return Status::ok;
 }
@@ -295,6 +296,7 @@ void ElasticPipeline::safe_command(const ElasticInput& in, ElasticOutput& out) n
     out.gravity_iterations = gravity_.iterations();
   }
   if (theta_dot_fresh_) tau_.noalias() -= normal_.K_D.cwiseProduct(theta_dot_);
+  if (!tau_.allFinite()) tau_.setZero();  // an overflowing term: no torque (and the brake)
   out.saturated = saturate(model_->tau_max(), tau_);
 }
 

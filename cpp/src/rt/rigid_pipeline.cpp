@@ -192,6 +192,8 @@ Status RigidPipeline::command(OperationState state, const RigidInput& in, RigidO
     case OperationState::fault: break;  // handled by safe_command()
   }
   tau_ = g + tau_prime_;
+  // finite inputs can still overflow a law (a desired velocity of 1e300): that is a fault too
+  if (!tau_.allFinite()) return Status::not_finite;
   out.saturated = saturate(model_->tau_max(), tau_);
   return Status::ok;
 }
@@ -203,6 +205,8 @@ void RigidPipeline::safe_command(const RigidInput& in, RigidOutput& out) noexcep
     const Map qd(in.qd, n_);
     if (qd.allFinite()) tau_.noalias() -= config_.D_fault.cwiseProduct(qd);
   }
+  if (!tau_.allFinite()) tau_ = g_safe_;  // an overflowing damping term: gravity alone (and the brake)
+  if (!tau_.allFinite()) tau_.setZero();
   out.saturated = saturate(model_->tau_max(), tau_);
 }
 

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "safereflex/model/robot_model.hpp"
@@ -31,5 +32,8 @@ struct DriveFile {
 
 // Parse `path` for the joints `joint_names` (model order).
 DriveFile load_drive_file(const std::string& path, const std::vector<std::string>& joint_names);
+// Same from TOML text; `source` (a path or "<string>") prefixes every error message.
+DriveFile drive_file_from_string(std::string_view toml_text, const std::vector<std::string>& joint_names,
+                                 const std::string& source = "<string>");
 
 }  // namespace safereflex

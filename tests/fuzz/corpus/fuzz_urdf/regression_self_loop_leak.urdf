@@ -1,0 +1,1 @@
+<robot name=><joint name=""type="revolute"><parent link="lwr3_link_4"/><child link="lwr3_link_4"/><limit velocity="1"effort="8"/></joint><link name="lwr3_link_4"></link></robot>
