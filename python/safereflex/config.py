@@ -188,7 +188,18 @@ FIELDS: tuple[Field, ...] = (
     F("reaction.tau_dissipation", "joints", "N m", DERIVED, "braking torque bound in DISSIPATION", POSITIVE, mode=R,
       derived="tau_max"),
     F("reaction.eps_dissipation", "joints", "rad/s", 0.05, "linear zone of the braking law", POSITIVE, mode=R),
+    F("reaction.D_reflex", "joints", "N m s/rad", 0.0, "damping added to the reflex (18); 0: the paper's law, which "
+      "lets a light joint whip while the arm yields (docs/detection-and-reaction.md)", NONNEGATIVE, mode=R),
+    # ---- input checks (supervisor/input_monitor.hpp, docs/faults.md)
+    F("input.max_sample_gap", "int", "", 1, "sequence advance one tick may span (elastic: must be 1)", AT_LEAST_1),
+    F("input.max_speed_factor", "float", "", 10.0, "encoder jump: a step that neither the measured velocity nor this "
+      "factor times qd_max explains (inf: off)", AT_LEAST_1, allow_inf=True),
+    F("input.max_torque_factor", "float", "", 2.0, "measured joint torque beyond this factor times tau_max (inf: off)",
+      AT_LEAST_1, allow_inf=True),
+    F("input.max_deadline_misses", "int", "", 3, "overruns in a row that send the arm to FAULT (0: never)", NONNEGATIVE),
     # ---- control
+    F("control.tau_rate_max", "joints", "N m/s", math.inf, "torque-rate limit of every command (inf: none)", POSITIVE,
+      allow_inf=True),
     F("control.K_P", "joints", "N m/rad", DERIVED, "PD stiffness of (17)", NONNEGATIVE, mode=R,
       derived="RigidPipelineConfig.defaults: joint inertia at mid-range, 30 rad/s"),
     F("control.K_D", "joints", "N m s/rad", DERIVED, "PD damping of (17)", NONNEGATIVE, mode=R,
@@ -298,7 +309,7 @@ del F
 
 BY_PATH: dict[str, Field] = {f.path: f for f in FIELDS}
 CONTACT_PREFIX = "contacts[]."
-SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "reaction", "control", "trajectory",
+SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "input", "reaction", "control", "trajectory",
             "sensors", "contacts", "output", "tune")
 # Tables that hold keys (a dotted prefix of some field), and every known name for suggestions.
 TABLES = sorted({f.path.rsplit(".", 1)[0] for f in FIELDS} | {"robot.friction"})
@@ -858,6 +869,13 @@ def _supervisor(base, v):
     return s
 
 
+def _input(base, v):
+    m = base
+    for attr in ("max_sample_gap", "max_speed_factor", "max_torque_factor", "max_deadline_misses"):
+        setattr(m, attr, v[f"input.{attr}"])
+    return m
+
+
 def _set_if(obj, attr, v, key, convert=_arr):
     if key in v:
         setattr(obj, attr, convert(v[key]))
@@ -873,6 +891,8 @@ def _elastic_config(model, v, specs):
     p.supervisor = _supervisor(p.supervisor, v)
     p.reference = getattr(_core.ReferenceKind, v["trajectory.reference"])
     p.reaction_delay_ticks = v["reaction.delay_ticks"]
+    p.input = _input(p.input, v)
+    p.tau_rate_max = _arr(v["control.tau_rate_max"])
     _set_if(p, "K_R", v, "reaction.K_R")
     gains = p.gains
     for attr in ("B_theta", "D_s", "K_theta", "D_theta"):
@@ -915,6 +935,9 @@ def _rigid_config(model, v):
     c.detection = _detection(model, v)
     c.supervisor = _supervisor(c.supervisor, v)
     _set_if(c, "K_R", v, "reaction.K_R")
+    c.D_reflex = _arr(v["reaction.D_reflex"])
+    c.input = _input(c.input, v)
+    c.tau_rate_max = _arr(v["control.tau_rate_max"])
     _set_if(c, "tau_dissipation", v, "reaction.tau_dissipation")
     c.eps_dissipation = _arr(v["reaction.eps_dissipation"])
     for attr in ("K_P", "K_D", "K_P_hold", "K_D_hold", "D_fault"):
@@ -1055,6 +1078,8 @@ SECTION_DOCS = {
     "observer": "The collision residual (r rigid (13), r_EJ elastic (22)) and the energy signal.",
     "thresholds": "Collision detection: r_th,j = r_low,j + LP(eps/(1-eps) |tau_j| + k_qd,j |qd_j| + k_qdd,j |qdd_d,j|).",
     "supervisor": "The operation states of the paper's Fig. 1.",
+    "input": "Plausibility and timing checks of every tick (supervisor/input_monitor.hpp): a failed one is a FAULT in "
+             "the same tick; docs/faults.md says what each fault does.",
     "reaction": "What the arm does after a detection (elastic: strategies 0-4; rigid: the reflex (18), then braking).",
     "control": "Gains of the control law in normal operation (elastic: (23)-(24); rigid: PD (17)).",
     "trajectory": "The commanded motion.",

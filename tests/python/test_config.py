@@ -325,3 +325,19 @@ def test_the_example_in_the_docs_loads():
     block = re.search(r"\n\n((?:    .*\n)+)", C.DOC_INTRO).group(1)
     cfg = C.loads_config("\n".join(line[4:] for line in block.splitlines()), "docs example")
     assert cfg.mode == "elastic" and cfg.contacts[0]["kind"] == "balloon"
+
+
+def test_fault_settings_reach_the_pipeline_and_elastic_gaps_are_refused():
+    """[input], control.tau_rate_max and reaction.D_reflex (docs/faults.md) map onto the binding objects."""
+    from safereflex import config
+
+    rigid = config.loads_config('[robot]\nbuiltin = "lwr3"\n[simulation]\nmode = "rigid"\n'
+                                '[input]\nmax_speed_factor = inf\nmax_deadline_misses = 5\n'
+                                '[control]\ntau_rate_max = 500.0\n[reaction]\nD_reflex = 3.0\n'
+                                '[trajectory]\nstart_deg = [0, 30, 0, -60, 0, 30, 0]\n', "r.toml")
+    p = rigid.rigid_pipeline_config()
+    assert np.all(p.tau_rate_max == 500.0) and np.all(p.D_reflex == 3.0)
+    assert p.input.max_speed_factor == np.inf and p.input.max_deadline_misses == 5
+    with pytest.raises(config.ConfigError, match=r"e.toml: input.max_sample_gap = 2: expected 1 for elastic joints"):
+        config.loads_config('[robot]\nbuiltin = "lwr3"\n[input]\nmax_sample_gap = 2\n'
+                            '[trajectory]\nstart_deg = [0, 30, 0, -60, 0, 30, 0]\n', "e.toml")
