@@ -13,7 +13,7 @@
 #   MIN_TIME=0.2        seconds per repetition (Google Benchmark 1.7.1 takes a plain number)
 #   TICKS=1000000       ticks per latency scenario    JOBS=2  build jobs
 # Results: $BUILD/results/{dynamics.json (Google Benchmark), dynamics_summary.json (the ratio
-# tables), dynamics.txt, tick.json, tick.txt}.
+# tables), dynamics.txt, tick.json, tick.txt, python.json, python.txt (benches/bench_python.py)}.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
@@ -53,4 +53,12 @@ mkdir -p "$results"
   --benchmark_out="$results/dynamics.json" --benchmark_out_format=json \
   --summary_json="$results/dynamics_summary.json" | tee "$results/dynamics.txt"
 "${pin[@]}" "$BUILD/benches/safereflex_bench_tick" --ticks="$TICKS" --json="$results/tick.json" | tee "$results/tick.txt"
+# the Python side (binding overhead, batch residual against NumPy + Pinocchio), when the package is installed
+if "$root/.venv/bin/python" -c "import safereflex" 2>/dev/null; then
+  core=()
+  [ -n "$CPU" ] && core=(--core "$CPU")
+  "$root/.venv/bin/python" benches/bench_python.py "${core[@]}" --json "$results/python.json" | tee "$results/python.txt"
+else
+  echo "run.sh: safereflex is not installed in .venv (bash scripts/quickstart.sh test): no Python benchmark" >&2
+fi
 echo "run.sh: results in $results"
