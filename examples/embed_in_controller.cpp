@@ -79,7 +79,7 @@ int main(int argc, char** argv) {
       in.tau_applied[j] = tau[j];
       in.q_d[j] = q0[j];
     }
-    in.sequence = c.index;
+    in.sequence = c.release;  // what the drives' counter would show: a long stall is a sample_gap
     in.deadline_missed = c.previous_missed;
     pipeline.tick(in, out);
     if (out.state != last) {

@@ -332,19 +332,25 @@ TEST(ElasticPipeline, AfterAResetTheDelayedJointLevelCommandsAtOnce) {
 TEST(ElasticPipeline, FaultDampsWithTheCurrentVelocityAndGapsUseTheElapsedTime) {
   Harness h(config_for(2));
   for (int k = 0; k < 30; ++k) h.tick();
-  // tau_J goes bad while theta stays good and the arm is pushed: the safe command's damping
-  // follows the motor velocity computed from theta over the real elapsed time
+  // tau_J goes bad while theta looks good and the arm is pushed: nothing of a bad sample is used
+  // (its theta is not plausibility-checked, and an encoder jump hidden there must not drive the
+  // damping), so the safe command holds g_bar at the last good theta, undamped, with the brake
   const VectorXd push = (VectorXd(7) << 0, 15.0, 0, 10.0, 0, 0, 0).finished();
   const auto bad_tau = [](ElasticInput& in) { in.tau_J[3] = NAN; };
-  double first = 0.0, last = 0.0;
+  VectorXd first(7);
   for (int k = 0; k < 600; ++k) {
     const ElasticOutput& o = h.tick(bad_tau, push);
     ASSERT_EQ(o.state, OperationState::fault);
     ASSERT_TRUE(o.brake);
-    if (k == 1) first = o.tau_cmd[1];
-    last = o.tau_cmd[1];
+    const VectorXd tau = Eigen::Map<const VectorXd>(o.tau_cmd, 7);
+    if (k == 0) first = tau;
+    ASSERT_EQ(tau, first) << k;
   }
-  EXPECT_NE(first, last);  // the command follows the motion, not frozen
+  {
+    // an encoder jump on the same tick as the bad torque changes nothing either
+    const ElasticOutput& o = h.tick([](ElasticInput& in) { in.tau_J[3] = NAN, in.theta[0] += 1.0; }, push);
+    EXPECT_EQ(Eigen::Map<const VectorXd>(o.tau_cmd, 7), first);
+  }
   // theta missing for 30 ticks: the next velocity is the mean over the 31-tick gap (not 31
   // times it), and the safe command is g_bar(theta) - K_D theta_dot with it
   Harness g(config_for(0));

@@ -245,6 +245,7 @@ TEST(Faults, LatencyHistogramQuantilesAreBinEdges) {
   h.add(5'000'000);                                       // one in the overflow bin
   EXPECT_EQ(h.count(), 1001);
   EXPECT_EQ(h.quantile_ns(0.5), 501'000);  // the 501st sample's bin ends at 501 us
+  EXPECT_EQ(h.quantile_ns(0.07), 71'000);  // 0.07 * 1001 = 70.07: the 71st sample (no rounding slip)
   EXPECT_EQ(h.quantile_ns(1.0), 5'000'000);
   EXPECT_EQ(h.max_ns(), 5'000'000);
   EXPECT_EQ(h.bin(LatencyHistogram::kBins), 1);
@@ -347,6 +348,109 @@ TEST(Faults, ElasticTorqueSpikeInsideTheRangeEntersTheResidualLinearly) {
   const auto [r_debounced, c_debounced] = peak_for(5 * threshold / per_Nm, 2);
   EXPECT_FALSE(c_debounced);
   (void)r_debounced;
+}
+
+// ---- found by review: each of these once let a bad sample through or kept good ones out -------
+
+TEST(Faults, OneBadSampleDoesNotMakeTheNextGoodOneAGap) {
+  RigidLoop L(RigidLoop::defaults());
+  L.run(300, [](int k, RigidInput& i) {
+    if (k == 100) i.q[2] = NAN;
+    if (k == 200) i.request = Request::reset;
+  });
+  expect_safe_fault(L, 100, Status::not_finite);
+  for (int k = 101; k < 200; ++k) {
+    ASSERT_EQ(L.out[k].status, Status::ok) << k;  // not sample_gap: the NaN sample was received
+    ASSERT_EQ(L.out[k].state, OperationState::fault) << k;
+  }
+  for (int k = 200; k < 300; ++k) ASSERT_EQ(L.out[k].state, OperationState::normal) << k;
+}
+
+TEST(Faults, AVelocityBeyondTheBoundCannotExcuseAJump) {
+  // rigid: a finite but absurd measured velocity is itself implausible
+  RigidLoop rigid(RigidLoop::defaults());
+  rigid.run(60, [](int k, RigidInput& i) {
+    if (k == 50) i.qd[0] = 1e6, i.q[0] += 5.0;
+  });
+  expect_safe_fault(rigid, 50, Status::implausible_input);
+  // elastic without measured theta_dot: steps growing 1.9x per tick are refused at once (the
+  // differentiated velocity does not widen the bound any more)
+  ElasticLoop elastic(elastic_defaults());
+  double step = 0.003;
+  int first_bad = -1;
+  elastic.run(400, [&](int k, ElasticInput& in) {
+    if (k >= 300) {
+      static double offset = 0.0;
+      offset += step, step *= 1.9;
+      in.theta[0] += offset;
+    }
+  });
+  for (int k = 300; k < 400 && first_bad < 0; ++k)
+    if (elastic.out[k].status == Status::implausible_input) first_bad = k;
+  EXPECT_GE(first_bad, 300);
+  EXPECT_LE(first_bad, 303);
+  EXPECT_EQ(elastic.out[399].state, OperationState::fault);
+}
+
+TEST(Faults, AppliedTorqueBeyondTheRangeFaultsAndNoCommandLeavesTheLimits) {
+  RigidPipelineConfig c = RigidLoop::defaults();
+  c.tau_rate_max = VectorXd::Constant(7, 1000.0);
+  RigidLoop L(c);
+  L.run(60, [&](int k, RigidInput& i) {
+    if (k == 50) i.tau_applied[1] = 3.0 * L.model->tau_max()[1];
+  });
+  expect_safe_fault(L, 50, Status::implausible_input);  // also checks |tau_cmd| <= tau_max
+}
+
+TEST(Faults, ARefusedResetKeepsTheReferenceSampleAndNegativeSequencesAreStale) {
+  RigidLoop L(RigidLoop::defaults());
+  L.run(120, [](int k, RigidInput& i) {
+    if (k == 100) i.sequence -= 1;  // stale: FAULT
+    if (k == 101) i.q[0] = NAN, i.request = Request::reset;  // refused: bad input
+    if (k == 102) i.q[0] += 0.8;    // a jump right after the refused reset
+    if (k == 110) i.sequence = -7;  // not a counter value
+  });
+  expect_safe_fault(L, 100, Status::stale_input);
+  EXPECT_EQ(L.out[101].state, OperationState::fault);
+  expect_safe_fault(L, 102, Status::implausible_input);
+  expect_safe_fault(L, 110, Status::stale_input);
+}
+
+TEST(Faults, ALongStallIsASampleGapWhenTheSequenceFollowsTheReleases) {
+  // One 40 ms stall of a 5 ms loop is a single overrun; the release count (what a drive's
+  // counter shows) jumps by 9 over it, and the pipeline faults with sample_gap.
+  auto model = testing::builtin("lwr3");
+  RigidPipelineConfig c = RigidPipelineConfig::defaults(*model);
+  c.dt = 5e-3;
+  RigidPipeline pipe(model, c);
+  RunnerOptions opt;
+  opt.period = 5e-3;
+  opt.realtime_priority = false;
+  opt.lock_memory = false;
+  PeriodicRunner runner(opt);
+  RigidInput in;
+  in.n = 7;
+  const VectorXd q0 = (VectorXd(7) << 0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3).finished();
+  Dynamics dyn(model);
+  VectorXd g(7);
+  ASSERT_EQ(dyn.gravity(q0, g), Status::ok);
+  for (int j = 0; j < 7; ++j) in.q[j] = in.q_d[j] = q0[j], in.tau_applied[j] = g[j];
+  std::vector<Status> statuses;
+  std::vector<std::int64_t> skipped;
+  const RunnerReport report = runner.run(12, [&](const CycleInfo& info) {
+    in.deadline_missed = info.previous_missed;
+    in.sequence = info.release;
+    RigidOutput out;
+    pipe.tick(in, out);
+    statuses.push_back(out.status);
+    skipped.push_back(info.skipped);
+    if (info.index == 5) std::this_thread::sleep_for(std::chrono::milliseconds(40));
+    return true;
+  });
+  EXPECT_GE(report.skipped_releases, 7);
+  EXPECT_GE(skipped[6], 7);
+  EXPECT_EQ(statuses[6], Status::sample_gap);
+  for (int k = 0; k < 6; ++k) EXPECT_EQ(statuses[k], Status::ok) << k;
 }
 
 }  // namespace

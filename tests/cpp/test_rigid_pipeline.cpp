@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -67,7 +69,12 @@ ScenarioRun run_scenario(const Pulse& pulse, int ticks, std::vector<std::pair<in
                  int nan_at = -1, const RigidPipelineConfig* config = nullptr) {
   auto model = testing::builtin("lwr3");
   const int n = model->dof();
-  RigidPipeline pipe(model, config ? *config : RigidPipelineConfig::defaults(*model));
+  RigidPipelineConfig c = config ? *config : RigidPipelineConfig::defaults(*model);
+  // the 30 N m pulse and the undamped reflex drive the plant (which has no drive limits) past
+  // 10 qd_max on joint 3 (22 rad/s; 58 rad/s at the peak): no real lwr3 can, so the input
+  // monitor's velocity and encoder-jump checks are off in these scenarios
+  c.input.max_speed_factor = std::numeric_limits<double>::infinity();
+  RigidPipeline pipe(model, c);
   RigidPlant plant(model, 8);
   const VectorXd q0 = (VectorXd(n) << 0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3).finished();
   plant.set_state(q0, VectorXd::Zero(n));

@@ -155,20 +155,22 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
   Detection d = detection_;
   if (in.request != Request::none) pending_ = in.request;  // a request waits for the next high-level tick
   const bool restart = !started_ || (state() == OperationState::fault && pending_ == Request::reset);
-  if (restart) monitor_.restart();
+  if (s != Status::ok) monitor_.note_sequence(in.sequence);
   const Status timing = monitor_.timing(in.deadline_missed);  // counted on every tick
   Status plausible = Status::ok;  // a stale, jumped or out-of-range sample is not used at all
-  // the velocity that explains a step: measured, or the last differentiated one
-  const double* velocity = in.has_theta_dot ? in.theta_dot : theta_dot_.data();
+  // only a measured velocity may explain a step (a differentiated one would let a growing jump
+  // excuse itself); on a reset tick the position is not compared (the arm may have moved)
+  const double* velocity = in.has_theta_dot ? in.theta_dot : nullptr;
   if (s == Status::ok)
     plausible = monitor_.check(in.sequence, in.theta, velocity, in.tau_J, clock_.joint_dt(),
-                               clock_.joint_ticks() - last_accepted_tick_);
+                               clock_.joint_ticks() - last_accepted_tick_, !restart);
   if (s == Status::ok && plausible == Status::ok) {
     monitor_.accept(in.sequence, in.theta, velocity);
     last_accepted_tick_ = clock_.joint_ticks();
+    derivatives(in);
+  } else {
+    theta_dot_fresh_ = false;  // nothing of an unchecked or rejected sample is used
   }
-  if (plausible == Status::ok) derivatives(in);
-  else theta_dot_fresh_ = false;
   if (s == Status::ok) s = plausible;
   if (s == Status::ok) s = timing;
   if (s == Status::ok) {

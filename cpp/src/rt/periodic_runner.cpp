@@ -16,7 +16,8 @@ namespace safereflex {
 
 std::int64_t LatencyHistogram::quantile_ns(double p) const noexcept {
   if (count_ == 0) return 0;
-  const double target = std::ceil(std::clamp(p, 0.0, 1.0) * static_cast<double>(count_));
+  // the rank of the p-quantile, robust to p * count landing a rounding error above an integer
+  const double target = std::ceil(std::clamp(p, 0.0, 1.0) * static_cast<double>(count_) - 1e-9);
   std::int64_t seen = 0;
   for (int b = 0; b < kBins; ++b) {
     seen += counts_[static_cast<std::size_t>(b)];

@@ -119,11 +119,14 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
   out.saturated = false;
   Detection d;
   const bool restart = !started_ || (state() == OperationState::fault && in.request == Request::reset);
-  if (restart) monitor_.restart();
   Status s = check(in);
+  if (s != Status::ok) monitor_.note_sequence(in.sequence);
   const Status timing = monitor_.timing(in.deadline_missed);  // counted on every tick
   if (s == Status::ok) s = timing;
-  if (s == Status::ok) s = monitor_.check(in.sequence, in.q, in.qd, nullptr, config_.dt, tick_ - last_good_tick_);
+  // plausibility: tau_applied is checked against the torque range too; on a reset tick the
+  // position is not compared with the last accepted one (the arm may have moved in FAULT)
+  if (s == Status::ok)
+    s = monitor_.check(in.sequence, in.q, in.qd, in.tau_applied, config_.dt, tick_ - last_good_tick_, !restart);
   if (s == Status::ok) {
     const Map q(in.q, n_), qd(in.qd, n_), tau(in.tau_applied, n_), qdd_d(in.qdd_d, n_);
     s = restart ? start_observers(q, qd, tau) : observe(q, qd, tau, qdd_d, d);
@@ -143,8 +146,10 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
   }
   if (acting == OperationState::fault) safe_command(in, out);
   // the torque-rate limit around what the drives executed last (when that is known)
-  if (in.n == n_ && Map(in.tau_applied, n_).allFinite())
+  if (in.n == n_ && Map(in.tau_applied, n_).allFinite()) {
     out.saturated |= limit_rate(Map(in.tau_applied, n_), rate_step_, tau_);
+    out.saturated |= saturate(model_->tau_max(), tau_);  // tau_applied may lie beyond the limits
+  }
   previous_state_ = acting;
   // report
   out.status = s;

@@ -34,25 +34,35 @@ InputMonitor::InputMonitor(const InputMonitorConfig& config, const RobotModel& m
 }
 
 Status InputMonitor::timing(bool deadline_missed) noexcept {
-  misses_in_row_ = deadline_missed ? misses_in_row_ + 1 : 0;
+  if (!deadline_missed) misses_in_row_ = 0;
+  else if (misses_in_row_ < (1 << 30)) ++misses_in_row_;  // saturates: no overflow however long it lasts
   return config_.max_deadline_misses > 0 && misses_in_row_ >= config_.max_deadline_misses ? Status::deadline_missed
                                                                                           : Status::ok;
 }
 
 Status InputMonitor::check(std::int64_t sequence, const double* q, const double* qd, const double* tau_measured,
-                           double dt, std::int64_t ticks_since_accepted) noexcept {
+                           double dt, std::int64_t ticks_since_accepted, bool compare_position) noexcept {
   advance_ = 0;
-  std::int64_t steps = ticks_since_accepted > 0 ? ticks_since_accepted : 1;
-  if (has_last_ && sequence >= 0 && last_sequence_ >= 0) {
-    advance_ = sequence - last_sequence_;
-    if (advance_ <= 0) return Status::stale_input;
-    if (advance_ > config_.max_sample_gap) return Status::sample_gap;
-    steps = advance_;
+  if (sequence < -1) return Status::stale_input;  // not a counter value (-1: none)
+  // stale and lost samples: against the last sample received, accepted or not
+  if (sequence >= 0) {
+    if (last_seen_ >= 0) {
+      const std::int64_t d = sequence - last_seen_;
+      if (d <= 0) return Status::stale_input;
+      last_seen_ = sequence;
+      if (d > config_.max_sample_gap) return Status::sample_gap;
+    }
+    last_seen_ = sequence;
+    if (accepted_sequence_ >= 0) advance_ = sequence - accepted_sequence_;
   }
+  if (qd != nullptr)  // a velocity beyond the bound is itself implausible (and would excuse any jump)
+    for (int j = 0; j < n_; ++j)
+      if (std::abs(qd[j]) > step_limit_rate_[j]) return Status::implausible_input;
   if (tau_measured != nullptr)
     for (int j = 0; j < n_; ++j)
       if (std::abs(tau_measured[j]) > torque_limit_[j]) return Status::implausible_input;
-  if (has_last_) {
+  if (has_last_ && compare_position) {
+    const std::int64_t steps = advance_ > 0 ? advance_ : std::max<std::int64_t>(ticks_since_accepted, 1);
     const double h = static_cast<double>(steps) * dt;
     for (int j = 0; j < n_; ++j) {
       const double measured = qd != nullptr ? 2.0 * std::max(std::abs(qd[j]), std::abs(qd_last_[j])) : 0.0;
@@ -63,7 +73,7 @@ Status InputMonitor::check(std::int64_t sequence, const double* q, const double*
 }
 
 void InputMonitor::accept(std::int64_t sequence, const double* q, const double* qd) noexcept {
-  last_sequence_ = sequence;
+  accepted_sequence_ = sequence;
   for (int j = 0; j < n_; ++j) q_last_[j] = q[j], qd_last_[j] = qd != nullptr ? qd[j] : 0.0;
   has_last_ = true;
 }

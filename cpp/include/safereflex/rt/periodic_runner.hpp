@@ -14,7 +14,9 @@
 // burst: when a step overruns by whole periods, the releases it covered are counted as
 // skipped and the loop goes on at the next release in the future. The pipelines count
 // misses in a row (input.deadline_missed) and go to FAULT, a safe stop with the brake, after
-// SupervisorConfig::max_deadline_misses of them.
+// InputMonitorConfig::max_deadline_misses of them. One long stall is one miss: what catches
+// it is the drives' sample counter in input.sequence, which advanced during the stall
+// (sample_gap); CycleInfo::release is the count a drive clocked by the releases would show.
 //
 // prepare() asks for what a real-time loop wants and reports what it got, never failing:
 // SCHED_FIFO at the given priority (needs root or CAP_SYS_NICE, and a kernel that grants RT
@@ -79,6 +81,8 @@ struct RunnerSetup {
 
 struct CycleInfo {
   std::int64_t index = 0;          // cycle count from 0
+  std::int64_t release = 0;        // release count from 0, skipped releases included
+  std::int64_t skipped = 0;        // releases skipped right before this cycle (after an overrun)
   bool previous_missed = false;    // the previous cycle's step ended after this cycle's release
   std::int64_t wakeup_latency_ns = 0;  // now - release at the start of this step
 };
@@ -119,25 +123,28 @@ RunnerReport PeriodicRunner::run(std::int64_t cycles, Step&& step) noexcept {
   RunnerReport report;
   std::int64_t release = now_ns() + period_ns_;  // first release one period from now
   bool missed = false;
-  std::int64_t in_row = 0;
+  std::int64_t in_row = 0, releases = 0, behind = 0;
   for (std::int64_t k = 0; k < cycles; ++k) {
     sleep_until_ns(release);
     const std::int64_t start = now_ns();
-    CycleInfo info{k, missed, start - release};
+    CycleInfo info{k, releases, behind, missed, start - release};
     report.wakeup.add(info.wakeup_latency_ns);
     const bool go_on = step(static_cast<const CycleInfo&>(info));
     const std::int64_t end = now_ns();
     report.step.add(end - start);
     ++report.cycles;
     release += period_ns_;
+    ++releases;
     missed = end > release;
+    behind = 0;
     if (missed) {
       ++report.deadline_misses;
       report.max_misses_in_row = std::max(report.max_misses_in_row, ++in_row);
       // releases wholly covered by the overrun are skipped, not made up for in a burst
-      const std::int64_t behind = (end - release) / period_ns_;
+      behind = (end - release) / period_ns_;
       report.skipped_releases += behind;
       release += behind * period_ns_;
+      releases += behind;
     } else {
       in_row = 0;
     }

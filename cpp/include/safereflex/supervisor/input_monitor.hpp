@@ -14,8 +14,11 @@
 //                             measured velocity nor the rated speed explains:
 //                             > h (2 max(|qd_j|, |qd_j,last|)
 //                                  + max_speed_factor qd_max,j)
-//   torque-sensor range       |tau_J,j| > max_torque_factor * tau_max,j        implausible_input
-//                             (elastic joints: the measured joint torque)
+//   velocity out of range     |qd_j| > max_speed_factor * qd_max,j (measured   implausible_input
+//                             velocities only: a differentiated one would let
+//                             a growing jump excuse itself)
+//   torque range              |tau_j| > max_torque_factor * tau_max,j          implausible_input
+//                             (elastic: the measured tau_J; rigid: tau_applied)
 //   overruns                  max_deadline_misses ticks in a row flagged       deadline_missed
 //                             deadline_missed by the runner
 //
@@ -24,7 +27,7 @@
 // frozen bus cannot be told from an arm at rest. A torque spike inside the sensor's range is not
 // caught here: it enters the residual (docs/faults.md says what it does there).
 //
-// Real-time: the constructor validates and allocates; check(), accept() and restart() do not
+// Real-time: the constructor validates and allocates; timing(), check() and accept() do not
 // allocate and never throw.
 #pragma once
 
@@ -53,16 +56,23 @@ class InputMonitor {
   // Every tick: the runner's flag that the previous cycle overran. deadline_missed once
   // max_deadline_misses flags in a row are counted, else ok.
   Status timing(bool deadline_missed) noexcept;
-  // A sample of the right size and finite: sequence (-1: none), positions q, measured velocities
-  // qd and torques tau_measured (n entries; qd and tau_measured may be nullptr), the period dt
-  // [s], and the ticks since the accepted sample (the interval when there is no sequence).
-  // The first check that fails, or ok.
+  // A sample of the right size and finite: sequence (-1: none; below -1 is stale_input),
+  // positions q, measured velocities qd and torques tau_measured (n entries; qd and tau_measured
+  // may be nullptr; a |qd_j| above max_speed_factor * qd_max is implausible), the period dt [s],
+  // the ticks since the accepted sample (the interval when there is no sequence), and whether
+  // to compare positions with the accepted sample (false on a reset tick: the arm may have moved
+  // during the fault). Stale and lost samples are judged against the last sample received,
+  // accepted or not (so one bad sample does not make the next good one a gap), and a reset
+  // does not forget it. The first check that fails, or ok.
   Status check(std::int64_t sequence, const double* q, const double* qd, const double* tau_measured, double dt,
-               std::int64_t ticks_since_accepted) noexcept;
-  // The sample checked last was used: it becomes the reference of the next check.
+               std::int64_t ticks_since_accepted, bool compare_position = true) noexcept;
+  // A sample too broken to check (wrong size, NaN/Inf) was still received: its sequence number
+  // counts for the stale and lost-sample checks of the next one.
+  void note_sequence(std::int64_t sequence) noexcept {
+    if (sequence > last_seen_) last_seen_ = sequence;
+  }
+  // The sample checked last was used: it becomes the reference of the next position check.
   void accept(std::int64_t sequence, const double* q, const double* qd) noexcept;
-  // Forget the reference sample (first tick, or a reset): the next check compares with nothing.
-  void restart() noexcept { has_last_ = false; }
 
   // Samples since the accepted one, by sequence number (0 when the sequence is not given).
   std::int64_t advance() const noexcept { return advance_; }
@@ -73,7 +83,7 @@ class InputMonitor {
   InputMonitorConfig config_;
   int n_;
   Eigen::VectorXd step_limit_rate_, torque_limit_, q_last_, qd_last_;  // [rad/s], [N m], [rad], [rad/s]
-  std::int64_t last_sequence_ = -1, advance_ = 0;
+  std::int64_t last_seen_ = -1, accepted_sequence_ = -1, advance_ = 0;
   bool has_last_ = false;
   int misses_in_row_ = 0;
 };
