@@ -97,29 +97,21 @@ Status ElasticPipeline::check(const ElasticInput& in) const noexcept {
 }
 
 void ElasticPipeline::derivatives(const ElasticInput& in) noexcept {
-  // joint-rate rates for (25) and the safe command: backward differences over the real elapsed
-  // ticks since each signal's last finite sample, or the measured theta_dot
+  // joint-rate rates for (25) and the safe command, from an accepted sample (sized, finite,
+  // plausible): backward differences over the real elapsed ticks since the last accepted one,
+  // or the measured theta_dot
   const std::int64_t now = clock_.joint_ticks();
-  const double rate = static_cast<double>(clock_.joint_rate_hz());
-  theta_dot_fresh_ = false;
-  if (in.n != n_) return;
   const Map theta(in.theta, n_), tau_J(in.tau_J, n_);
-  if (theta.allFinite()) {
-    if (theta_tick_ >= 0) theta_dot_ = (theta - theta_prev_) * (rate / static_cast<double>(now - theta_tick_));
-    theta_dot_fresh_ = theta_tick_ >= 0;
-    theta_prev_ = theta;
-    theta_tick_ = now;
+  theta_dot_fresh_ = in.has_theta_dot || accepted_tick_ >= 0;
+  if (accepted_tick_ >= 0) {
+    const double per_second = static_cast<double>(clock_.joint_rate_hz()) / static_cast<double>(now - accepted_tick_);
+    if (!in.has_theta_dot) theta_dot_ = (theta - theta_prev_) * per_second;
+    tau_J_dot_ = (tau_J - tau_J_prev_) * per_second;
   }
-  if (tau_J.allFinite()) {
-    if (tau_J_tick_ >= 0) tau_J_dot_ = (tau_J - tau_J_prev_) * (rate / static_cast<double>(now - tau_J_tick_));
-    tau_J_prev_ = tau_J;
-    tau_J_tick_ = now;
-  }
-  if (in.has_theta_dot) {
-    const Map measured(in.theta_dot, n_);
-    theta_dot_fresh_ = measured.allFinite();
-    if (theta_dot_fresh_) theta_dot_ = measured;
-  }
+  if (in.has_theta_dot) theta_dot_ = Map(in.theta_dot, n_);
+  theta_prev_ = theta;
+  tau_J_prev_ = tau_J;
+  accepted_tick_ = now;
 }
 
 Status ElasticPipeline::high_level(const ElasticInput& in, bool restart, Detection& d) noexcept {
@@ -163,10 +155,9 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
   const double* velocity = in.has_theta_dot ? in.theta_dot : nullptr;
   if (s == Status::ok)
     plausible = monitor_.check(in.sequence, in.theta, velocity, in.tau_J, clock_.joint_dt(),
-                               clock_.joint_ticks() - last_accepted_tick_, !restart);
+                               clock_.joint_ticks() - accepted_tick_, !restart);
   if (s == Status::ok && plausible == Status::ok) {
     monitor_.accept(in.sequence, in.theta, velocity);
-    last_accepted_tick_ = clock_.joint_ticks();
     derivatives(in);
   } else {
     theta_dot_fresh_ = false;  // nothing of an unchecked or rejected sample is used
@@ -201,8 +192,9 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
     if (c != Status::ok) state = supervisor_.step(out.tick, c, d, 0.0, Request::none), s = c;
   }
   if (state == OperationState::fault) safe_command(in, out);
-  // the torque-rate limit around the previous command
+  // every command: the torque-rate limit around the previous command, then the torque limits
   if (has_previous_command_) out.saturated |= limit_rate(tau_prev_, rate_step_, tau_);
+  out.saturated |= saturate(model_->tau_max(), tau_);
   tau_prev_ = tau_;
   has_previous_command_ = true;
   previous_state_ = state == OperationState::fault ? state : acting;
@@ -282,9 +274,7 @@ Status ElasticPipeline::command(OperationState state, const ElasticInput& in, El
   if (Status s = elastic_torque(*gains, theta, theta_dot_, tau_J, tau_J_dot_, theta_d_, theta_d_dot_, tau_J_d_, tau_);
       s != Status::ok)
     return s;
-  if (!tau_.allFinite()) return Status::not_finite;  // finite inputs that overflow the law
-  out.saturated = saturate(model_->tau_max(), tau_);
-  return Status::ok;
+  return tau_.allFinite() ? Status::ok : Status::not_finite;  // finite inputs can overflow the law
 }
 
 void ElasticPipeline::safe_command(const ElasticInput& in, ElasticOutput& out) noexcept {
@@ -292,14 +282,13 @@ void ElasticPipeline::safe_command(const ElasticInput& in, ElasticOutput& out) n
   // converge), damped on the motor side only with a velocity from this tick's data
   (void)in;
   tau_.setZero();
-  if (theta_tick_ >= 0) {
+  if (accepted_tick_ >= 0) {
     (void)gravity_.solve(theta_prev_, q_bar_, g_bar_);
     if (g_bar_.allFinite()) tau_ = g_bar_;
     out.gravity_iterations = gravity_.iterations();
   }
   if (theta_dot_fresh_) tau_.noalias() -= normal_.K_D.cwiseProduct(theta_dot_);
   if (!tau_.allFinite()) tau_.setZero();  // an overflowing term: no torque (and the brake)
-  out.saturated = saturate(model_->tau_max(), tau_);
 }
 
 }  // namespace safereflex

@@ -141,15 +141,15 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
   // command of the state, clamped to the torque limits; a law that fails is a fault too
   OperationState acting = state;
   if (acting != OperationState::fault) {
-    const Status c = command(acting, in, out);
+    const Status c = command(acting, in);
     if (c != Status::ok) acting = supervisor_.step(tick_, c, d, 0.0, Request::none), s = c;
   }
-  if (acting == OperationState::fault) safe_command(in, out);
-  // the torque-rate limit around what the drives executed last (when that is known)
-  if (in.n == n_ && Map(in.tau_applied, n_).allFinite()) {
+  if (acting == OperationState::fault) safe_command(in);
+  // every command: the torque-rate limit around what the drives executed last (when that is
+  // known), then the torque limits (one clamp, whatever tau_applied was)
+  if (in.n == n_ && Map(in.tau_applied, n_).allFinite())
     out.saturated |= limit_rate(Map(in.tau_applied, n_), rate_step_, tau_);
-    out.saturated |= saturate(model_->tau_max(), tau_);  // tau_applied may lie beyond the limits
-  }
+  out.saturated |= saturate(model_->tau_max(), tau_);
   previous_state_ = acting;
   // report
   out.status = s;
@@ -170,7 +170,7 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
   ++tick_;
 }
 
-Status RigidPipeline::command(OperationState state, const RigidInput& in, RigidOutput& out) noexcept {
+Status RigidPipeline::command(OperationState state, const RigidInput& in) noexcept {
   const Map q(in.q, n_), qd(in.qd, n_);
   const Eigen::VectorXd& g = residual_.terms().g;  // g(q) of this sample, from the observer pass
   switch (state) {
@@ -198,12 +198,10 @@ Status RigidPipeline::command(OperationState state, const RigidInput& in, RigidO
   }
   tau_ = g + tau_prime_;
   // finite inputs can still overflow a law (a desired velocity of 1e300): that is a fault too
-  if (!tau_.allFinite()) return Status::not_finite;
-  out.saturated = saturate(model_->tau_max(), tau_);
-  return Status::ok;
+  return tau_.allFinite() ? Status::ok : Status::not_finite;
 }
 
-void RigidPipeline::safe_command(const RigidInput& in, RigidOutput& out) noexcept {
+void RigidPipeline::safe_command(const RigidInput& in) noexcept {
   // gravity at the last good q, damped with qd when this sample's velocities are usable
   tau_ = g_safe_;
   if (in.n == n_) {
@@ -211,8 +209,6 @@ void RigidPipeline::safe_command(const RigidInput& in, RigidOutput& out) noexcep
     if (qd.allFinite()) tau_.noalias() -= config_.D_fault.cwiseProduct(qd);
   }
   if (!tau_.allFinite()) tau_ = g_safe_;  // an overflowing damping term: gravity alone (and the brake)
-  if (!tau_.allFinite()) tau_.setZero();
-  out.saturated = saturate(model_->tau_max(), tau_);
 }
 
 }  // namespace safereflex

@@ -150,12 +150,11 @@ class ElasticPipeline {
   ElasticTorqueGains normal_, floating_, hold_;
   Detection detection_;                         // held between high-level ticks
   Eigen::VectorXd theta_prev_, tau_J_prev_, theta_dot_, tau_J_dot_, zero_;
-  std::int64_t theta_tick_ = -1, tau_J_tick_ = -1;  // joint tick of the last finite theta, tau_J
+  std::int64_t accepted_tick_ = -1;                  // joint tick of the last accepted sample
   bool theta_dot_fresh_ = false;                     // theta_dot_ comes from this tick's data
   Eigen::VectorXd tau_J_d_, tau_J_d_dot_, theta_d_, theta_d_dot_, q_bar_, g_bar_, tau_, qd_link_;
   Eigen::VectorXd theta_hold_, r_acting_, tau_prev_, rate_step_;
   bool has_previous_command_ = false;
-  std::int64_t last_accepted_tick_ = -1;
   Eigen::MatrixXd r_delay_;                      // ring of the high level's r_EJ, one column per joint tick
   std::vector<OperationState> state_delay_;      // ring of the high level's state
   int delay_head_ = 0;

@@ -122,8 +122,8 @@ class RigidPipeline {
   Status check(const RigidInput& in) const noexcept;
   Status start_observers(Map q, Map qd, Map tau) noexcept;
   Status observe(Map q, Map qd, Map tau, Map qdd_d, Detection& d) noexcept;
-  Status command(OperationState state, const RigidInput& in, RigidOutput& out) noexcept;  // not ok: FAULT
-  void safe_command(const RigidInput& in, RigidOutput& out) noexcept;
+  Status command(OperationState state, const RigidInput& in) noexcept;  // tau_ before the limits; not ok: FAULT
+  void safe_command(const RigidInput& in) noexcept;                     // tau_ of FAULT, before the limits
 
   std::shared_ptr<const RobotModel> model_;
   RigidPipelineConfig config_;
