@@ -1,11 +1,13 @@
 // Python bindings of sim/: the RK4 plants for closed-loop experiments, RigidPlant (rigid arm,
-// sim/rigid_plant.hpp) and ElasticPlant (elastic joints, sim/elastic_plant.hpp). Inputs are
+// sim/rigid_plant.hpp) and ElasticPlant (elastic joints, sim/elastic_plant.hpp), and the
+// reference they are driven along, TrapezoidProfile (trajectory/trapezoid.hpp). Inputs are
 // checked here (ValueError naming the argument); tau_K is a joint torque held over the step.
 #include <cmath>
 
 #include "bind_common.hpp"
 #include "safereflex/sim/elastic_plant.hpp"
 #include "safereflex/sim/rigid_plant.hpp"
+#include "safereflex/trajectory/trapezoid.hpp"
 
 namespace safereflex::python {
 namespace {
@@ -104,11 +106,40 @@ sub-step resolves the fastest two-mass mode (lwr3: 8 at h = 333 us, 24 at h = 1 
                              "T + U + 1/2 (theta-q)^T K (theta-q) + 1/2 theta_dot^T B theta_dot [J]");
 }
 
+void bind_trapezoid(py::module_& m) {
+  py::class_<TrapezoidProfile>(m, "TrapezoidProfile",
+                               R"doc(The synchronised trapezoidal velocity profile of trajectory/trapezoid.hpp: the
+longest-path joint accelerates at a_max to v_cruise, cruises and decelerates; every joint follows the same
+normalised s(t), a straight line in joint space. Holds q_start before t_start and q_end after arrival.)doc")
+      .def(py::init([](const py::object& q_start, const py::object& q_end, double v_cruise, double a_max,
+                       double t_start) {
+             const Eigen::VectorXd q0 = vector_arg(q_start, "q_start", -1);
+             const Eigen::VectorXd q1 = vector_arg(q_end, "q_end", static_cast<int>(q0.size()));
+             return TrapezoidProfile(q0, q1, v_cruise, a_max, t_start);  // throws ValueError on bad values
+           }),
+           py::arg("q_start"), py::arg("q_end"), py::arg("v_cruise"), py::arg("a_max"), py::arg("t_start") = 0.0,
+           "q_start, q_end (n,) [rad]; v_cruise [rad/s] and a_max [rad/s^2] of the longest-path joint; t_start [s]")
+      .def(
+          "sample",
+          [](const TrapezoidProfile& p, double t) {
+            const Eigen::Index n = p.start().size();
+            Eigen::VectorXd q(n), qd(n), qdd(n);
+            p.sample(t, q, qd, qdd);
+            return py::make_tuple(q, qd, qdd);
+          },
+          py::arg("t"), "(q [rad], qd [rad/s], qdd [rad/s^2]) at time t [s]")
+      .def_property_readonly("duration", &TrapezoidProfile::duration, "T [s] from t_start to arrival")
+      .def_property_readonly("t_start", &TrapezoidProfile::t_start, "[s]")
+      .def_property_readonly("accel_time", &TrapezoidProfile::accel_time, "T_a [s]")
+      .def_property_readonly("peak_speed", &TrapezoidProfile::peak_speed, "of the longest-path joint [rad/s]");
+}
+
 }  // namespace
 
 void bind_sim(py::module_& m) {
   bind_rigid_plant(m);
   bind_elastic_plant(m);
+  bind_trapezoid(m);
 }
 
 }  // namespace safereflex::python

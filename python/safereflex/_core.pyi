@@ -9,7 +9,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ContactKind', 'ContactSpec', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RobotModel', 'SensorConfig', 'SimulationConfig', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'builtin_model', 'builtin_model_names', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic']
+__all__: list[str] = ['ContactKind', 'ContactSpec', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RobotModel', 'SensorConfig', 'SimulationConfig', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic']
 class RobotModel:
     """
     Immutable description of a serial arm: chain, inertias, limits, gravity, drive parameters.
@@ -1148,6 +1148,40 @@ class ElasticPlant:
     def theta_dot(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         (n,) motor velocity [rad/s]
+        """
+class TrapezoidProfile:
+    """
+    The synchronised trapezoidal velocity profile of trajectory/trapezoid.hpp: the
+    longest-path joint accelerates at a_max to v_cruise, cruises and decelerates; every joint follows the same
+    normalised s(t), a straight line in joint space. Holds q_start before t_start and q_end after arrival.
+    """
+    def __init__(self, q_start: typing.Any, q_end: typing.Any, v_cruise: typing.SupportsFloat | typing.SupportsIndex, a_max: typing.SupportsFloat | typing.SupportsIndex, t_start: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
+        """
+        q_start, q_end (n,) [rad]; v_cruise [rad/s] and a_max [rad/s^2] of the longest-path joint; t_start [s]
+        """
+    def sample(self, t: typing.SupportsFloat | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]]:
+        """
+        (q [rad], qd [rad/s], qdd [rad/s^2]) at time t [s]
+        """
+    @property
+    def accel_time(self) -> float:
+        """
+        T_a [s]
+        """
+    @property
+    def duration(self) -> float:
+        """
+        T [s] from t_start to arrival
+        """
+    @property
+    def peak_speed(self) -> float:
+        """
+        of the longest-path joint [rad/s]
+        """
+    @property
+    def t_start(self) -> float:
+        """
+        [s]
         """
 class ContactKind:
     """

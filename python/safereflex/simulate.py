@@ -94,39 +94,6 @@ def simulate_elastic(cfg, progress=None, plant_model=None) -> dict:
     return result["trace"]
 
 
-class Trapezoid:
-    """The synchronised trapezoidal profile of trajectory/trapezoid.hpp (TrapezoidProfile, which has
-    no Python binding): the longest-path joint accelerates at a, cruises at v and decelerates; every
-    joint follows the same normalised s(t), so the path is a straight line in joint space."""
-
-    def __init__(self, q0, q1, v, a, t0=0.0):
-        self.q0, self.dq, self.t0 = np.asarray(q0, float), np.asarray(q1, float) - np.asarray(q0, float), t0
-        L = float(np.abs(self.dq).max()) if self.dq.size else 0.0
-        if L == 0.0:
-            self.T = self.Ta = self.V = self.A = 0.0
-            return
-        peak = min(v, math.sqrt(a * L))
-        self.Ta = peak / a
-        self.T = L / peak + self.Ta
-        self.V, self.A = peak / L, a / L
-
-    def sample(self, t):
-        """(q, qd, qdd) at time t [s]."""
-        tau = t - self.t0
-        A, V, T, Ta = self.A, self.V, self.T, self.Ta
-        if tau <= 0.0 or T == 0.0:
-            s, sd, sdd = 0.0, 0.0, 0.0
-        elif tau < Ta:
-            s, sd, sdd = 0.5 * A * tau * tau, A * tau, A
-        elif tau < T - Ta:
-            s, sd, sdd = 0.5 * A * Ta * Ta + V * (tau - Ta), V, 0.0
-        elif tau < T:
-            s, sd, sdd = 1.0 - 0.5 * A * (T - tau) ** 2, A * (T - tau), -A
-        else:
-            s, sd, sdd = 1.0, 0.0, 0.0
-        return self.q0 + s * self.dq, sd * self.dq, sdd * self.dq
-
-
 def push_shape(spec, t):
     """s(t) of a push (sim/contact.hpp): raised-cosine ramps over [t0, t1]."""
     if t < spec.t0 or t > spec.t1:
@@ -154,7 +121,7 @@ def simulate_rigid(cfg, progress=None, plant_model=None) -> dict:
     pipe = _core.RigidPipeline(model, pcfg)
     dt = pcfg.dt
     plant = _core.RigidPlant(model if plant_model is None else plant_model, substeps=v["simulation.substeps"] or 8)
-    traj = Trapezoid(*cfg.trajectory())
+    traj = _core.TrapezoidProfile(*cfg.trajectory())
     q0 = traj.sample(0.0)[0]
     plant.set_state(q0, np.zeros(n))
     specs = cfg.contact_specs()

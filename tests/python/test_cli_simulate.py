@@ -10,8 +10,8 @@
   joint on which the balloon's own joint torque (the simulator's contact tau_K) exceeds r_low;
   after the reflex the balloon is released. Without the balloon: no detection.
 - Bad files give exit code 2 with the message on stderr, and nothing is written.
-- The Python trapezoid that drives the rigid runs equals the C++ TrapezoidProfile (the elastic
-  simulator's theta_d in NORMAL with reference = motor).
+- The rigid runs are driven along safereflex.TrapezoidProfile, the profile the elastic simulator
+  follows inside (its theta_d in NORMAL with reference = motor).
 """
 
 import io
@@ -123,12 +123,14 @@ def test_elastic_balloon_is_detected_after_touch_and_released(tmp_path):
     assert not s["detected"] and s["final_state"] == "normal" and s["contacts"] == []
 
 
-def test_the_python_trapezoid_is_the_cpp_profile(tmp_path):
+def test_the_rigid_runs_reference_is_the_elastic_simulators_profile(tmp_path):
+    """The rigid runner samples safereflex.TrapezoidProfile; the elastic simulator samples the same
+    C++ profile inside; both from cfg.trajectory(). (The profile itself: tests/cpp/test_trapezoid.cpp.)"""
     text = BALLOON.read_text()
     text = text[:text.index("[[contacts]]")].replace("duration = 1.2", "duration = 0.7")
     cfg = C.load_config(tmp_path.joinpath("free.toml").write_text(text) and tmp_path / "free.toml")
     trace = S.simulate(cfg)
-    traj = S.Trapezoid(*cfg.trajectory())
+    traj = safereflex.TrapezoidProfile(*cfg.trajectory())
     expected = np.array([traj.sample(t)[0] for t in trace["t"]])
     err = np.abs(np.asarray(trace["theta_d"]) - expected).max()
     assert err < 1e-12, err

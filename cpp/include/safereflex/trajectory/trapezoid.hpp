@@ -34,6 +34,7 @@ class TrapezoidProfile {
 
   double duration() const { return T_; }        // T [s] from t_start to arrival
   double t_start() const { return t0_; }
+  const Eigen::VectorXd& start() const { return q0_; }  // q_start
   double accel_time() const { return T_a_; }    // T_a [s]
   double peak_speed() const { return v_peak_; } // of the longest-path joint [rad/s]
 
