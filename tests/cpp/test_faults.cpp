@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <thread>
 #include <vector>
@@ -196,13 +197,20 @@ TEST(Faults, DeadlineMissesInARowFaultAtTheConfiguredCount) {
   EXPECT_EQ(L.out[150].state, OperationState::normal);
 }
 
-TEST(Faults, RunnerWithInjectedOverrunsSendsThePipelineToFault) {
-  // A 5 ms loop whose steps 10, 11 and 12 take 12 ms: the runner flags the overruns, the
-  // pipeline counts them and faults at the third flag, cycle 13.
+// The lwr3 at rest (gravity held) ticked by a 5 ms PeriodicRunner; step k sleeps stall_ms(k) ms
+// after its tick; the sequence number is the cycle index, or the release count (what a drive's
+// counter shows, skipped releases included).
+struct RestingLoop {
+  RunnerReport report;
+  std::vector<RigidOutput> out;
+  std::vector<CycleInfo> info;
+};
+RestingLoop run_resting_loop(int cycles, int max_deadline_misses, const std::function<int(std::int64_t)>& stall_ms,
+                             bool sequence_is_release) {
   auto model = testing::builtin("lwr3");
   RigidPipelineConfig c = RigidPipelineConfig::defaults(*model);
   c.dt = 5e-3;
-  c.input.max_deadline_misses = 3;
+  c.input.max_deadline_misses = max_deadline_misses;
   RigidPipeline pipe(model, c);
   RunnerOptions opt;
   opt.period = 5e-3;
@@ -212,31 +220,38 @@ TEST(Faults, RunnerWithInjectedOverrunsSendsThePipelineToFault) {
   RigidInput in;
   in.n = 7;
   const VectorXd q0 = (VectorXd(7) << 0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3).finished();
-  Dynamics dyn(model);
   VectorXd g(7);
-  ASSERT_EQ(dyn.gravity(q0, g), Status::ok);
+  EXPECT_EQ(Dynamics(model).gravity(q0, g), Status::ok);
   for (int j = 0; j < 7; ++j) in.q[j] = in.q_d[j] = q0[j], in.tau_applied[j] = g[j];  // at rest, gravity held
-  std::vector<OperationState> states;
-  std::vector<Status> statuses;
-  const RunnerReport report = runner.run(20, [&](const CycleInfo& info) {
+  RestingLoop r;
+  r.out.reserve(cycles);
+  r.info.reserve(cycles);
+  r.report = runner.run(cycles, [&](const CycleInfo& info) {
     in.deadline_missed = info.previous_missed;
-    in.sequence = info.index;
+    in.sequence = sequence_is_release ? info.release : info.index;
     RigidOutput out;
     pipe.tick(in, out);
-    states.push_back(out.state);
-    statuses.push_back(out.status);
-    if (info.index >= 10 && info.index <= 12) std::this_thread::sleep_for(std::chrono::milliseconds(12));
+    r.out.push_back(out);
+    r.info.push_back(info);
+    if (const int ms = stall_ms(info.index); ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(ms));
     return true;
   });
-  EXPECT_EQ(report.cycles, 20);
-  EXPECT_GE(report.deadline_misses, 3);
-  EXPECT_GE(report.max_misses_in_row, 3);
-  EXPECT_GE(report.skipped_releases, 3);  // 12 ms overruns of a 5 ms period pass over releases
-  EXPECT_GE(report.step.max_ns(), 12'000'000);
-  ASSERT_EQ(states.size(), 20u);
-  EXPECT_EQ(states[13], OperationState::fault);
-  EXPECT_EQ(statuses[13], Status::deadline_missed);
-  for (int k = 0; k < 11; ++k) EXPECT_EQ(states[k], OperationState::normal) << k;
+  return r;
+}
+
+TEST(Faults, RunnerWithInjectedOverrunsSendsThePipelineToFault) {
+  // A 5 ms loop whose steps 10, 11 and 12 take 12 ms: the runner flags the overruns, the
+  // pipeline counts them and faults at the third flag, cycle 13.
+  const RestingLoop r = run_resting_loop(20, 3, [](std::int64_t k) { return k >= 10 && k <= 12 ? 12 : 0; }, false);
+  EXPECT_EQ(r.report.cycles, 20);
+  EXPECT_GE(r.report.deadline_misses, 3);
+  EXPECT_GE(r.report.max_misses_in_row, 3);
+  EXPECT_GE(r.report.skipped_releases, 3);  // 12 ms overruns of a 5 ms period pass over releases
+  EXPECT_GE(r.report.step.max_ns(), 12'000'000);
+  ASSERT_EQ(r.out.size(), 20u);
+  EXPECT_EQ(r.out[13].state, OperationState::fault);
+  EXPECT_EQ(r.out[13].status, Status::deadline_missed);
+  for (int k = 0; k < 11; ++k) EXPECT_EQ(r.out[k].state, OperationState::normal) << k;
 }
 
 TEST(Faults, LatencyHistogramQuantilesAreBinEdges) {
@@ -419,38 +434,11 @@ TEST(Faults, ARefusedResetKeepsTheReferenceSampleAndNegativeSequencesAreStale) {
 TEST(Faults, ALongStallIsASampleGapWhenTheSequenceFollowsTheReleases) {
   // One 40 ms stall of a 5 ms loop is a single overrun; the release count (what a drive's
   // counter shows) jumps by 9 over it, and the pipeline faults with sample_gap.
-  auto model = testing::builtin("lwr3");
-  RigidPipelineConfig c = RigidPipelineConfig::defaults(*model);
-  c.dt = 5e-3;
-  RigidPipeline pipe(model, c);
-  RunnerOptions opt;
-  opt.period = 5e-3;
-  opt.realtime_priority = false;
-  opt.lock_memory = false;
-  PeriodicRunner runner(opt);
-  RigidInput in;
-  in.n = 7;
-  const VectorXd q0 = (VectorXd(7) << 0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3).finished();
-  Dynamics dyn(model);
-  VectorXd g(7);
-  ASSERT_EQ(dyn.gravity(q0, g), Status::ok);
-  for (int j = 0; j < 7; ++j) in.q[j] = in.q_d[j] = q0[j], in.tau_applied[j] = g[j];
-  std::vector<Status> statuses;
-  std::vector<std::int64_t> skipped;
-  const RunnerReport report = runner.run(12, [&](const CycleInfo& info) {
-    in.deadline_missed = info.previous_missed;
-    in.sequence = info.release;
-    RigidOutput out;
-    pipe.tick(in, out);
-    statuses.push_back(out.status);
-    skipped.push_back(info.skipped);
-    if (info.index == 5) std::this_thread::sleep_for(std::chrono::milliseconds(40));
-    return true;
-  });
-  EXPECT_GE(report.skipped_releases, 7);
-  EXPECT_GE(skipped[6], 7);
-  EXPECT_EQ(statuses[6], Status::sample_gap);
-  for (int k = 0; k < 6; ++k) EXPECT_EQ(statuses[k], Status::ok) << k;
+  const RestingLoop r = run_resting_loop(12, 3, [](std::int64_t k) { return k == 5 ? 40 : 0; }, true);
+  EXPECT_GE(r.report.skipped_releases, 7);
+  EXPECT_GE(r.info[6].skipped, 7);
+  EXPECT_EQ(r.out[6].status, Status::sample_gap);
+  for (int k = 0; k < 6; ++k) EXPECT_EQ(r.out[k].status, Status::ok) << k;
 }
 
 }  // namespace
