@@ -148,30 +148,31 @@ __attribute__((noinline, noipa)) double spin(long n, double x) {
 }
 inline void keep(double& x) { asm volatile("" : "+x"(x)); }  // the result is used: no dead call
 
-Result noise_floor(double target_ns, long samples) {
-  // calibrate the chain length to ~target_ns
-  long n = 1000;
-  for (int k = 0; k < 20; ++k) {
-    std::vector<std::int64_t> v(2001);
-    double x = 1.0;
-    for (auto& t : v) {
-      const std::int64_t t0 = now_ns();
-      x = spin(n, x);
-      keep(x);
-      t = now_ns() - t0;
-    }
-    const double med = stats_of(v).median;
-    if (std::abs(med - target_ns) < 0.02 * target_ns) break;
-    n = std::max(1L, static_cast<long>(n * target_ns / std::max(1.0, med)));
-  }
-  std::vector<std::int64_t> lat(static_cast<std::size_t>(samples));
-  double x = 1.0;
+// `count` timings of spin(n), each taken like a tick's; x carries the chain's value along.
+std::vector<std::int64_t> time_spins(long n, std::size_t count, double& x) {
+  std::vector<std::int64_t> lat(count);
   for (auto& t : lat) {
     const std::int64_t t0 = now_ns();
     x = spin(n, x);
     keep(x);
     t = now_ns() - t0;
   }
+  return lat;
+}
+
+Result noise_floor(double target_ns, long samples) {
+  // calibrate the chain length to ~target_ns
+  long n = 1000;
+  double x = 1.0;
+  for (int k = 0; k < 20; ++k) {
+    x = 1.0;
+    std::vector<std::int64_t> v = time_spins(n, 2001, x);
+    const double med = stats_of(v).median;
+    if (std::abs(med - target_ns) < 0.02 * target_ns) break;
+    n = std::max(1L, static_cast<long>(n * target_ns / std::max(1.0, med)));
+  }
+  x = 1.0;
+  std::vector<std::int64_t> lat = time_spins(n, static_cast<std::size_t>(samples), x);
   Result r;
   r.name = "floor/spin";
   r.all = stats_of(lat);
