@@ -496,13 +496,13 @@ int main(int argc, char** argv) {
     // ---- elastic (lwr3, 3 kHz, high level every 3rd tick) ----
     const Trajectory track = trajectory_for(*lwr3, 0.3);
     if (wanted("elastic/normal")) {
-      ElasticSegment seg = record_elastic(lwr3, ElasticPipelineConfig::defaults(*lwr3, 3), track, Pulse{VectorXd::Zero(n7)},
+      ElasticSegment seg = record_elastic(lwr3, ElasticPipelineConfig::defaults(*lwr3, Strategy::reflex_torque), track, Pulse{VectorXd::Zero(n7)},
                                           1500, 3000);
       ticks.push_back(replay("elastic/normal", seg, n7, opt));
       ticks.back().note = "link reference, feedforward (3 RNEA) every joint tick";
     }
     if (wanted("elastic/motor-ref")) {
-      ElasticPipelineConfig cfg = ElasticPipelineConfig::defaults(*lwr3, 3);
+      ElasticPipelineConfig cfg = ElasticPipelineConfig::defaults(*lwr3, Strategy::reflex_torque);
       cfg.reference = ReferenceKind::motor;
       ElasticSegment seg = record_elastic(lwr3, cfg, track, Pulse{VectorXd::Zero(n7)}, 1500, 3000);
       long passes = 0;
@@ -520,7 +520,7 @@ int main(int argc, char** argv) {
       push.width = 0.2;
       Trajectory hold = trajectory_for(*lwr3, 0.0);
       hold.q0 = (VectorXd(7) << 60, 31, -78, 23, 158, -15, -15).finished() * (M_PI / 180.0);  // the balloon posture
-      const ElasticPipelineConfig cfg = ElasticPipelineConfig::defaults(*lwr3, 3);
+      const ElasticPipelineConfig cfg = ElasticPipelineConfig::defaults(*lwr3, Strategy::reflex_torque);
       int detected = -1;
       record_elastic(lwr3, cfg, hold, push, 30000, 0, &detected);  // find the detection tick (within 10 s)
       if (detected < 0) throw std::runtime_error("elastic/reacting: the push was not detected");

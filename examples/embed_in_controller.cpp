@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
   const int n = model->dof();
   sr::RigidPipelineConfig config = sr::RigidPipelineConfig::defaults(*model);
   config.dt = period;
-  config.D_reflex = config.K_D;  // damp the reflex (18): without it a light joint whips while the arm yields
+  // config.D_reflex is K_D by default: the damped reflex (a light joint does not whip while the arm yields)
   sr::RigidPipeline pipeline(model, config);
   sr::RigidPlant plant(model, 4);
   Eigen::VectorXd q0(n), tau = Eigen::VectorXd::Zero(n), push = Eigen::VectorXd::Zero(n);

@@ -201,7 +201,7 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
   py::class_<ElasticPipelineConfig>(m, "ElasticPipelineConfig",
                                     "Configuration of ElasticPipeline; start from ElasticPipelineConfig.defaults(model, strategy).")
       .def(py::init<>())
-      .def_static("defaults", &ElasticPipelineConfig::defaults, py::arg("model"), py::arg("strategy") = 3,
+      .def_static("defaults", &ElasticPipelineConfig::defaults, py::arg("model"), py::arg("strategy") = Strategy::reflex_torque,
                   "K_I = 25, thresholds 10 % tau_max, the strategy with the paper's K_R (1.4 for 3, 0.05 for 4, else 0), "
                   "ElasticGains.defaults, hold gains at 4x the bandwidth; ValueError without drive parameters")
       .def_readwrite("joint_rate_hz", &ElasticPipelineConfig::joint_rate_hz, "joint-level rate [Hz] (3000: 333 us)")
@@ -211,7 +211,7 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
                      "samples of r_EJ's centred differentiator of q and tau_J")
       .def_readwrite("detection", &ElasticPipelineConfig::detection, "DetectionConfig: thresholds")
       .def_readwrite("supervisor", &ElasticPipelineConfig::supervisor, "SupervisorConfig")
-      .def_readwrite("strategy", &ElasticPipelineConfig::strategy, "reaction strategy 0-4")
+      .def_readwrite("strategy", &ElasticPipelineConfig::strategy, "Strategy (an int 0-4 converts)")
       .def_readwrite("reference", &ElasticPipelineConfig::reference, "ReferenceKind.link (default) or .motor")
       .def_readwrite("reaction_delay_ticks", &ElasticPipelineConfig::reaction_delay_ticks,
                      "high level -> joint level delay [joint ticks] (the paper's 4-6 ms bus delay)")

@@ -191,7 +191,7 @@ void bind_simulation(py::module_& m) {
 Start from SimulationConfig.defaults(model, strategy): the paper's balloon motion on the motor reference.
 Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes act on a copy.)doc")
       .def(py::init<>())
-      .def_static("defaults", &SimulationConfig::defaults, py::arg("model"), py::arg("strategy") = 3,
+      .def_static("defaults", &SimulationConfig::defaults, py::arg("model"), py::arg("strategy") = Strategy::reflex_torque,
                   "The paper's balloon motion: theta_in -> theta_fin at 10 deg/s, 10 rad/s^2, from 0.1 s, 3 s long, "
                   "ElasticPipelineConfig.defaults(model, strategy) with reference = motor, ideal sensors, no contact "
                   "(a 7-joint model)")

@@ -2,6 +2,7 @@
 #include "bind_common.hpp"
 
 namespace safereflex::python {
+void bind_defaults(py::module_& m);
 void bind_model(py::module_& m);
 void bind_dynamics(py::module_& m);
 void bind_observers(py::module_& m);
@@ -14,6 +15,7 @@ void bind_simulation(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "safereflex C++ core: robot models, dynamics, observers (see the safereflex package)";
+  safereflex::python::bind_defaults(m);
   safereflex::python::bind_model(m);
   safereflex::python::bind_dynamics(m);
   safereflex::python::bind_observers(m);

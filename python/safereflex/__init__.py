@@ -32,6 +32,7 @@ from ._core import (
     RobotModel,
     SensorConfig,
     SimulationConfig,
+    Strategy,
     SupervisorConfig,
     TickOutput,
     TorqueMode,
@@ -43,6 +44,7 @@ from ._core import (
     momentum_residual,
     point_jacobian,
     point_position,
+    defaults,
     simulate_elastic,
 )
 from . import models, reproduce
@@ -65,10 +67,12 @@ __all__ = [
     "RobotModel",
     "SensorConfig",
     "SimulationConfig",
+    "Strategy",
     "SupervisorConfig",
     "TickOutput",
     "TorqueMode",
     "TrapezoidProfile",
+    "defaults",
     "elastic_gravity",
     "elastic_residual",
     "energy_signal",

@@ -59,7 +59,7 @@ from .progress import Progress
 TARGET_SAMPLES_PER_S = 1e6  # issue 6: batch residual >= 10^6 samples/s for 7 DoF from Python
 TARGET_DOF = 7
 DT = 1e-3  # [s] the loop period of the paper
-K_I = 25.0  # [1/s] residual gain
+K_I = _core.defaults.RESIDUAL_GAIN  # [1/s] residual gain
 RESIDUAL_TOL = 1e-6  # max relative difference of the two residuals
 MODEL_TOL = 1e-9  # max relative difference of M and g between the two libraries
 SCHEMA = "safereflex-bench-python-1"
@@ -202,7 +202,7 @@ def first_order_scan(u, a):
     return S.reshape(B * L, n)[:M]
 
 
-def pinocchio_momentum_residual(pm, pd, q, qd, tau, *, dt, K_I=25.0, torque="held", friction=None):
+def pinocchio_momentum_residual(pm, pd, q, qd, tau, *, dt, K_I=K_I, torque="held", friction=None):
     """The momentum residual (13) of safereflex.momentum_residual, in NumPy + Pinocchio.
 
     Same discretisation (observers/momentum_residual.cpp): with b = C^T qd - g - tau_f,

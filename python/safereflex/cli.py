@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import Dynamics, RobotModel, models
+from . import Dynamics, RobotModel, defaults, models
 
 # The paper's balloon experiment postures (SPEC.md section 3), degrees.
-THETA_IN_DEG = [60, 31, -78, 23, 158, -15, -15]
-THETA_FIN_DEG = [60, 65, -78, 53, 158, -15, -15]
+THETA_IN_DEG = list(defaults.BALLOON_THETA_IN_DEG)
+THETA_FIN_DEG = list(defaults.BALLOON_THETA_FIN_DEG)
 
 
 def _fmt(x, digits=3):

@@ -156,14 +156,14 @@ FIELDS: tuple[Field, ...] = (
     F("simulation.record_every", "int", "", 1, "record every k-th tick in the traces", AT_LEAST_1),
     F("simulation.seed", "int", "", 1, "seed of the sensor noise", NONNEGATIVE),
     # ---- observer
-    F("observer.K_I", "joints", "1/s", 25.0, "gains of the residual (r_EJ elastic, r rigid)", POSITIVE),
-    F("observer.k_D", "float", "1/s", 25.0, "gain of the energy signal sigma", POSITIVE, mode=R),
+    F("observer.K_I", "joints", "1/s", _core.defaults.RESIDUAL_GAIN, "gains of the residual (r_EJ elastic, r rigid)", POSITIVE),
+    F("observer.k_D", "float", "1/s", _core.defaults.ENERGY_GAIN, "gain of the energy signal sigma", POSITIVE, mode=R),
     F("observer.differentiator_window", "int", "", 3, "window of r_EJ's centred differentiator [samples]",
       AT_LEAST_1, mode=E),
     # ---- thresholds
     F("thresholds.r_low", "joints", "N m", DERIVED, "static detection threshold per joint", POSITIVE,
       derived="thresholds.r_low_fraction x tau_max"),
-    F("thresholds.r_low_fraction", "float", "", 0.1, "r_low as a fraction of tau_max when r_low is not given "
+    F("thresholds.r_low_fraction", "float", "", _core.defaults.THRESHOLD_FRACTION, "r_low as a fraction of tau_max when r_low is not given "
       "(the paper: 10 %)", FRACTION),
     F("thresholds.r_norm", "float", "N m", math.inf, "threshold on ||r|| (inf: off)", POSITIVE, allow_inf=True),
     F("thresholds.min_samples", "int", "", 1, "samples in a row over threshold before the flag rises", AT_LEAST_1),
@@ -188,8 +188,9 @@ FIELDS: tuple[Field, ...] = (
     F("reaction.tau_dissipation", "joints", "N m", DERIVED, "braking torque bound in DISSIPATION", POSITIVE, mode=R,
       derived="tau_max"),
     F("reaction.eps_dissipation", "joints", "rad/s", 0.05, "linear zone of the braking law", POSITIVE, mode=R),
-    F("reaction.D_reflex", "joints", "N m s/rad", 0.0, "damping added to the reflex (18); 0: the paper's law, which "
-      "lets a light joint whip while the arm yields (docs/detection-and-reaction.md)", NONNEGATIVE, mode=R),
+    F("reaction.D_reflex", "joints", "N m s/rad", DERIVED, "damping added to the reflex (18); 0: the paper's law, which "
+      "lets a light joint whip while the arm yields (docs/detection-and-reaction.md)", NONNEGATIVE, mode=R,
+      derived="control.K_D (the damped reflex)"),
     # ---- input checks (supervisor/input_monitor.hpp, docs/faults.md)
     F("input.max_sample_gap", "int", "", 1, "sequence advance one tick may span (elastic: must be 1)", AT_LEAST_1),
     F("input.max_speed_factor", "float", "", 10.0, "encoder jump: a step that neither the measured velocity nor this "
@@ -706,7 +707,7 @@ class _Loader:
         if "thresholds.r_low" not in v:
             v["thresholds.r_low"] = _tuple(_core.DetectionConfig.from_torque_limits(m, v["thresholds.r_low_fraction"]).r_low)
         if "supervisor.r_stop" not in v:
-            v["supervisor.r_stop"] = 0.25 * min(v["thresholds.r_low"])  # the C++ defaults' rule
+            v["supervisor.r_stop"] = _core.defaults.r_stop(np.asarray(v["thresholds.r_low"], float))
         if "output.dir" not in v:
             stem = Path(self.source).name.removesuffix(".toml") or "simulation"
             v["output.dir"] = str(Path("results", "simulate", stem).resolve())
@@ -935,19 +936,20 @@ def _rigid_config(model, v):
     c.detection = _detection(model, v)
     c.supervisor = _supervisor(c.supervisor, v)
     _set_if(c, "K_R", v, "reaction.K_R")
-    c.D_reflex = _arr(v["reaction.D_reflex"])
     c.input = _input(c.input, v)
     c.tau_rate_max = _arr(v["control.tau_rate_max"])
     _set_if(c, "tau_dissipation", v, "reaction.tau_dissipation")
     c.eps_dissipation = _arr(v["reaction.eps_dissipation"])
     for attr in ("K_P", "K_D", "K_P_hold", "K_D_hold", "D_fault"):
         _set_if(c, attr, v, f"control.{attr}")
+    c.D_reflex = _arr(v["reaction.D_reflex"]) if "reaction.D_reflex" in v else c.K_D
     return c
 
 
 def _read_back_rigid(c, v):
     v.setdefault("reaction.K_R", _tuple(c.K_R))
     v.setdefault("reaction.tau_dissipation", _tuple(c.tau_dissipation))
+    v.setdefault("reaction.D_reflex", _tuple(c.D_reflex))
     for attr in ("K_P", "K_D", "K_P_hold", "K_D_hold", "D_fault"):
         v.setdefault(f"control.{attr}", _tuple(getattr(c, attr)))
 
@@ -1041,7 +1043,7 @@ to the same configuration). Examples: [examples/configs/](../examples/configs/).
     [robot]
     builtin = "lwr3"
     [trajectory]
-    start_deg = [60, 31, -78, 23, 158, -15, -15]
+    start_deg = [60, 31, -78, 23, 158, -15, -15]   # the paper's balloon motion
     end_deg = [60, 65, -78, 53, 158, -15, -15]
     speed_deg_s = 100
     [[contacts]]

@@ -197,7 +197,7 @@ def residual_kind(log, kind="auto"):
     return kind
 
 
-def residuals(log, model, *, kind="auto", K_I=25.0, k_D=25.0, torque="sampled"):
+def residuals(log, model, *, kind="auto", K_I=_core.defaults.RESIDUAL_GAIN, k_D=_core.defaults.ENERGY_GAIN, torque="sampled"):
     """(kind, r (N, n) [N m], sigma (N,) [W]) of a log whose columns are in the model's order.
 
     rigid: r = momentum_residual(q, qd, tau), sigma = energy_signal(q, qd, tau) over the stamps.
@@ -242,7 +242,7 @@ class Replay:
     floor: list
 
 
-def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=25.0, k_D=25.0, torque="sampled",
+def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=_core.defaults.RESIDUAL_GAIN, k_D=_core.defaults.ENERGY_GAIN, torque="sampled",
            min_samples=1, release_fraction=0.5) -> Replay:
     """Residual, sigma, detections and floor of a log. thresholds: "10%" (of tau_max), a number or
     a list [N m] (parse_thresholds), or an (n,) array."""
@@ -372,7 +372,7 @@ def add_arguments(p):
     o.add_argument("--residual", default="auto", choices=("auto", "rigid", "elastic"),
                    help="rigid r from q, qd, tau; elastic r_EJ from theta, tau_J (auto: rigid when q, qd, tau exist)")
     o.add_argument("--K-I", dest="K_I", default="25", help="residual gain(s) [1/s]: one value or one per joint (default 25)")
-    o.add_argument("--k-D", dest="k_D", type=float, default=25.0, help="energy-signal gain [1/s] (default 25)")
+    o.add_argument("--k-D", dest="k_D", type=float, default=_core.defaults.ENERGY_GAIN, help="energy-signal gain [1/s] (default %(default)g)")
     o.add_argument("--torque", default="sampled", choices=("sampled", "held"),
                    help="tau[k] measured at t_k (default, a log of measured torques) or held over [t_k, t_k+1) (commands)")
     o.add_argument("--thresholds", default=DEFAULT_THRESHOLDS,

@@ -37,11 +37,11 @@ import numpy as np
 from . import _core
 from . import models as _models
 
-THETA_IN_DEG = [60, 31, -78, 23, 158, -15, -15]
-THETA_FIN_DEG = [60, 65, -78, 53, 158, -15, -15]
-SPEEDS_DEG = {"slow": 10.0, "fast": 100.0}
+THETA_IN_DEG = list(_core.defaults.BALLOON_THETA_IN_DEG)
+THETA_FIN_DEG = list(_core.defaults.BALLOON_THETA_FIN_DEG)
+SPEEDS_DEG = {"slow": _core.defaults.BALLOON_SLOW_SPEED_DEG, "fast": _core.defaults.BALLOON_FAST_SPEED_DEG}
 STRATEGIES = (0, 1, 2, 3, 4)
-K_R = {3: 1.4, 4: 0.05}  # the paper's reflex / admittance gains
+K_R = {s: _core.defaults.reflex_gain(s) for s in (3, 4)}  # the paper's reflex / admittance gains
 WRIST_BODY = 5           # body moved by joint 6: its frame origin is the wrist centre
 JOINT4 = 3               # index of joint 4
 WINDOW_S = 1.5           # the paper's traces: 1.5 s
@@ -139,7 +139,7 @@ def config_dict(cfg) -> dict:
     return {
         "theta_in_rad": arr(cfg.theta_in), "theta_fin_rad": arr(cfg.theta_fin), "cruise_speed_rad_s": cfg.cruise_speed,
         "acceleration_rad_s2": cfg.acceleration, "t_start_s": cfg.t_start, "duration_s": cfg.duration,
-        "pipeline": {"joint_rate_hz": p.joint_rate_hz, "divider": p.divider, "strategy": p.strategy,
+        "pipeline": {"joint_rate_hz": p.joint_rate_hz, "divider": p.divider, "strategy": int(p.strategy),
                      "reaction_delay_ticks": p.reaction_delay_ticks, "K_I": arr(p.K_I), "K_R": arr(p.K_R),
                      "r_low_Nm": arr(p.detection.r_low), "r_stop_Nm": p.supervisor.r_stop,
                      "gains": {k: arr(getattr(p.gains, k)) for k in ("B_theta", "D_s", "K_theta", "D_theta")},

@@ -223,7 +223,7 @@ def variant_config(cfg, var: Variation, probe: bool, r_low=None):
         "thresholds.r_norm": math.inf,
     }
     if r_low is not None:  # the supervisor needs r_stop below every threshold (the configuration's rule)
-        changes["supervisor.r_stop"] = min(cfg["supervisor.r_stop"], 0.25 * min(r_low))
+        changes["supervisor.r_stop"] = min(cfg["supervisor.r_stop"], _core.defaults.r_stop(np.asarray(r_low, float)))
     if cfg.mode == "rigid":
         changes["simulation.record_every"] = 1
         for key in ("sensors.position_noise", "sensors.velocity_noise"):

@@ -104,7 +104,7 @@ ElasticRun run(ElasticPipelineConfig config, const Pulse& pulse, double seconds,
 }
 
 ElasticPipelineConfig config_for(int strategy) {
-  return ElasticPipelineConfig::defaults(*testing::builtin("lwr3"), strategy);
+  return ElasticPipelineConfig::defaults(*testing::builtin("lwr3"), static_cast<Strategy>(strategy));
 }
 
 // r_EJ against the ideal low-pass, at the high-level ticks, one high-level sample late.
@@ -382,7 +382,7 @@ TEST(ElasticPipeline, StrategyZeroNeverRequestsTheBrake) {
 TEST(ElasticPipeline, ConfigErrors) {
   auto model = testing::builtin("lwr3");
   ElasticPipelineConfig c = config_for(3);
-  c.strategy = 5;
+  c.strategy = static_cast<Strategy>(5);
   EXPECT_THROW(ElasticPipeline(model, c), std::invalid_argument);
   c = config_for(3);
   c.reaction_delay_ticks = -1;

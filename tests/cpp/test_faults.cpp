@@ -305,7 +305,7 @@ struct ElasticLoop {
   }
 };
 
-ElasticPipelineConfig elastic_defaults() { return ElasticPipelineConfig::defaults(*testing::builtin("lwr3"), 3); }
+ElasticPipelineConfig elastic_defaults() { return ElasticPipelineConfig::defaults(*testing::builtin("lwr3"), Strategy::reflex_torque); }
 
 TEST(Faults, ElasticTorqueBeyondTheSensorRangeAndRepeatedSamplesFault) {
   ElasticLoop range(elastic_defaults());

@@ -187,10 +187,12 @@ TEST(RigidPipeline, ReflexDampingLimitsTheWhipAndStillYields) {
     for (int k = hit; k < low; ++k) qd = std::max(qd, run.qd[k].cwiseAbs().maxCoeff()), sigma = std::max(sigma, run.out[k].sigma);
     return std::make_pair(qd, sigma);
   };
-  const ScenarioRun paper = run_scenario(link3_pulse(), 700);
-  RigidPipelineConfig damped = RigidPipelineConfig::defaults(*testing::builtin("lwr3"));
-  damped.D_reflex = damped.K_D;
+  const RigidPipelineConfig damped = RigidPipelineConfig::defaults(*testing::builtin("lwr3"));  // D_reflex = K_D
+  RigidPipelineConfig law18 = damped;
+  law18.D_reflex.setZero();  // the paper's (18)
+  const ScenarioRun paper = run_scenario(link3_pulse(), 700, {}, -1, &law18);
   const ScenarioRun with = run_scenario(link3_pulse(), 700, {}, -1, &damped);
+  EXPECT_EQ(damped.D_reflex, damped.K_D) << "the default reflex is the damped one";
   const auto [qd_paper, sigma_paper] = peak_speed(paper);
   const auto [qd_damped, sigma_damped] = peak_speed(with);
   std::printf("peak joint speed in REFLEX: %.1f rad/s with (18), %.1f rad/s with D_reflex = K_D\n", qd_paper, qd_damped);

@@ -42,7 +42,7 @@ Timed run(const SimulationConfig& c) {
 }
 
 SimulationConfig config(int strategy, double speed_deg, double duration) {
-  SimulationConfig c = SimulationConfig::defaults(*lwr3(), strategy);
+  SimulationConfig c = SimulationConfig::defaults(*lwr3(), static_cast<Strategy>(strategy));
   c.cruise_speed = speed_deg * kDeg;
   c.duration = duration;
   c.sensors = SensorConfig::typical(*lwr3());
@@ -249,7 +249,7 @@ TEST(Simulation, CommunicationDelayPassesThroughToThePipeline) {
     return -1;
   };
   SimulationConfig none = c;
-  none.pipeline.strategy = 0;
+  none.pipeline.strategy = Strategy::none;
   const SimulationTrace base = simulate(lwr3(), none), react = simulate(lwr3(), c);
   c.pipeline.reaction_delay_ticks = 15;  // 5 ms
   const SimulationTrace late = simulate(lwr3(), c);
@@ -369,7 +369,7 @@ TEST(Simulation, BadConfigNamesTheField) {
   c.contacts = {ContactSpec::balloon(Vector3d::Zero(), -0.1)};
   EXPECT_NE(message(c).find("contacts[0].radius"), std::string::npos) << message(c);
   c = good;
-  c.pipeline.strategy = 7;
+  c.pipeline.strategy = static_cast<Strategy>(7);
   EXPECT_NE(message(c).find("strategy"), std::string::npos) << message(c);
   EXPECT_THROW((void)simulate(nullptr, good), std::invalid_argument);
 }

@@ -69,9 +69,9 @@ bool bad_input(const ElasticInput& in, int n) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const std::shared_ptr<const RobotModel> model = lwr3();
   static const std::array<ElasticPipelineConfig, 5> defaults = {
-      ElasticPipelineConfig::defaults(*model, 0), ElasticPipelineConfig::defaults(*model, 1),
-      ElasticPipelineConfig::defaults(*model, 2), ElasticPipelineConfig::defaults(*model, 3),
-      ElasticPipelineConfig::defaults(*model, 4)};
+      ElasticPipelineConfig::defaults(*model, static_cast<Strategy>(0)), ElasticPipelineConfig::defaults(*model, static_cast<Strategy>(1)),
+      ElasticPipelineConfig::defaults(*model, static_cast<Strategy>(2)), ElasticPipelineConfig::defaults(*model, static_cast<Strategy>(3)),
+      ElasticPipelineConfig::defaults(*model, static_cast<Strategy>(4))};
   const int n = model->dof();
 
   Bytes bytes(data, size);

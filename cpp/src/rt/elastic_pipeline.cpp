@@ -6,6 +6,7 @@
 #include <string>
 
 #include "../config_checks.hpp"
+#include "safereflex/control/rigid_control.hpp"  // saturate, limit_rate
 
 namespace safereflex {
 
@@ -13,14 +14,14 @@ using detail::Bound;
 
 // ---- configuration ---------------------------------------------------------------------------
 
-ElasticPipelineConfig ElasticPipelineConfig::defaults(const RobotModel& model, int strategy) {
+ElasticPipelineConfig ElasticPipelineConfig::defaults(const RobotModel& model, Strategy strategy) {
   const int n = model.dof();
   ElasticPipelineConfig c;
-  c.K_I = Eigen::VectorXd::Constant(n, 25.0);
-  c.detection = DetectionConfig::from_torque_limits(model, 0.1);
-  c.supervisor.r_stop = 0.25 * c.detection.r_low.minCoeff();
+  c.K_I = Eigen::VectorXd::Constant(n, defaults::kResidualGain);
+  c.detection = DetectionConfig::from_torque_limits(model, defaults::kThresholdFraction);
+  c.supervisor.r_stop = defaults::r_stop(c.detection.r_low);
   c.strategy = strategy;
-  c.K_R = Eigen::VectorXd::Constant(n, strategy == 3 ? 1.4 : strategy == 4 ? 0.05 : 0.0);
+  c.K_R = Eigen::VectorXd::Constant(n, defaults::reflex_gain(strategy));
   c.gains = ElasticGains::defaults(model);
   c.hold_gains = ElasticGains::defaults(model, 20.0);
   c.tau_rate_max = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
@@ -34,8 +35,8 @@ void ElasticPipelineConfig::validate(const RobotModel& model) const {
                                 " joints; the tick structs hold at most " + std::to_string(kMaxDof));
   if (!model.has_drive())
     throw std::invalid_argument("model '" + model.name() + "' has no drive parameters: load a drive file (docs/drive-parameters.md)");
-  if (strategy < 0 || strategy > 4)
-    throw std::invalid_argument("strategy = " + std::to_string(strategy) + ": expected 0, 1, 2, 3 or 4");
+  if (!is_strategy(static_cast<int>(strategy)))
+    throw std::invalid_argument("strategy = " + std::to_string(static_cast<int>(strategy)) + ": expected 0, 1, 2, 3 or 4");
   detail::check_vector("K_I", K_I, n, Bound::positive, "[1/s]");
   detail::check_vector("K_R", K_R, n, Bound::nonnegative, "");
   detection.validate(n);
@@ -204,7 +205,7 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
   out.collision = d.collision;
   out.over = d.over;
   // the brake goes with the hold the joint level is doing (strategy 0 never holds), or a fault
-  out.brake = state == OperationState::fault || (acting == OperationState::stopped && config_.strategy != 0);
+  out.brake = state == OperationState::fault || (acting == OperationState::stopped && config_.strategy != Strategy::none);
   out.trajectory_stopped = frozen_;
   out.joint = d.joint;
   out.isolated_link = d.isolated_link;
@@ -223,8 +224,8 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
 Status ElasticPipeline::command(OperationState state, const ElasticInput& in, ElasticOutput& out) noexcept {
   using S = OperationState;
   const Map theta(in.theta, n_), tau_J(in.tau_J, n_);
-  const int strategy = config_.strategy;
-  const bool reacting = strategy != 0 && state != S::normal;
+  const Strategy strategy = config_.strategy;
+  const bool reacting = strategy != Strategy::none && state != S::normal;
   out.gravity_iterations = 0;
   const ElasticTorqueGains* gains = &normal_;
   if (!reacting) {
@@ -250,17 +251,17 @@ Status ElasticPipeline::command(OperationState state, const ElasticInput& in, El
     if (!frozen_) theta_hold_ = theta_d_, frozen_ = true;  // the trajectory stops here
     if (state == S::stopped && previous_state_ != S::stopped) theta_hold_ = theta;  // hold where it stopped
     // strategy 4 re-entering REFLEX after floating: integrate from where the arm is, no step
-    if (strategy == 4 && state == S::reflex && previous_state_ != S::reflex && previous_state_ != S::normal)
+    if (strategy == Strategy::admittance && state == S::reflex && previous_state_ != S::reflex && previous_state_ != S::normal)
       theta_hold_ = theta;
     theta_d_dot_.setZero();
     tau_J_d_ = g_bar_;
-    if (state == S::stopped || strategy == 1) {
+    if (state == S::stopped || strategy == Strategy::hold) {
       theta_d_ = theta_hold_;  // strategy 1 and STOPPED: high-gain position hold
       gains = &hold_;
-    } else if (state == S::reflex && strategy == 3) {
+    } else if (state == S::reflex && strategy == Strategy::reflex_torque) {
       tau_J_d_ += config_.K_R.cwiseProduct(r_acting_);  // reflex torque
       gains = &floating_;
-    } else if (state == S::reflex && strategy == 4) {
+    } else if (state == S::reflex && strategy == Strategy::admittance) {
       // admittance: theta_d_dot = K_R r_EJ, integrated at the joint rate
       theta_d_dot_ = config_.K_R.cwiseProduct(r_acting_);
       theta_hold_ += theta_d_dot_ * clock_.joint_dt();

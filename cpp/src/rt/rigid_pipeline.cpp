@@ -6,6 +6,7 @@
 #include <string>
 
 #include "../config_checks.hpp"
+#include "safereflex/defaults.hpp"
 
 namespace safereflex {
 
@@ -16,11 +17,11 @@ using detail::Bound;
 RigidPipelineConfig RigidPipelineConfig::defaults(const RobotModel& model) {
   const int n = model.dof();
   RigidPipelineConfig c;
-  c.K_I = Eigen::VectorXd::Constant(n, 25.0);
-  c.detection = DetectionConfig::from_torque_limits(model, 0.1);
-  c.supervisor.r_stop = 0.25 * c.detection.r_low.minCoeff();
+  c.K_I = Eigen::VectorXd::Constant(n, defaults::kResidualGain);
+  c.k_D = defaults::kEnergyGain;
+  c.detection = DetectionConfig::from_torque_limits(model, defaults::kThresholdFraction);
+  c.supervisor.r_stop = defaults::r_stop(c.detection.r_low);
   c.K_R = Eigen::VectorXd::Ones(n);
-  c.D_reflex = Eigen::VectorXd::Zero(n);
   c.tau_dissipation = model.tau_max();
   c.eps_dissipation = Eigen::VectorXd::Constant(n, 0.05);
   // PD: K_P = omega^2 M_jj, K_D = 2 omega M_jj at the middle of the joint range (0 if unlimited)
@@ -32,6 +33,7 @@ RigidPipelineConfig RigidPipelineConfig::defaults(const RobotModel& model) {
   const double omega = 30.0;
   c.K_P = omega * omega * M.diagonal();
   c.K_D = 2.0 * omega * M.diagonal();
+  c.D_reflex = c.K_D;  // the safe reflex: (18) damped like the tracking law
   c.K_P_hold = c.K_P;
   c.K_D_hold = c.K_D;
   c.D_fault = c.K_D;

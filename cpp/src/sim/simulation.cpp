@@ -14,7 +14,7 @@ namespace {
 
 constexpr double deg = 3.14159265358979323846 / 180.0;
 
-Eigen::VectorXd degrees(std::initializer_list<double> v) {
+Eigen::VectorXd degrees(const std::array<double, 7>& v) {
   Eigen::VectorXd x(static_cast<Eigen::Index>(v.size()));
   int i = 0;
   for (double d : v) x[i++] = d * deg;
@@ -39,16 +39,16 @@ void put(RowMatrix& m, int s, const V& v) {
 
 }  // namespace
 
-SimulationConfig SimulationConfig::defaults(const RobotModel& model, int strategy) {
+SimulationConfig SimulationConfig::defaults(const RobotModel& model, Strategy strategy) {
   if (model.dof() != 7)
     throw std::invalid_argument("SimulationConfig::defaults: the paper's balloon motion is for 7 joints; model '" +
                                 model.name() + "' has " + std::to_string(model.dof()));
   SimulationConfig c;
   c.pipeline = ElasticPipelineConfig::defaults(model, strategy);
   c.pipeline.reference = ReferenceKind::motor;
-  c.theta_in = degrees({60, 31, -78, 23, 158, -15, -15});
-  c.theta_fin = degrees({60, 65, -78, 53, 158, -15, -15});
-  c.cruise_speed = 10.0 * deg;
+  c.theta_in = degrees(defaults::kBalloonThetaInDeg);
+  c.theta_fin = degrees(defaults::kBalloonThetaFinDeg);
+  c.cruise_speed = defaults::kBalloonSlowSpeedDeg * deg;
   return c;
 }
 

@@ -43,11 +43,12 @@
 #include <memory>
 #include <vector>
 
+#include "safereflex/common.hpp"
 #include "safereflex/control/elastic_control.hpp"
 #include "safereflex/control/elastic_gravity.hpp"
+#include "safereflex/defaults.hpp"
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/observers/elastic_residual.hpp"
-#include "safereflex/rt/rigid_pipeline.hpp"  // kMaxDof, Request
 #include "safereflex/rt/tick_clock.hpp"
 #include "safereflex/supervisor/input_monitor.hpp"
 #include "safereflex/supervisor/supervisor.hpp"
@@ -100,7 +101,7 @@ struct ElasticPipelineConfig {
   int differentiator_window = 3;      // r_EJ's centred differentiator
   DetectionConfig detection;
   SupervisorConfig supervisor;
-  int strategy = 3;                   // 0..4
+  Strategy strategy = Strategy::reflex_torque;
   ReferenceKind reference = ReferenceKind::link;
   int reaction_delay_ticks = 0;       // high level -> joint level delay [joint ticks], 0..kMaxReactionDelay
   Eigen::VectorXd K_R;                // strategy 3: [-]; strategy 4: [rad/s per N m]
@@ -113,7 +114,7 @@ struct ElasticPipelineConfig {
   // K_I = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, strategy as given with
   // the paper's K_R (1.4 for strategy 3, 0.05 for 4, else 0), ElasticGains::defaults, hold gains
   // at 4x the bandwidth. Throws std::invalid_argument (no drive parameters, no torque limits).
-  static ElasticPipelineConfig defaults(const RobotModel& model, int strategy = 3);
+  static ElasticPipelineConfig defaults(const RobotModel& model, Strategy strategy = Strategy::reflex_torque);
   void validate(const RobotModel& model) const;
 };
 

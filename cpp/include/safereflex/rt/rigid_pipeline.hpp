@@ -6,7 +6,7 @@
 //
 //   state        command tau (all with gravity compensation g(q), (16))      brake
 //   NORMAL       g + PD with feedforward (17) on the desired sample          no
-//   REFLEX       g + K_R r (18) - D_reflex qd (D_reflex = 0: the paper's law)   no
+//   REFLEX       g + K_R r (18) - D_reflex qd (default D_reflex = K_D; 0: the paper's law)   no
 //   DISSIPATION  g + braking within the torque bounds (Sect. III-D)          no
 //   STOPPED      g + hold at the position where motion stopped               yes
 //   FAULT        g(last good q) - D_fault qd (qd if finite)                  yes
@@ -31,6 +31,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "safereflex/common.hpp"
 #include "safereflex/control/rigid_control.hpp"
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
@@ -38,8 +39,6 @@
 #include "safereflex/supervisor/supervisor.hpp"
 
 namespace safereflex {
-
-inline constexpr int kMaxDof = 32;  // capacity of the plain tick structs
 
 struct RigidInput {
   int n = 0;                         // joints filled in; must equal the model's dof
@@ -80,9 +79,10 @@ struct RigidPipelineConfig {
   SupervisorConfig supervisor;
   Eigen::VectorXd K_P, K_D;          // (17) [N m/rad], [N m s/rad]
   Eigen::VectorXd K_R;               // (18) reflex gains [-]
-  Eigen::VectorXd D_reflex;          // damping added to (18) [N m s/rad]; 0 (default): the paper's law.
+  Eigen::VectorXd D_reflex;          // damping added to (18) [N m s/rad]; default K_D; 0: the paper's law.
                                      // (18) alone lets a light joint the contact does not load whip
-                                     // past its speed limit while the arm yields
+                                     // past its speed limit while the arm yields (lwr3: 58 rad/s
+                                     // under (18) alone, 3.3 rad/s with D_reflex = K_D)
   Eigen::VectorXd tau_dissipation;   // braking bound, <= tau_max (III-D) [N m]
   Eigen::VectorXd eps_dissipation;   // linear zone of the braking law [rad/s]
   Eigen::VectorXd K_P_hold, K_D_hold;  // hold in STOPPED [N m/rad], [N m s/rad]
@@ -91,7 +91,7 @@ struct RigidPipelineConfig {
   InputMonitorConfig input;          // plausibility and timing checks of each tick
 
   // Defaults: dt 1 ms, K_I = k_D = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest
-  // threshold, qd_stop 0.01 rad/s, K_R = 1, D_reflex = 0, braking at tau_max with eps 0.05 rad/s, no
+  // threshold, qd_stop 0.01 rad/s, K_R = 1, D_reflex = K_D (the damped reflex; set 0 for the paper's (18)), braking at tau_max with eps 0.05 rad/s, no
   // torque-rate limit, the InputMonitorConfig defaults, PD gains
   // from the joint inertia at the middle of the limits (omega 30 rad/s, critically damped; hold
   // the same). The PD gains are a starting point only: at mid-range (the lwr3 stretched upward)

@@ -63,13 +63,11 @@ struct SimulationConfig {
   // theta_fin = [60 65 -78 53 158 -15 -15] deg at 10 deg/s, acceleration 10 rad/s^2 (ours; the
   // paper does not give it), t_start 0.1 s, 3 s; ElasticPipelineConfig::defaults(model,
   // strategy) with reference = motor; ideal sensors, no contact. Needs a 7-joint model.
-  static SimulationConfig defaults(const RobotModel& model, int strategy = 3);
+  static SimulationConfig defaults(const RobotModel& model, Strategy strategy = Strategy::reflex_torque);
   // Throws std::invalid_argument naming the field (e.g. "cruise_speed", "contacts[0].radius",
   // "sensors.torque_noise[2]", or the pipeline's own field).
   void validate(const RobotModel& model) const;
 };
-
-using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 // One contact over the recorded samples (S of them).
 struct ContactTrace {
