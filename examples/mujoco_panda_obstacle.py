@@ -8,7 +8,9 @@ at the goal the capsule would overlap the block by 5 cm. Three reactions:
 
   none    no reaction: detection off (thresholds 1e30 N m, effectively infinite); the PD of
           (17) keeps tracking the move and presses into the block
-  reflex  (18) with K_R = 1.4 (the paper's gain): REFLEX -> DISSIPATION -> STOPPED
+  reflex  the paper's (18) with K_R = 1.4 (its gain), undamped (D_reflex = 0, asked for
+          explicitly: the library's default reflex is damped, D_reflex = K_D):
+          REFLEX -> DISSIPATION -> STOPPED
   stop    K_R = 0: on detection the motion command is dropped (gravity compensation only, so
           the arm no longer drives into the block), then braking within the torque bounds
           (DISSIPATION, Sect. III-D) once the residual has decayed, and a hold (STOPPED)
@@ -86,6 +88,7 @@ def pipeline_config(model, reaction):
     if reaction == "none":
         cfg.detection.r_low = np.full(model.dof, 1e30)  # must be finite: effectively off
     cfg.K_R = np.full(model.dof, K_R_REFLEX if reaction == "reflex" else 0.0)
+    cfg.D_reflex = np.zeros(model.dof)  # the paper's (18), undamped (the library's default is D_reflex = K_D)
     return cfg
 
 

@@ -72,7 +72,8 @@ def postprocess(text: str) -> str:
 def generate() -> str:
     """The stub text for the installed safereflex._core."""
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "pybind11_stubgen", "safereflex._core", "-o", tmp, "--exit-code"]
+        cmd = [sys.executable, "-m", "pybind11_stubgen", "safereflex._core", "-o", tmp, "--exit-code",
+               "--enum-class-locations", "Strategy:safereflex._core"]  # enums used as default values
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{done.stdout}{done.stderr}")

@@ -18,4 +18,11 @@ void check_scalar(const char* field, double x, Bound bound, const char* unit);
 // A number for messages: up to 10 significant digits ("0.1", "inf", "nan").
 std::string number(double x);
 
+// c after c.validate(model) (which throws): for a constructor's initializer list.
+template <class Config, class Model>
+const Config& validated(const Config& c, const Model& model) {
+  c.validate(model);
+  return c;
+}
+
 }  // namespace safereflex::detail

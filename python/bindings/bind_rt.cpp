@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "bind_common.hpp"
+#include "safereflex/defaults.hpp"
 #include "safereflex/rt/elastic_pipeline.hpp"
 #include "safereflex/rt/rigid_pipeline.hpp"
 
@@ -30,20 +31,53 @@ void fill(double* dst, const py::handle& v, const char* name, int n) {
 Eigen::VectorXd head(const double* a, int n) { return Eigen::Map<const Eigen::VectorXd>(a, n); }
 
 // What a tick returns to Python: the output struct with arrays cut to the model's size.
-struct TickResult {
-  RigidOutput out;
+template <class Output>
+struct Result {
+  Output out;
   int n;
 };
-struct ElasticTickResult {
-  ElasticOutput out;
-  int n;
-};
+using TickResult = Result<RigidOutput>;
+using ElasticTickResult = Result<ElasticOutput>;
+
+// The properties of the fields every output shares (TickReport, rt/safety_frame.hpp).
+template <class R>
+void def_report(py::class_<R>& c, const char* residual, const char* command) {
+  c.def_property_readonly("tick", [](const R& t) { return t.out.tick; }, "index of this tick (elastic: joint tick; 0 for the first)")
+      .def_property_readonly("status", [](const R& t) { return std::string(to_string(t.out.status)); },
+                             "this tick's input status, \"ok\" or the fault (\"stale_input\", ...; state is then FAULT)")
+      .def_property_readonly("state", [](const R& t) { return t.out.state; }, "OperationState after this tick")
+      .def_property_readonly("collision", [](const R& t) { return t.out.collision; }, "the collision flag")
+      .def_property_readonly("over", [](const R& t) { return t.out.over; }, "some |r_j| over its threshold at this tick")
+      .def_property_readonly("brake", [](const R& t) { return t.out.brake; }, "brake request (STOPPED, FAULT)")
+      .def_property_readonly("saturated", [](const R& t) { return t.out.saturated; },
+                             "the command was clamped to tau_max or rate-limited")
+      .def_property_readonly("joint", [](const R& t) { return t.out.joint; }, "0-based joint most over its threshold, -1 when none")
+      .def_property_readonly("isolated_link", [](const R& t) { return t.out.isolated_link; },
+                             "0-based colliding link of the episode by (15), -1 when none")
+      .def_property_readonly("peak", [](const R& t) { return t.out.peak; }, "peak |r_j| of the episode [N m]")
+      .def_property_readonly("r_norm", [](const R& t) { return t.out.r_norm; }, "||r|| [N m]")
+      .def_property_readonly("tau_cmd", [](const R& t) { return head(t.out.tau_cmd, t.n); }, command)
+      .def_property_readonly("r", [](const R& t) { return head(t.out.r, t.n); }, residual)
+      .def_property_readonly("threshold", [](const R& t) { return head(t.out.threshold, t.n); },
+                             "(n,) detection thresholds in force (static plus dynamic part) [N m]");
+}
+
 
 py::list drain(EventLog& log) {
   py::list out;
   Event e;
   while (log.pop(e)) out.append(event_dict(e));
   return out;
+}
+
+// What both pipelines' Python classes have: the event log, the state, the size.
+template <class P>
+void def_pipeline(py::class_<P>& c) {
+  c.def("events", [](P& p) { return drain(p.events()); }, "The events since the last call (oldest first), as dicts; drains the log.")
+      .def_property_readonly("events_dropped", [](P& p) { return p.events().dropped(); },
+                             "events lost because the log was full (SupervisorConfig.event_capacity)")
+      .def_property_readonly("state", &P::state, "the current OperationState")
+      .def_property_readonly("dof", &P::dof, "number of joints n");
 }
 
 }  // namespace
@@ -58,7 +92,7 @@ void bind_rt(py::module_& m) {
 
   py::class_<DetectionConfig>(m, "DetectionConfig", "Thresholds of the collision detector (detection/collision_detector.hpp)")
       .def(py::init<>())
-      .def_static("from_torque_limits", &DetectionConfig::from_torque_limits, py::arg("model"), py::arg("fraction") = 0.1,
+      .def_static("from_torque_limits", &DetectionConfig::from_torque_limits, py::arg("model"), py::arg("fraction") = defaults::kThresholdFraction,
                   "r_low = fraction * tau_max per joint (the paper: 10 %); ValueError for a joint without a finite limit")
       .def_readwrite("r_low", &DetectionConfig::r_low, "(n,) static thresholds [N m]")
       .def_readwrite("r_norm_low", &DetectionConfig::r_norm_low, "threshold on ||r|| [N m] (inf: off)")
@@ -87,59 +121,50 @@ void bind_rt(py::module_& m) {
       .def_readwrite("max_deadline_misses", &InputMonitorConfig::max_deadline_misses,
                      "overruns in a row that send the arm to FAULT (0: never)");
 
-  py::class_<RigidPipelineConfig>(m, "RigidPipelineConfig",
+  py::class_<SafetyFrameConfig>(m, "SafetyFrameConfig",
+                                "What both pipelines' configurations share (rt/safety_frame.hpp): the residual gains, "
+                                "thresholds, supervisor, torque-rate limit and input checks")
+      .def(py::init<>())
+      .def_static("defaults", &SafetyFrameConfig::defaults, py::arg("model"),
+                  "K_I = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, no torque-rate limit")
+      .def_readwrite("K_I", &SafetyFrameConfig::K_I, "(n,) residual gains [1/s] (rigid r (13), elastic r_EJ (22))")
+      .def_readwrite("detection", &SafetyFrameConfig::detection, "DetectionConfig: thresholds")
+      .def_readwrite("supervisor", &SafetyFrameConfig::supervisor, "SupervisorConfig")
+      .def_readwrite("tau_rate_max", &SafetyFrameConfig::tau_rate_max,
+                     "(n,) torque-rate limit [N m/s] (inf: none; elastic: of the motor torque)")
+      .def_readwrite("input", &SafetyFrameConfig::input,
+                     "InputMonitorConfig: plausibility and timing checks (elastic: max_sample_gap must be 1)")
+      .def("validate", &SafetyFrameConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
+
+  py::class_<RigidPipelineConfig, SafetyFrameConfig>(m, "RigidPipelineConfig",
                                   "Configuration of RigidPipeline; start from RigidPipelineConfig.defaults(model). "
                                   "Assign whole arrays (cfg.K_R = ...): element writes act on a copy.")
       .def(py::init<>())
       .def_static("defaults", &RigidPipelineConfig::defaults, py::arg("model"),
-                  "dt 1 ms, K_I = k_D = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, K_R = 1, braking at "
-                  "tau_max, PD gains from the joint inertia at mid-range (a starting point: set K_P, K_D for your postures)")
+                  "SafetyFrameConfig.defaults, dt 1 ms, k_D = 25, K_R = 1, D_reflex = K_D, braking at tau_max, PD gains "
+                  "from the joint inertia at mid-range (a starting point: set K_P, K_D for your postures)")
       .def_readwrite("dt", &RigidPipelineConfig::dt, "period [s]")
-      .def_readwrite("K_I", &RigidPipelineConfig::K_I, "(n,) residual gains [1/s]")
       .def_readwrite("k_D", &RigidPipelineConfig::k_D, "energy-signal gain [1/s]")
-      .def_readwrite("detection", &RigidPipelineConfig::detection, "DetectionConfig: thresholds")
-      .def_readwrite("supervisor", &RigidPipelineConfig::supervisor, "SupervisorConfig")
       .def_readwrite("K_P", &RigidPipelineConfig::K_P, "(n,) PD stiffness of (17) [N m/rad]")
       .def_readwrite("K_D", &RigidPipelineConfig::K_D, "(n,) PD damping of (17) [N m s/rad]")
       .def_readwrite("K_R", &RigidPipelineConfig::K_R, "(n,) reflex gains of (18), tau' = K_R r [-]")
       .def_readwrite("D_reflex", &RigidPipelineConfig::D_reflex,
-                     "(n,) damping added to the reflex (18) [N m s/rad]; 0 (default): the paper's law")
+                     "(n,) damping added to the reflex (18) [N m s/rad]; default K_D (the damped reflex); 0: the paper's law")
       .def_readwrite("tau_dissipation", &RigidPipelineConfig::tau_dissipation, "(n,) braking bound [N m]")
       .def_readwrite("eps_dissipation", &RigidPipelineConfig::eps_dissipation, "(n,) linear zone of the braking law [rad/s]")
       .def_readwrite("K_P_hold", &RigidPipelineConfig::K_P_hold, "(n,) position hold in STOPPED [N m/rad]")
       .def_readwrite("K_D_hold", &RigidPipelineConfig::K_D_hold, "(n,) damping of the hold in STOPPED [N m s/rad]")
       .def_readwrite("D_fault", &RigidPipelineConfig::D_fault, "(n,) damping in FAULT [N m s/rad]")
-      .def_readwrite("tau_rate_max", &RigidPipelineConfig::tau_rate_max, "(n,) torque-rate limit [N m/s] (inf: none)")
-      .def_readwrite("input", &RigidPipelineConfig::input, "InputMonitorConfig: plausibility and timing checks")
       .def("validate", &RigidPipelineConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
 
-  py::class_<TickResult>(m, "TickOutput", "One tick's output (arrays are copies)")
-      .def_property_readonly("tick", [](const TickResult& t) { return t.out.tick; }, "index of this tick (0 for the first)")
-      .def_property_readonly("status", [](const TickResult& t) { return std::string(to_string(t.out.status)); },
-                             "this tick's input status, \"ok\" or the fault (\"stale_input\", ...; state is then FAULT)")
-      .def_property_readonly("state", [](const TickResult& t) { return t.out.state; }, "OperationState after this tick")
-      .def_property_readonly("collision", [](const TickResult& t) { return t.out.collision; }, "the collision flag")
-      .def_property_readonly("over", [](const TickResult& t) { return t.out.over; }, "some |r_j| over its threshold at this tick")
-      .def_property_readonly("brake", [](const TickResult& t) { return t.out.brake; }, "brake request (STOPPED, FAULT)")
-      .def_property_readonly("saturated", [](const TickResult& t) { return t.out.saturated; },
-                             "the command was clamped to tau_max or rate-limited")
-      .def_property_readonly("joint", [](const TickResult& t) { return t.out.joint; },
-                             "0-based joint most over its threshold, -1 when none")
-      .def_property_readonly("isolated_link", [](const TickResult& t) { return t.out.isolated_link; },
-                             "0-based colliding link of the episode by (15), -1 when none")
-      .def_property_readonly("peak", [](const TickResult& t) { return t.out.peak; }, "peak |r_j| of the episode [N m]")
-      .def_property_readonly("r_norm", [](const TickResult& t) { return t.out.r_norm; }, "||r|| [N m]")
-      .def_property_readonly("sigma", [](const TickResult& t) { return t.out.sigma; }, "energy signal sigma (11) [W]")
-      .def_property_readonly("tau_cmd", [](const TickResult& t) { return head(t.out.tau_cmd, t.n); },
-                             "(n,) torque command for the next period [N m]")
-      .def_property_readonly("r", [](const TickResult& t) { return head(t.out.r, t.n); }, "(n,) momentum residual (13) [N m]")
-      .def_property_readonly("threshold", [](const TickResult& t) { return head(t.out.threshold, t.n); },
-                             "(n,) detection thresholds in force (static plus dynamic part) [N m]");
+  py::class_<TickResult> tick_output(m, "TickOutput", "One tick's output (arrays are copies)");
+  def_report(tick_output, "(n,) momentum residual (13) [N m]", "(n,) torque command for the next period [N m]");
+  tick_output.def_property_readonly("sigma", [](const TickResult& t) { return t.out.sigma; }, "energy signal sigma (11) [W]");
 
-  py::class_<RigidPipeline>(m, "RigidPipeline",
+  py::class_<RigidPipeline> rigid(m, "RigidPipeline",
                             R"doc(The rigid arm's per-cycle pipeline: observers, detection, the Fig. 1 supervisor and the
-control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc")
-      .def(py::init([](const ModelPtr& model, const py::object& config) {
+control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc");
+  rigid.def(py::init([](const ModelPtr& model, const py::object& config) {
              RigidPipelineConfig c = config.is_none() ? RigidPipelineConfig::defaults(*model) : config.cast<RigidPipelineConfig>();
              return std::make_unique<RigidPipeline>(model, std::move(c));
            }),
@@ -173,14 +198,9 @@ q_d, qd_d, qdd_d: the desired sample (default: hold q, zero velocity and acceler
 request: "none", "resume" (leave STOPPED; refused while a residual is over threshold) or "reset" (leave FAULT).
 sequence: the drives' sample counter (-1: none); deadline_missed: the previous cycle overran (InputMonitorConfig).
 Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick would go to FAULT).)doc")
-      .def("events", [](RigidPipeline& p) { return drain(p.events()); },
-           "The events since the last call (oldest first), as dicts; drains the log.")
-      .def_property_readonly("events_dropped", [](RigidPipeline& p) { return p.events().dropped(); },
-                             "events lost because the log was full (SupervisorConfig.event_capacity)")
-      .def_property_readonly("state", &RigidPipeline::state, "the current OperationState")
       .def_property_readonly("ticks", &RigidPipeline::ticks, "ticks run so far")
-      .def_property_readonly("dof", &RigidPipeline::dof, "number of joints n")
       .def_property_readonly("config", &RigidPipeline::config, "a copy of the RigidPipelineConfig in use");
+  def_pipeline(rigid);
 
   py::class_<ElasticGains>(m, "ElasticGains", "Gains of the DLR-III controller (23)-(24) (control/elastic_control.hpp)")
       .def(py::init<>())
@@ -198,7 +218,7 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .value("link", ReferenceKind::link, "the desired link trajectory (flexible-joint feedforward)")
       .value("motor", ReferenceKind::motor, "the motor reference theta_d itself (gravity by g_bar(theta_d))");
 
-  py::class_<ElasticPipelineConfig>(m, "ElasticPipelineConfig",
+  py::class_<ElasticPipelineConfig, SafetyFrameConfig>(m, "ElasticPipelineConfig",
                                     "Configuration of ElasticPipeline; start from ElasticPipelineConfig.defaults(model, strategy).")
       .def(py::init<>())
       .def_static("defaults", &ElasticPipelineConfig::defaults, py::arg("model"), py::arg("strategy") = Strategy::reflex_torque,
@@ -206,11 +226,8 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
                   "ElasticGains.defaults, hold gains at 4x the bandwidth; ValueError without drive parameters")
       .def_readwrite("joint_rate_hz", &ElasticPipelineConfig::joint_rate_hz, "joint-level rate [Hz] (3000: 333 us)")
       .def_readwrite("divider", &ElasticPipelineConfig::divider, "high level every divider-th joint tick")
-      .def_readwrite("K_I", &ElasticPipelineConfig::K_I, "(n,) r_EJ gains [1/s]")
       .def_readwrite("differentiator_window", &ElasticPipelineConfig::differentiator_window,
                      "samples of r_EJ's centred differentiator of q and tau_J")
-      .def_readwrite("detection", &ElasticPipelineConfig::detection, "DetectionConfig: thresholds")
-      .def_readwrite("supervisor", &ElasticPipelineConfig::supervisor, "SupervisorConfig")
       .def_readwrite("strategy", &ElasticPipelineConfig::strategy, "Strategy (an int 0-4 converts)")
       .def_readwrite("reference", &ElasticPipelineConfig::reference, "ReferenceKind.link (default) or .motor")
       .def_readwrite("reaction_delay_ticks", &ElasticPipelineConfig::reaction_delay_ticks,
@@ -218,47 +235,27 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_readwrite("K_R", &ElasticPipelineConfig::K_R, "(n,) strategy 3: reflex gain [-]; strategy 4: [rad/s per N m]")
       .def_readwrite("gains", &ElasticPipelineConfig::gains, "ElasticGains of NORMAL tracking and strategy 4")
       .def_readwrite("hold_gains", &ElasticPipelineConfig::hold_gains, "ElasticGains of strategy 1 and STOPPED (high-gain hold)")
-      .def_readwrite("tau_rate_max", &ElasticPipelineConfig::tau_rate_max, "(n,) motor torque-rate limit [N m/s] (inf: none)")
-      .def_readwrite("input", &ElasticPipelineConfig::input, "InputMonitorConfig (max_sample_gap must be 1)")
       .def("validate", &ElasticPipelineConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
 
-  py::class_<ElasticTickResult>(m, "ElasticTickOutput", "One joint tick's output (arrays are copies)")
-      .def_property_readonly("tick", [](const ElasticTickResult& t) { return t.out.tick; }, "joint tick index")
+  py::class_<ElasticTickResult> elastic_output(m, "ElasticTickOutput", "One joint tick's output (arrays are copies)");
+  def_report(elastic_output, "(n,) r_EJ (22), one differentiator lag old [N m]",
+             "(n,) motor torque command for the next joint period [N m]");
+  elastic_output
       .def_property_readonly("high_level", [](const ElasticTickResult& t) { return t.out.high_level; },
                              "the observer and the supervisor ran at this tick (every divider-th)")
-      .def_property_readonly("status", [](const ElasticTickResult& t) { return std::string(to_string(t.out.status)); },
-                             "this tick's input status, \"ok\" or the fault")
-      .def_property_readonly("state", [](const ElasticTickResult& t) { return t.out.state; }, "OperationState after this tick")
-      .def_property_readonly("collision", [](const ElasticTickResult& t) { return t.out.collision; }, "the collision flag")
-      .def_property_readonly("over", [](const ElasticTickResult& t) { return t.out.over; }, "some |r_j| over its threshold")
-      .def_property_readonly("brake", [](const ElasticTickResult& t) { return t.out.brake; }, "brake request (STOPPED, FAULT)")
-      .def_property_readonly("saturated", [](const ElasticTickResult& t) { return t.out.saturated; },
-                             "the motor torque was clamped to tau_max or rate-limited")
       .def_property_readonly("trajectory_stopped", [](const ElasticTickResult& t) { return t.out.trajectory_stopped; },
                              "the reference no longer follows q_d (strategies 1-4 after a detection)")
-      .def_property_readonly("joint", [](const ElasticTickResult& t) { return t.out.joint; },
-                             "0-based joint most over its threshold, -1 when none")
-      .def_property_readonly("isolated_link", [](const ElasticTickResult& t) { return t.out.isolated_link; },
-                             "0-based colliding link of the episode by (15), -1 when none")
-      .def_property_readonly("peak", [](const ElasticTickResult& t) { return t.out.peak; }, "peak |r_EJ,j| of the episode [N m]")
-      .def_property_readonly("r_norm", [](const ElasticTickResult& t) { return t.out.r_norm; }, "||r_EJ|| [N m]")
       .def_property_readonly("gravity_iterations", [](const ElasticTickResult& t) { return t.out.gravity_iterations; },
                              "g_bar(theta) passes at this tick (0 when not needed)")
-      .def_property_readonly("tau_cmd", [](const ElasticTickResult& t) { return head(t.out.tau_cmd, t.n); },
-                             "(n,) motor torque command for the next joint period [N m]")
-      .def_property_readonly("r", [](const ElasticTickResult& t) { return head(t.out.r, t.n); },
-                             "(n,) r_EJ (22), one differentiator lag old [N m]")
-      .def_property_readonly("threshold", [](const ElasticTickResult& t) { return head(t.out.threshold, t.n); },
-                             "(n,) detection thresholds in force [N m]")
       .def_property_readonly("theta_d", [](const ElasticTickResult& t) { return head(t.out.theta_d, t.n); },
                              "(n,) motor reference used [rad]")
       .def_property_readonly("tau_J_d", [](const ElasticTickResult& t) { return head(t.out.tau_J_d, t.n); },
                              "(n,) desired joint torque used [N m]");
 
-  py::class_<ElasticPipeline>(m, "ElasticPipeline",
+  py::class_<ElasticPipeline> elastic(m, "ElasticPipeline",
                               R"doc(The elastic-joint pipeline (rt/elastic_pipeline.hpp): the controller (25) every joint tick,
-r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc")
-      .def(py::init([](const ModelPtr& model, const py::object& config) {
+r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc");
+  elastic.def(py::init([](const ModelPtr& model, const py::object& config) {
              ElasticPipelineConfig c =
                  config.is_none() ? ElasticPipelineConfig::defaults(*model) : config.cast<ElasticPipelineConfig>();
              return std::make_unique<ElasticPipeline>(model, std::move(c));
@@ -295,12 +292,10 @@ torques [N m]; q_d, qd_d, qdd_d, qddd_d (n,): the desired sample [rad, rad/s, ra
 trajectory (config.reference = link) or of the motor reference theta_d (= motor); theta_dot (n,): measured
 motor velocities [rad/s] (default: differentiated). request, sequence, deadline_missed as in RigidPipeline.tick.
 Returns an ElasticTickOutput (tau_cmd is the motor torque for the next joint period).)doc")
-      .def("events", [](ElasticPipeline& p) { return drain(p.events()); }, "The events since the last call; drains the log.")
-      .def_property_readonly("state", &ElasticPipeline::state, "the current OperationState")
       .def_property_readonly("time", [](const ElasticPipeline& p) { return p.clock().time(); }, "[s], from the integer tick count")
       .def_property_readonly("joint_dt", [](const ElasticPipeline& p) { return p.clock().joint_dt(); },
-                             "joint period 1 / joint_rate_hz [s]")
-      .def_property_readonly("dof", &ElasticPipeline::dof, "number of joints n");
+                             "joint period 1 / joint_rate_hz [s]");
+  def_pipeline(elastic);
 }
 
 }  // namespace safereflex::python

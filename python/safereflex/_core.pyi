@@ -9,7 +9,109 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ContactKind', 'ContactSpec', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RobotModel', 'SensorConfig', 'SimulationConfig', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic']
+__all__: list[str] = ['ContactKind', 'ContactSpec', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic']
+class Strategy:
+    """
+    The elastic pipeline's reaction strategies 0-4 (paper Sect. IV); an int 0-4 converts, and int(s) gives the paper's number
+    
+    Members:
+    
+      none : 0: keep tracking; the states are only logged
+    
+      hold : 1: freeze theta_d where it was, high-gain position hold
+    
+      floating : 2: tau_J,d = g_bar(theta), K_P = 0: the arm floats
+    
+      reflex_torque : 3: tau_J,d = K_R r_EJ + g_bar(theta), K_P = 0
+    
+      admittance : 4: tau_J,d = g_bar(theta), theta_d_dot = K_R r_EJ integrated
+    """
+    __members__: typing.ClassVar[dict[str, Strategy]]
+    admittance: typing.ClassVar[Strategy]
+    floating: typing.ClassVar[Strategy]
+    hold: typing.ClassVar[Strategy]
+    none: typing.ClassVar[Strategy]
+    reflex_torque: typing.ClassVar[Strategy]
+    @staticmethod
+    def __eq__(*args, **kwargs):
+        """
+        (self: object, other: object) -> bool
+        """
+    @staticmethod
+    def __ne__(*args, **kwargs):
+        """
+        (self: object, other: object) -> bool
+        """
+    @typing.overload
+    def __ge__(self, other: Strategy) -> bool:
+        ...
+    @typing.overload
+    def __ge__(self, other: typing.Any) -> None:
+        ...
+    def __getstate__(self) -> int:
+        ...
+    @typing.overload
+    def __gt__(self, other: Strategy) -> bool:
+        ...
+    @typing.overload
+    def __gt__(self, other: typing.Any) -> None:
+        ...
+    def __hash__(self) -> int:
+        ...
+    def __index__(self) -> int:
+        ...
+    def __init__(self, value: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __int__(self) -> int:
+        ...
+    @typing.overload
+    def __le__(self, other: Strategy) -> bool:
+        ...
+    @typing.overload
+    def __le__(self, other: typing.Any) -> None:
+        ...
+    @typing.overload
+    def __lt__(self, other: Strategy) -> bool:
+        ...
+    @typing.overload
+    def __lt__(self, other: typing.Any) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, state: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __str__(self) -> str:
+        ...
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def value(self) -> int:
+        ...
+class defaults:
+    """
+    The library's default constants (safereflex/defaults.hpp)
+    """
+    ADMITTANCE_GAIN: typing.ClassVar[float] = 0.05
+    BALLOON_FAST_SPEED_DEG: typing.ClassVar[float] = 100.0
+    BALLOON_SLOW_SPEED_DEG: typing.ClassVar[float] = 10.0
+    BALLOON_THETA_FIN_DEG: typing.ClassVar[tuple] = (60.0, 65.0, -78.0, 53.0, 158.0, -15.0, -15.0)
+    BALLOON_THETA_IN_DEG: typing.ClassVar[tuple] = (60.0, 31.0, -78.0, 23.0, 158.0, -15.0, -15.0)
+    ENERGY_GAIN: typing.ClassVar[float] = 25.0
+    REFLEX_TORQUE_GAIN: typing.ClassVar[float] = 1.4
+    RESIDUAL_GAIN: typing.ClassVar[float] = 25.0
+    R_STOP_FRACTION: typing.ClassVar[float] = 0.25
+    THRESHOLD_FRACTION: typing.ClassVar[float] = 0.1
+    @staticmethod
+    def r_stop(r_low: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> float:
+        """
+        r_stop below which REFLEX ends: R_STOP_FRACTION * min(r_low) [N m]
+        """
+    @staticmethod
+    def reflex_gain(strategy: Strategy) -> float:
+        """
+        the paper's K_R of a strategy: 1.4 (3) [-], 0.05 (4) [rad/s per N m], else 0
+        """
 class RobotModel:
     """
     Immutable description of a serial arm: chain, inertias, limits, gravity, drive parameters.
@@ -422,14 +524,69 @@ class InputMonitorConfig:
     @max_torque_factor.setter
     def max_torque_factor(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
-class RigidPipelineConfig:
+class SafetyFrameConfig:
+    """
+    What both pipelines' configurations share (rt/safety_frame.hpp): the residual gains, thresholds, supervisor, torque-rate limit and input checks
+    """
+    @staticmethod
+    def defaults(model: RobotModel) -> SafetyFrameConfig:
+        """
+        K_I = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, no torque-rate limit
+        """
+    def __init__(self) -> None:
+        ...
+    def validate(self, model: RobotModel) -> None:
+        """
+        raise ValueError naming a bad field
+        """
+    @property
+    def K_I(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) residual gains [1/s] (rigid r (13), elastic r_EJ (22))
+        """
+    @K_I.setter
+    def K_I(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        ...
+    @property
+    def detection(self) -> DetectionConfig:
+        """
+        DetectionConfig: thresholds
+        """
+    @detection.setter
+    def detection(self, arg0: DetectionConfig) -> None:
+        ...
+    @property
+    def input(self) -> InputMonitorConfig:
+        """
+        InputMonitorConfig: plausibility and timing checks (elastic: max_sample_gap must be 1)
+        """
+    @input.setter
+    def input(self, arg0: InputMonitorConfig) -> None:
+        ...
+    @property
+    def supervisor(self) -> SupervisorConfig:
+        """
+        SupervisorConfig
+        """
+    @supervisor.setter
+    def supervisor(self, arg0: SupervisorConfig) -> None:
+        ...
+    @property
+    def tau_rate_max(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) torque-rate limit [N m/s] (inf: none; elastic: of the motor torque)
+        """
+    @tau_rate_max.setter
+    def tau_rate_max(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        ...
+class RigidPipelineConfig(SafetyFrameConfig):
     """
     Configuration of RigidPipeline; start from RigidPipelineConfig.defaults(model). Assign whole arrays (cfg.K_R = ...): element writes act on a copy.
     """
     @staticmethod
     def defaults(model: RobotModel) -> RigidPipelineConfig:
         """
-        dt 1 ms, K_I = k_D = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, K_R = 1, braking at tau_max, PD gains from the joint inertia at mid-range (a starting point: set K_P, K_D for your postures)
+        SafetyFrameConfig.defaults, dt 1 ms, k_D = 25, K_R = 1, D_reflex = K_D, braking at tau_max, PD gains from the joint inertia at mid-range (a starting point: set K_P, K_D for your postures)
         """
     def __init__(self) -> None:
         ...
@@ -448,7 +605,7 @@ class RigidPipelineConfig:
     @property
     def D_reflex(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
-        (n,) damping added to the reflex (18) [N m s/rad]; 0 (default): the paper's law
+        (n,) damping added to the reflex (18) [N m s/rad]; default K_D (the damped reflex); 0: the paper's law
         """
     @D_reflex.setter
     def D_reflex(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
@@ -468,14 +625,6 @@ class RigidPipelineConfig:
         """
     @K_D_hold.setter
     def K_D_hold(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
-        ...
-    @property
-    def K_I(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        """
-        (n,) residual gains [1/s]
-        """
-    @K_I.setter
-    def K_I(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
         ...
     @property
     def K_P(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -502,14 +651,6 @@ class RigidPipelineConfig:
     def K_R(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
         ...
     @property
-    def detection(self) -> DetectionConfig:
-        """
-        DetectionConfig: thresholds
-        """
-    @detection.setter
-    def detection(self, arg0: DetectionConfig) -> None:
-        ...
-    @property
     def dt(self) -> float:
         """
         period [s]
@@ -526,14 +667,6 @@ class RigidPipelineConfig:
     def eps_dissipation(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
         ...
     @property
-    def input(self) -> InputMonitorConfig:
-        """
-        InputMonitorConfig: plausibility and timing checks
-        """
-    @input.setter
-    def input(self, arg0: InputMonitorConfig) -> None:
-        ...
-    @property
     def k_D(self) -> float:
         """
         energy-signal gain [1/s]
@@ -542,28 +675,12 @@ class RigidPipelineConfig:
     def k_D(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
-    def supervisor(self) -> SupervisorConfig:
-        """
-        SupervisorConfig
-        """
-    @supervisor.setter
-    def supervisor(self, arg0: SupervisorConfig) -> None:
-        ...
-    @property
     def tau_dissipation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         (n,) braking bound [N m]
         """
     @tau_dissipation.setter
     def tau_dissipation(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
-        ...
-    @property
-    def tau_rate_max(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        """
-        (n,) torque-rate limit [N m/s] (inf: none)
-        """
-    @tau_rate_max.setter
-    def tau_rate_max(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
         ...
 class TickOutput:
     """
@@ -642,7 +759,7 @@ class TickOutput:
     @property
     def tick(self) -> int:
         """
-        index of this tick (0 for the first)
+        index of this tick (elastic: joint tick; 0 for the first)
         """
 class RigidPipeline:
     """
@@ -782,12 +899,12 @@ class ReferenceKind:
     @property
     def value(self) -> int:
         ...
-class ElasticPipelineConfig:
+class ElasticPipelineConfig(SafetyFrameConfig):
     """
     Configuration of ElasticPipeline; start from ElasticPipelineConfig.defaults(model, strategy).
     """
     @staticmethod
-    def defaults(model: RobotModel, strategy: typing.SupportsInt | typing.SupportsIndex = 3) -> ElasticPipelineConfig:
+    def defaults(model: RobotModel, strategy: Strategy = Strategy.reflex_torque) -> ElasticPipelineConfig:
         """
         K_I = 25, thresholds 10 % tau_max, the strategy with the paper's K_R (1.4 for 3, 0.05 for 4, else 0), ElasticGains.defaults, hold gains at 4x the bandwidth; ValueError without drive parameters
         """
@@ -798,28 +915,12 @@ class ElasticPipelineConfig:
         raise ValueError naming a bad field
         """
     @property
-    def K_I(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        """
-        (n,) r_EJ gains [1/s]
-        """
-    @K_I.setter
-    def K_I(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
-        ...
-    @property
     def K_R(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         (n,) strategy 3: reflex gain [-]; strategy 4: [rad/s per N m]
         """
     @K_R.setter
     def K_R(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
-        ...
-    @property
-    def detection(self) -> DetectionConfig:
-        """
-        DetectionConfig: thresholds
-        """
-    @detection.setter
-    def detection(self, arg0: DetectionConfig) -> None:
         ...
     @property
     def differentiator_window(self) -> int:
@@ -854,14 +955,6 @@ class ElasticPipelineConfig:
     def hold_gains(self, arg0: ElasticGains) -> None:
         ...
     @property
-    def input(self) -> InputMonitorConfig:
-        """
-        InputMonitorConfig (max_sample_gap must be 1)
-        """
-    @input.setter
-    def input(self, arg0: InputMonitorConfig) -> None:
-        ...
-    @property
     def joint_rate_hz(self) -> int:
         """
         joint-level rate [Hz] (3000: 333 us)
@@ -886,28 +979,12 @@ class ElasticPipelineConfig:
     def reference(self, arg0: ReferenceKind) -> None:
         ...
     @property
-    def strategy(self) -> int:
+    def strategy(self) -> Strategy:
         """
-        reaction strategy 0-4
+        Strategy (an int 0-4 converts)
         """
     @strategy.setter
-    def strategy(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def supervisor(self) -> SupervisorConfig:
-        """
-        SupervisorConfig
-        """
-    @supervisor.setter
-    def supervisor(self, arg0: SupervisorConfig) -> None:
-        ...
-    @property
-    def tau_rate_max(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        """
-        (n,) motor torque-rate limit [N m/s] (inf: none)
-        """
-    @tau_rate_max.setter
-    def tau_rate_max(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def strategy(self, arg0: Strategy) -> None:
         ...
 class ElasticTickOutput:
     """
@@ -946,12 +1023,12 @@ class ElasticTickOutput:
     @property
     def over(self) -> bool:
         """
-        some |r_j| over its threshold
+        some |r_j| over its threshold at this tick
         """
     @property
     def peak(self) -> float:
         """
-        peak |r_EJ,j| of the episode [N m]
+        peak |r_j| of the episode [N m]
         """
     @property
     def r(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -961,12 +1038,12 @@ class ElasticTickOutput:
     @property
     def r_norm(self) -> float:
         """
-        ||r_EJ|| [N m]
+        ||r|| [N m]
         """
     @property
     def saturated(self) -> bool:
         """
-        the motor torque was clamped to tau_max or rate-limited
+        the command was clamped to tau_max or rate-limited
         """
     @property
     def state(self) -> OperationState:
@@ -976,7 +1053,7 @@ class ElasticTickOutput:
     @property
     def status(self) -> str:
         """
-        this tick's input status, "ok" or the fault
+        this tick's input status, "ok" or the fault ("stale_input", ...; state is then FAULT)
         """
     @property
     def tau_J_d(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -996,12 +1073,12 @@ class ElasticTickOutput:
     @property
     def threshold(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
-        (n,) detection thresholds in force [N m]
+        (n,) detection thresholds in force (static plus dynamic part) [N m]
         """
     @property
     def tick(self) -> int:
         """
-        joint tick index
+        index of this tick (elastic: joint tick; 0 for the first)
         """
     @property
     def trajectory_stopped(self) -> bool:
@@ -1017,7 +1094,7 @@ class ElasticPipeline:
         ...
     def events(self) -> list:
         """
-        The events since the last call; drains the log.
+        The events since the last call (oldest first), as dicts; drains the log.
         """
     def tick(self, theta: numpy.typing.ArrayLike, tau_J: numpy.typing.ArrayLike, *, q_d: numpy.typing.ArrayLike, qd_d: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, qddd_d: numpy.typing.ArrayLike | None = None, theta_dot: numpy.typing.ArrayLike | None = None, request: str = 'none', sequence: typing.SupportsInt | typing.SupportsIndex = -1, deadline_missed: bool = False) -> ElasticTickOutput:
         """
@@ -1031,6 +1108,11 @@ class ElasticPipeline:
     def dof(self) -> int:
         """
         number of joints n
+        """
+    @property
+    def events_dropped(self) -> int:
+        """
+        events lost because the log was full (SupervisorConfig.event_capacity)
         """
     @property
     def joint_dt(self) -> float:
@@ -1476,7 +1558,7 @@ class SimulationConfig:
     Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes act on a copy.
     """
     @staticmethod
-    def defaults(model: RobotModel, strategy: typing.SupportsInt | typing.SupportsIndex = 3) -> SimulationConfig:
+    def defaults(model: RobotModel, strategy: Strategy = Strategy.reflex_torque) -> SimulationConfig:
         """
         The paper's balloon motion: theta_in -> theta_fin at 10 deg/s, 10 rad/s^2, from 0.1 s, 3 s long, ElasticPipelineConfig.defaults(model, strategy) with reference = motor, ideal sensors, no contact (a 7-joint model)
         """

@@ -441,5 +441,66 @@ TEST(Faults, ALongStallIsASampleGapWhenTheSequenceFollowsTheReleases) {
   for (int k = 0; k < 6; ++k) EXPECT_EQ(r.out[k].status, Status::ok) << k;
 }
 
+
+// Both pipelines admit their samples through the one SafetyFrame (rt/safety_frame.hpp): the same
+// bad input at the same tick gives the same status and FAULT in both, including the order of
+// the checks when two fail at once (the sample's plausibility is reported before the timing).
+TEST(Faults, BothPipelinesJudgeTheSameBadInputAlike) {
+  struct Case {
+    const char* what;
+    Status expected;
+    int bad_tick;
+    // edits sample k: (k, n, sequence, a position, a measured torque, its limit, deadline_missed)
+    void (*edit)(int k, int& n, std::int64_t& sequence, double& q, double& tau, double tau_max, bool& missed);
+  };
+  const Case cases[] = {
+      {"NaN position", Status::not_finite, 300,
+       [](int k, int&, std::int64_t&, double& q, double&, double, bool&) {
+         if (k == 300) q = std::nan("");
+       }},
+      {"wrong size", Status::wrong_size, 300,
+       [](int k, int& n, std::int64_t&, double&, double&, double, bool&) {
+         if (k == 300) n = 6;
+       }},
+      {"repeated sample", Status::stale_input, 301,
+       [](int k, int&, std::int64_t& s, double&, double&, double, bool&) {
+         if (k == 301) s = 300;
+       }},
+      {"torque beyond the range", Status::implausible_input, 300,
+       [](int k, int&, std::int64_t&, double&, double& tau, double tau_max, bool&) {
+         if (k == 300) tau = 2.5 * tau_max;
+       }},
+      {"three overruns in a row", Status::deadline_missed, 300,
+       [](int k, int&, std::int64_t&, double&, double&, double, bool& missed) { missed = k >= 298 && k <= 300; }},
+      {"overruns and an implausible torque at once", Status::implausible_input, 300,
+       [](int k, int&, std::int64_t&, double&, double& tau, double tau_max, bool& missed) {
+         missed = k >= 298 && k <= 300;
+         if (k == 300) tau = 2.5 * tau_max;
+       }},
+  };
+  for (const Case& c : cases) {
+    RigidLoop rigid(RigidLoop::defaults());
+    rigid.run(c.bad_tick + 5, [&](int k, RigidInput& in) {
+      c.edit(k, in.n, in.sequence, in.q[2], in.tau_applied[1], rigid.model->tau_max()[1], in.deadline_missed);
+    });
+    ElasticLoop elastic(elastic_defaults());
+    elastic.run(c.bad_tick + 5, [&](int k, ElasticInput& in) {
+      c.edit(k, in.n, in.sequence, in.theta[2], in.tau_J[1], elastic.model->tau_max()[1], in.deadline_missed);
+    });
+    for (int k = 0; k < c.bad_tick; ++k) {
+      ASSERT_EQ(rigid.out[k].status, Status::ok) << c.what << " rigid " << k;
+      ASSERT_EQ(elastic.out[k].status, Status::ok) << c.what << " elastic " << k;
+    }
+    EXPECT_EQ(rigid.out[c.bad_tick].status, c.expected) << c.what;
+    EXPECT_EQ(elastic.out[c.bad_tick].status, c.expected) << c.what;
+    EXPECT_EQ(rigid.out[c.bad_tick].state, OperationState::fault) << c.what;
+    EXPECT_EQ(elastic.out[c.bad_tick].state, OperationState::fault) << c.what;
+    EXPECT_TRUE(rigid.out[c.bad_tick].brake && elastic.out[c.bad_tick].brake) << c.what;
+    // FAULT holds until a reset, in both
+    EXPECT_EQ(rigid.out[c.bad_tick + 4].state, OperationState::fault) << c.what;
+    EXPECT_EQ(elastic.out[c.bad_tick + 4].state, OperationState::fault) << c.what;
+  }
+}
+
 }  // namespace
 }  // namespace safereflex

@@ -341,3 +341,20 @@ def test_fault_settings_reach_the_pipeline_and_elastic_gaps_are_refused():
     with pytest.raises(config.ConfigError, match=r"e.toml: input.max_sample_gap = 2: expected 1 for elastic joints"):
         config.loads_config('[robot]\nbuiltin = "lwr3"\n[input]\nmax_sample_gap = 2\n'
                             '[trajectory]\nstart_deg = [0, 30, 0, -60, 0, 30, 0]\n', "e.toml")
+
+
+def test_the_rigid_reflex_is_damped_by_default_and_the_papers_law_on_request():
+    """reaction.D_reflex defaults to the C++ default, K_D (the damped reflex), following a
+    configured control.K_D; 0 asks for the paper's (18); the effective configuration says which."""
+    from safereflex import config
+
+    base = ('[robot]\nbuiltin = "lwr3"\n[simulation]\nmode = "rigid"\n'
+            '[trajectory]\nstart_deg = [0, 30, 0, -60, 0, 30, 0]\n')
+    p = config.loads_config(base, "r.toml").rigid_pipeline_config()
+    ref = safereflex.RigidPipelineConfig.defaults(safereflex.models.lwr3())
+    assert np.array_equal(p.D_reflex, ref.K_D) and np.array_equal(ref.D_reflex, ref.K_D)
+    tuned = config.loads_config(base + '[control]\nK_D = [9, 8, 7, 6, 5, 4, 3]\n', "r.toml")
+    assert np.array_equal(tuned.rigid_pipeline_config().D_reflex, [9, 8, 7, 6, 5, 4, 3])
+    assert tuned["reaction.D_reflex"] == (9, 8, 7, 6, 5, 4, 3)  # the effective value, filled in
+    paper = config.loads_config(base + '[reaction]\nD_reflex = 0\n', "r.toml").rigid_pipeline_config()
+    assert not paper.D_reflex.any()

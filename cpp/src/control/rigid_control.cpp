@@ -73,24 +73,4 @@ void hold_torque(ConstVec q, ConstVec qd, ConstVec q_hold, ConstVec K_P, ConstVe
   tau_prime = K_P.cwiseProduct(q_hold - q) - K_D.cwiseProduct(qd);
 }
 
-bool saturate(ConstVec tau_max, OutVec tau) {
-  bool clamped = false;
-  for (Eigen::Index i = 0; i < tau.size(); ++i) {
-    const double t = std::clamp(tau[i], -tau_max[i], tau_max[i]);
-    clamped |= t != tau[i];
-    tau[i] = t;
-  }
-  return clamped;
-}
-
-bool limit_rate(ConstVec tau_prev, ConstVec max_step, OutVec tau) {
-  bool clamped = false;
-  for (Eigen::Index i = 0; i < tau.size(); ++i) {
-    const double t = std::clamp(tau[i], tau_prev[i] - max_step[i], tau_prev[i] + max_step[i]);
-    clamped |= t != tau[i];
-    tau[i] = t;
-  }
-  return clamped;
-}
-
 }  // namespace safereflex

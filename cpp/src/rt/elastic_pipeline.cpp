@@ -1,12 +1,10 @@
 #include "safereflex/rt/elastic_pipeline.hpp"
 
 #include <cmath>
-#include <limits>
 #include <stdexcept>
 #include <string>
 
 #include "../config_checks.hpp"
-#include "safereflex/control/rigid_control.hpp"  // saturate, limit_rate
 
 namespace safereflex {
 
@@ -17,85 +15,54 @@ using detail::Bound;
 ElasticPipelineConfig ElasticPipelineConfig::defaults(const RobotModel& model, Strategy strategy) {
   const int n = model.dof();
   ElasticPipelineConfig c;
-  c.K_I = Eigen::VectorXd::Constant(n, defaults::kResidualGain);
-  c.detection = DetectionConfig::from_torque_limits(model, defaults::kThresholdFraction);
-  c.supervisor.r_stop = defaults::r_stop(c.detection.r_low);
+  static_cast<SafetyFrameConfig&>(c) = SafetyFrameConfig::defaults(model);
   c.strategy = strategy;
   c.K_R = Eigen::VectorXd::Constant(n, defaults::reflex_gain(strategy));
   c.gains = ElasticGains::defaults(model);
   c.hold_gains = ElasticGains::defaults(model, 20.0);
-  c.tau_rate_max = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
   return c;
 }
 
 void ElasticPipelineConfig::validate(const RobotModel& model) const {
   const int n = model.dof();
-  if (n > kMaxDof)
-    throw std::invalid_argument("model " + model.name() + " has " + std::to_string(n) +
-                                " joints; the tick structs hold at most " + std::to_string(kMaxDof));
   if (!model.has_drive())
     throw std::invalid_argument("model '" + model.name() + "' has no drive parameters: load a drive file (docs/drive-parameters.md)");
   if (!is_strategy(static_cast<int>(strategy)))
     throw std::invalid_argument("strategy = " + std::to_string(static_cast<int>(strategy)) + ": expected 0, 1, 2, 3 or 4");
-  detail::check_vector("K_I", K_I, n, Bound::positive, "[1/s]");
+  SafetyFrameConfig::validate(model);
   detail::check_vector("K_R", K_R, n, Bound::nonnegative, "");
-  detection.validate(n);
-  supervisor.validate(detection.r_low, detection.r_norm_low);
   if (reaction_delay_ticks < 0 || reaction_delay_ticks > kMaxReactionDelay)
     throw std::invalid_argument("reaction_delay_ticks = " + std::to_string(reaction_delay_ticks) + ": expected 0.." +
                                 std::to_string(kMaxReactionDelay));
   gains.check(model);
   hold_gains.check(model);
-  detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
-  input.validate();
   if (input.max_sample_gap != 1)
     throw std::invalid_argument("input.max_sample_gap = " + std::to_string(input.max_sample_gap) +
                                 ": expected 1 for elastic joints (the joint level differentiates over ticks)");
 }
 
-namespace {
-const ElasticPipelineConfig& validated(const ElasticPipelineConfig& c, const RobotModel& m) {
-  c.validate(m);
-  return c;
-}
-}  // namespace
-
 ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, ElasticPipelineConfig config)
     : model_(std::move(model)),
-      config_(validated(config, *model_)),
+      config_(detail::validated(config, *model_)),
       n_(model_->dof()),
       clock_(config_.joint_rate_hz, config_.divider),
+      frame_(*model_, config_, clock_.joint_dt()),
       residual_(model_, config_.K_I, config_.differentiator_window),
-      detector_(config_.detection, config_.K_I),
-      supervisor_(config_.supervisor, config_.detection.r_low, config_.detection.r_norm_low),
-      monitor_(config_.input, *model_),
       controller_(model_),
       gravity_(model_, config_.gravity),
       gravity_d_(model_, config_.gravity),
       normal_(ElasticTorqueGains::from(*model_, config_.gains)),
       floating_(normal_.with_zero_stiffness()),
       hold_(ElasticTorqueGains::from(*model_, config_.hold_gains)) {
-  for (Eigen::VectorXd* v : {&theta_prev_, &tau_J_prev_, &theta_dot_, &tau_J_dot_, &zero_, &tau_J_d_, &tau_J_d_dot_,
+  for (Eigen::VectorXd* v : {&theta_prev_, &tau_J_prev_, &theta_dot_, &tau_J_dot_, &tau_J_d_, &tau_J_d_dot_,
                              &theta_d_, &theta_d_dot_, &q_bar_, &g_bar_, &tau_, &qd_link_, &theta_hold_, &r_acting_,
                              &tau_prev_})
     v->setZero(n_);
-  rate_step_ = config_.tau_rate_max * clock_.joint_dt();
   r_delay_.setZero(n_, config_.reaction_delay_ticks + 1);
   state_delay_.assign(config_.reaction_delay_ticks + 1, OperationState::normal);
 }
 
 // ---- the tick --------------------------------------------------------------------------------
-
-Status ElasticPipeline::check(const ElasticInput& in) const noexcept {
-  if (in.n != n_) return Status::wrong_size;
-  for (const double* v : {in.theta, in.tau_J, in.q_d, in.qd_d, in.qdd_d, in.qddd_d})
-    for (int j = 0; j < n_; ++j)
-      if (!std::isfinite(v[j])) return Status::not_finite;
-  if (in.has_theta_dot)
-    for (int j = 0; j < n_; ++j)
-      if (!std::isfinite(in.theta_dot[j])) return Status::not_finite;
-  return Status::ok;
-}
 
 void ElasticPipeline::derivatives(const ElasticInput& in) noexcept {
   // joint-rate rates for (25) and the safe command, from an accepted sample (sized, finite,
@@ -120,7 +87,7 @@ Status ElasticPipeline::high_level(const ElasticInput& in, bool restart, Detecti
   Status s;
   if (restart) {
     s = in.has_theta_dot ? residual_.reset(theta, tau_J, theta_dot) : residual_.reset(theta, tau_J);
-    detector_.reset();
+    frame_.reset_detector();
     gravity_.reset();
     gravity_d_.reset();
     frozen_ = false;
@@ -133,7 +100,7 @@ Status ElasticPipeline::high_level(const ElasticInput& in, bool restart, Detecti
     // h spans any bad samples since the last good high-level one
     const double h = static_cast<double>(clock_.joint_ticks() - last_good_high_tick_) / static_cast<double>(clock_.joint_rate_hz());
     s = in.has_theta_dot ? residual_.update(h, theta, tau_J, theta_dot) : residual_.update(h, theta, tau_J);
-    if (s == Status::ok) s = detector_.update(h, residual_.r(), residual_.qd(), qdd_d, tau_J, d);
+    if (s == Status::ok) s = frame_.detect(h, residual_.r(), residual_.qd(), qdd_d, tau_J, d);
   }
   if (s == Status::ok) last_good_high_tick_ = clock_.joint_ticks();
   return s;
@@ -142,40 +109,34 @@ Status ElasticPipeline::high_level(const ElasticInput& in, bool restart, Detecti
 void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept {
   out.tick = clock_.joint_ticks();
   out.high_level = false;
-  out.saturated = false;
   out.gravity_iterations = 0;
-  Status s = check(in);
   Detection d = detection_;
   if (in.request != Request::none) pending_ = in.request;  // a request waits for the next high-level tick
   const bool restart = !started_ || (state() == OperationState::fault && pending_ == Request::reset);
-  if (s != Status::ok) monitor_.note_sequence(in.sequence);
-  const Status timing = monitor_.timing(in.deadline_missed);  // counted on every tick
-  Status plausible = Status::ok;  // a stale, jumped or out-of-range sample is not used at all
   // only a measured velocity may explain a step (a differentiated one would let a growing jump
   // excuse itself); on a reset tick the position is not compared (the arm may have moved)
-  const double* velocity = in.has_theta_dot ? in.theta_dot : nullptr;
-  if (s == Status::ok)
-    plausible = monitor_.check(in.sequence, in.theta, velocity, in.tau_J, clock_.joint_dt(),
-                               clock_.joint_ticks() - accepted_tick_, !restart);
-  if (s == Status::ok && plausible == Status::ok) {
-    monitor_.accept(in.sequence, in.theta, velocity);
+  const double* theta_dot = in.has_theta_dot ? in.theta_dot : nullptr;
+  const SafetyFrame::Sample sample{in.sequence, in.theta, theta_dot, in.tau_J, clock_.joint_ticks() - accepted_tick_,
+                                   !restart};
+  Status s = frame_.admit(
+      frame_.check_shape(in.n, {in.theta, in.tau_J, in.q_d, in.qd_d, in.qdd_d, in.qddd_d, theta_dot}), sample,
+      in.deadline_missed);
+  // a stale, jumped or out-of-range sample is not used at all, not even by the joint level
+  if (frame_.usable()) {
+    frame_.accept(sample);
     derivatives(in);
   } else {
-    theta_dot_fresh_ = false;  // nothing of an unchecked or rejected sample is used
+    theta_dot_fresh_ = false;
   }
-  if (s == Status::ok) s = plausible;
-  if (s == Status::ok) s = timing;
-  if (s == Status::ok) {
-    if (restart || clock_.high_level_due()) {
-      s = high_level(in, restart, d);
-      out.high_level = true;
-    }
+  if (s == Status::ok && (restart || clock_.high_level_due())) {
+    s = high_level(in, restart, d);
+    out.high_level = true;
   }
   // the supervisor steps at high-level ticks, and at once on bad input (which also answers, and
   // so clears, a waiting request: a reset asked during bad input is refused, not granted later)
-  OperationState state = supervisor_.state();
+  OperationState state = frame_.state();
   if (s != Status::ok || out.high_level) {
-    state = supervisor_.step(out.tick, s, d, residual_.qd().cwiseAbs().maxCoeff(), pending_);
+    state = frame_.step(out.tick, s, d, residual_.qd().cwiseAbs().maxCoeff(), pending_);
     pending_ = Request::none;
     detection_ = d;
   }
@@ -188,33 +149,20 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
   r_acting_ = r_delay_.col(oldest);
   delay_head_ = oldest;
   // command of the state and strategy; a g_bar that does not converge is a fault too
-  if (acting != OperationState::fault) {
-    const Status c = command(acting, in, out);
-    if (c != Status::ok) state = supervisor_.step(out.tick, c, d, 0.0, Request::none), s = c;
-  }
-  if (state == OperationState::fault) safe_command(in, out);
-  // every command: the torque-rate limit around the previous command, then the torque limits
-  if (has_previous_command_) out.saturated |= limit_rate(tau_prev_, rate_step_, tau_);
-  out.saturated |= saturate(model_->tau_max(), tau_);
+  state = frame_.act(
+      out.tick, state, acting, d, s, [&](OperationState a) { return command(a, in, out); },
+      [&] { safe_command(in, out); });
+  // the torque-rate limit around the previous command (none before the first)
+  out.saturated = frame_.limit(has_previous_command_ ? tau_prev_.data() : nullptr, tau_);
   tau_prev_ = tau_;
   has_previous_command_ = true;
   previous_state_ = state == OperationState::fault ? state : acting;
-  // report
-  out.status = s;
-  out.state = state;
-  out.collision = d.collision;
-  out.over = d.over;
   // the brake goes with the hold the joint level is doing (strategy 0 never holds), or a fault
-  out.brake = state == OperationState::fault || (acting == OperationState::stopped && config_.strategy != Strategy::none);
+  const bool brake = state == OperationState::fault ||
+                     (acting == OperationState::stopped && config_.strategy != Strategy::none);
+  frame_.report(s, state, d, brake, residual_.r(), tau_, out);
   out.trajectory_stopped = frozen_;
-  out.joint = d.joint;
-  out.isolated_link = d.isolated_link;
-  out.peak = d.peak;
-  out.r_norm = residual_.r().norm();
   for (int j = 0; j < n_; ++j) {
-    out.tau_cmd[j] = tau_[j];
-    out.r[j] = residual_.r()[j];
-    out.threshold[j] = detector_.threshold()[j];
     out.theta_d[j] = theta_d_[j];
     out.tau_J_d[j] = tau_J_d_[j];
   }

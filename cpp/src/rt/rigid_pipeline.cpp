@@ -1,7 +1,6 @@
 #include "safereflex/rt/rigid_pipeline.hpp"
 
 #include <cmath>
-#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -17,10 +16,8 @@ using detail::Bound;
 RigidPipelineConfig RigidPipelineConfig::defaults(const RobotModel& model) {
   const int n = model.dof();
   RigidPipelineConfig c;
-  c.K_I = Eigen::VectorXd::Constant(n, defaults::kResidualGain);
+  static_cast<SafetyFrameConfig&>(c) = SafetyFrameConfig::defaults(model);
   c.k_D = defaults::kEnergyGain;
-  c.detection = DetectionConfig::from_torque_limits(model, defaults::kThresholdFraction);
-  c.supervisor.r_stop = defaults::r_stop(c.detection.r_low);
   c.K_R = Eigen::VectorXd::Ones(n);
   c.tau_dissipation = model.tau_max();
   c.eps_dissipation = Eigen::VectorXd::Constant(n, 0.05);
@@ -37,20 +34,14 @@ RigidPipelineConfig RigidPipelineConfig::defaults(const RobotModel& model) {
   c.K_P_hold = c.K_P;
   c.K_D_hold = c.K_D;
   c.D_fault = c.K_D;
-  c.tau_rate_max = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
   return c;
 }
 
 void RigidPipelineConfig::validate(const RobotModel& model) const {
   const int n = model.dof();
-  if (n > kMaxDof)
-    throw std::invalid_argument("model " + model.name() + " has " + std::to_string(n) + " joints; the tick structs hold at most " +
-                                std::to_string(kMaxDof));
+  SafetyFrameConfig::validate(model);
   detail::check_scalar("dt", dt, Bound::positive, "[s]");
-  detail::check_vector("K_I", K_I, n, Bound::positive, "[1/s]");
   detail::check_scalar("k_D", k_D, Bound::positive, "[1/s]");
-  detection.validate(n);
-  supervisor.validate(detection.r_low, detection.r_norm_low);
   detail::check_vector("K_P", K_P, n, Bound::nonnegative, "[N m/rad]");
   detail::check_vector("K_D", K_D, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_vector("K_R", K_R, n, Bound::nonnegative, "[-]");
@@ -64,111 +55,67 @@ void RigidPipelineConfig::validate(const RobotModel& model) const {
   detail::check_vector("K_P_hold", K_P_hold, n, Bound::nonnegative, "[N m/rad]");
   detail::check_vector("K_D_hold", K_D_hold, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_vector("D_fault", D_fault, n, Bound::nonnegative, "[N m s/rad]");
-  detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
-  input.validate();
 }
-
-namespace {
-const RigidPipelineConfig& validated(const RigidPipelineConfig& c, const RobotModel& m) {
-  c.validate(m);
-  return c;
-}
-}  // namespace
 
 RigidPipeline::RigidPipeline(std::shared_ptr<const RobotModel> model, RigidPipelineConfig config)
     : model_(std::move(model)),
-      config_(validated(config, *model_)),
+      config_(detail::validated(config, *model_)),
       n_(model_->dof()),
+      frame_(*model_, config_, config_.dt),
       residual_(model_, config_.K_I, TorqueMode::held),
       energy_(model_, config_.k_D, TorqueMode::held),
-      detector_(config_.detection, config_.K_I),
-      supervisor_(config_.supervisor, config_.detection.r_low, config_.detection.r_norm_low),
-      monitor_(config_.input, *model_),
       controller_(model_) {
-  for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_, &zero_}) v->setZero(n_);
-  rate_step_ = config_.tau_rate_max * config_.dt;
+  for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_}) v->setZero(n_);
 }
 
 // ---- the tick --------------------------------------------------------------------------------
 
-Status RigidPipeline::check(const RigidInput& in) const noexcept {
-  if (in.n != n_) return Status::wrong_size;
-  for (const double* v : {in.q, in.qd, in.tau_applied, in.q_d, in.qd_d, in.qdd_d})
-    for (int j = 0; j < n_; ++j)
-      if (!std::isfinite(v[j])) return Status::not_finite;
-  return Status::ok;
-}
-
 Status RigidPipeline::start_observers(Map q, Map qd, Map tau) noexcept {
   if (Status s = residual_.reset(q, qd, tau); s != Status::ok) return s;
   if (Status s = energy_.reset(q, qd, tau, residual_.terms()); s != Status::ok) return s;
-  detector_.reset();
+  frame_.reset_detector();
   started_ = true;
   return Status::ok;
 }
 
 Status RigidPipeline::observe(Map q, Map qd, Map tau, Map qdd_d, Detection& d) noexcept {
   // h spans any bad samples skipped since the last good one: by sequence number when given
-  const std::int64_t steps = monitor_.advance() > 0 ? monitor_.advance() : tick_ - last_good_tick_;
+  const std::int64_t steps = frame_.sequence_advance() > 0 ? frame_.sequence_advance() : tick_ - last_good_tick_;
   const double h = static_cast<double>(steps) * config_.dt;
   if (Status s = residual_.update(h, q, qd, tau); s != Status::ok) return s;
   if (Status s = energy_.update(h, q, qd, tau, residual_.terms()); s != Status::ok) return s;
-  return detector_.update(h, residual_.r(), qd, qdd_d, tau, d);
+  return frame_.detect(h, residual_.r(), qd, qdd_d, tau, d);
 }
 
 void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
   out.tick = tick_;
-  out.saturated = false;
   Detection d;
   const bool restart = !started_ || (state() == OperationState::fault && in.request == Request::reset);
-  Status s = check(in);
-  if (s != Status::ok) monitor_.note_sequence(in.sequence);
-  const Status timing = monitor_.timing(in.deadline_missed);  // counted on every tick
-  if (s == Status::ok) s = timing;
-  // plausibility: tau_applied is checked against the torque range too; on a reset tick the
-  // position is not compared with the last accepted one (the arm may have moved in FAULT)
-  if (s == Status::ok)
-    s = monitor_.check(in.sequence, in.q, in.qd, in.tau_applied, config_.dt, tick_ - last_good_tick_, !restart);
+  // tau_applied is checked against the torque range too; on a reset tick the position is not
+  // compared with the last accepted one (the arm may have moved in FAULT)
+  const SafetyFrame::Sample sample{in.sequence, in.q, in.qd, in.tau_applied, tick_ - last_good_tick_, !restart};
+  Status s = frame_.admit(frame_.check_shape(in.n, {in.q, in.qd, in.tau_applied, in.q_d, in.qd_d, in.qdd_d}), sample,
+                          in.deadline_missed);
   if (s == Status::ok) {
     const Map q(in.q, n_), qd(in.qd, n_), tau(in.tau_applied, n_), qdd_d(in.qdd_d, n_);
     s = restart ? start_observers(q, qd, tau) : observe(q, qd, tau, qdd_d, d);
-    if (s == Status::ok) monitor_.accept(in.sequence, in.q, in.qd);
+    if (s == Status::ok) frame_.accept(sample);
   }
   const double qd_abs_max = s == Status::ok ? Map(in.qd, n_).cwiseAbs().maxCoeff() : 0.0;
-  const OperationState state = supervisor_.step(tick_, s, d, qd_abs_max, in.request);
+  const OperationState state = frame_.step(tick_, s, d, qd_abs_max, in.request);
   if (s == Status::ok) {
     last_good_tick_ = tick_;
     g_safe_ = residual_.terms().g;
   }
-  // command of the state, clamped to the torque limits; a law that fails is a fault too
-  OperationState acting = state;
-  if (acting != OperationState::fault) {
-    const Status c = command(acting, in);
-    if (c != Status::ok) acting = supervisor_.step(tick_, c, d, 0.0, Request::none), s = c;
-  }
-  if (acting == OperationState::fault) safe_command(in);
-  // every command: the torque-rate limit around what the drives executed last (when that is
-  // known), then the torque limits (one clamp, whatever tau_applied was)
-  if (in.n == n_ && Map(in.tau_applied, n_).allFinite())
-    out.saturated |= limit_rate(Map(in.tau_applied, n_), rate_step_, tau_);
-  out.saturated |= saturate(model_->tau_max(), tau_);
+  const OperationState acting = frame_.act(
+      tick_, state, state, d, s, [&](OperationState a) { return command(a, in); }, [&] { safe_command(in); });
+  // the torque-rate limit around what the drives executed last, when that is known
+  const bool applied_known = in.n == n_ && Map(in.tau_applied, n_).allFinite();
+  out.saturated = frame_.limit(applied_known ? in.tau_applied : nullptr, tau_);
   previous_state_ = acting;
-  // report
-  out.status = s;
-  out.state = acting;
-  out.collision = d.collision;
-  out.over = d.over;
-  out.brake = acting == OperationState::stopped || acting == OperationState::fault;
-  out.joint = d.joint;
-  out.isolated_link = d.isolated_link;
-  out.peak = d.peak;
-  out.r_norm = residual_.r().norm();
+  const bool brake = acting == OperationState::stopped || acting == OperationState::fault;
+  frame_.report(s, acting, d, brake, residual_.r(), tau_, out);
   out.sigma = energy_.sigma();
-  for (int j = 0; j < n_; ++j) {
-    out.tau_cmd[j] = tau_[j];
-    out.r[j] = residual_.r()[j];
-    out.threshold[j] = detector_.threshold()[j];
-  }
   ++tick_;
 }
 

@@ -47,13 +47,12 @@
 #include <Eigen/Core>
 #include <memory>
 
+#include "safereflex/common.hpp"
+#include "safereflex/control/limits.hpp"  // saturate()
 #include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/status.hpp"
 
 namespace safereflex {
-
-using ConstVec = Eigen::Ref<const Eigen::VectorXd>;
-using OutVec = Eigen::Ref<Eigen::VectorXd>;
 
 // (17): the feedforward needs the model at the desired state, hence a dynamics workspace.
 class RigidController {
@@ -79,11 +78,5 @@ void reflex_torque(ConstVec K_R, ConstVec r, OutVec tau_prime);
 void dissipation_torque(ConstVec qd, ConstVec g, ConstVec tau_max, ConstVec eps, ConstVec slope_max, OutVec tau_prime);
 // Hold at q_hold: tau' = K_P (q_hold - q) - K_D qd.
 void hold_torque(ConstVec q, ConstVec qd, ConstVec q_hold, ConstVec K_P, ConstVec K_D, OutVec tau_prime);
-// Clamp each tau_i to [-tau_max,i, tau_max,i] (+inf: no limit); returns true if any was clamped.
-bool saturate(ConstVec tau_max, OutVec tau);
-// Torque-rate limit: clamp each tau_i to [tau_prev,i - max_step,i, tau_prev,i + max_step,i]
-// (max_step = rate limit * period; +inf: no limit); returns true if any was clamped. With
-// tau_prev within the torque limits, a saturated tau stays within them.
-bool limit_rate(ConstVec tau_prev, ConstVec max_step, OutVec tau);
 
 }  // namespace safereflex

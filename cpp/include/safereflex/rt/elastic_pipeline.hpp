@@ -47,11 +47,9 @@
 #include "safereflex/control/elastic_control.hpp"
 #include "safereflex/control/elastic_gravity.hpp"
 #include "safereflex/defaults.hpp"
-#include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/observers/elastic_residual.hpp"
+#include "safereflex/rt/safety_frame.hpp"
 #include "safereflex/rt/tick_clock.hpp"
-#include "safereflex/supervisor/input_monitor.hpp"
-#include "safereflex/supervisor/supervisor.hpp"
 
 namespace safereflex {
 
@@ -73,19 +71,13 @@ struct ElasticInput {
   bool deadline_missed = false;       // the previous cycle overran its period (PeriodicRunner)
 };
 
-struct ElasticOutput {
-  std::int64_t tick = 0;              // joint tick index
+// The shared fields (TickReport: tick = the joint tick, status, state, flags, joint,
+// isolated_link, peak, r_norm, tau_cmd = the motor torque, r = r_EJ one differentiator lag old,
+// threshold) and the elastic arm's own.
+struct ElasticOutput : TickReport {
   bool high_level = false;            // the observer/supervisor ran at this tick
-  Status status = Status::ok;
-  OperationState state = OperationState::normal;
-  bool collision = false, over = false, brake = false, saturated = false;
   bool trajectory_stopped = false;    // the reference no longer follows q_d (strategies 1-4 after detection)
-  int joint = -1, isolated_link = -1;
-  double peak = 0.0, r_norm = 0.0;
   int gravity_iterations = 0;         // g_bar passes at this tick (0 when not needed)
-  double tau_cmd[kMaxDof] = {};       // motor torque command [N m]
-  double r[kMaxDof] = {};             // r_EJ, one differentiator lag old [N m]
-  double threshold[kMaxDof] = {};     // detection thresholds [N m]
   double theta_d[kMaxDof] = {};       // motor reference used [rad]
   double tau_J_d[kMaxDof] = {};       // desired joint torque used [N m]
 };
@@ -94,13 +86,12 @@ struct ElasticOutput {
 // reference theta_d directly (gravity by g_bar(theta_d)).
 enum class ReferenceKind : std::uint8_t { link, motor };
 
-struct ElasticPipelineConfig {
+// The shared part (SafetyFrameConfig: K_I = the r_EJ gains, detection, supervisor, tau_rate_max =
+// the motor torque-rate limit, input: max_sample_gap must be 1) and the elastic arm's own.
+struct ElasticPipelineConfig : SafetyFrameConfig {
   std::int64_t joint_rate_hz = 3000;  // joint-level rate
   int divider = 3;                    // high level every divider-th joint tick
-  Eigen::VectorXd K_I;                // r_EJ gains [1/s]
   int differentiator_window = 3;      // r_EJ's centred differentiator
-  DetectionConfig detection;
-  SupervisorConfig supervisor;
   Strategy strategy = Strategy::reflex_torque;
   ReferenceKind reference = ReferenceKind::link;
   int reaction_delay_ticks = 0;       // high level -> joint level delay [joint ticks], 0..kMaxReactionDelay
@@ -108,10 +99,9 @@ struct ElasticPipelineConfig {
   ElasticGains gains;                 // NORMAL tracking and strategy 4
   ElasticGains hold_gains;            // strategy 1 and STOPPED: high-gain position hold
   ElasticGravityOptions gravity;
-  Eigen::VectorXd tau_rate_max;       // motor torque-rate limit [N m/s] (+inf: none)
-  InputMonitorConfig input;           // plausibility and timing checks (max_sample_gap must be 1)
 
-  // K_I = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, strategy as given with
+  // SafetyFrameConfig::defaults (K_I = 25, thresholds 10 % tau_max, r_stop a quarter of the
+  // smallest, no rate limit), strategy as given with
   // the paper's K_R (1.4 for strategy 3, 0.05 for 4, else 0), ElasticGains::defaults, hold gains
   // at 4x the bandwidth. Throws std::invalid_argument (no drive parameters, no torque limits).
   static ElasticPipelineConfig defaults(const RobotModel& model, Strategy strategy = Strategy::reflex_torque);
@@ -124,15 +114,14 @@ class ElasticPipeline {
 
   void tick(const ElasticInput& in, ElasticOutput& out) noexcept;
 
-  EventLog& events() noexcept { return supervisor_.events(); }
-  OperationState state() const noexcept { return supervisor_.state(); }
+  EventLog& events() noexcept { return frame_.events(); }
+  OperationState state() const noexcept { return frame_.state(); }
   const TickClock& clock() const noexcept { return clock_; }
   int dof() const noexcept { return n_; }
   const ElasticPipelineConfig& config() const noexcept { return config_; }
 
  private:
-  using Map = Eigen::Map<const Eigen::VectorXd>;
-  Status check(const ElasticInput& in) const noexcept;
+  using Map = ConstVectorMap;
   Status high_level(const ElasticInput& in, bool restart, Detection& d) noexcept;
   void derivatives(const ElasticInput& in) noexcept;
   Status command(OperationState state, const ElasticInput& in, ElasticOutput& out) noexcept;
@@ -142,19 +131,17 @@ class ElasticPipeline {
   ElasticPipelineConfig config_;
   int n_;
   TickClock clock_;
+  SafetyFrame frame_;
   ElasticResidual residual_;
-  CollisionDetector detector_;
-  Supervisor supervisor_;
-  InputMonitor monitor_;
   ElasticController controller_;
   ElasticGravity gravity_, gravity_d_;  // g_bar(theta) for reactions, g_bar(theta_d) for a motor reference
   ElasticTorqueGains normal_, floating_, hold_;
   Detection detection_;                         // held between high-level ticks
-  Eigen::VectorXd theta_prev_, tau_J_prev_, theta_dot_, tau_J_dot_, zero_;
+  Eigen::VectorXd theta_prev_, tau_J_prev_, theta_dot_, tau_J_dot_;
   std::int64_t accepted_tick_ = -1;                  // joint tick of the last accepted sample
   bool theta_dot_fresh_ = false;                     // theta_dot_ comes from this tick's data
   Eigen::VectorXd tau_J_d_, tau_J_d_dot_, theta_d_, theta_d_dot_, q_bar_, g_bar_, tau_, qd_link_;
-  Eigen::VectorXd theta_hold_, r_acting_, tau_prev_, rate_step_;
+  Eigen::VectorXd theta_hold_, r_acting_, tau_prev_;
   bool has_previous_command_ = false;
   Eigen::MatrixXd r_delay_;                      // ring of the high level's r_EJ, one column per joint tick
   std::vector<OperationState> state_delay_;      // ring of the high level's state

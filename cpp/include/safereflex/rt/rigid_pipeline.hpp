@@ -33,10 +33,8 @@
 
 #include "safereflex/common.hpp"
 #include "safereflex/control/rigid_control.hpp"
-#include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
-#include "safereflex/supervisor/input_monitor.hpp"
-#include "safereflex/supervisor/supervisor.hpp"
+#include "safereflex/rt/safety_frame.hpp"
 
 namespace safereflex {
 
@@ -53,30 +51,17 @@ struct RigidInput {
   bool deadline_missed = false;      // the previous cycle overran its period (PeriodicRunner)
 };
 
-struct RigidOutput {
-  std::int64_t tick = 0;             // index of this tick (0 for the first)
-  Status status = Status::ok;        // this tick's input status (not ok: state is FAULT)
-  OperationState state = OperationState::normal;
-  bool collision = false;            // the collision flag
-  bool over = false;                 // a residual over threshold at this tick
-  bool brake = false;                // brake request (STOPPED, FAULT)
-  bool saturated = false;            // the command was clamped to tau_max or rate-limited
-  int joint = -1;                    // joint most over threshold, or -1
-  int isolated_link = -1;            // (15) colliding link of the episode, or -1
-  double peak = 0.0;                 // peak |r_j| of the episode [N m]
-  double r_norm = 0.0;               // ||r|| [N m]
+// The shared fields (TickReport: tick, status, state, flags, joint, isolated_link, peak, r_norm,
+// tau_cmd, r = the momentum residual, threshold) and the energy signal.
+struct RigidOutput : TickReport {
   double sigma = 0.0;                // energy signal [W]
-  double tau_cmd[kMaxDof] = {};      // torque command for the next period [N m]
-  double r[kMaxDof] = {};            // momentum residual [N m]
-  double threshold[kMaxDof] = {};    // detection thresholds in force [N m]
 };
 
-struct RigidPipelineConfig {
+// The shared part (SafetyFrameConfig: K_I, detection, supervisor, tau_rate_max, input) and the
+// rigid arm's own.
+struct RigidPipelineConfig : SafetyFrameConfig {
   double dt = 1e-3;                  // period [s]
-  Eigen::VectorXd K_I;               // residual gains (N,) [1/s]
   double k_D = 25.0;                 // energy-signal gain [1/s]
-  DetectionConfig detection;
-  SupervisorConfig supervisor;
   Eigen::VectorXd K_P, K_D;          // (17) [N m/rad], [N m s/rad]
   Eigen::VectorXd K_R;               // (18) reflex gains [-]
   Eigen::VectorXd D_reflex;          // damping added to (18) [N m s/rad]; default K_D; 0: the paper's law.
@@ -87,11 +72,9 @@ struct RigidPipelineConfig {
   Eigen::VectorXd eps_dissipation;   // linear zone of the braking law [rad/s]
   Eigen::VectorXd K_P_hold, K_D_hold;  // hold in STOPPED [N m/rad], [N m s/rad]
   Eigen::VectorXd D_fault;           // damping in FAULT [N m s/rad]
-  Eigen::VectorXd tau_rate_max;      // torque-rate limit [N m/s] (+inf: none)
-  InputMonitorConfig input;          // plausibility and timing checks of each tick
 
-  // Defaults: dt 1 ms, K_I = k_D = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest
-  // threshold, qd_stop 0.01 rad/s, K_R = 1, D_reflex = K_D (the damped reflex; set 0 for the paper's (18)), braking at tau_max with eps 0.05 rad/s, no
+  // Defaults: SafetyFrameConfig::defaults (K_I = 25, thresholds 10 % tau_max, r_stop a quarter of
+  // the smallest threshold, qd_stop 0.01 rad/s), dt 1 ms, k_D = 25, K_R = 1, D_reflex = K_D (the damped reflex; set 0 for the paper's (18)), braking at tau_max with eps 0.05 rad/s, no
   // torque-rate limit, the InputMonitorConfig defaults, PD gains
   // from the joint inertia at the middle of the limits (omega 30 rad/s, critically damped; hold
   // the same). The PD gains are a starting point only: at mid-range (the lwr3 stretched upward)
@@ -110,16 +93,15 @@ class RigidPipeline {
   // One control period (real-time safe, see the contract above).
   void tick(const RigidInput& in, RigidOutput& out) noexcept;
 
-  EventLog& events() noexcept { return supervisor_.events(); }
-  OperationState state() const noexcept { return supervisor_.state(); }
+  EventLog& events() noexcept { return frame_.events(); }
+  OperationState state() const noexcept { return frame_.state(); }
   std::int64_t ticks() const noexcept { return tick_; }  // ticks done
   int dof() const noexcept { return n_; }
   const RigidPipelineConfig& config() const noexcept { return config_; }
   const RobotModel& model() const noexcept { return *model_; }
 
  private:
-  using Map = Eigen::Map<const Eigen::VectorXd>;
-  Status check(const RigidInput& in) const noexcept;
+  using Map = ConstVectorMap;
   Status start_observers(Map q, Map qd, Map tau) noexcept;
   Status observe(Map q, Map qd, Map tau, Map qdd_d, Detection& d) noexcept;
   Status command(OperationState state, const RigidInput& in) noexcept;  // tau_ before the limits; not ok: FAULT
@@ -128,14 +110,11 @@ class RigidPipeline {
   std::shared_ptr<const RobotModel> model_;
   RigidPipelineConfig config_;
   int n_;
+  SafetyFrame frame_;
   MomentumResidual residual_;
   EnergySignal energy_;
-  CollisionDetector detector_;
-  Supervisor supervisor_;
-  InputMonitor monitor_;
   RigidController controller_;
-  Eigen::VectorXd tau_, tau_prime_, g_safe_, q_hold_, zero_, rate_step_;
-  Detection last_detection_;
+  Eigen::VectorXd tau_, tau_prime_, g_safe_, q_hold_;
   std::int64_t tick_ = 0, last_good_tick_ = -1;
   bool started_ = false;
   OperationState previous_state_ = OperationState::normal;

@@ -1,0 +1,149 @@
+// The safety frame: what both per-cycle pipelines (rt/rigid_pipeline.hpp, rt/elastic_pipeline.hpp)
+// share, written once. A pipeline composes one SafetyFrame and keeps only what is its own (its
+// observers, its control laws, its safe command). Every tick of either pipeline runs
+//
+//   admit()      the sample's shape (sizes, NaN/Inf: the pipeline's check), its plausibility
+//                and the loop's timing (supervisor/input_monitor.hpp) -> the tick's input status
+//   accept()     the sample was used: the next plausibility check compares with it
+//   detect()     the collision detector on the residual (detection/collision_detector.hpp),
+//                when the pipeline's observers ran (reset() on a restart)
+//   step()       the supervisor (supervisor/supervisor.hpp): Fig. 1's states and the event log
+//   act()        the command of the state; a law that fails sends the supervisor to FAULT in
+//                the same tick and the pipeline's safe command replaces it; then limit():
+//                the torque-rate limit around a reference (when there is one), then the torque
+//                limits (one clamp, whatever came before)
+//   report()     the fields every output shares (TickReport)
+//
+// A new phase of the collision pipeline (classification, localisation, payload, speed limits)
+// is added here once and both pipelines have it.
+//
+// Real-time: the constructor validates and allocates; every other member allocates nothing,
+// throws nothing and does bounded work (O(N) plus the detector's O(N)).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <initializer_list>
+
+#include "safereflex/common.hpp"
+#include "safereflex/detection/collision_detector.hpp"
+#include "safereflex/model/robot_model.hpp"
+#include "safereflex/status.hpp"
+#include "safereflex/supervisor/input_monitor.hpp"
+#include "safereflex/supervisor/supervisor.hpp"
+
+namespace safereflex {
+
+// The fields every tick output has (RigidOutput and ElasticOutput derive from it).
+struct TickReport {
+  std::int64_t tick = 0;             // index of this tick (elastic: the joint tick), 0 for the first
+  Status status = Status::ok;        // this tick's input status (not ok: state is FAULT)
+  OperationState state = OperationState::normal;
+  bool collision = false;            // the collision flag
+  bool over = false;                 // a residual over threshold at this tick
+  bool brake = false;                // brake request (STOPPED, FAULT)
+  bool saturated = false;            // the command was clamped to tau_max or rate-limited
+  int joint = -1;                    // joint most over threshold, or -1
+  int isolated_link = -1;            // (15) colliding link of the episode, or -1
+  double peak = 0.0;                 // peak |r_j| of the episode [N m]
+  double r_norm = 0.0;               // ||r|| [N m]
+  double tau_cmd[kMaxDof] = {};      // torque command for the next period [N m] (elastic: motor torque)
+  double r[kMaxDof] = {};            // the residual (rigid r (13), elastic r_EJ (22)) [N m]
+  double threshold[kMaxDof] = {};    // detection thresholds in force [N m]
+};
+
+// The configuration every pipeline shares (RigidPipelineConfig and ElasticPipelineConfig derive
+// from it).
+struct SafetyFrameConfig {
+  Eigen::VectorXd K_I;               // residual gains (N,) [1/s]
+  DetectionConfig detection;         // thresholds
+  SupervisorConfig supervisor;       // r_stop, qd_stop, the event log
+  Eigen::VectorXd tau_rate_max;      // torque-rate limit (N,) [N m/s] (+inf: none)
+  InputMonitorConfig input;          // plausibility and timing checks of each tick
+
+  // The library's defaults (defaults.hpp): K_I = 25, thresholds 10 % tau_max, r_stop a quarter
+  // of the smallest, no torque-rate limit, the InputMonitorConfig defaults. Throws
+  // std::invalid_argument when a joint has no finite torque limit.
+  static SafetyFrameConfig defaults(const RobotModel& model);
+  // Throws std::invalid_argument naming the field, the joint and the value (and a model with
+  // more than kMaxDof joints).
+  void validate(const RobotModel& model) const;
+};
+
+class SafetyFrame {
+ public:
+  // Validates the shared part of the configuration and allocates (not real-time). dt: the
+  // period of one tick [s] (the rate limit's step is tau_rate_max * dt).
+  SafetyFrame(const RobotModel& model, const SafetyFrameConfig& config, double dt);
+
+  // The pipeline's shape check: `given` joints against the model's, and every entry of each
+  // array finite (a nullptr array is not given and not checked). wrong_size, not_finite or ok.
+  Status check_shape(int given, std::initializer_list<const double*> arrays) const noexcept;
+
+  // The sample a tick received, for the plausibility checks (input_monitor.hpp).
+  struct Sample {
+    std::int64_t sequence = -1;               // the drives' counter (-1: none)
+    const double* q = nullptr;                // positions (elastic: theta)
+    const double* qd = nullptr;               // measured velocities, or nullptr (differentiated ones explain nothing)
+    const double* tau = nullptr;              // measured torques (rigid: tau_applied, elastic: tau_J)
+    std::int64_t ticks_since_accepted = 0;    // ticks since the accepted sample
+    bool compare_position = true;             // false on a reset tick (the arm may have moved in FAULT)
+  };
+  // Every tick, first: shape is the pipeline's check_shape() of this sample. The timing is
+  // counted on every tick; a sample of the right shape is checked for plausibility. Returns the
+  // tick's input status: the shape's, else the plausibility's, else the timing's. usable() then
+  // tells whether the sample may be used at all (right shape and plausible), whatever the timing.
+  Status admit(Status shape, const Sample& sample, bool deadline_missed) noexcept;
+  bool usable() const noexcept { return usable_; }
+  // The admitted sample was used: it becomes the reference of the next position check.
+  void accept(const Sample& sample) noexcept { monitor_.accept(sample.sequence, sample.q, sample.qd); }
+  std::int64_t sequence_advance() const noexcept { return monitor_.advance(); }  // 0 without a sequence
+
+  // The detector on this sample's residual over the interval h [s] (collision_detector.hpp).
+  void reset_detector() noexcept { detector_.reset(); }
+  Status detect(double h, ConstVec r, ConstVec qd, ConstVec qdd_d, ConstVec tau, Detection& d) noexcept {
+    return detector_.update(h, r, qd, qdd_d, tau, d);
+  }
+
+  // The supervisor's transition for this tick (supervisor.hpp).
+  OperationState step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max, Request request) noexcept {
+    return supervisor_.step(tick, input, d, qd_abs_max, request);
+  }
+
+  // The command of `acting` (not FAULT): law(acting) writes the command and returns its status;
+  // a law that fails is a fault too: the supervisor steps to FAULT now, `status` takes the law's
+  // status and `state` becomes FAULT. Then, in FAULT, safe() writes the safe command. Returns the
+  // state the tick ends in.
+  template <class Law, class Safe>
+  OperationState act(std::int64_t tick, OperationState state, OperationState acting, const Detection& d, Status& status,
+                     Law&& law, Safe&& safe) noexcept {
+    if (acting != OperationState::fault) {
+      const Status c = law(acting);
+      if (c != Status::ok) state = supervisor_.step(tick, c, d, 0.0, Request::none), status = c;
+    }
+    if (state == OperationState::fault) safe();
+    return state;
+  }
+  // Every command: the torque-rate limit around rate_reference (nullptr: none known), then the
+  // torque limits. true if either clamped.
+  bool limit(const double* rate_reference, OutVec tau) const noexcept;
+
+  // The shared output fields of this tick (out.tick is the pipeline's).
+  void report(Status status, OperationState state, const Detection& d, bool brake, ConstVec r, ConstVec tau,
+              TickReport& out) const noexcept;
+
+  EventLog& events() noexcept { return supervisor_.events(); }
+  OperationState state() const noexcept { return supervisor_.state(); }
+  const Eigen::VectorXd& threshold() const noexcept { return detector_.threshold(); }
+
+ private:
+  int n_;
+  double dt_;
+  InputMonitor monitor_;
+  CollisionDetector detector_;
+  Supervisor supervisor_;
+  Eigen::VectorXd tau_max_, rate_step_;
+  bool usable_ = false;
+};
+
+}  // namespace safereflex

@@ -1,0 +1,92 @@
+#include "safereflex/rt/safety_frame.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "../config_checks.hpp"
+#include "safereflex/control/limits.hpp"
+#include "safereflex/defaults.hpp"
+
+namespace safereflex {
+
+using detail::Bound;
+
+SafetyFrameConfig SafetyFrameConfig::defaults(const RobotModel& model) {
+  const int n = model.dof();
+  SafetyFrameConfig c;
+  c.K_I = Eigen::VectorXd::Constant(n, defaults::kResidualGain);
+  c.detection = DetectionConfig::from_torque_limits(model, defaults::kThresholdFraction);
+  c.supervisor.r_stop = defaults::r_stop(c.detection.r_low);
+  c.tau_rate_max = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
+  return c;
+}
+
+void SafetyFrameConfig::validate(const RobotModel& model) const {
+  const int n = model.dof();
+  if (n > kMaxDof)
+    throw std::invalid_argument("model " + model.name() + " has " + std::to_string(n) +
+                                " joints; the tick structs hold at most " + std::to_string(kMaxDof));
+  detail::check_vector("K_I", K_I, n, Bound::positive, "[1/s]");
+  detection.validate(n);
+  supervisor.validate(detection.r_low, detection.r_norm_low);
+  detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
+  input.validate();
+}
+
+SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& config, double dt)
+    : n_(model.dof()),
+      dt_(dt),
+      monitor_(detail::validated(config, model).input, model),
+      detector_(config.detection, config.K_I),
+      supervisor_(config.supervisor, config.detection.r_low, config.detection.r_norm_low),
+      tau_max_(model.tau_max()),
+      rate_step_(config.tau_rate_max * dt) {}
+
+Status SafetyFrame::check_shape(int given, std::initializer_list<const double*> arrays) const noexcept {
+  if (given != n_) return Status::wrong_size;
+  for (const double* v : arrays)
+    if (v != nullptr)
+      for (int j = 0; j < n_; ++j)
+        if (!std::isfinite(v[j])) return Status::not_finite;
+  return Status::ok;
+}
+
+Status SafetyFrame::admit(Status shape, const Sample& x, bool deadline_missed) noexcept {
+  if (shape != Status::ok) monitor_.note_sequence(x.sequence);  // its sequence number still counts
+  const Status timing = monitor_.timing(deadline_missed);      // counted on every tick
+  const Status plausible = shape == Status::ok
+                               ? monitor_.check(x.sequence, x.q, x.qd, x.tau, dt_, x.ticks_since_accepted, x.compare_position)
+                               : shape;
+  usable_ = plausible == Status::ok;
+  return plausible != Status::ok ? plausible : timing;
+}
+
+bool SafetyFrame::limit(const double* rate_reference, OutVec tau) const noexcept {
+  bool clamped = false;
+  if (rate_reference != nullptr) clamped |= limit_rate(ConstVectorMap(rate_reference, n_), rate_step_, tau);
+  clamped |= saturate(tau_max_, tau);
+  return clamped;
+}
+
+void SafetyFrame::report(Status status, OperationState state, const Detection& d, bool brake, ConstVec r, ConstVec tau,
+                         TickReport& out) const noexcept {
+  out.status = status;
+  out.state = state;
+  out.collision = d.collision;
+  out.over = d.over;
+  out.brake = brake;
+  out.joint = d.joint;
+  out.isolated_link = d.isolated_link;
+  out.peak = d.peak;
+  out.r_norm = r.norm();
+  const Eigen::VectorXd& th = detector_.threshold();
+  for (int j = 0; j < n_; ++j) {
+    out.tau_cmd[j] = tau[j];
+    out.r[j] = r[j];
+    out.threshold[j] = th[j];
+  }
+}
+
+}  // namespace safereflex
