@@ -2,12 +2,10 @@
 
 #include <cmath>
 #include <sstream>
-#include <stdexcept>
 
 namespace safereflex::detail {
-namespace {
 
-bool within(double x, Bound bound) {
+bool satisfies(double x, Bound bound) {
   switch (bound) {
     case Bound::positive: return std::isfinite(x) && x > 0.0;
     case Bound::nonnegative: return std::isfinite(x) && x >= 0.0;
@@ -24,8 +22,6 @@ const char* wanted(Bound bound) {
   return "";
 }
 
-}  // namespace
-
 std::string number(double x) {
   std::ostringstream s;
   s.precision(10);
@@ -35,12 +31,12 @@ std::string number(double x) {
 
 void check_vector(const char* field, const Eigen::VectorXd& v, int n, Bound bound, const char* unit) {
   if (v.size() != n)
-    throw std::invalid_argument(std::string(field) + ": expected " + std::to_string(n) + " values (one per joint), got " +
-                                std::to_string(v.size()));
+    throw ConfigError(field, std::string(field) + ": expected " + std::to_string(n) + " values (one per joint), got " +
+                                 std::to_string(v.size()));
   for (int i = 0; i < n; ++i)
-    if (!within(v[i], bound))
-      throw std::invalid_argument(std::string(field) + "[" + std::to_string(i) + "] = " + number(v[i]) + ": expected " +
-                                  wanted(bound) + " " + unit);
+    if (!satisfies(v[i], bound))
+      throw ConfigError(field, i, std::string(field) + "[" + std::to_string(i) + "] = " + number(v[i]) + ": expected " +
+                                     wanted(bound) + " " + unit);
 }
 
 void check_optional_vector(const char* field, const Eigen::VectorXd& v, int n, Bound bound, const char* unit) {
@@ -48,8 +44,8 @@ void check_optional_vector(const char* field, const Eigen::VectorXd& v, int n, B
 }
 
 void check_scalar(const char* field, double x, Bound bound, const char* unit) {
-  if (!within(x, bound))
-    throw std::invalid_argument(std::string(field) + " = " + number(x) + ": expected " + wanted(bound) + " " + unit);
+  if (!satisfies(x, bound))
+    throw ConfigError(field, std::string(field) + " = " + number(x) + ": expected " + wanted(bound) + " " + unit);
 }
 
 }  // namespace safereflex::detail

@@ -1,6 +1,10 @@
 #include "bind_common.hpp"
 
+#include <pybind11/gil_safe_call_once.h>
+
 #include <stdexcept>
+
+#include "safereflex/config_error.hpp"
 
 namespace safereflex::python {
 
@@ -52,6 +56,37 @@ Eigen::MatrixXd matrix_arg(const py::handle& obj, const char* name, Eigen::Index
   check_finite(a.data(), a.size(), name);
   using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   return Eigen::Map<const RowMajor>(a.data(), a.shape(0), a.shape(1));
+}
+
+void bind_config_error(py::module_& m) {
+  PYBIND11_CONSTINIT static py::gil_safe_call_once_and_store<py::object> storage;
+  storage.call_once_and_store_result([&]() {
+    py::object type = py::reinterpret_steal<py::object>(
+        PyErr_NewExceptionWithDoc("safereflex._core.ConfigError",
+                                  "A configuration value a C++ validate() rejected (a ValueError).\n\n"
+                                  "field: str, the member's path in the object that was checked, dotted like the C++ "
+                                  "members (\"K_I\", \"detection.r_low\", \"pipeline.gains.B_theta\", "
+                                  "\"contacts[1].radius\"); index: int, the joint (0-based) of a per-joint vector, "
+                                  "or None. str(error) is the message, which starts with the same path when it names "
+                                  "the field first (\"detection.r_low[2] = -1: expected finite and > 0 [N m]\").",
+                                  PyExc_ValueError, nullptr));
+    if (!type) throw py::error_already_set();
+    type.attr("field") = py::none();  // class defaults: a ConfigError raised from Python may leave them
+    type.attr("index") = py::none();
+    return type;
+  });
+  m.attr("ConfigError") = storage.get_stored();
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const ConfigError& e) {
+      const py::object& type = storage.get_stored();
+      py::object error = type(e.what());
+      error.attr("field") = e.field();
+      error.attr("index") = e.index() >= 0 ? py::object(py::int_(e.index())) : py::object(py::none());
+      PyErr_SetObject(type.ptr(), error.ptr());
+    }
+  });
 }
 
 void throw_on_error(Status s, const char* what) {

@@ -25,6 +25,11 @@ Eigen::VectorXd vector_arg(const py::handle& obj, const char* name, Eigen::Index
 // Same for a (rows, cols) matrix; rows < 0 means any number of rows.
 Eigen::MatrixXd matrix_arg(const py::handle& obj, const char* name, Eigen::Index rows, Eigen::Index cols);
 
+// safereflex.ConfigError: the Python face of safereflex::ConfigError (config_error.hpp), a
+// ValueError subclass with .field (the C++ path, "detection.r_low") and .index (the joint, or
+// None). Registered first, so every binding that lets a validate() error through raises it.
+void bind_config_error(py::module_& m);
+
 // Raise RuntimeError for a non-ok status that argument checking should have prevented.
 void throw_on_error(Status s, const char* what);
 

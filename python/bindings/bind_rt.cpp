@@ -111,7 +111,9 @@ void bind_rt(py::module_& m) {
       .def_readwrite("D_fault", &RigidPipelineConfig::D_fault, "(n,) damping in FAULT [N m s/rad]")
       .def_readwrite("tau_rate_max", &RigidPipelineConfig::tau_rate_max, "(n,) torque-rate limit [N m/s] (inf: none)")
       .def_readwrite("input", &RigidPipelineConfig::input, "InputMonitorConfig: plausibility and timing checks")
-      .def("validate", &RigidPipelineConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
+      .def("validate", &RigidPipelineConfig::validate, py::arg("model"),
+           "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
+           ".index the joint or None");
 
   py::class_<TickResult>(m, "TickOutput", "One tick's output (arrays are copies)")
       .def_property_readonly("tick", [](const TickResult& t) { return t.out.tick; }, "index of this tick (0 for the first)")
@@ -192,7 +194,8 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_readwrite("D_s", &ElasticGains::D_s, "(n,) torque damping [N m s/rad]")
       .def_readwrite("K_theta", &ElasticGains::K_theta, "(n,) motor-side stiffness [N m/rad]")
       .def_readwrite("D_theta", &ElasticGains::D_theta, "(n,) motor-side damping [N m s/rad]")
-      .def("check", &ElasticGains::check, py::arg("model"), "raise ValueError naming the joint and values");
+      .def("check", &ElasticGains::check, py::arg("model"),
+           "raise ConfigError (a ValueError) naming the joint and values; .field \"B_theta\" ..., .index the joint");
 
   py::enum_<ReferenceKind>(m, "ReferenceKind", "What ElasticPipeline.tick's q_d is")
       .value("link", ReferenceKind::link, "the desired link trajectory (flexible-joint feedforward)")
@@ -220,7 +223,9 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_readwrite("hold_gains", &ElasticPipelineConfig::hold_gains, "ElasticGains of strategy 1 and STOPPED (high-gain hold)")
       .def_readwrite("tau_rate_max", &ElasticPipelineConfig::tau_rate_max, "(n,) motor torque-rate limit [N m/s] (inf: none)")
       .def_readwrite("input", &ElasticPipelineConfig::input, "InputMonitorConfig (max_sample_gap must be 1)")
-      .def("validate", &ElasticPipelineConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
+      .def("validate", &ElasticPipelineConfig::validate, py::arg("model"),
+           "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"gains.B_theta\"), "
+           ".index the joint or None");
 
   py::class_<ElasticTickResult>(m, "ElasticTickOutput", "One joint tick's output (arrays are copies)")
       .def_property_readonly("tick", [](const ElasticTickResult& t) { return t.out.tick; }, "joint tick index")

@@ -157,8 +157,9 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
       .def_readwrite("t0", &ContactSpec::t0, "push start [s]")
       .def_readwrite("t1", &ContactSpec::t1, "push end [s]")
       .def_readwrite("ramp", &ContactSpec::ramp, "push ramp time [s]")
-      .def("validate", [](const ContactSpec& s, const ModelPtr& model) { s.validate(*model); }, py::arg("model"),
-           "raise ValueError naming a bad field")
+      .def("validate", [](const ContactSpec& s, const ModelPtr& model, const std::string& where) { s.validate(*model, where); },
+           py::arg("model"), py::arg("where") = "contact",
+           "raise ConfigError (a ValueError) for a bad field; .field is where + '.' + the field (\"contacts[1].radius\")")
       .def("__repr__", [](const ContactSpec& s) {
         return "ContactSpec(" + std::string(to_string(s.kind)) + ", label='" + s.label + "', body=" + std::to_string(s.body) + ")";
       });
@@ -178,7 +179,7 @@ plus bias, a measurement delay in joint ticks, and the plant-side clamp of the m
       .def_readwrite("seed", &SensorConfig::seed, "seed of the torque noise")
       .def_readwrite("saturate", &SensorConfig::saturate, "clamp the applied motor torque to +-tau_max")
       .def("validate", [](const SensorConfig& c, const ModelPtr& model) { c.validate(*model); }, py::arg("model"),
-           "raise ValueError naming a bad field");
+           "raise ConfigError (a ValueError) for a bad field; .field \"sensors.torque_noise\", .index the joint");
 }
 
 }  // namespace
@@ -207,7 +208,8 @@ Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes 
       .def_readwrite("record_every", &SimulationConfig::record_every, "record every k-th joint tick")
       .def_readwrite("substeps", &SimulationConfig::substeps, "RK4 sub-steps per joint tick (0: automatic)")
       .def("validate", [](const SimulationConfig& c, const ModelPtr& model) { c.validate(*model); }, py::arg("model"),
-           "raise ValueError naming a bad field");
+           "raise ConfigError (a ValueError) for a bad field; .field is its path (\"theta_fin\", "
+           "\"pipeline.detection.r_low\", \"contacts[0].radius\"), .index the joint or None");
 
   m.def(
       "simulate_elastic",

@@ -15,6 +15,7 @@ void bind_simulation(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "safereflex C++ core: robot models, dynamics, observers (see the safereflex package)";
+  safereflex::python::bind_config_error(m);  // first: the translator covers every binding
   safereflex::python::bind_defaults(m);
   safereflex::python::bind_model(m);
   safereflex::python::bind_dynamics(m);

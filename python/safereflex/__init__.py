@@ -15,6 +15,7 @@ SI units everywhere (rad, rad/s, N m, s); arrays are float64 numpy arrays.
 """
 
 from ._core import (
+    ConfigError,
     ContactKind,
     ContactSpec,
     DetectionConfig,
@@ -50,6 +51,7 @@ from ._core import (
 from . import models, reproduce
 
 __all__ = [
+    "ConfigError",
     "ContactKind",
     "ContactSpec",
     "DetectionConfig",

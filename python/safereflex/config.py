@@ -14,8 +14,10 @@ with `python -m safereflex.config docs/configuration.md`) all come from it.
 Validation happens completely before anything runs, in this order: TOML syntax, unknown keys (the
 closest known key is suggested), types, the robot (the model is loaded), per-joint lengths (= the
 model's dof), ranges, what depends on the model (joint limits, link names, drive parameters),
-then the C++ checks of the binding objects (validate()). Every error is a ValueError (ConfigError)
-whose message starts with the file name and names the key path, the value and what was expected:
+then the C++ checks of the binding objects (validate()). Every error is a ConfigError (a ValueError
+and a safereflex.ConfigError) whose message starts with the file name and names the key path, the
+value and what was expected; one found by the C++ checks also carries the key as .field (mapped
+from the C++ field path the check reports, see _cpp_key) and the joint as .index:
 
     cfg.toml: thresholds.r_low[3] = -2.0: expected a number > 0 [N m]
     unknown key 'observer.K_l' in cfg.toml; did you mean 'observer.K_I'?
@@ -54,8 +56,17 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.9/3.10 with the tomli
 INT_LIMIT = 2 ** 31  # integer keys go into C++ int fields
 
 
-class ConfigError(ValueError):
-    """A configuration that cannot be used; the message names the file, the key and the value."""
+class ConfigError(_core.ConfigError):
+    """A configuration that cannot be used; the message names the file, the key and the value.
+
+    A ValueError and a safereflex.ConfigError. field: the key at fault ("observer.K_I",
+    "contacts[0].radius") when the C++ checks found the error, else None; index: the joint
+    (0-based) of a per-joint key, or None.
+    """
+
+    def __init__(self, message: str, field: str | None = None, index: int | None = None):
+        super().__init__(message)
+        self.field, self.index = field, index
 
 
 REQUIRED = "required"  # the key must be given
@@ -642,6 +653,7 @@ class _Loader:
             if mode == E:
                 obj = _elastic_config(self.model, values, specs)
                 _read_back_elastic(obj, values)
+                obj.pipeline.validate(self.model)  # first: its fields relative to the pipeline, as in the rigid mode
                 obj.validate(self.model)
                 _core.ElasticPipeline(self.model, obj.pipeline)  # the constructor's checks too (r_stop ...)
             else:
@@ -650,12 +662,9 @@ class _Loader:
                 obj.validate(self.model)
                 _core.RigidPipeline(self.model, obj)
                 for i, s in enumerate(specs):
-                    try:
-                        s.validate(self.model)
-                    except ValueError as e:
-                        raise ValueError(re.sub(r"^contact\b", f"contacts[{i}]", str(e))) from None
+                    s.validate(self.model, f"contacts[{i}]")
         except ValueError as e:
-            raise ConfigError(f"{self.source}: {_cpp_hint(str(e))}") from None
+            raise _cpp_error(self.source, e) from None
         ordered = {f.path: values[f.path] for f in FIELDS if f.path in values}
         frozen = tuple(types.MappingProxyType({k: c[k] for k in _contact_order(c)}) for c in contacts)
         return Config(self.source, types.MappingProxyType(ordered), frozen, self.model)
@@ -825,23 +834,48 @@ def _expected(field: Field, model=None, scalar=False) -> str:
     return what + (f" [{field.unit}]" if field.unit and field.unit != "-" else "")
 
 
-# C++ field names in validate() messages -> the configuration key they come from
+# C++ field paths (safereflex.ConfigError.field: relative to the pipeline configuration, or to the
+# SimulationConfig for its own members) -> the key they come from. The sensors' and the contacts'
+# paths ("sensors.delay_ticks", "contacts[0].radius") are their keys already.
 _CPP_KEYS = {
-    "K_I": "observer.K_I", "k_D": "observer.k_D", "K_R": "reaction.K_R", "r_low": "thresholds.r_low",
-    "r_stop": "supervisor.r_stop", "strategy": "reaction.strategy", "reaction_delay_ticks": "reaction.delay_ticks",
-    "differentiator_window": "observer.differentiator_window", "tau_dissipation": "reaction.tau_dissipation",
-    "eps_dissipation": "reaction.eps_dissipation", "K_P": "control.K_P", "K_D": "control.K_D",
-    "K_P_hold": "control.K_P_hold", "K_D_hold": "control.K_D_hold", "D_fault": "control.D_fault",
+    "K_I": "observer.K_I", "k_D": "observer.k_D", "K_R": "reaction.K_R",
+    "detection.r_low": "thresholds.r_low", "detection.r_norm_low": "thresholds.r_norm",
+    "detection.min_samples": "thresholds.min_samples", "detection.release_fraction": "thresholds.release_fraction",
+    "detection.model_uncertainty": "thresholds.model_uncertainty", "detection.k_qd": "thresholds.k_qd",
+    "detection.k_qdd": "thresholds.k_qdd", "supervisor.r_stop": "supervisor.r_stop",
+    "supervisor.qd_stop": "supervisor.qd_stop", "supervisor.event_capacity": "supervisor.event_capacity",
+    "strategy": "reaction.strategy", "reaction_delay_ticks": "reaction.delay_ticks",
+    "tau_dissipation": "reaction.tau_dissipation", "eps_dissipation": "reaction.eps_dissipation",
+    "D_reflex": "reaction.D_reflex", "K_P": "control.K_P", "K_D": "control.K_D", "K_P_hold": "control.K_P_hold",
+    "K_D_hold": "control.K_D_hold", "D_fault": "control.D_fault", "tau_rate_max": "control.tau_rate_max",
+    "gains.B_theta": "control.B_theta", "gains.D_s": "control.D_s", "gains.K_theta": "control.K_theta",
+    "gains.D_theta": "control.D_theta",
+    **{f"input.{k}": f"input.{k}" for k in ("max_sample_gap", "max_speed_factor", "max_torque_factor",
+                                            "max_deadline_misses")},
     "joint_rate_hz": "simulation.joint_rate_hz", "divider": "simulation.divider", "dt": "simulation.rate_hz",
-    "duration": "simulation.duration", "cruise_speed": "trajectory.speed_deg_s",
-    "theta_in": "trajectory.start_deg", "theta_fin": "trajectory.end_deg",
+    "duration": "simulation.duration", "record_every": "simulation.record_every", "substeps": "simulation.substeps",
+    "cruise_speed": "trajectory.speed_deg_s", "acceleration": "trajectory.acceleration_deg_s2",
+    "t_start": "trajectory.t_start", "theta_in": "trajectory.start_deg", "theta_fin": "trajectory.end_deg",
 }
 
 
-def _cpp_hint(msg: str) -> str:
-    head = msg.split(" ", 1)[0].split("[", 1)[0].rstrip(":=")
-    key = _CPP_KEYS.get(head)
-    return f"{msg} (from the key {key})" if key else msg
+def _cpp_key(field: str | None) -> str | None:
+    """The configuration key a C++ ConfigError.field comes from, or None (no key sets it)."""
+    if field is None:
+        return None
+    field = field.removeprefix("pipeline.")
+    if field.startswith(("sensors.", "contacts[")):
+        return field
+    return _CPP_KEYS.get(field)
+
+
+def _cpp_error(source: str, e: ValueError) -> ConfigError:
+    """The ConfigError for an error of the C++ checks: their message, then the key it comes from
+    when the message's path is not the key itself ("K_I[2] = -1: ... (from the key observer.K_I)")."""
+    field = getattr(e, "field", None)  # a safereflex.ConfigError; a plain ValueError has none
+    key = _cpp_key(field)
+    hint = f" (from the key {key})" if key is not None and key != field else ""
+    return ConfigError(f"{source}: {e}{hint}", field=key, index=getattr(e, "index", None))
 
 
 # ---- mapping onto the binding objects -----------------------------------------------------------

@@ -341,3 +341,35 @@ def test_fault_settings_reach_the_pipeline_and_elastic_gaps_are_refused():
     with pytest.raises(config.ConfigError, match=r"e.toml: input.max_sample_gap = 2: expected 1 for elastic joints"):
         config.loads_config('[robot]\nbuiltin = "lwr3"\n[input]\nmax_sample_gap = 2\n'
                             '[trajectory]\nstart_deg = [0, 30, 0, -60, 0, 30, 0]\n', "e.toml")
+
+
+def test_errors_of_the_cpp_checks_carry_the_key_they_come_from(tmp_path):
+    """The C++ checks report a field path (safereflex.ConfigError.field); the loader maps it onto the
+    key, so .field is the key whatever the message says, and the joint comes as .index."""
+    B = [float(b) for b in C.load_config(write(tmp_path, MINIMAL)).model.B]
+    B_theta = [0.5 * b for b in B]
+    B_theta[4] = 2.0 * B[4]  # only joint 5 above the motor inertia: only ElasticGains.check knows
+    path = write(tmp_path, MINIMAL + f"[control]\nB_theta = {B_theta}\n")
+    with pytest.raises(safereflex.ConfigError) as e:
+        C.load_config(path)
+    assert isinstance(e.value, C.ConfigError) and isinstance(e.value, ValueError)
+    assert (e.value.field, e.value.index) == ("control.B_theta", 4)
+    assert "joint 'lwr3_joint_5' (index 4): B_theta = " in str(e.value)
+    assert str(e.value).endswith("(from the key control.B_theta)")
+
+    def error(text):
+        with pytest.raises(C.ConfigError) as e:
+            C.loads_config(text, "f.toml")
+        return e.value
+
+    push = '[[contacts]]\nkind = "push"\nbody = 3\nforce = [0, 0, 1]\nt0 = 0.5\nt1 = 0.4\n'
+    e = error(MINIMAL + push)
+    assert (e.field, e.index) == ("contacts[0].t1", None) and "(from the key" not in str(e)  # the path is the key
+    rigid = MINIMAL + '[simulation]\nmode = "rigid"\n' + push.replace("t1 = 0.4", "t1 = 0.6\nramp = 0.2") * 2
+    e = error(rigid.replace("ramp = 0.2", "ramp = 0.01", 1))  # the second contact's ramp is too long
+    assert e.field == "contacts[1].ramp" and str(e).startswith("f.toml: contacts[1].ramp = 0.2 s: expected")
+    e = error(MINIMAL + "[input]\nmax_sample_gap = 2\n")
+    assert (e.field, e.index) == ("input.max_sample_gap", None)
+    # an error the schema finds before any C++ check has no field
+    e = error(MINIMAL + "[observer]\nK_I = -1\n")
+    assert e.field is None and "observer.K_I" in str(e)

@@ -80,3 +80,45 @@ def test_an_integer_beyond_what_the_cpp_field_holds_is_a_config_error():
     with pytest.raises(config.ConfigError, match=r"reaction.delay_ticks = 44444444444444444444: expected an integer "
                                                  r"of magnitude below 2\^31"):
         config.loads_config(src, "big.toml")
+
+
+def test_a_rejected_field_is_named_as_data():
+    """safereflex.ConfigError (a ValueError) carries the C++ field path and the joint: nested
+    configurations put their member's name in front; a wrong size has no joint."""
+    model = safereflex.models.lwr3()
+
+    def error(check):
+        with pytest.raises(safereflex.ConfigError) as e:
+            check()
+        assert isinstance(e.value, ValueError)
+        return e.value.field, e.value.index, str(e.value)
+
+    c = safereflex.RigidPipelineConfig.defaults(model)
+    c.K_I = np.full(7, -1.0)
+    assert error(lambda: safereflex.RigidPipeline(model, c))[:2] == ("K_I", 0)
+    c = safereflex.RigidPipelineConfig.defaults(model)
+    c.K_P = np.ones(6)
+    assert error(lambda: c.validate(model))[:2] == ("K_P", None)
+    c = safereflex.RigidPipelineConfig.defaults(model)
+    d = c.detection
+    d.r_low = np.where(np.arange(7) == 2, -1.0, d.r_low)
+    c.detection = d
+    field, index, msg = error(lambda: c.validate(model))
+    assert (field, index) == ("detection.r_low", 2) and msg.startswith("detection.r_low[2] = -1: expected")
+
+    s = safereflex.SimulationConfig.defaults(model)
+    p = s.pipeline
+    sup = p.supervisor
+    sup.r_stop = 0.0
+    p.supervisor = sup
+    s.pipeline = p
+    assert error(lambda: s.validate(model))[:2] == ("pipeline.supervisor.r_stop", None)
+    e = safereflex.ElasticPipelineConfig.defaults(model)
+    g = e.hold_gains
+    g.D_theta = np.where(np.arange(7) == 5, -1.0, g.D_theta)
+    e.hold_gains = g
+    assert error(lambda: e.validate(model))[:2] == ("hold_gains.D_theta", 5)
+    balloon = safereflex.ContactSpec.balloon(centre=np.zeros(3))
+    balloon.radius = -0.1
+    assert error(lambda: balloon.validate(model, "contacts[3]"))[:2] == ("contacts[3].radius", None)
+    assert error(lambda: balloon.validate(model))[:2] == ("contact.radius", None)

@@ -26,12 +26,23 @@ std::string joint(const RobotModel& model, int i) {
   return "joint '" + model.joint_names()[static_cast<std::size_t>(i)] + "' (index " + std::to_string(i) + ")";
 }
 
-// Size via check_vector (its message), then each entry with the joint's name in the field.
+// Size via check_vector, then each entry with the joint's name in the message
+// ("ElasticGains.B_theta of joint 'j1' (index 0) = -1: ..."); the ConfigError's field is the
+// member ("B_theta") and its index the joint.
 void check_field(const RobotModel& model, const char* field, const Eigen::VectorXd& v, Bound bound,
                  const char* unit) {
   const int n = model.dof();
-  if (v.size() != n) detail::check_vector(field, v, n, bound, unit);
-  for (int i = 0; i < n; ++i) detail::check_scalar((std::string(field) + " of " + joint(model, i)).c_str(), v[i], bound, unit);
+  if (v.size() != n) {
+    try {
+      detail::check_vector(field, v, n, bound, unit);
+    } catch (const ConfigError& e) {
+      throw ConfigError(field, std::string("ElasticGains.") + e.what());
+    }
+  }
+  for (int i = 0; i < n; ++i)
+    if (!detail::satisfies(v[i], bound))
+      throw ConfigError(field, i, std::string("ElasticGains.") + field + " of " + joint(model, i) + " = " + number(v[i]) +
+                                      ": expected " + detail::wanted(bound) + " " + unit);
 }
 
 template <class... V>
@@ -108,15 +119,15 @@ ElasticGains ElasticGains::with_zero_stiffness() const {
 
 void ElasticGains::check(const RobotModel& model) const {
   const DriveParameters& drive = drive_of(model, "ElasticGains");
-  check_field(model, "ElasticGains.B_theta", B_theta, Bound::positive, "kg m^2");
-  check_field(model, "ElasticGains.D_s", D_s, Bound::positive, "N m s/rad");
-  check_field(model, "ElasticGains.K_theta", K_theta, Bound::nonnegative, "N m/rad");
-  check_field(model, "ElasticGains.D_theta", D_theta, Bound::positive, "N m s/rad");
+  check_field(model, "B_theta", B_theta, Bound::positive, "kg m^2");
+  check_field(model, "D_s", D_s, Bound::positive, "N m s/rad");
+  check_field(model, "K_theta", K_theta, Bound::nonnegative, "N m/rad");
+  check_field(model, "D_theta", D_theta, Bound::positive, "N m s/rad");
   for (int i = 0; i < model.dof(); ++i) {
     // motor-inertia shaping (23) needs 0 < B_theta < B
     if (!(B_theta[i] < drive.B[i]))
-      throw std::invalid_argument("ElasticGains: " + joint(model, i) + ": B_theta = " + number(B_theta[i]) +
-                                  " kg m^2 must be below the motor inertia B = " + number(drive.B[i]) + " kg m^2");
+      throw ConfigError("B_theta", i, "ElasticGains: " + joint(model, i) + ": B_theta = " + number(B_theta[i]) +
+                                          " kg m^2 must be below the motor inertia B = " + number(drive.B[i]) + " kg m^2");
     // passivity: D >= (D_s - D)^2 / (4 D_theta) <=> 4 D D_theta >= (D_s - D)^2
     const double d = drive.D[i], ds = D_s[i], dt = D_theta[i];
     if (!(4.0 * d * dt >= (ds - d) * (ds - d))) {
@@ -128,7 +139,7 @@ void ElasticGains::check(const RobotModel& model) const {
                         ", D_theta = " + number(dt) + " N m s/rad, (D_s - D)^2 / (4 D_theta) = " +
                         number((ds - d) * (ds - d) / (4.0 * dt));
       if (d == 0.0) msg += " (a joint with D = 0 admits only D_s = 0, and D_s must be > 0)";
-      throw std::invalid_argument(msg);
+      throw ConfigError("D_s", i, msg);  // the damping shaping D_s against the drive's D (and D_theta)
     }
   }
 }

@@ -25,12 +25,13 @@ DetectionConfig DetectionConfig::from_torque_limits(const RobotModel& model, dou
 void DetectionConfig::validate(int n) const {
   detail::check_vector("r_low", r_low, n, Bound::positive, "[N m]");
   if (!(r_norm_low > 0.0))  // inf allowed: the norm test is off
-    throw std::invalid_argument("r_norm_low = " + detail::number(r_norm_low) + ": expected > 0 [N m] (inf for no norm test)");
-  if (min_samples < 1) throw std::invalid_argument("min_samples = " + std::to_string(min_samples) + ": expected >= 1");
+    throw ConfigError("r_norm_low", "r_norm_low = " + detail::number(r_norm_low) + ": expected > 0 [N m] (inf for no norm test)");
+  if (min_samples < 1)
+    throw ConfigError("min_samples", "min_samples = " + std::to_string(min_samples) + ": expected >= 1");
   if (!(release_fraction > 0.0 && release_fraction <= 1.0))
-    throw std::invalid_argument("release_fraction = " + detail::number(release_fraction) + ": expected in (0, 1]");
+    throw ConfigError("release_fraction", "release_fraction = " + detail::number(release_fraction) + ": expected in (0, 1]");
   if (!(model_uncertainty >= 0.0 && model_uncertainty < 1.0))
-    throw std::invalid_argument("model_uncertainty = " + detail::number(model_uncertainty) + ": expected in [0, 1)");
+    throw ConfigError("model_uncertainty", "model_uncertainty = " + detail::number(model_uncertainty) + ": expected in [0, 1)");
   detail::check_optional_vector("k_qd", k_qd, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_optional_vector("k_qdd", k_qdd, n, Bound::nonnegative, "[N m s^2/rad]");
 }

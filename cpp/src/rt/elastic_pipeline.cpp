@@ -36,21 +36,21 @@ void ElasticPipelineConfig::validate(const RobotModel& model) const {
   if (!model.has_drive())
     throw std::invalid_argument("model '" + model.name() + "' has no drive parameters: load a drive file (docs/drive-parameters.md)");
   if (!is_strategy(static_cast<int>(strategy)))
-    throw std::invalid_argument("strategy = " + std::to_string(static_cast<int>(strategy)) + ": expected 0, 1, 2, 3 or 4");
+    throw ConfigError("strategy", "strategy = " + std::to_string(static_cast<int>(strategy)) + ": expected 0, 1, 2, 3 or 4");
   detail::check_vector("K_I", K_I, n, Bound::positive, "[1/s]");
   detail::check_vector("K_R", K_R, n, Bound::nonnegative, "");
-  detection.validate(n);
-  supervisor.validate(detection.r_low, detection.r_norm_low);
+  detail::nested("detection", [&] { detection.validate(n); });
+  detail::nested("supervisor", [&] { supervisor.validate(detection.r_low, detection.r_norm_low); });
   if (reaction_delay_ticks < 0 || reaction_delay_ticks > kMaxReactionDelay)
-    throw std::invalid_argument("reaction_delay_ticks = " + std::to_string(reaction_delay_ticks) + ": expected 0.." +
-                                std::to_string(kMaxReactionDelay));
-  gains.check(model);
-  hold_gains.check(model);
+    throw ConfigError("reaction_delay_ticks", "reaction_delay_ticks = " + std::to_string(reaction_delay_ticks) +
+                                                  ": expected 0.." + std::to_string(kMaxReactionDelay));
+  detail::nested("gains", [&] { gains.check(model); });
+  detail::nested("hold_gains", [&] { hold_gains.check(model); });
   detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
-  input.validate();
+  detail::nested("input", [&] { input.validate(); });
   if (input.max_sample_gap != 1)
-    throw std::invalid_argument("input.max_sample_gap = " + std::to_string(input.max_sample_gap) +
-                                ": expected 1 for elastic joints (the joint level differentiates over ticks)");
+    throw ConfigError("input.max_sample_gap", "input.max_sample_gap = " + std::to_string(input.max_sample_gap) +
+                                                  ": expected 1 for elastic joints (the joint level differentiates over ticks)");
 }
 
 namespace {

@@ -49,8 +49,8 @@ void RigidPipelineConfig::validate(const RobotModel& model) const {
   detail::check_scalar("dt", dt, Bound::positive, "[s]");
   detail::check_vector("K_I", K_I, n, Bound::positive, "[1/s]");
   detail::check_scalar("k_D", k_D, Bound::positive, "[1/s]");
-  detection.validate(n);
-  supervisor.validate(detection.r_low, detection.r_norm_low);
+  detail::nested("detection", [&] { detection.validate(n); });
+  detail::nested("supervisor", [&] { supervisor.validate(detection.r_low, detection.r_norm_low); });
   detail::check_vector("K_P", K_P, n, Bound::nonnegative, "[N m/rad]");
   detail::check_vector("K_D", K_D, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_vector("K_R", K_R, n, Bound::nonnegative, "[-]");
@@ -58,14 +58,14 @@ void RigidPipelineConfig::validate(const RobotModel& model) const {
   detail::check_vector("tau_dissipation", tau_dissipation, n, Bound::positive, "[N m]");
   for (int j = 0; j < n; ++j)
     if (tau_dissipation[j] > model.tau_max()[j])
-      throw std::invalid_argument("tau_dissipation[" + std::to_string(j) + "] = " + detail::number(tau_dissipation[j]) +
-                                  ": expected <= tau_max = " + detail::number(model.tau_max()[j]) + " [N m]");
+      throw ConfigError("tau_dissipation", j, "tau_dissipation[" + std::to_string(j) + "] = " + detail::number(tau_dissipation[j]) +
+                                                   ": expected <= tau_max = " + detail::number(model.tau_max()[j]) + " [N m]");
   detail::check_vector("eps_dissipation", eps_dissipation, n, Bound::positive, "[rad/s]");
   detail::check_vector("K_P_hold", K_P_hold, n, Bound::nonnegative, "[N m/rad]");
   detail::check_vector("K_D_hold", K_D_hold, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_vector("D_fault", D_fault, n, Bound::nonnegative, "[N m s/rad]");
   detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
-  input.validate();
+  detail::nested("input", [&] { input.validate(); });
 }
 
 namespace {

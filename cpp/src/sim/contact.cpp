@@ -15,8 +15,8 @@ constexpr double pi = 3.14159265358979323846;
 
 void check_point(const std::string& field, const Eigen::Vector3d& v) {
   if (!v.allFinite())
-    throw std::invalid_argument(field + " = (" + detail::number(v.x()) + ", " + detail::number(v.y()) + ", " +
-                                detail::number(v.z()) + "): expected finite [m or N]");
+    throw ConfigError(field, field + " = (" + detail::number(v.x()) + ", " + detail::number(v.y()) + ", " +
+                                    detail::number(v.z()) + "): expected finite [m or N]");
 }
 
 void check(const std::string& field, double x, Bound b, const char* unit) { detail::check_scalar(field.c_str(), x, b, unit); }
@@ -86,19 +86,19 @@ ContactSpec ContactSpec::push(const Eigen::Vector3d& force, double t0, double t1
 void ContactSpec::validate(const RobotModel& model, const std::string& where) const {
   const std::string w = where + ".";
   if (kind != ContactKind::balloon && kind != ContactKind::human_arm && kind != ContactKind::push)
-    throw std::invalid_argument(w + "kind = " + std::to_string(static_cast<int>(kind)) + ": expected balloon, human_arm or push");
+    throw ConfigError(w + "kind", w + "kind = " + std::to_string(static_cast<int>(kind)) + ": expected balloon, human_arm or push");
   if (body < 0 || body >= model.dof())
-    throw std::invalid_argument(w + "body = " + std::to_string(body) + ": expected a body index in [0, " +
-                                std::to_string(model.dof() - 1) + "] of model '" + model.name() + "'");
+    throw ConfigError(w + "body", w + "body = " + std::to_string(body) + ": expected a body index in [0, " +
+                                          std::to_string(model.dof() - 1) + "] of model '" + model.name() + "'");
   check_point(w + "point", point);
   if (kind == ContactKind::push) {
     check_point(w + "force", force);
     if (!std::isfinite(t0) || !std::isfinite(t1) || !(t1 > t0))
-      throw std::invalid_argument(w + "t0, t1 = " + detail::number(t0) + ", " + detail::number(t1) +
-                                  " s: expected finite with t0 < t1");
+      throw ConfigError(w + "t1", w + "t0, t1 = " + detail::number(t0) + ", " + detail::number(t1) +
+                                        " s: expected finite with t0 < t1");
     if (!(std::isfinite(ramp) && ramp >= 0.0 && ramp <= 0.5 * (t1 - t0)))
-      throw std::invalid_argument(w + "ramp = " + detail::number(ramp) + " s: expected 0 <= ramp <= (t1 - t0)/2 = " +
-                                  detail::number(0.5 * (t1 - t0)) + " s");
+      throw ConfigError(w + "ramp", w + "ramp = " + detail::number(ramp) + " s: expected 0 <= ramp <= (t1 - t0)/2 = " +
+                                            detail::number(0.5 * (t1 - t0)) + " s");
     return;
   }
   check(w + "probe_radius", probe_radius, Bound::nonnegative, "[m]");
@@ -106,7 +106,7 @@ void ContactSpec::validate(const RobotModel& model, const std::string& where) co
   check(w + "radius", radius, Bound::positive, "[m]");
   check(w + "stiffness", stiffness, Bound::positive, "[N/m^p]");
   if (!(std::isfinite(exponent) && exponent >= 1.0))
-    throw std::invalid_argument(w + "exponent = " + detail::number(exponent) + ": expected finite and >= 1");
+    throw ConfigError(w + "exponent", w + "exponent = " + detail::number(exponent) + ": expected finite and >= 1");
   check(w + "damping", damping, Bound::nonnegative, "[s/m]");
   if (kind == ContactKind::human_arm) {
     check(w + "mass", mass, Bound::positive, "[kg]");

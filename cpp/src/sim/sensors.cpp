@@ -23,19 +23,20 @@ void SensorConfig::validate(const RobotModel& model, const char* where) const {
   const int n = model.dof();
   detail::check_scalar((w + "encoder_counts").c_str(), encoder_counts, detail::Bound::nonnegative, "[counts/rev]");
   if (encoder_counts > 0.0 && !model.has_drive())
-    throw std::invalid_argument(w + "encoder_counts: model '" + model.name() + "' has no gear ratios (drive parameters)");
+    throw ConfigError(w + "encoder_counts",
+                      w + "encoder_counts: model '" + model.name() + "' has no gear ratios (drive parameters)");
   detail::check_optional_vector((w + "torque_noise").c_str(), torque_noise, n, detail::Bound::nonnegative, "[N m]");
   if (torque_bias.size() != 0) {
     if (torque_bias.size() != n)
-      throw std::invalid_argument(w + "torque_bias: expected " + std::to_string(n) + " values (one per joint) or none, got " +
-                                  std::to_string(torque_bias.size()));
+      throw ConfigError(w + "torque_bias", w + "torque_bias: expected " + std::to_string(n) +
+                                               " values (one per joint) or none, got " + std::to_string(torque_bias.size()));
     for (int i = 0; i < n; ++i)
       if (!std::isfinite(torque_bias[i]))
-        throw std::invalid_argument(w + "torque_bias[" + std::to_string(i) + "] = " + detail::number(torque_bias[i]) +
-                                    ": expected finite [N m]");
+        throw ConfigError(w + "torque_bias", i, w + "torque_bias[" + std::to_string(i) + "] = " +
+                                                    detail::number(torque_bias[i]) + ": expected finite [N m]");
   }
   if (delay_ticks < 0 || delay_ticks > 1000000)
-    throw std::invalid_argument(w + "delay_ticks = " + std::to_string(delay_ticks) + ": expected 0 .. 1e6 joint ticks");
+    throw ConfigError(w + "delay_ticks", w + "delay_ticks = " + std::to_string(delay_ticks) + ": expected 0 .. 1e6 joint ticks");
 }
 
 double quantize_encoder(double theta, double gear_ratio, double counts) noexcept {

@@ -23,12 +23,12 @@ Eigen::VectorXd degrees(const std::array<double, 7>& v) {
 
 void check_reference(const char* field, const Eigen::VectorXd& v, int n) {
   if (v.size() != n)
-    throw std::invalid_argument(std::string(field) + ": expected " + std::to_string(n) + " values (one per joint), got " +
-                                std::to_string(v.size()));
+    throw ConfigError(field, std::string(field) + ": expected " + std::to_string(n) + " values (one per joint), got " +
+                                 std::to_string(v.size()));
   for (int i = 0; i < n; ++i)
     if (!std::isfinite(v[i]))
-      throw std::invalid_argument(std::string(field) + "[" + std::to_string(i) + "] = " + detail::number(v[i]) +
-                                  ": expected finite [rad]");
+      throw ConfigError(field, i, std::string(field) + "[" + std::to_string(i) + "] = " + detail::number(v[i]) +
+                                     ": expected finite [rad]");
 }
 
 // Write a (N,) vector into row s of a samples x N matrix.
@@ -57,7 +57,7 @@ void SimulationConfig::validate(const RobotModel& model) const {
   const int n = model.dof();
   if (!model.has_drive())
     throw std::invalid_argument("simulate: model '" + model.name() + "' has no drive parameters (B, K, D): load a drive file");
-  pipeline.validate(model);
+  detail::nested("pipeline", [&] { pipeline.validate(model); });
   check_reference("theta_in", theta_in, n);
   check_reference("theta_fin", theta_fin, n);
   detail::check_scalar("cruise_speed", cruise_speed, Bound::positive, "[rad/s]");
@@ -65,10 +65,11 @@ void SimulationConfig::validate(const RobotModel& model) const {
   detail::check_scalar("t_start", t_start, Bound::nonnegative, "[s]");
   detail::check_scalar("duration", duration, Bound::positive, "[s]");
   if (duration * static_cast<double>(pipeline.joint_rate_hz) > 1e9)
-    throw std::invalid_argument("duration = " + detail::number(duration) + " s: more than 1e9 joint ticks");
-  if (record_every < 1) throw std::invalid_argument("record_every = " + std::to_string(record_every) + ": expected >= 1");
+    throw ConfigError("duration", "duration = " + detail::number(duration) + " s: more than 1e9 joint ticks");
+  if (record_every < 1)
+    throw ConfigError("record_every", "record_every = " + std::to_string(record_every) + ": expected >= 1");
   if (substeps < 0 || substeps > 100000)
-    throw std::invalid_argument("substeps = " + std::to_string(substeps) + ": expected 0 (automatic) .. 1e5");
+    throw ConfigError("substeps", "substeps = " + std::to_string(substeps) + ": expected 0 (automatic) .. 1e5");
   sensors.validate(model);
   for (std::size_t i = 0; i < contacts.size(); ++i) contacts[i].validate(model, "contacts[" + std::to_string(i) + "]");
 }

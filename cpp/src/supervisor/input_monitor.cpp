@@ -11,16 +11,17 @@
 namespace safereflex {
 
 void InputMonitorConfig::validate() const {
+  // field paths relative to this struct: a pipeline's validate() puts "input." in front
   if (max_sample_gap < 1)
-    throw std::invalid_argument("input.max_sample_gap = " + std::to_string(max_sample_gap) + ": expected >= 1 sample");
+    throw ConfigError("max_sample_gap", "max_sample_gap = " + std::to_string(max_sample_gap) + ": expected >= 1 sample");
   if (!(max_speed_factor >= 1.0))
-    throw std::invalid_argument("input.max_speed_factor = " + detail::number(max_speed_factor) + ": expected >= 1 (inf: off)");
+    throw ConfigError("max_speed_factor", "max_speed_factor = " + detail::number(max_speed_factor) + ": expected >= 1 (inf: off)");
   if (!(max_torque_factor >= 1.0))
-    throw std::invalid_argument("input.max_torque_factor = " + detail::number(max_torque_factor) +
-                                ": expected >= 1 (inf: off)");
+    throw ConfigError("max_torque_factor", "max_torque_factor = " + detail::number(max_torque_factor) +
+                                               ": expected >= 1 (inf: off)");
   if (max_deadline_misses < 0)
-    throw std::invalid_argument("input.max_deadline_misses = " + std::to_string(max_deadline_misses) +
-                                ": expected >= 0 (0: never)");
+    throw ConfigError("max_deadline_misses", "max_deadline_misses = " + std::to_string(max_deadline_misses) +
+                                                 ": expected >= 0 (0: never)");
 }
 
 InputMonitor::InputMonitor(const InputMonitorConfig& config, const RobotModel& model)

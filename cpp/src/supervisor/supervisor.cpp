@@ -60,15 +60,15 @@ bool EventLog::pop(Event& e) noexcept {
 void SupervisorConfig::validate(const Eigen::VectorXd& r_low, double r_norm_low) const {
   detail::check_scalar("r_stop", r_stop, detail::Bound::positive, "[N m]");
   detail::check_scalar("qd_stop", qd_stop, detail::Bound::positive, "[rad/s]");
-  if (event_capacity == 0) throw std::invalid_argument("event_capacity = 0: expected at least 1 event");
+  if (event_capacity == 0) throw ConfigError("event_capacity", "event_capacity = 0: expected at least 1 event");
   // ||r|| <= r_stop must mean every |r_j| is under its threshold, or the reflex could end mid-contact
   if (r_low.size() > 0 && !(r_stop < r_low.minCoeff()))
-    throw std::invalid_argument("r_stop = " + detail::number(r_stop) +
-                                ": expected below the smallest detection threshold r_low = " +
-                                detail::number(r_low.minCoeff()) + " [N m]");
+    throw ConfigError("r_stop", "r_stop = " + detail::number(r_stop) +
+                                    ": expected below the smallest detection threshold r_low = " +
+                                    detail::number(r_low.minCoeff()) + " [N m]");
   if (!(r_stop < r_norm_low))
-    throw std::invalid_argument("r_stop = " + detail::number(r_stop) + ": expected below the norm threshold r_norm_low = " +
-                                detail::number(r_norm_low) + " [N m]");
+    throw ConfigError("r_stop", "r_stop = " + detail::number(r_stop) + ": expected below the norm threshold r_norm_low = " +
+                                    detail::number(r_norm_low) + " [N m]");
 }
 
 namespace {

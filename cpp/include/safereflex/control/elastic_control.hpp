@@ -84,6 +84,7 @@
 #include <Eigen/Core>
 #include <memory>
 
+#include "safereflex/config_error.hpp"
 #include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/model/robot_model.hpp"
 #include "safereflex/status.hpp"
@@ -113,7 +114,8 @@ struct ElasticGains {
                                double zeta = 0.7, double passivity_margin = 4.0);
   // A copy with K_theta = 0 (so K_P = 0): strategies 2 and 3.
   ElasticGains with_zero_stiffness() const;
-  // Throws std::invalid_argument naming the joint (model joint name) and the values unless: sizes
+  // Throws ConfigError (field "B_theta", "D_s", ..., index the joint) naming the joint (model
+  // joint name) and the values unless: sizes
   // N, all finite, 0 < B_theta < B, K_theta >= 0, D_theta > 0, D_s > 0, and per joint
   // D >= (D_s - D)^2 / (4 D_theta). Also throws if the model has no drive parameters.
   void check(const RobotModel& model) const;

@@ -32,6 +32,7 @@
 #include <Eigen/Core>
 #include <limits>
 
+#include "safereflex/config_error.hpp"
 #include "safereflex/model/robot_model.hpp"
 #include "safereflex/status.hpp"
 
@@ -48,7 +49,8 @@ struct DetectionConfig {
 
   // r_low = fraction * tau_max (the paper: 10 %). Throws when a joint has no finite torque limit.
   static DetectionConfig from_torque_limits(const RobotModel& model, double fraction = 0.1);
-  // Throws std::invalid_argument naming the field, the joint index and the value.
+  // Throws ConfigError (a std::invalid_argument) with the field ("r_low") and the joint index as
+  // data and a message naming the field, the index and the value.
   void validate(int n) const;
 };
 

@@ -114,7 +114,7 @@ struct ContactSpec {
   static ContactSpec push(const Eigen::Vector3d& force, double t0, double t1, double ramp = 0.05, int body = 6,
                           const Eigen::Vector3d& point = Eigen::Vector3d::Zero());
 
-  // Throws std::invalid_argument naming `where`.field and the value (e.g. "contacts[1].radius").
+  // Throws ConfigError with the field `where`.field (e.g. "contacts[1].radius") and a message naming it and the value.
   void validate(const RobotModel& model, const std::string& where = "contact") const;
 };
 

@@ -49,7 +49,7 @@ struct SensorConfig {
   // Our choice of a DLR-III-like set (not published): 4096 counts per motor revolution,
   // 0.1 N m torque noise on every joint, no bias, no delay.
   static SensorConfig typical(const RobotModel& model);
-  // Throws std::invalid_argument naming `where`.field, the joint and the value.
+  // Throws ConfigError (field `where`.field, index the joint) naming the field, the joint and the value.
   void validate(const RobotModel& model, const char* where = "sensors") const;
 };
 

@@ -64,8 +64,8 @@ struct SimulationConfig {
   // paper does not give it), t_start 0.1 s, 3 s; ElasticPipelineConfig::defaults(model,
   // strategy) with reference = motor; ideal sensors, no contact. Needs a 7-joint model.
   static SimulationConfig defaults(const RobotModel& model, Strategy strategy = Strategy::reflex_torque);
-  // Throws std::invalid_argument naming the field (e.g. "cruise_speed", "contacts[0].radius",
-  // "sensors.torque_noise[2]", or the pipeline's own field).
+  // Throws ConfigError with the field path (e.g. "cruise_speed", "contacts[0].radius",
+  // "sensors.torque_noise" with index 2, the pipeline's fields under "pipeline.").
   void validate(const RobotModel& model) const;
 };
 

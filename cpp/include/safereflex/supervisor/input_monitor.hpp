@@ -34,6 +34,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 
+#include "safereflex/config_error.hpp"
 #include "safereflex/model/robot_model.hpp"
 #include "safereflex/status.hpp"
 
@@ -45,7 +46,8 @@ struct InputMonitorConfig {
   double max_torque_factor = 2.0;  // measured torque above factor * tau_max [-], >= 1 (inf: off)
   int max_deadline_misses = 3;     // overruns in a row that fault, >= 0 (0: never)
 
-  // Throws std::invalid_argument naming the field and the value.
+  // Throws ConfigError naming the field ("max_sample_gap": relative to this struct; a pipeline's
+  // validate() reports it as "input.max_sample_gap") and the value.
   void validate() const;
 };
 

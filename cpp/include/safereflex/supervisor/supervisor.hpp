@@ -31,6 +31,7 @@
 #include <limits>
 #include <vector>
 
+#include "safereflex/config_error.hpp"
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/status.hpp"
 
@@ -85,7 +86,7 @@ struct SupervisorConfig {
   std::size_t event_capacity = 1024;
 
   // Against the detector's static thresholds (r_stop below all of them, or REFLEX and
-  // DISSIPATION could alternate). Throws std::invalid_argument naming the field and values.
+  // DISSIPATION could alternate). Throws ConfigError (field "r_stop" ...).
   void validate(const Eigen::VectorXd& r_low, double r_norm_low = std::numeric_limits<double>::infinity()) const;
 };
 
