@@ -34,15 +34,14 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import json
 import math
-import re
 import sys
 import types
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+import tomli_w
 
 from . import _core
 from . import models as _models
@@ -1005,54 +1004,21 @@ def _contact_spec(model, c: Mapping[str, Any]):
     return s
 
 
-# ---- a small TOML writer ---------------------------------------------------------------------
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            raise ValueError("TOML writer: nan has no meaning in a configuration")
-        return ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)  # a TOML basic string
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"TOML writer: cannot write {type(v).__name__}")
-
+# ---- writing TOML ------------------------------------------------------------------------------
 
 def dumps_toml(data: Mapping[str, Any]) -> str:
-    """Nested dicts (tables), lists of dicts (arrays of tables) and scalars / lists as TOML text."""
-    lines: list[str] = []
-
-    def table(d, name):
-        scalars = {k: x for k, x in d.items() if not isinstance(x, dict) and not _is_table_array(x)}
-        if name and (scalars or not any(isinstance(x, dict) for x in d.values())):
-            lines.append(f"\n[{name}]")
-        for k, x in scalars.items():
-            lines.append(f"{_key(k)} = {_toml_value(x)}")
-        for k, x in d.items():
-            sub = f"{name}.{_key(k)}" if name else _key(k)
-            if isinstance(x, dict):
-                table(x, sub)
-            elif _is_table_array(x):
-                for item in x:
-                    lines.append(f"\n[[{sub}]]")
-                    for k2, y in item.items():
-                        lines.append(f"{_key(k2)} = {_toml_value(y)}")
-
-    table(dict(data), "")
-    return "\n".join(lines).lstrip("\n") + "\n"
+    """Nested dicts (tables), lists of dicts (arrays of tables) and scalars / lists as TOML text,
+    written by tomli_w. inf is written as TOML's inf (and reads back as float("inf")); nan is
+    refused: it has no meaning in a configuration (and would not read back equal)."""
+    _refuse_nan(data)
+    return tomli_w.dumps(data)
 
 
-def _is_table_array(x):
-    return isinstance(x, list) and bool(x) and all(isinstance(i, dict) for i in x)
-
-
-def _key(k: str) -> str:
-    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else _toml_value(k)
+def _refuse_nan(x) -> None:
+    if isinstance(x, float) and math.isnan(x):
+        raise ValueError("TOML writer: nan has no meaning in a configuration")
+    for item in x.values() if isinstance(x, Mapping) else x if isinstance(x, (list, tuple)) else ():
+        _refuse_nan(item)
 
 
 # ---- the reference documentation -----------------------------------------------------------------
@@ -1064,7 +1030,7 @@ def _default_text(f: Field) -> str:
         return "–"
     if f.default is DERIVED:
         return f"({f.derived})"
-    return "`" + _toml_value(f.default) + "`"
+    return "`" + _show(f.default) + "`"
 
 
 DOC_INTRO = """# Configuration files (`safereflex simulate CONFIG`)
@@ -1135,7 +1101,7 @@ def reference_markdown() -> str:
         lines += [f"## [{'[contacts]' if section == 'contacts' else section}]", "", SECTION_DOCS[section], "",
                   "| key | type | unit | default | allowed | applies to | meaning |", "|---|---|---|---|---|---|---|"]
         for f in fields:
-            allowed = (", ".join(f"`{_toml_value(c)}`" for c in f.choices) if f.choices else
+            allowed = (", ".join(f"`{_show(c)}`" for c in f.choices) if f.choices else
                        (f.check.text + (" or inf" if f.allow_inf else "") if f.check else ""))
             applies = f.mode or (", ".join(f.kinds) if f.kinds else "all")
             key = f.path.replace(CONTACT_PREFIX, "")

@@ -551,7 +551,9 @@ def recommendation_toml(rep) -> str:
     return (f"# safereflex tune {rep['config']}: {rep['runs']} runs, seed {rep['seed']}\n"
             f"# per joint false-alarm rate <= {rep['target_false_alarm_rate']:g} at {100 * rep['confidence']:g} % "
             f"confidence (one-sided Clopper-Pearson): {what}\n"
-            "[thresholds]\n" + "r_low = " + _config._toml_value(rep["recommended_r_low_Nm"]) + "\n")
+            # one line, to paste over a configuration's r_low line (tomli_w writes an array over several);
+            # the thresholds are finite floats, whose repr is TOML
+            "[thresholds]\n" + "r_low = [" + ", ".join(repr(float(r)) for r in rep["recommended_r_low_Nm"]) + "]\n")
 
 
 def write_outputs(cfg, rep, out: Path):

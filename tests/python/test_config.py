@@ -373,3 +373,13 @@ def test_errors_of_the_cpp_checks_carry_the_key_they_come_from(tmp_path):
     # an error the schema finds before any C++ check has no field
     e = error(MINIMAL + "[observer]\nK_I = -1\n")
     assert e.field is None and "observer.K_I" in str(e)
+
+
+def test_the_effective_config_writes_inf_as_toml_inf_and_reads_it_back(tmp_path):
+    """tomli_w writes float('inf') as TOML's inf (thresholds.r_norm and control.tau_rate_max are off by default)."""
+    cfg = C.load_config(write(tmp_path, MINIMAL))
+    text = cfg.to_toml()
+    assert "\nr_norm = inf\n" in text
+    again = C.load_config(write(tmp_path, text, "effective_config.toml"))
+    assert again["thresholds.r_norm"] == math.inf and again["control.tau_rate_max"] == (math.inf,) * 7
+    assert again.same_as(cfg)
