@@ -40,7 +40,7 @@ setup_venv() {
     step "creating the virtual environment .venv"
     python3 -m venv .venv
   fi
-  local want=("scikit-build-core>=0.8" "pybind11>=2.10" "numpy>=1.21" "tomli-w>=1.0" "cmake>=3.18" ninja "matplotlib>=3.5")
+  local want=("scikit-build-core>=0.8" "pybind11>=2.10" "numpy>=1.21" "tomli-w>=1.0" "scipy>=1.7" "cmake>=3.18" ninja "matplotlib>=3.5")
   [ "$job" = test ] && want+=("pytest>=7" "pin>=2.7" "mujoco>=3.14" "rosbags>=0.11" "pybind11-stubgen==3.0.0" "atheris>=3.0")
   step "Python packages: ${want[*]}"
   .venv/bin/python -m pip install -q --disable-pip-version-check "${want[@]}"

@@ -364,31 +364,21 @@ def run_all(cfg, workers: int, overrides=None, progress=None) -> list:
 # ---- statistics ---------------------------------------------------------------------------------
 
 def binomial_cdf(x: int, n: int, p: float) -> float:
-    """P(X <= x) for X ~ Binomial(n, p)."""
-    if p <= 0.0:
-        return 1.0
-    if p >= 1.0:
-        return 1.0 if x >= n else 0.0
-    lp, lq = math.log(p), math.log1p(-p)
-    terms = [math.lgamma(n + 1) - math.lgamma(k + 1) - math.lgamma(n - k + 1) + k * lp + (n - k) * lq
-             for k in range(0, min(x, n) + 1)]
-    top = max(terms)
-    return min(1.0, math.exp(top) * math.fsum(math.exp(t - top) for t in terms))
+    """P(X <= x) for X ~ Binomial(n, p) (scipy.stats.binom)."""
+    from scipy import stats  # here, not at the top: the CLI imports this module for every subcommand
+
+    return float(stats.binom.cdf(x, n, p))
 
 
 def upper_bound(x: int, n: int, confidence: float) -> float:
     """One-sided Clopper-Pearson upper confidence limit of a binomial rate after x of n: the p
-    with P(X <= x; n, p) = 1 - confidence (1 when x = n). x = 0: 1 - (1 - confidence)^(1/n)."""
+    with P(X <= x; n, p) = 1 - confidence (1 when x = n), the confidence quantile of
+    Beta(x + 1, n - x). x = 0: 1 - (1 - confidence)^(1/n)."""
+    from scipy import stats
+
     if x >= n:
         return 1.0
-    alpha = 1.0 - confidence
-    if x == 0:
-        return -math.expm1(math.log(alpha) / n)
-    lo, hi = x / n, 1.0
-    for _ in range(100):  # bisection: the CDF falls as p grows
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if binomial_cdf(x, n, mid) > alpha else (lo, mid)
-    return hi
+    return float(stats.beta.ppf(confidence, x + 1, n - x))
 
 
 def allowed_exceedances(n: int, target: float, confidence: float):

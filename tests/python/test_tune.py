@@ -150,6 +150,19 @@ def test_clopper_pearson_bound():
     assert T.runs_needed(0.05, 0.95) == 59 and T.runs_needed(0.01, 0.95) == 299
 
 
+def test_the_bound_has_the_closed_forms_at_both_ends():
+    """Clopper-Pearson from scipy's Beta quantile against the closed forms: 0 of n gives
+    (1 - u)^n = 1 - c, n - 1 of n gives 1 - u^n = 1 - c; and the binomial CDF against the sum."""
+    for c in (0.5, 0.9, 0.95, 0.99, 0.999):
+        for n in (1, 2, 8, 59, 1000):
+            assert T.upper_bound(0, n, c) == pytest.approx(1 - (1 - c) ** (1 / n), rel=1e-12)
+            assert T.upper_bound(n - 1, n, c) == pytest.approx(c ** (1 / n), rel=1e-12)
+    for n, p in ((10, 0.3), (200, 0.02), (59, 0.05)):
+        for x in (0, 1, 4, 9):
+            assert T.binomial_cdf(x, n, p) == pytest.approx(exact_cdf(x, n, p), rel=1e-12)
+    assert T.binomial_cdf(3, 10, 0.0) == 1.0 and T.binomial_cdf(3, 10, 1.0) == 0.0 and T.binomial_cdf(10, 10, 1.0) == 1.0
+
+
 def test_the_recommendation_meets_the_target_and_is_the_smallest(checked_run):
     cfg, rep = checked_run
     x = rep["allowed_false_alarms"]
