@@ -1,0 +1,107 @@
+"""The reference documentation docs/configuration.md, generated from the schema
+(`python -m safereflex.config docs/configuration.md`)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .schema import CONTACT_PREFIX, DERIVED, FIELDS, Field, OPTIONAL, REQUIRED, SECTIONS, _show
+
+
+# ---- the reference documentation -----------------------------------------------------------------
+
+def _default_text(f: Field) -> str:
+    if f.default is REQUIRED:
+        return "**required**"
+    if f.default is OPTIONAL:
+        return "–"
+    if f.default is DERIVED:
+        return f"({f.derived})"
+    return "`" + _show(f.default) + "`"
+
+
+DOC_INTRO = """# Configuration files (`safereflex simulate CONFIG`)
+
+A simulation is described by one TOML file. `safereflex simulate CONFIG [--out DIR]` validates it
+completely, runs it and writes traces (`traces.npz`), `summary.json`, a figure (`simulation.png`)
+and the effective configuration (`effective_config.toml`, every default filled in; it loads back
+to the same configuration). Examples: [examples/configs/](../examples/configs/).
+
+    [robot]
+    builtin = "lwr3"
+    [trajectory]
+    start_deg = [60, 31, -78, 23, 158, -15, -15]   # the paper's balloon motion
+    end_deg = [60, 65, -78, 53, 158, -15, -15]
+    speed_deg_s = 100
+    [[contacts]]
+    kind = "balloon"
+    body = 5
+    path_fraction = 0.69
+
+Rules:
+- Every key below, nothing else: an unknown key is refused with the closest known key suggested
+  (`unknown key 'observer.K_l' in cfg.toml; did you mean 'observer.K_I'?`).
+- Errors name the file, the key path, the value and what was expected, e.g.
+  `cfg.toml: thresholds.r_low[3] = -2.0: expected a number > 0 [N m]`. Nothing runs before the
+  whole file is valid (the C++ checks of the pipeline, sensors and contacts included).
+- *joints*: one number for every joint, or a list with one number per joint (length = the model's
+  number of joints). *posture*: a list with one number per joint. *vec3*: 3 numbers. Integers are
+  accepted for numbers; `inf` only where said.
+- Keys marked *elastic* or *rigid* belong to that `simulation.mode` only; given in the other mode
+  they are refused. Contact keys apply to the kinds listed.
+- Paths (`robot.urdf`, `robot.drive`) are relative to the configuration file's folder;
+  `output.dir` is relative to the current directory.
+- Defaults in parentheses are derived; the effective configuration shows the values they took.
+- The same file drives `safereflex tune CONFIG` (Monte Carlo threshold tuning, its `[tune]`
+  table; [docs/tuning.md](tuning.md)).
+- Units are SI except the trajectory (degrees). Body indices are 0-based: body *i* is the link
+  moved by joint *i + 1* (`model.link_names[i]`).
+
+This page is generated from the schema in `python/safereflex/config/schema.py`
+(`python -m safereflex.config docs/configuration.md`); a test checks that it matches.
+"""
+
+SECTION_DOCS = {
+    "robot": "The arm: a built-in model, or a URDF chain (with an optional drive-parameter file).",
+    "simulation": "How the run is simulated.",
+    "observer": "The collision residual (r rigid (13), r_EJ elastic (22)) and the energy signal.",
+    "thresholds": "Collision detection: r_th,j = r_low,j + LP(eps/(1-eps) |tau_j| + k_qd,j |qd_j| + k_qdd,j |qdd_d,j|).",
+    "supervisor": "The operation states of the paper's Fig. 1.",
+    "input": "Plausibility and timing checks of every tick (supervisor/input_monitor.hpp): a failed one is a FAULT in "
+             "the same tick; docs/faults.md says what each fault does.",
+    "reaction": "What the arm does after a detection (elastic: strategies 0-4; rigid: the reflex (18), then braking).",
+    "control": "Gains of the control law in normal operation (elastic: (23)-(24); rigid: PD (17)).",
+    "trajectory": "The commanded motion.",
+    "sensors": "Simulated measurement errors (elastic: motor encoders and joint torque sensors; rigid: q and qd).",
+    "contacts": "Any number of `[[contacts]]` tables, point contacts on the links (SPEC (9), (10)).",
+    "output": "What is written into the output folder.",
+    "tune": "Monte Carlo threshold tuning (`safereflex tune CONFIG`, [docs/tuning.md](tuning.md)): the run "
+            "variations, the target and its confidence. `safereflex simulate` ignores this table. The "
+            "`[[contacts]]` are the probe whose detection delay is measured.",
+}
+
+
+def reference_markdown() -> str:
+    lines = [DOC_INTRO]
+    for section in SECTIONS:
+        fields = [f for f in FIELDS if f.path.split(".", 1)[0].removesuffix("[]") == section]
+        lines += [f"## [{'[contacts]' if section == 'contacts' else section}]", "", SECTION_DOCS[section], "",
+                  "| key | type | unit | default | allowed | applies to | meaning |", "|---|---|---|---|---|---|---|"]
+        for f in fields:
+            allowed = (", ".join(f"`{_show(c)}`" for c in f.choices) if f.choices else
+                       (f.check.text + (" or inf" if f.allow_inf else "") if f.check else ""))
+            applies = f.mode or (", ".join(f.kinds) if f.kinds else "all")
+            key = f.path.replace(CONTACT_PREFIX, "")
+            lines.append(f"| `{key}` | {f.type} | {f.unit or '–'} | {_default_text(f)} | {allowed or '–'} | "
+                         f"{applies} | {f.doc} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _main(argv):
+    if len(argv) != 1:
+        print("usage: python -m safereflex.config OUT.md   (writes the configuration reference)", file=sys.stderr)
+        return 2
+    Path(argv[0]).write_text(reference_markdown(), encoding="utf-8")
+    return 0

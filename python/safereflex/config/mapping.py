@@ -1,0 +1,183 @@
+"""Mapping a resolved configuration onto the C++ binding objects (SimulationConfig,
+RigidPipelineConfig, ContactSpec), and the errors of the C++ checks back onto the keys they come from."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from .. import _core
+from .schema import ConfigError, _tuple
+
+
+# C++ field paths (safereflex.ConfigError.field: relative to the pipeline configuration, or to the
+# SimulationConfig for its own members) -> the key they come from. The sensors' and the contacts'
+# paths ("sensors.delay_ticks", "contacts[0].radius") are their keys already.
+_CPP_KEYS = {
+    "K_I": "observer.K_I", "k_D": "observer.k_D", "K_R": "reaction.K_R",
+    "detection.r_low": "thresholds.r_low", "detection.r_norm_low": "thresholds.r_norm",
+    "detection.min_samples": "thresholds.min_samples", "detection.release_fraction": "thresholds.release_fraction",
+    "detection.model_uncertainty": "thresholds.model_uncertainty", "detection.k_qd": "thresholds.k_qd",
+    "detection.k_qdd": "thresholds.k_qdd", "supervisor.r_stop": "supervisor.r_stop",
+    "supervisor.qd_stop": "supervisor.qd_stop", "supervisor.event_capacity": "supervisor.event_capacity",
+    "strategy": "reaction.strategy", "reaction_delay_ticks": "reaction.delay_ticks",
+    "tau_dissipation": "reaction.tau_dissipation", "eps_dissipation": "reaction.eps_dissipation",
+    "D_reflex": "reaction.D_reflex", "K_P": "control.K_P", "K_D": "control.K_D", "K_P_hold": "control.K_P_hold",
+    "K_D_hold": "control.K_D_hold", "D_fault": "control.D_fault", "tau_rate_max": "control.tau_rate_max",
+    "gains.B_theta": "control.B_theta", "gains.D_s": "control.D_s", "gains.K_theta": "control.K_theta",
+    "gains.D_theta": "control.D_theta",
+    **{f"input.{k}": f"input.{k}" for k in ("max_sample_gap", "max_speed_factor", "max_torque_factor",
+                                            "max_deadline_misses")},
+    "joint_rate_hz": "simulation.joint_rate_hz", "divider": "simulation.divider", "dt": "simulation.rate_hz",
+    "duration": "simulation.duration", "record_every": "simulation.record_every", "substeps": "simulation.substeps",
+    "cruise_speed": "trajectory.speed_deg_s", "acceleration": "trajectory.acceleration_deg_s2",
+    "t_start": "trajectory.t_start", "theta_in": "trajectory.start_deg", "theta_fin": "trajectory.end_deg",
+}
+
+
+def _cpp_key(field: str | None) -> str | None:
+    """The configuration key a C++ ConfigError.field comes from, or None (no key sets it)."""
+    if field is None:
+        return None
+    field = field.removeprefix("pipeline.")
+    if field.startswith(("sensors.", "contacts[")):
+        return field
+    return _CPP_KEYS.get(field)
+
+
+def _cpp_error(source: str, e: ValueError) -> ConfigError:
+    """The ConfigError for an error of the C++ checks: their message, then the key it comes from
+    when the message's path is not the key itself ("K_I[2] = -1: ... (from the key observer.K_I)")."""
+    field = getattr(e, "field", None)  # a safereflex.ConfigError; a plain ValueError has none
+    key = _cpp_key(field)
+    hint = f" (from the key {key})" if key is not None and key != field else ""
+    return ConfigError(f"{source}: {e}{hint}", field=key, index=getattr(e, "index", None))
+
+
+# ---- mapping onto the binding objects -----------------------------------------------------------
+
+def _arr(v):
+    return np.array(v, dtype=float)
+
+
+def _detection(model, v):
+    d = _core.DetectionConfig()
+    d.r_low = _arr(v["thresholds.r_low"])
+    d.r_norm_low = v["thresholds.r_norm"]
+    d.min_samples = v["thresholds.min_samples"]
+    d.release_fraction = v["thresholds.release_fraction"]
+    d.model_uncertainty = v["thresholds.model_uncertainty"]
+    d.k_qd = _arr(v["thresholds.k_qd"])
+    d.k_qdd = _arr(v["thresholds.k_qdd"])
+    return d
+
+
+def _supervisor(base, v):
+    s = base
+    s.r_stop = v["supervisor.r_stop"]
+    s.qd_stop = v["supervisor.qd_stop"]
+    s.event_capacity = v["supervisor.event_capacity"]
+    return s
+
+
+def _input(base, v):
+    m = base
+    for attr in ("max_sample_gap", "max_speed_factor", "max_torque_factor", "max_deadline_misses"):
+        setattr(m, attr, v[f"input.{attr}"])
+    return m
+
+
+def _set_if(obj, attr, v, key, convert=_arr):
+    if key in v:
+        setattr(obj, attr, convert(v[key]))
+
+
+def _elastic_config(model, v, specs):
+    p = _core.ElasticPipelineConfig.defaults(model, v["reaction.strategy"])
+    p.joint_rate_hz = v["simulation.joint_rate_hz"]
+    p.divider = v["simulation.divider"]
+    p.K_I = _arr(v["observer.K_I"])
+    p.differentiator_window = v["observer.differentiator_window"]
+    p.detection = _detection(model, v)
+    p.supervisor = _supervisor(p.supervisor, v)
+    p.reference = getattr(_core.ReferenceKind, v["trajectory.reference"])
+    p.reaction_delay_ticks = v["reaction.delay_ticks"]
+    p.input = _input(p.input, v)
+    p.tau_rate_max = _arr(v["control.tau_rate_max"])
+    _set_if(p, "K_R", v, "reaction.K_R")
+    gains = p.gains
+    for attr in ("B_theta", "D_s", "K_theta", "D_theta"):
+        _set_if(gains, attr, v, f"control.{attr}")
+    p.gains = gains
+    c = _core.SimulationConfig()
+    c.pipeline = p
+    c.theta_in = np.radians(v["trajectory.start_deg"])
+    c.theta_fin = np.radians(v["trajectory.end_deg"])
+    c.cruise_speed = math.radians(v["trajectory.speed_deg_s"])
+    c.acceleration = math.radians(v["trajectory.acceleration_deg_s2"])
+    c.t_start = v["trajectory.t_start"]
+    s = _core.SensorConfig()
+    s.encoder_counts = v["sensors.encoder_counts"]
+    s.torque_noise = _arr(v["sensors.torque_noise"])
+    s.torque_bias = _arr(v["sensors.torque_bias"])
+    s.delay_ticks = v["sensors.delay_ticks"]
+    s.seed = v["simulation.seed"]
+    s.saturate = v["sensors.saturate"]
+    c.sensors = s
+    c.contacts = list(specs)
+    c.duration = v["simulation.duration"]
+    c.record_every = v["simulation.record_every"]
+    c.substeps = v["simulation.substeps"]
+    return c
+
+
+def _read_back_elastic(c, v):
+    p = c.pipeline
+    v.setdefault("reaction.K_R", _tuple(p.K_R))
+    for attr in ("B_theta", "D_s", "K_theta", "D_theta"):
+        v.setdefault(f"control.{attr}", _tuple(getattr(p.gains, attr)))
+
+
+def _rigid_config(model, v):
+    c = _core.RigidPipelineConfig.defaults(model)
+    c.dt = 1.0 / v["simulation.rate_hz"]
+    c.K_I = _arr(v["observer.K_I"])
+    c.k_D = v["observer.k_D"]
+    c.detection = _detection(model, v)
+    c.supervisor = _supervisor(c.supervisor, v)
+    _set_if(c, "K_R", v, "reaction.K_R")
+    c.input = _input(c.input, v)
+    c.tau_rate_max = _arr(v["control.tau_rate_max"])
+    _set_if(c, "tau_dissipation", v, "reaction.tau_dissipation")
+    c.eps_dissipation = _arr(v["reaction.eps_dissipation"])
+    for attr in ("K_P", "K_D", "K_P_hold", "K_D_hold", "D_fault"):
+        _set_if(c, attr, v, f"control.{attr}")
+    c.D_reflex = _arr(v["reaction.D_reflex"]) if "reaction.D_reflex" in v else c.K_D
+    return c
+
+
+def _read_back_rigid(c, v):
+    v.setdefault("reaction.K_R", _tuple(c.K_R))
+    v.setdefault("reaction.tau_dissipation", _tuple(c.tau_dissipation))
+    v.setdefault("reaction.D_reflex", _tuple(c.D_reflex))
+    for attr in ("K_P", "K_D", "K_P_hold", "K_D_hold", "D_fault"):
+        v.setdefault(f"control.{attr}", _tuple(getattr(c, attr)))
+
+
+def _contact_spec(model, c: Mapping[str, Any]):
+    kind, body, point = c["kind"], c["body"], np.array(c["point"])
+    optional = lambda *keys: {k: c[k] for k in keys if k in c}
+    if kind == "push":
+        s = _core.ContactSpec.push(force=np.array(c["force"]), t0=c["t0"], t1=c["t1"], body=body, point=point,
+                                   **optional("ramp"))
+    else:
+        keys = ("radius", "stiffness", "exponent", "damping", "probe_radius")
+        if kind == "human_arm":
+            keys += ("mass", "anchor_stiffness", "anchor_damping")
+        factory = _core.ContactSpec.balloon if kind == "balloon" else _core.ContactSpec.human_arm
+        s = factory(centre=np.array(c["centre"]), body=body, point=point, **optional(*keys))
+    if "label" in c:
+        s.label = c["label"]
+    return s
