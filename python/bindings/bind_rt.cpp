@@ -134,7 +134,9 @@ void bind_rt(py::module_& m) {
                      "(n,) torque-rate limit [N m/s] (inf: none; elastic: of the motor torque)")
       .def_readwrite("input", &SafetyFrameConfig::input,
                      "InputMonitorConfig: plausibility and timing checks (elastic: max_sample_gap must be 1)")
-      .def("validate", &SafetyFrameConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
+      .def("validate", &SafetyFrameConfig::validate, py::arg("model"),
+           "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
+           ".index the joint or None");
 
   py::class_<RigidPipelineConfig, SafetyFrameConfig>(m, "RigidPipelineConfig",
                                   "Configuration of RigidPipeline; start from RigidPipelineConfig.defaults(model). "
@@ -155,7 +157,9 @@ void bind_rt(py::module_& m) {
       .def_readwrite("K_P_hold", &RigidPipelineConfig::K_P_hold, "(n,) position hold in STOPPED [N m/rad]")
       .def_readwrite("K_D_hold", &RigidPipelineConfig::K_D_hold, "(n,) damping of the hold in STOPPED [N m s/rad]")
       .def_readwrite("D_fault", &RigidPipelineConfig::D_fault, "(n,) damping in FAULT [N m s/rad]")
-      .def("validate", &RigidPipelineConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
+      .def("validate", &RigidPipelineConfig::validate, py::arg("model"),
+           "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
+           ".index the joint or None");
 
   py::class_<TickResult> tick_output(m, "TickOutput", "One tick's output (arrays are copies)");
   def_report(tick_output, "(n,) momentum residual (13) [N m]", "(n,) torque command for the next period [N m]");
@@ -212,7 +216,8 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_readwrite("D_s", &ElasticGains::D_s, "(n,) torque damping [N m s/rad]")
       .def_readwrite("K_theta", &ElasticGains::K_theta, "(n,) motor-side stiffness [N m/rad]")
       .def_readwrite("D_theta", &ElasticGains::D_theta, "(n,) motor-side damping [N m s/rad]")
-      .def("check", &ElasticGains::check, py::arg("model"), "raise ValueError naming the joint and values");
+      .def("check", &ElasticGains::check, py::arg("model"),
+           "raise ConfigError (a ValueError) naming the joint and values; .field \"B_theta\" ..., .index the joint");
 
   py::enum_<ReferenceKind>(m, "ReferenceKind", "What ElasticPipeline.tick's q_d is")
       .value("link", ReferenceKind::link, "the desired link trajectory (flexible-joint feedforward)")
@@ -235,7 +240,9 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_readwrite("K_R", &ElasticPipelineConfig::K_R, "(n,) strategy 3: reflex gain [-]; strategy 4: [rad/s per N m]")
       .def_readwrite("gains", &ElasticPipelineConfig::gains, "ElasticGains of NORMAL tracking and strategy 4")
       .def_readwrite("hold_gains", &ElasticPipelineConfig::hold_gains, "ElasticGains of strategy 1 and STOPPED (high-gain hold)")
-      .def("validate", &ElasticPipelineConfig::validate, py::arg("model"), "raise ValueError naming a bad field");
+      .def("validate", &ElasticPipelineConfig::validate, py::arg("model"),
+           "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
+           ".index the joint or None");
 
   py::class_<ElasticTickResult> elastic_output(m, "ElasticTickOutput", "One joint tick's output (arrays are copies)");
   def_report(elastic_output, "(n,) r_EJ (22), one differentiator lag old [N m]",

@@ -358,3 +358,45 @@ def test_the_rigid_reflex_is_damped_by_default_and_the_papers_law_on_request():
     assert tuned["reaction.D_reflex"] == (9, 8, 7, 6, 5, 4, 3)  # the effective value, filled in
     paper = config.loads_config(base + '[reaction]\nD_reflex = 0\n', "r.toml").rigid_pipeline_config()
     assert not paper.D_reflex.any()
+
+
+def test_errors_of_the_cpp_checks_carry_the_key_they_come_from(tmp_path):
+    """The C++ checks report a field path (safereflex.ConfigError.field); the loader maps it onto the
+    key, so .field is the key whatever the message says, and the joint comes as .index."""
+    B = [float(b) for b in C.load_config(write(tmp_path, MINIMAL)).model.B]
+    B_theta = [0.5 * b for b in B]
+    B_theta[4] = 2.0 * B[4]  # only joint 5 above the motor inertia: only ElasticGains.check knows
+    path = write(tmp_path, MINIMAL + f"[control]\nB_theta = {B_theta}\n")
+    with pytest.raises(safereflex.ConfigError) as e:
+        C.load_config(path)
+    assert isinstance(e.value, C.ConfigError) and isinstance(e.value, ValueError)
+    assert (e.value.field, e.value.index) == ("control.B_theta", 4)
+    assert "joint 'lwr3_joint_5' (index 4): B_theta = " in str(e.value)
+    assert str(e.value).endswith("(from the key control.B_theta)")
+
+    def error(text):
+        with pytest.raises(C.ConfigError) as e:
+            C.loads_config(text, "f.toml")
+        return e.value
+
+    push = '[[contacts]]\nkind = "push"\nbody = 3\nforce = [0, 0, 1]\nt0 = 0.5\nt1 = 0.4\n'
+    e = error(MINIMAL + push)
+    assert (e.field, e.index) == ("contacts[0].t1", None) and "(from the key" not in str(e)  # the path is the key
+    rigid = MINIMAL + '[simulation]\nmode = "rigid"\n' + push.replace("t1 = 0.4", "t1 = 0.6\nramp = 0.2") * 2
+    e = error(rigid.replace("ramp = 0.2", "ramp = 0.01", 1))  # the second contact's ramp is too long
+    assert e.field == "contacts[1].ramp" and str(e).startswith("f.toml: contacts[1].ramp = 0.2 s: expected")
+    e = error(MINIMAL + "[input]\nmax_sample_gap = 2\n")
+    assert (e.field, e.index) == ("input.max_sample_gap", None)
+    # an error the schema finds before any C++ check has no field
+    e = error(MINIMAL + "[observer]\nK_I = -1\n")
+    assert e.field is None and "observer.K_I" in str(e)
+
+
+def test_the_effective_config_writes_inf_as_toml_inf_and_reads_it_back(tmp_path):
+    """tomli_w writes float('inf') as TOML's inf (thresholds.r_norm and control.tau_rate_max are off by default)."""
+    cfg = C.load_config(write(tmp_path, MINIMAL))
+    text = cfg.to_toml()
+    assert "\nr_norm = inf\n" in text
+    again = C.load_config(write(tmp_path, text, "effective_config.toml"))
+    assert again["thresholds.r_norm"] == math.inf and again["control.tau_rate_max"] == (math.inf,) * 7
+    assert again.same_as(cfg)

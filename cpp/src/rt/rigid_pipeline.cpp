@@ -49,8 +49,8 @@ void RigidPipelineConfig::validate(const RobotModel& model) const {
   detail::check_vector("tau_dissipation", tau_dissipation, n, Bound::positive, "[N m]");
   for (int j = 0; j < n; ++j)
     if (tau_dissipation[j] > model.tau_max()[j])
-      throw std::invalid_argument("tau_dissipation[" + std::to_string(j) + "] = " + detail::number(tau_dissipation[j]) +
-                                  ": expected <= tau_max = " + detail::number(model.tau_max()[j]) + " [N m]");
+      throw ConfigError("tau_dissipation", j, "tau_dissipation[" + std::to_string(j) + "] = " + detail::number(tau_dissipation[j]) +
+                                                   ": expected <= tau_max = " + detail::number(model.tau_max()[j]) + " [N m]");
   detail::check_vector("eps_dissipation", eps_dissipation, n, Bound::positive, "[rad/s]");
   detail::check_vector("K_P_hold", K_P_hold, n, Bound::nonnegative, "[N m/rad]");
   detail::check_vector("K_D_hold", K_D_hold, n, Bound::nonnegative, "[N m s/rad]");

@@ -29,10 +29,10 @@ void SafetyFrameConfig::validate(const RobotModel& model) const {
     throw std::invalid_argument("model " + model.name() + " has " + std::to_string(n) +
                                 " joints; the tick structs hold at most " + std::to_string(kMaxDof));
   detail::check_vector("K_I", K_I, n, Bound::positive, "[1/s]");
-  detection.validate(n);
-  supervisor.validate(detection.r_low, detection.r_norm_low);
+  detail::nested("detection", [&] { detection.validate(n); });
+  detail::nested("supervisor", [&] { supervisor.validate(detection.r_low, detection.r_norm_low); });
   detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
-  input.validate();
+  detail::nested("input", [&] { input.validate(); });
 }
 
 SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& config, double dt)
