@@ -108,6 +108,35 @@ TEST(CollisionDetector, DynamicThresholdIsTheLowPassedBound) {
   EXPECT_EQ(det.threshold(), c.r_low);
 }
 
+// start(): the first sample of a record is judged against r_low (no time step, dynamic part
+// zero), counts towards min_samples, and starts a fresh episode whatever came before.
+TEST(CollisionDetector, StartJudgesTheFirstSampleAgainstTheStaticThresholds) {
+  DetectionConfig c = base();
+  c.model_uncertainty = 0.5;  // a large dynamic part once time passes: |tau| = 10 adds 10 N m
+  c.min_samples = 2;
+  CollisionDetector det(c, VectorXd::Constant(4, 25.0));
+  Detection d;
+  const VectorXd tau = VectorXd::Constant(4, 10.0), z = VectorXd::Zero(4);
+  ASSERT_EQ(det.update(h, at(0, 0.5), z, z, tau, d), Status::ok);
+  ASSERT_GT(det.threshold()[0], 1.0);
+  ASSERT_EQ(det.start(at(2, 1.5), d), Status::ok);  // restarts: threshold back to r_low
+  EXPECT_EQ(det.threshold(), c.r_low);
+  EXPECT_TRUE(d.over && !d.collision);  // over r_low, one sample of the two min_samples
+  EXPECT_EQ(d.isolated_link, 2);
+  EXPECT_DOUBLE_EQ(d.peak, 1.5);
+  ASSERT_EQ(det.update(h, at(2, 1.5), z, z, z, d), Status::ok);
+  EXPECT_TRUE(d.rising);  // the start sample counted: the second in a row
+  // min_samples = 1: a start sample over r_low raises the flag at once
+  c.min_samples = 1;
+  CollisionDetector once(c, VectorXd::Constant(4, 25.0));
+  ASSERT_EQ(once.start(at(1, 2.0), d), Status::ok);
+  EXPECT_TRUE(d.rising && d.joint == 1);
+  ASSERT_EQ(once.start(at(1, 0.9), d), Status::ok);  // a new record: the old episode is gone
+  EXPECT_FALSE(d.collision || d.over);
+  EXPECT_EQ(once.start(VectorXd::Zero(3), d), Status::wrong_size);
+  EXPECT_EQ(once.start(at(1, NAN), d), Status::not_finite);
+}
+
 TEST(CollisionDetector, UserThresholds) {
   Bench b(base());
   EXPECT_TRUE(b.feed(at(1, 1.5)).over);
@@ -170,7 +199,7 @@ TEST(CollisionDetector, NoTorqueLimitNeedsExplicitThresholds) {
   }
 }
 
-TEST(CollisionDetector, UpdateAllocatesNothing) {
+TEST(CollisionDetector, UpdateAndStartAllocateNothing) {
   DetectionConfig c = base();
   c.model_uncertainty = 0.1;
   CollisionDetector det(c, VectorXd::Constant(4, 25.0));
@@ -180,6 +209,7 @@ TEST(CollisionDetector, UpdateAllocatesNothing) {
   for (int k = 0; k < 10000; ++k) {
     r.setConstant(std::sin(0.01 * k) * 3.0);
     if (det.update(h, r, z, z, r, d) != Status::ok) FAIL();
+    if (k % 1000 == 0 && det.start(r, d) != Status::ok) FAIL();
   }
   EXPECT_EQ(guard.count(), 0u);
 }

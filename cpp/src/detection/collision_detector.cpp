@@ -61,6 +61,14 @@ Status CollisionDetector::set_r_low(In r_low) {
   return Status::ok;
 }
 
+Status CollisionDetector::start(In r, Detection& out) {
+  if (r.size() != y_.size()) return Status::wrong_size;
+  if (!r.allFinite()) return Status::not_finite;
+  reset();  // r_th = r_low: the dynamic part starts at zero
+  judge(r, out);
+  return Status::ok;
+}
+
 Status CollisionDetector::update(double h, In r, In qd, In qdd_d, In tau, Detection& out) {
   const Eigen::Index n = y_.size();
   // check everything before touching the state
@@ -70,17 +78,24 @@ Status CollisionDetector::update(double h, In r, In qd, In qdd_d, In tau, Detect
   }
   if (!(std::isfinite(h) && h > 0.0)) return Status::bad_time;
   const double eps = config_.model_uncertainty, tau_gain = eps / (1.0 - eps);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    // dynamic part: y = LP(b), b = eps/(1-eps)|tau| + k_qd|qd| + k_qdd|qdd_d|, exact step
+    const double b = tau_gain * std::abs(tau[j]) + config_.k_qd[j] * std::abs(qd[j]) + config_.k_qdd[j] * std::abs(qdd_d[j]);
+    y_[j] += -std::expm1(-K_I_[j] * h) * (b - y_[j]);
+    r_th_[j] = config_.r_low[j] + y_[j];
+  }
+  judge(r, out);
+  return Status::ok;
+}
+
+void CollisionDetector::judge(In r, Detection& out) {
   Detection d;
   d.r_norm = r.norm();
   double worst_ratio = -1.0;
   int worst = 0;
   bool all_released = config_.release_fraction * config_.r_norm_low > d.r_norm;
   d.over = d.r_norm > config_.r_norm_low;
-  for (Eigen::Index j = 0; j < n; ++j) {
-    // dynamic part: y = LP(b), b = eps/(1-eps)|tau| + k_qd|qd| + k_qdd|qdd_d|, exact step
-    const double b = tau_gain * std::abs(tau[j]) + config_.k_qd[j] * std::abs(qd[j]) + config_.k_qdd[j] * std::abs(qdd_d[j]);
-    y_[j] += -std::expm1(-K_I_[j] * h) * (b - y_[j]);
-    r_th_[j] = config_.r_low[j] + y_[j];
+  for (Eigen::Index j = 0; j < r.size(); ++j) {
     // over / release tests, the worst joint, and (15): the last joint over threshold
     const double a = std::abs(r[j]), ratio = a / r_th_[j];
     if (a >= config_.release_fraction * r_th_[j]) all_released = false;
@@ -99,7 +114,6 @@ Status CollisionDetector::update(double h, In r, In qd, In qdd_d, In tau, Detect
   }
   last_ = d;
   out = d;
-  return Status::ok;
 }
 
 }  // namespace safereflex

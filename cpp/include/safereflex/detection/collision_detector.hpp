@@ -26,7 +26,8 @@
 //             such index seen since the flag rose (0-based; -1 when none).
 //
 // Real-time: construction validates and allocates (throws std::invalid_argument naming the
-// field, joint and value); reset(), update() and set_r_low() allocate nothing and never throw.
+// field, joint and value); reset(), start(), update() and set_r_low() allocate nothing and never
+// throw.
 #pragma once
 
 #include <Eigen/Core>
@@ -71,6 +72,10 @@ class CollisionDetector {
 
   // Flag down, dynamic part zero.
   void reset();
+  // The first sample of a record (a log, or a restart without a step before it): reset(), then
+  // the verdict on r against r_low alone (no time has passed: the dynamic part stays zero). It
+  // counts towards min_samples like any sample. Status: wrong_size, not_finite, else ok.
+  Status start(In r, Detection& out);
   // One sample: h [s] since the previous one (> 0), the residual r, and for the dynamic part
   // the joint velocities qd [rad/s], the desired accelerations qdd_d [rad/s^2] and the applied
   // torque tau [N m] of the step. Status: wrong_size, not_finite, bad_time, else ok.
@@ -86,6 +91,9 @@ class CollisionDetector {
   Eigen::VectorXd K_I_, y_, r_th_;
   Detection last_;
   int over_run_ = 0;  // samples in a row over threshold
+
+  // The verdict on r against r_th_ (flag, debounce, hysteresis, (15), peak); r checked by the caller.
+  void judge(In r, Detection& out);
 };
 
 }  // namespace safereflex
