@@ -25,6 +25,12 @@ Eigen::VectorXd vector_arg(const py::handle& obj, const char* name, Eigen::Index
 // Same for a (rows, cols) matrix; rows < 0 means any number of rows.
 Eigen::MatrixXd matrix_arg(const py::handle& obj, const char* name, Eigen::Index rows, Eigen::Index cols);
 
+// Gains K (scalar or (n,)), each > 0 [1/s]; ValueError naming `name` otherwise.
+Eigen::VectorXd gains_arg(const py::object& K, const char* name, int n);
+// The N-1 sample intervals [s] from exactly one of dt (uniform step) and t (N time stamps,
+// strictly increasing); ValueError naming the argument and the offending stamps otherwise.
+Eigen::VectorXd intervals_arg(const py::object& dt, const py::object& t, Eigen::Index N);
+
 // Raise RuntimeError for a non-ok status that argument checking should have prevented.
 void throw_on_error(Status s, const char* what);
 

@@ -18,39 +18,6 @@ TorqueMode torque_mode_arg(const std::string& s) {
   throw py::value_error("torque: expected \"held\" or \"sampled\", got \"" + s + "\"");
 }
 
-Eigen::VectorXd gains_arg(const py::object& K, const char* name, int n) {
-  Eigen::VectorXd g;
-  if (py::isinstance<py::float_>(K) || py::isinstance<py::int_>(K))
-    g = Eigen::VectorXd::Constant(n, K.cast<double>());
-  else
-    g = vector_arg(K, name, n);
-  for (int i = 0; i < n; ++i)
-    if (!(g[i] > 0.0))
-      throw py::value_error(std::string(name) + ": gains must be > 0 [1/s], got " + std::to_string(g[i]) +
-                            " at index " + std::to_string(i));
-  return g;
-}
-
-// The N-1 sample intervals from exactly one of dt (uniform) and t (N time stamps).
-Eigen::VectorXd intervals_arg(const py::object& dt, const py::object& t, Eigen::Index N) {
-  if (dt.is_none() == t.is_none()) throw py::value_error("give exactly one of dt (uniform step) and t (time stamps)");
-  Eigen::VectorXd h(std::max<Eigen::Index>(N - 1, 0));
-  if (!dt.is_none()) {
-    const double step = dt.cast<double>();
-    if (!(step > 0.0) || !std::isfinite(step)) throw py::value_error("dt: expected a finite step > 0 s, got " + std::to_string(step));
-    h.setConstant(step);
-    return h;
-  }
-  const Eigen::VectorXd ts = vector_arg(t, "t", N);
-  for (Eigen::Index k = 0; k + 1 < N; ++k) {
-    h[k] = ts[k + 1] - ts[k];
-    if (!(h[k] > 0.0))
-      throw py::value_error("t: time stamps must increase strictly; t[" + std::to_string(k + 1) + "] = " +
-                            std::to_string(ts[k + 1]) + " follows t[" + std::to_string(k) + "] = " + std::to_string(ts[k]));
-  }
-  return h;
-}
-
 struct Trajectory {
   RowMatrix q, qd, tau;
   Eigen::VectorXd h;

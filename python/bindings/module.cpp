@@ -6,6 +6,7 @@ void bind_defaults(py::module_& m);
 void bind_model(py::module_& m);
 void bind_dynamics(py::module_& m);
 void bind_observers(py::module_& m);
+void bind_detection(py::module_& m);
 void bind_identification(py::module_& m);
 void bind_rt(py::module_& m);
 void bind_sim(py::module_& m);
@@ -21,6 +22,7 @@ PYBIND11_MODULE(_core, m) {
   safereflex::python::bind_observers(m);
   safereflex::python::bind_identification(m);
   safereflex::python::bind_rt(m);
+  safereflex::python::bind_detection(m);
   safereflex::python::bind_sim(m);
   safereflex::python::bind_elastic_gravity(m);
   safereflex::python::bind_simulation(m);

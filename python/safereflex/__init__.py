@@ -16,7 +16,9 @@ SI units everywhere (rad, rad/s, N m, s); arrays are float64 numpy arrays.
 
 from ._core import (
     ContactKind,
+    CollisionDetector,
     ContactSpec,
+    Detection,
     DetectionConfig,
     Dynamics,
     ElasticGains,
@@ -37,6 +39,7 @@ from ._core import (
     TickOutput,
     TorqueMode,
     TrapezoidProfile,
+    detect,
     elastic_gravity,
     elastic_residual,
     energy_signal,
@@ -51,7 +54,9 @@ from . import models, reproduce
 
 __all__ = [
     "ContactKind",
+    "CollisionDetector",
     "ContactSpec",
+    "Detection",
     "DetectionConfig",
     "Dynamics",
     "ElasticGains",
@@ -73,6 +78,7 @@ __all__ = [
     "TorqueMode",
     "TrapezoidProfile",
     "defaults",
+    "detect",
     "elastic_gravity",
     "elastic_residual",
     "energy_signal",
