@@ -80,53 +80,24 @@ class Detections:
 
 
 def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 0.5) -> Detections:
-    """The collision detector of detection/collision_detector.hpp with static thresholds, over a log.
+    """The collision detector of detection/collision_detector.hpp with static thresholds, over a log:
+    safereflex.detect (the C++ detector, sample by sample, in C++) with these thresholds.
 
-    t (N,) [s]; r (N, n) [N m]; thresholds: scalar or (n,) [N m], > 0. A sample is over when some
-    |r_j| > threshold_j; the flag rises after min_samples over samples in a row and drops when
-    every |r_j| < release_fraction threshold_j. Same rule as the C++ detector (its dynamic
-    threshold part and norm test are not used here)."""
-    t = np.asarray(t, float)
+    t (N,) [s], strictly increasing; r (N, n) [N m]; thresholds: scalar or (n,) [N m], > 0. A
+    sample is over when some |r_j| > threshold_j; the flag rises after min_samples over samples in
+    a row and drops when every |r_j| < release_fraction threshold_j; sample 0 is judged like the
+    others. For the dynamic thresholds and the norm test call safereflex.detect directly."""
     r = np.atleast_2d(np.asarray(r, float))
-    N, n = r.shape
-    if len(t) != N:
-        raise ValueError(f"detect: t has {len(t)} samples, r has {N}")
-    th = np.broadcast_to(np.asarray(thresholds, float), (n,)).copy()
+    th = np.broadcast_to(np.asarray(thresholds, float), (r.shape[1],)).copy()
     if not np.all(np.isfinite(th) & (th > 0)):
         raise ValueError(f"thresholds: expected finite values > 0 [N m], got {th}")
-    if int(min_samples) != min_samples or min_samples < 1:
+    if int(min_samples) != min_samples:
         raise ValueError(f"min_samples: expected an integer >= 1, got {min_samples}")
-    if not 0.0 < release_fraction <= 1.0:
-        raise ValueError(f"release_fraction: expected a value in (0, 1], got {release_fraction}")
-    a = np.abs(r)
-    over_j = a > th
-    over = over_j.any(axis=1)
-    released = (a < release_fraction * th).all(axis=1)
-    idx = np.arange(N)
-    run = idx - np.maximum.accumulate(np.where(over, -1, idx))  # over samples in a row, ending at k
-    # highest joint over threshold at each sample, -1 when none
-    highest = np.where(over, n - 1 - np.argmax(over_j[:, ::-1], axis=1), -1)
-    collision = np.zeros(N, bool)
-    events = []
-    k = 0
-    while k < N:
-        rise = np.nonzero(run[k:] >= min_samples)[0]
-        if not rise.size:
-            break
-        s = k + int(rise[0])
-        drop = np.nonzero(released[s + 1:])[0]
-        e = s + 1 + int(drop[0]) if drop.size else None
-        stop = N if e is None else e
-        collision[s:stop] = True
-        seg = a[s:stop]
-        kp, jp = np.unravel_index(int(np.argmax(seg)), seg.shape)
-        events.append(Event(start=s, end=e, t_start=float(t[s]), t_end=None if e is None else float(t[e]),
-                            joint=int(np.argmax(a[s] / th)), isolated_link=int(highest[s:stop].max()),
-                            peak=float(seg[kp, jp]), peak_joint=int(jp), t_peak=float(t[s + kp])))
-        if e is None:
-            break
-        k = e
-    return Detections(thresholds=th, over=over, collision=collision, events=events)
+    config = _core.DetectionConfig()
+    config.r_low, config.min_samples, config.release_fraction = th, int(min_samples), float(release_fraction)
+    det = _core.detect(t, r, config)
+    return Detections(thresholds=th, over=det["over"], collision=det["collision"],
+                      events=[Event(**e) for e in det["episodes"]])
 
 
 def parse_thresholds(spec, model) -> np.ndarray:

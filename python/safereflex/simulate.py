@@ -243,20 +243,24 @@ def summarize(cfg, trace, wall_s=None) -> dict:
 
 def _episode_isolation(cfg, trace, t_det):
     """(15) over the whole episode: the highest joint over threshold from the detection until the
-    collision flag drops (the event reports it at the detection instant). Exact for the rigid
-    trace (the pipeline's own isolated_link); for the elastic trace recomputed from r and the
-    static thresholds r_low (exact unless a dynamic threshold is configured)."""
+    collision flag drops (the event reports it at the detection instant), by the detector itself
+    (safereflex.detect over the episode's recorded residual, min_samples 1). Against the recorded
+    thresholds r_th when the trace has them (exact), else the static r_low (exact unless a dynamic
+    threshold is configured)."""
     t = np.asarray(trace["t"])
     k0 = int(np.searchsorted(t, t_det - 1e-12))
     flag = np.asarray(trace["collision"], bool)[k0:]
     k1 = k0 + (int(np.argmin(flag)) if not flag.all() else flag.size)
     k1 = max(k1, k0 + 1)
-    if "isolated_link" in trace:
-        return int(np.max(np.asarray(trace["isolated_link"])[k0:k1])), True
-    over = np.abs(np.asarray(trace["r"])[k0:k1]) > np.asarray(cfg["thresholds.r_low"])
-    joints = np.nonzero(over.any(axis=0))[0]
+    r = np.asarray(trace["r"], dtype=float)[k0:k1]
+    r_low = np.asarray(cfg["thresholds.r_low"], dtype=float)
+    recorded = "threshold" in trace
+    r_th = np.asarray(trace["threshold"], dtype=float)[k0:k1] if recorded else np.broadcast_to(r_low, r.shape)
+    config = _core.DetectionConfig()
+    config.r_low = r_th[0]  # min_samples 1: every sample over threshold is in some episode of the detector
+    link = int(_core.detect(t[k0:k1], r, config, r_low=r_th)["isolated_link"].max())
     dynamic = cfg["thresholds.model_uncertainty"] > 0 or any(cfg["thresholds.k_qd"]) or any(cfg["thresholds.k_qdd"])
-    return (int(joints.max()) if joints.size else None), not dynamic
+    return (link if link >= 0 else None), recorded or not dynamic
 
 
 def _fmt(x, unit="", digits=3):

@@ -244,28 +244,37 @@ def simulate_variant(cfg, var: Variation, probe: bool, r_low=None) -> dict:
     return _simulate.simulate_rigid(vcfg, progress=silent, plant_model=plant)
 
 
-def excess(trace) -> np.ndarray:
-    """(S, n): |r| minus the dynamic part of the threshold at each detector sample; the
-    detector's test finds joint j over r_low_j at sample k iff excess[k, j] > r_low_j."""
-    r = np.abs(np.asarray(trace["r"], dtype=float))
-    return r - (np.asarray(trace["threshold"]) - OUT_OF_REACH) if "threshold" in trace else r
+def motion(trace) -> dict:
+    """What the detector saw in a simulated motion: t (S,) [s], r (S, n) and the dynamic part of
+    the thresholds (S, n) [N m] at each detector sample: the recorded r_th minus its static part
+    OUT_OF_REACH (the elastic trace records none: it has no dynamic part, see check_tunable)."""
+    r = np.asarray(trace["r"], dtype=float)
+    dynamic = np.asarray(trace["threshold"], dtype=float) - OUT_OF_REACH if "threshold" in trace else np.zeros(r.shape)
+    return {"t": np.asarray(trace["t"], dtype=float), "r": r, "dynamic": dynamic}
 
 
-def joint_alone(s: np.ndarray, m: int) -> np.ndarray:
-    """(S, n): the largest r_low that joint j alone exceeds for m samples in a row ending at k
-    (the minimum of s over them; -inf for k < m - 1)."""
-    if m <= 1:
-        return s
-    w = np.lib.stride_tricks.sliding_window_view(s, m, axis=0).min(axis=-1)
-    return np.vstack([np.full((m - 1, s.shape[1]), -np.inf), w])
+def _detect(mo, r_low, m: int, release_fraction: float):
+    """safereflex.detect over the motion with static thresholds r_low (n,) plus its dynamic part."""
+    r_th = mo["dynamic"] + np.asarray(r_low, dtype=float)
+    config = _core.DetectionConfig()
+    config.r_low, config.min_samples, config.release_fraction = r_th[0], m, release_fraction
+    return _core.detect(mo["t"], mo["r"], config, r_low=r_th)
 
 
-def first_alarm(s: np.ndarray, r_low, m: int, start: int = 0):
-    """The detector's rule for the whole arm: the first sample k >= start that ends m samples in
-    a row on which some joint is over its threshold; None when there is none."""
-    over = (s > np.asarray(r_low)).any(axis=1).astype(np.int64)
-    run = np.convolve(over, np.ones(m, np.int64))[:over.size] if m > 1 else over  # overs among the last m
-    hits = np.flatnonzero(run[start:] >= m)
+def joint_levels(mo, m: int) -> np.ndarray:
+    """(S, n): the largest static r_low that joint j alone exceeds for m samples in a row ending at
+    k (-inf for k < m - 1), by the detector itself: its margin (the least |r_j| - r_th,j over the m
+    samples) with any static part (1 N m here) added back."""
+    base = np.ones(mo["r"].shape[1])
+    return _detect(mo, base, m, 0.5)["margin"] + base
+
+
+def first_alarm(mo, r_low, m: int, start: int = 0):
+    """The detector's rule for the whole arm with static thresholds r_low (plus the dynamic part):
+    the first sample k >= start that ends m samples in a row on which some joint is over; None when
+    there is none. safereflex.detect with release_fraction = 1, whose flag is up exactly on the
+    samples that end m over samples in a row."""
+    hits = np.flatnonzero(_detect(mo, r_low, m, 1.0)["collision"][start:])
     return int(start + hits[0]) if hits.size else None
 
 
@@ -276,30 +285,29 @@ def first_touch_index(trace):
 
 
 def run_one(cfg, index: int) -> dict:
-    """Run `index`: its variation; per joint the free motion's largest joint_alone exceedance
+    """Run `index`: its variation; per joint the free motion's largest joint_levels exceedance
     (a false alarm for every r_low below it) and the records (delay after the first touch [s],
     running maximum of the exceedance) from which the delay for any r_low follows (the first
-    record whose value exceeds it); and the excess arrays of both motions (the whole arm's rule
-    couples the joints when min_samples > 1: `arm` evaluates it once the thresholds are known)."""
+    record whose value exceeds it); and both motions (the whole arm's rule couples the joints
+    when min_samples > 1: `arm` evaluates it once the thresholds are known)."""
     m = cfg["thresholds.min_samples"]
     var = draw_variation(cfg, index)
-    free_s = excess(simulate_variant(cfg, var, probe=False))
-    result = {"variation": var.as_dict(), "free_max": _config._tuple(joint_alone(free_s, m).max(axis=0)),
-              "onset_s": None, "records": None, "free_excess": free_s, "probe_excess": None, "probe_t": None,
-              "touch_index": None}
+    free = motion(simulate_variant(cfg, var, probe=False))
+    result = {"variation": var.as_dict(), "free_max": _config._tuple(joint_levels(free, m).max(axis=0)),
+              "onset_s": None, "records": None, "free_motion": free, "probe_motion": None, "touch_index": None}
     if cfg.contacts:
         trace = simulate_variant(cfg, var, probe=True)
         k0 = first_touch_index(trace)
         if k0 is not None:
-            t = np.asarray(trace["t"])
-            s = excess(trace)
-            e = joint_alone(s, m)[k0:]
+            probe = motion(trace)
+            t = probe["t"]
+            e = joint_levels(probe, m)[k0:]
             running = np.maximum.accumulate(e, axis=0)
             records = []
             for j in range(e.shape[1]):
                 idx = np.concatenate([[0], np.flatnonzero(running[1:, j] > running[:-1, j]) + 1])
                 records.append((_config._tuple(t[k0 + idx] - t[k0]), _config._tuple(running[idx, j])))
-            result.update(onset_s=float(t[k0]), records=records, probe_excess=s, probe_t=t, touch_index=k0)
+            result.update(onset_s=float(t[k0]), records=records, probe_motion=probe, touch_index=k0)
     return result
 
 
@@ -307,12 +315,13 @@ def arm(cfg, result, r_low):
     """The whole arm with thresholds r_low, by the detector's own rule: (false alarm in the free
     motion, detection delay of the probe [s] or None)."""
     m = cfg["thresholds.min_samples"]
-    alarm = first_alarm(result["free_excess"], r_low, m) is not None
-    if result["probe_excess"] is None:
+    alarm = first_alarm(result["free_motion"], r_low, m) is not None
+    probe = result["probe_motion"]
+    if probe is None:
         return alarm, None
     k0 = result["touch_index"]
-    k = first_alarm(result["probe_excess"], r_low, m, start=k0)
-    return alarm, None if k is None else float(result["probe_t"][k] - result["probe_t"][k0])
+    k = first_alarm(probe, r_low, m, start=k0)
+    return alarm, None if k is None else float(probe["t"][k] - probe["t"][k0])
 
 
 def delay_for(records_j, threshold: float):
