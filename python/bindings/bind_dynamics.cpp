@@ -1,9 +1,53 @@
-// Python bindings of dynamics/: the Dynamics workspace. Inputs are validated here (ValueError
-// naming the argument); the C++ status then can only be ok.
+// Python bindings of dynamics/: the Dynamics workspace and the friction law (friction.hpp). Inputs
+// are validated here (ValueError naming the argument); the C++ status then can only be ok.
+#include <string>
+
 #include "bind_common.hpp"
 #include "safereflex/dynamics/dynamics.hpp"
+#include "safereflex/dynamics/friction.hpp"
 
 namespace safereflex::python {
+namespace {
+
+// friction_torque over qd of shape (n,) or (N, n): the same shape back.
+py::array_t<double> friction_of(const FrictionParameters& f, const py::object& qd) {
+  const Eigen::Index n = f.viscous.size();
+  const py::array a = py::array::ensure(qd);
+  if (a && a.ndim() == 1) {
+    Eigen::VectorXd tau_f(n);
+    friction_torque(f, vector_arg(qd, "qd", n), tau_f);
+    return py::cast(tau_f);
+  }
+  using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const RowMatrix Q = matrix_arg(qd, "qd", -1, n);
+  RowMatrix T(Q.rows(), n);
+  Eigen::VectorXd row(n), tau_f(n);
+  for (Eigen::Index k = 0; k < Q.rows(); ++k) {
+    row = Q.row(k).transpose();
+    friction_torque(f, row, tau_f);
+    T.row(k) = tau_f.transpose();
+  }
+  return py::cast(T);
+}
+
+FrictionParameters friction_arg(const py::object& viscous, const py::object& coulomb, const py::object& velocity_scale) {
+  FrictionParameters f;
+  f.viscous = vector_arg(viscous, "viscous", -1);
+  const Eigen::Index n = f.viscous.size();
+  f.coulomb = vector_arg(coulomb, "coulomb", n);
+  f.velocity_scale = vector_arg(velocity_scale, "velocity_scale", n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const auto bad = [i](const char* name, double v, const char* want) {
+      return py::value_error(std::string(name) + "[" + std::to_string(i) + "] = " + std::to_string(v) + ": expected " + want);
+    };
+    if (!(f.viscous[i] >= 0.0)) throw bad("viscous", f.viscous[i], ">= 0 [N m s/rad]");
+    if (!(f.coulomb[i] >= 0.0)) throw bad("coulomb", f.coulomb[i], ">= 0 [N m]");
+    if (!(f.velocity_scale[i] > 0.0)) throw bad("velocity_scale", f.velocity_scale[i], "> 0 [rad/s]");
+  }
+  return f;
+}
+
+}  // namespace
 
 void bind_dynamics(py::module_& m) {
   using Vec = Eigen::VectorXd;
@@ -75,6 +119,20 @@ tau [N m], and return new arrays. Bad shapes or non-finite values raise ValueErr
              return out;
            }, py::arg("q"), py::arg("qd"), "The fused O(n) pass at q (n,) [rad], qd (n,) [rad/s]: dict with p = M qd (n,) [N m s], "
            "ct_qd = C^T qd (n,) [N m], g (n,) [N m], T [J], U [J].");
+
+  m.def("friction_torque",
+        [](const std::shared_ptr<RobotModel>& model, const py::object& qd) { return friction_of(model->friction(), qd); },
+        py::arg("model"), py::arg("qd"),
+        "Joint friction of the model's parameters (dynamics/friction.hpp): tau_f = viscous qd + coulomb "
+        "tanh(qd / velocity_scale) [N m], opposing motion (M qdd + C qd + g = tau - tau_f + tau_K). "
+        "qd: (n,) or (N, n) [rad/s]; returns the same shape.");
+  m.def("friction_torque",
+        [](const py::object& qd, const py::object& viscous, const py::object& coulomb, const py::object& velocity_scale) {
+          return friction_of(friction_arg(viscous, coulomb, velocity_scale), qd);
+        },
+        py::arg("qd"), py::kw_only(), py::arg("viscous"), py::arg("coulomb"), py::arg("velocity_scale"),
+        "The same law with explicit parameters, (n,) each: viscous >= 0 [N m s/rad], coulomb >= 0 [N m], "
+        "velocity_scale > 0 [rad/s] (n from viscous). qd: (n,) or (N, n) [rad/s]; returns the same shape.");
 }
 
 }  // namespace safereflex::python

@@ -210,7 +210,8 @@ def pinocchio_momentum_residual(pm, pd, q, qd, tau, *, dt, K_I=K_I, torque="held
                                                   - dt/2 (tau_{k-1} + tau_k)   (torque="sampled")
         r_k  = r_{k-1} + (1 - e^{-K_I dt}) (dz_k / dt - r_{k-1}),   r_0 = 0,
     the exact step of r' = K_I (dz/dt - r) for a piecewise-constant tau_K. friction: None or
-    (viscous, coulomb, velocity_scale), tau_f = viscous qd + coulomb tanh(qd / scale).
+    (viscous, coulomb, velocity_scale), tau_f = viscous qd + coulomb tanh(qd / scale) by the
+    library's law (safereflex.friction_torque); the rest of the peer is independent of it.
     q, qd, tau: (N, n); returns r (N, n) [N m]."""
     q, qd, tau = (np.ascontiguousarray(x, dtype=float) for x in (q, qd, tau))
     if torque not in ("held", "sampled"):
@@ -220,7 +221,7 @@ def pinocchio_momentum_residual(pm, pd, q, qd, tau, *, dt, K_I=K_I, torque="held
     if friction is not None:
         viscous, coulomb, scale = (np.asarray(x, dtype=float) for x in friction)
         if viscous.any() or coulomb.any():
-            b -= viscous * qd + coulomb * np.tanh(qd / scale)
+            b -= _core.friction_torque(qd, viscous=viscous, coulomb=coulomb, velocity_scale=scale)
     h = float(dt)
     dz = p[1:] - p[:-1] - 0.5 * h * (b[:-1] + b[1:])
     dz -= h * tau[:-1] if torque == "held" else 0.5 * h * (tau[:-1] + tau[1:])
@@ -254,9 +255,7 @@ def residual_log(model, samples, dt=DT, seed=6):
     qm, qdm, qddm = state(t + 0.5 * dt)
     dyn = _core.Dynamics(model)
     tau = np.array([dyn.inverse_dynamics(a, b, c) for a, b, c in zip(qm, qdm, qddm)])
-    viscous, coulomb, scale = model.friction_viscous, model.friction_coulomb, model.friction_velocity_scale
-    if viscous.any() or coulomb.any():
-        tau += viscous * qdm + coulomb * np.tanh(qdm / scale)
+    tau += _core.friction_torque(model, qdm)
     tau_K = np.array([(-1.0) ** j * (1.0 + j / n) for j in range(n)])  # [N m]
     return q, qd, tau - tau_K, tau_K
 

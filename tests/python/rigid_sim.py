@@ -12,10 +12,6 @@ import numpy as np
 import safereflex
 
 
-def friction(model, qd):
-    return model.friction_viscous * qd + model.friction_coulomb * np.tanh(qd / model.friction_velocity_scale)
-
-
 def simulate(model, q0, duration, tau_ext, control=None, torque_fn=None, dt=1e-3, substeps=20,
              K_I=25.0, k_D=25.0, sample_times=None):
     """Simulate and sample.
@@ -37,7 +33,7 @@ def simulate(model, q0, duration, tau_ext, control=None, torque_fn=None, dt=1e-3
         q, qd, r, s = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n]
         tau = tau_held if torque_fn is None else torque_fn(t, q, qd)
         te = tau_ext(t, q, qd)
-        qdd = dyn.forward_dynamics(q, qd, tau + te - friction(model, qd))
+        qdd = dyn.forward_dynamics(q, qd, tau + te - safereflex.friction_torque(model, qd))
         return np.concatenate([qd, qdd, K * (te - r), [k_D * (qd @ te - s)]])
 
     for k, t in enumerate(times):

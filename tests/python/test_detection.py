@@ -1,4 +1,5 @@
-"""The collision detector bound to Python (detection/collision_detector.hpp).
+"""The collision detector bound to Python (detection/collision_detector.hpp) and the friction law
+(dynamics/friction.hpp).
 
 - safereflex.detect over a log is the per-sample CollisionDetector run sample by sample (same
   flags, thresholds, isolation, episodes), with irregular sample times and dynamic thresholds.
@@ -8,12 +9,14 @@
 - Behaviour: sample 0 is judged; the margin is the largest raise of a joint's threshold that still
   trips the detector (checked by running it just below and just above); per-sample thresholds;
   the dynamic threshold asks for its inputs; bad shapes, NaN and time stamps are ValueErrors.
+- friction_torque against the viscous + Coulomb-tanh law evaluated here in numpy.
 """
 
 import numpy as np
 import pytest
 
 import safereflex
+from conftest import REAL_ROBOTS, ROBOTS
 from test_replay import DT, rigid_log
 
 
@@ -178,3 +181,24 @@ def test_bad_arguments_are_value_errors_that_name_them():
         det.update(0.0, np.zeros(2))
     with pytest.raises(ValueError, match=r"r: expected shape \(2,\), got \(3,\)"):
         det.update(1e-3, np.zeros(3))
+
+
+def test_friction_torque_is_the_viscous_coulomb_tanh_law():
+    path, base, tip = REAL_ROBOTS["panda"]
+    model = safereflex.RobotModel.from_urdf(path, base_link=base, tip_link=tip).with_drive_file(
+        ROBOTS / "panda_friction.drive.toml")
+    rng = np.random.default_rng(1)
+    qd = rng.normal(0.0, 0.05, (50, 7))  # around the tanh's velocity scale
+    v, c, s = model.friction_viscous, model.friction_coulomb, model.friction_velocity_scale
+    assert v.any() and c.any()
+    expected = v * qd + c * np.tanh(qd / s)
+    assert np.allclose(safereflex.friction_torque(model, qd), expected, rtol=1e-14, atol=1e-15)
+    assert np.allclose(safereflex.friction_torque(model, qd[3]), expected[3], rtol=1e-14, atol=1e-15)
+    explicit = safereflex.friction_torque(qd, viscous=2 * v, coulomb=0 * c, velocity_scale=s)
+    assert np.allclose(explicit, 2 * v * qd, rtol=1e-14, atol=0)
+    # it opposes the motion: qd tau_f >= 0 joint by joint
+    assert (qd * safereflex.friction_torque(model, qd) >= 0).all()
+    with pytest.raises(ValueError, match=r"velocity_scale\[2\] = 0.0+: expected > 0"):
+        safereflex.friction_torque(qd, viscous=v, coulomb=c, velocity_scale=np.where(np.arange(7) == 2, 0.0, s))
+    with pytest.raises(ValueError, match=r"qd: expected shape \(N, 7\), got \(50, 6\)"):
+        safereflex.friction_torque(model, qd[:, :6])

@@ -124,7 +124,7 @@ def test_residual_reads_the_unmodelled_friction(log, runs):
 def test_drive_file_matches_the_published_friction(log):
     qd = log[2]
     m = panda().with_drive_file(FRICTION_FILE)
-    ours = m.friction_viscous * qd + m.friction_coulomb * np.tanh(qd / m.friction_velocity_scale)
+    ours = safereflex.friction_torque(m, qd)  # the library's law with the drive file's parameters
     theirs = gaz_friction(qd)
     assert np.allclose(gaz_friction(np.zeros(7)), 0.0, atol=1e-15)  # the offset makes tau_f(0) = 0
     err = ours - theirs
