@@ -112,6 +112,8 @@ def split_pybind_doc(doc: str | None) -> tuple[list[str], str]:
     """(signature lines, text) of a pybind11 docstring: its first lines are 'name(args) -> ret'."""
     doc = (doc or "").strip("\n")
     lines = doc.split("\n")
+    if len(lines) > 1 and lines[0].endswith("(*args, **kwargs)") and lines[1].startswith("Overloaded function."):
+        lines = lines[1:]  # a module-level overload set: its generic signature, then the overloads
     if lines and lines[0].startswith("Overloaded function."):
         sigs, text = [], []
         for line in lines[1:]:

@@ -9,7 +9,15 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ContactKind', 'ContactSpec', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic']
+__all__: list[str] = ['CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic']
+class ConfigError(ValueError):
+    """
+    A configuration value a C++ validate() rejected (a ValueError).
+    
+    field: str, the member's path in the object that was checked, dotted like the C++ members ("K_I", "detection.r_low", "pipeline.gains.B_theta", "contacts[1].radius"); index: int, the joint (0-based) of a per-joint vector, or None. str(error) is the message, which starts with the same path when it names the field first ("detection.r_low[2] = -1: expected finite and > 0 [N m]").
+    """
+    field = None
+    index = None
 class Strategy:
     """
     The elastic pipeline's reaction strategies 0-4 (paper Sect. IV); an int 0-4 converts, and int(s) gives the paper's number
@@ -537,7 +545,7 @@ class SafetyFrameConfig:
         ...
     def validate(self, model: RobotModel) -> None:
         """
-        raise ValueError naming a bad field
+        raise ConfigError (a ValueError) for a bad field; .field is its path ("K_I", "detection.r_low"), .index the joint or None
         """
     @property
     def K_I(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -592,7 +600,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         ...
     def validate(self, model: RobotModel) -> None:
         """
-        raise ValueError naming a bad field
+        raise ConfigError (a ValueError) for a bad field; .field is its path ("K_I", "detection.r_low"), .index the joint or None
         """
     @property
     def D_fault(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -818,7 +826,7 @@ class ElasticGains:
         ...
     def check(self, model: RobotModel) -> None:
         """
-        raise ValueError naming the joint and values
+        raise ConfigError (a ValueError) naming the joint and values; .field "B_theta" ..., .index the joint
         """
     @property
     def B_theta(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -912,7 +920,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         ...
     def validate(self, model: RobotModel) -> None:
         """
-        raise ValueError naming a bad field
+        raise ConfigError (a ValueError) for a bad field; .field is its path ("K_I", "detection.r_low"), .index the joint or None
         """
     @property
     def K_R(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1128,6 +1136,87 @@ class ElasticPipeline:
     def time(self) -> float:
         """
         [s], from the integer tick count
+        """
+class Detection:
+    """
+    One sample's verdict of the CollisionDetector (detection/collision_detector.hpp)
+    """
+    def __init__(self) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    @property
+    def collision(self) -> bool:
+        """
+        the collision flag (debounced rise, hysteretic fall)
+        """
+    @property
+    def isolated_link(self) -> int:
+        """
+        (15): the highest joint over threshold since the flag rose, else -1 (0-based)
+        """
+    @property
+    def joint(self) -> int:
+        """
+        joint with the largest |r_j| / r_th,j when over, else -1 (0-based)
+        """
+    @property
+    def over(self) -> bool:
+        """
+        a residual over its threshold at this sample
+        """
+    @property
+    def peak(self) -> float:
+        """
+        largest |r_j| since the flag rose (this sample's when down) [N m]
+        """
+    @property
+    def r_norm(self) -> float:
+        """
+        ||r|| [N m]
+        """
+    @property
+    def rising(self) -> bool:
+        """
+        the flag rose at this sample
+        """
+class CollisionDetector:
+    """
+    The collision detector of the pipelines (detection/collision_detector.hpp),
+    one sample at a time. Thresholds r_th,j = r_low,j + y_j, y the low-passed model-error bound
+    eps/(1-eps)|tau_j| + k_qd,j |qd_j| + k_qdd,j |qdd_d,j| through K_I,j/(s + K_I,j); over when some
+    |r_j| > r_th,j (or ||r|| > r_norm_low); the flag rises after min_samples over samples in a row and
+    drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a whole log: detect().
+    """
+    def __init__(self, config: DetectionConfig, K_I: float | numpy.typing.ArrayLike = 25.0) -> None:
+        """
+        config: DetectionConfig (n joints: len(config.r_low)); K_I: scalar or (n,) residual gains [1/s] (the dynamic threshold's filter). ValueError naming a bad field.
+        """
+    def reset(self) -> None:
+        """
+        flag down, dynamic part zero
+        """
+    def set_r_low(self, r_low: typing.Any) -> None:
+        """
+        replace the static thresholds (n,) [N m], each > 0 (between or during samples)
+        """
+    def start(self, r: numpy.typing.ArrayLike) -> Detection:
+        """
+        The first sample of a record: reset(), then the verdict on r (n,) [N m] against r_low alone (no time step: the dynamic part is zero). Returns the Detection.
+        """
+    def update(self, h: typing.SupportsFloat | typing.SupportsIndex, r: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, tau: numpy.typing.ArrayLike | None = None) -> Detection:
+        """
+        One sample: h [s] since the previous one (> 0), the residual r (n,) [N m], and for the dynamic part qd [rad/s], qdd_d [rad/s^2], the applied torque tau [N m] (n,) each (None: zeros). Returns the Detection.
+        """
+    @property
+    def config(self) -> DetectionConfig:
+        """
+        the DetectionConfig (a copy)
+        """
+    @property
+    def threshold(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) r_th at the last sample [N m]
         """
 class RigidPlant:
     """
@@ -1346,9 +1435,9 @@ class ContactSpec:
         ...
     def __repr__(self) -> str:
         ...
-    def validate(self, model: RobotModel) -> None:
+    def validate(self, model: RobotModel, where: str = 'contact') -> None:
         """
-        raise ValueError naming a bad field
+        raise ConfigError (a ValueError) for a bad field; .field is where + '.' + the field ("contacts[1].radius")
         """
     @property
     def anchor_damping(self) -> float:
@@ -1501,7 +1590,7 @@ class SensorConfig:
         ...
     def validate(self, model: RobotModel) -> None:
         """
-        raise ValueError naming a bad field
+        raise ConfigError (a ValueError) for a bad field; .field "sensors.torque_noise", .index the joint
         """
     @property
     def delay_ticks(self) -> int:
@@ -1566,7 +1655,7 @@ class SimulationConfig:
         ...
     def validate(self, model: RobotModel) -> None:
         """
-        raise ValueError naming a bad field
+        raise ConfigError (a ValueError) for a bad field; .field is its path ("theta_fin", "pipeline.detection.r_low", "contacts[0].radius"), .index the joint or None
         """
     @property
     def acceleration(self) -> float:
@@ -1664,6 +1753,26 @@ def builtin_model_names() -> list[str]:
     """
     Names of the built-in models (safereflex.models.names()).
     """
+def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: DetectionConfig, K_I: float | numpy.typing.ArrayLike = 25.0, *, qd: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, tau: numpy.typing.ArrayLike | None = None, r_low: typing.Any = None) -> dict:
+    """
+    The CollisionDetector over a whole log, in C++ (GIL released): start() on sample 0 (judged
+    against r_low; the dynamic part starts at zero), update() with h = t_k - t_k-1 after it.
+    
+    t (N,) [s], strictly increasing; r (N, n) residual [N m]; config: DetectionConfig (n = len(config.r_low));
+    K_I: scalar or (n,) [1/s], the residual's gains (filter of the dynamic threshold). For the dynamic
+    threshold, per sample as the pipelines pass them: qd (N, n) [rad/s] (needed when k_qd > 0), qdd_d
+    (N, n) [rad/s^2] (k_qdd > 0), tau (N, n) applied torque [N m] (model_uncertainty > 0); None: zeros.
+    r_low (N, n) [N m], > 0: static thresholds per sample (set_r_low before each), e.g. the thresholds
+    a pipeline recorded; default config.r_low.
+    Returns a dict, per sample: over, collision, rising (N,) bool; joint, isolated_link (N,) int
+    (-1: none; isolated_link by (15), the highest joint over threshold since the rise); peak (N,) [N m];
+    threshold (N, n) r_th [N m]; margin (N, n) [N m], the least |r_j| - r_th,j over the last min_samples
+    samples (-inf before the first min_samples - 1): joint j alone keeps the detector over for
+    min_samples samples in a row ending at k iff margin[k, j] > 0, so a static threshold raised by c
+    still trips iff margin > c. episodes: list of dicts {start, end (sample where the flag dropped, None:
+    up at the end), t_start, t_end [s], joint (most over at the rise), isolated_link (15), peak [N m]
+    (largest |r_j| over the episode), peak_joint, t_peak [s]}.
+    """
 def elastic_gravity(model: RobotModel, theta: numpy.typing.ArrayLike, *, max_iterations: typing.SupportsInt | typing.SupportsIndex = 16, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], int, float]:
     """
     Gravity compensation for elastic joints: g_bar(theta) = g(q_bar), K (theta - q_bar) = g(q_bar).
@@ -1693,6 +1802,16 @@ def energy_signal(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing
     
     Arguments as momentum_residual; returns sigma of shape (N,) [W], sigma[0] = 0.
     Blind spots: sigma sees nothing when qd = 0 or when the contact velocity is orthogonal to the force.
+    """
+@typing.overload
+def friction_torque(model: RobotModel, qd: numpy.typing.ArrayLike) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Joint friction of the model's parameters (dynamics/friction.hpp): tau_f = viscous qd + coulomb tanh(qd / velocity_scale) [N m], opposing motion (M qdd + C qd + g = tau - tau_f + tau_K). qd: (n,) or (N, n) [rad/s]; returns the same shape.
+    """
+@typing.overload
+def friction_torque(qd: numpy.typing.ArrayLike, *, viscous: typing.Any, coulomb: typing.Any, velocity_scale: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    The same law with explicit parameters, (n,) each: viscous >= 0 [N m s/rad], coulomb >= 0 [N m], velocity_scale > 0 [rad/s] (n from viscous). qd: (n,) or (N, n) [rad/s]; returns the same shape.
     """
 def identify_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, link: int | str, point: numpy.typing.ArrayLike, *, contact: str = 'force', damping: float | None = None, max_condition: typing.SupportsFloat | typing.SupportsIndex = 100.0) -> dict:
     """
