@@ -41,8 +41,8 @@ GROUPS = [
      ["ElasticPipeline", "ElasticPipelineConfig", "ElasticTickOutput", "ElasticGains", "ReferenceKind",
       "elastic_gravity"]),
     ("Plants and the closed-loop simulator",
-     ["RigidPlant", "ElasticPlant", "SimulationConfig", "simulate_elastic", "ContactSpec", "ContactKind",
-      "SensorConfig"]),
+     ["RigidPlant", "ElasticPlant", "SimulationConfig", "simulate_elastic", "RigidSimulationConfig", "simulate_rigid",
+      "ContactSpec", "ContactKind", "SensorConfig"]),
 ]
 # The Python modules documented, in order; one that is not installed is left out.
 MODULES = ["models", "logs", "replay", "simulate", "config", "tune", "reproduce", "mujoco_plant", "bench"]

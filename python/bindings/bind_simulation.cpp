@@ -1,7 +1,8 @@
-// Python bindings of the closed-loop simulator (sim/simulation.hpp) and its parts: point
-// contacts (sim/contact.hpp), sensors (sim/sensors.hpp), and simulate_elastic(), which runs with
-// the GIL released and returns a dict of numpy arrays. Configuration errors raise ValueError
-// with the C++ message naming the field.
+// Python bindings of the closed-loop simulators (sim/simulation.hpp) and their parts: point
+// contacts (sim/contact.hpp), sensors (sim/sensors.hpp), simulate_elastic() and simulate_rigid(),
+// which run with the GIL released and return a dict of numpy arrays with the same keys for the
+// shared quantities (the elastic-only ones only in elastic traces). Configuration errors raise
+// ValueError with the C++ message naming the field.
 #include <pybind11/stl.h>
 
 #include <cstring>
@@ -52,17 +53,17 @@ py::dict trace_dict(const SimulationTrace& tr) {
   std::copy(tr.tick.begin(), tr.tick.end(), tick.mutable_data());
   py::array_t<std::uint8_t> state(static_cast<py::ssize_t>(tr.state.size()));
   for (std::size_t i = 0; i < tr.state.size(); ++i) state.mutable_data()[i] = static_cast<std::uint8_t>(tr.state[i]);
+  py::array_t<std::int64_t> isolated(static_cast<py::ssize_t>(tr.isolated_link.size()));
+  std::copy(tr.isolated_link.begin(), tr.isolated_link.end(), isolated.mutable_data());
+  // the shared quantities
   d["t"] = to_array(tr.t);
   d["tick"] = tick;
   d["q"] = to_array(tr.q);
   d["qd"] = to_array(tr.qd);
-  d["theta"] = to_array(tr.theta);
-  d["theta_dot"] = to_array(tr.theta_dot);
-  d["tau_J"] = to_array(tr.tau_J);
+  d["q_d"] = to_array(tr.q_d);
   d["tau_cmd"] = to_array(tr.tau_cmd);
   d["r"] = to_array(tr.r);
-  d["theta_d"] = to_array(tr.theta_d);
-  d["tau_J_d"] = to_array(tr.tau_J_d);
+  d["threshold"] = to_array(tr.threshold);
   d["tau_K"] = to_array(tr.tau_K);
   d["state"] = state;
   py::list names;
@@ -71,6 +72,7 @@ py::dict trace_dict(const SimulationTrace& tr) {
     names.append(std::string(to_string(s)));
   d["state_names"] = names;
   d["collision"] = to_bool_array(tr.collision);
+  d["isolated_link"] = isolated;
   py::list contacts;
   for (const ContactTrace& c : tr.contacts) contacts.append(contact_dict(c));
   d["contacts"] = contacts;
@@ -81,8 +83,41 @@ py::dict trace_dict(const SimulationTrace& tr) {
   d["joint_dt"] = tr.joint_dt;
   d["record_every"] = tr.record_every;
   d["substeps"] = tr.substeps;
+  // elastic only
+  if (tr.elastic) {
+    d["theta"] = to_array(tr.theta);
+    d["theta_dot"] = to_array(tr.theta_dot);
+    d["tau_J"] = to_array(tr.tau_J);
+    d["theta_d"] = to_array(tr.theta_d);
+    d["tau_J_d"] = to_array(tr.tau_J_d);
+  }
   return d;
 }
+
+// Run one of the simulators with the GIL released; the trace as a dict.
+template <class Config, class Run>
+py::dict run_released(const ModelPtr& model, const Config& config, const ModelPtr& plant_model, Run run) {
+  if (!model) throw py::value_error("model: expected a RobotModel, got None");
+  SimulationTrace trace;
+  {
+    py::gil_scoped_release release;
+    trace = run(model, config, plant_model);
+  }
+  return trace_dict(trace);
+}
+
+// The trace keys, for the docstrings.
+constexpr const char* kTraceDoc = R"doc(Returns a dict of numpy arrays, S samples (every record_every-th tick), n joints; the same keys in
+both simulators for the shared quantities:
+  t (S,) [s], tick (S,), q, qd (S, n) the true link state, q_d (S, n) the reference sample given to the
+  pipeline, tau_cmd, r, threshold, tau_K (S, n) [N m], state (S,) uint8 (int(OperationState); names in
+  state_names), collision (S,) bool, isolated_link (S,) int ((15) link of the episode, -1: none),
+  contacts: list of dicts {label, kind, force (S, 3) [N], probe (S, 3) [m], other (S, 3) [m],
+            penetration (S,) [m] (< 0: gap), touching (S,) bool, tau_K (S, n) [N m]},
+  events: list of dicts {tick, from, to (OperationState), cause, status (str), joint, isolated_link, peak_residual},
+  events_dropped, joint_dt [s] (the tick's period), record_every, substeps (RK4 sub-steps per tick);
+and in elastic traces only: theta, theta_dot, tau_J, theta_d, tau_J_d (S, n).
+Same config -> bitwise the same arrays.)doc";
 
 void bind_contacts(py::module_& m) {
   py::enum_<ContactKind>(m, "ContactKind", "Kinds of point contact (sim/contact.hpp)")
@@ -209,28 +244,67 @@ Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes 
       .def("validate", [](const SimulationConfig& c, const ModelPtr& model) { c.validate(*model); }, py::arg("model"),
            "raise ValueError naming a bad field");
 
+  py::class_<RigidSimulationConfig>(m, "RigidSimulationConfig", R"doc(Configuration of simulate_rigid (sim/simulation.hpp).
+Start from RigidSimulationConfig.defaults(model): the paper's balloon motion as a link trajectory.
+Assign whole values (cfg.contacts = [...], cfg.q_fin = ...): element writes act on a copy.)doc")
+      .def(py::init<>())
+      .def_static("defaults", &RigidSimulationConfig::defaults, py::arg("model"),
+                  "The paper's balloon motion as a link trajectory: q_in -> q_fin at 10 deg/s, 10 rad/s^2, from "
+                  "0.1 s, 3 s long, RigidPipelineConfig.defaults(model), no noise, no friction, no contact (7 joints)")
+      .def_readwrite("pipeline", &RigidSimulationConfig::pipeline, "RigidPipelineConfig (dt: the period)")
+      .def_readwrite("q_in", &RigidSimulationConfig::q_in, "(n,) start of the link trajectory [rad]")
+      .def_readwrite("q_fin", &RigidSimulationConfig::q_fin, "(n,) end of the link trajectory [rad]")
+      .def_readwrite("cruise_speed", &RigidSimulationConfig::cruise_speed, "[rad/s] of the longest-path joint")
+      .def_readwrite("acceleration", &RigidSimulationConfig::acceleration, "[rad/s^2]")
+      .def_readwrite("t_start", &RigidSimulationConfig::t_start, "when the motion begins [s]")
+      .def_readwrite("position_noise", &RigidSimulationConfig::position_noise,
+                     "(n,) standard deviation of the measured q [rad] (empty: none)")
+      .def_readwrite("velocity_noise", &RigidSimulationConfig::velocity_noise,
+                     "(n,) standard deviation of the measured qd [rad/s] (empty: none)")
+      .def_readwrite("seed", &RigidSimulationConfig::seed, "seed of the measurement noise")
+      .def_property(
+          "friction_viscous", [](const RigidSimulationConfig& c) { return c.friction.viscous; },
+          [](RigidSimulationConfig& c, const Eigen::VectorXd& v) { c.friction.viscous = v; },
+          "(n,) unmodelled plant friction: viscous coefficient [N m s/rad] (empty: none)")
+      .def_property(
+          "friction_coulomb", [](const RigidSimulationConfig& c) { return c.friction.coulomb; },
+          [](RigidSimulationConfig& c, const Eigen::VectorXd& v) { c.friction.coulomb = v; },
+          "(n,) unmodelled plant friction: Coulomb level of coulomb * tanh(qd / velocity_scale) [N m] (empty: none)")
+      .def_property(
+          "friction_velocity_scale", [](const RigidSimulationConfig& c) { return c.friction.velocity_scale; },
+          [](RigidSimulationConfig& c, const Eigen::VectorXd& v) { c.friction.velocity_scale = v; },
+          "(n,) tanh smoothing velocity of the unmodelled Coulomb term [rad/s] (required with friction_coulomb)")
+      .def_readwrite("contacts", &RigidSimulationConfig::contacts, "list of ContactSpec")
+      .def_readwrite("duration", &RigidSimulationConfig::duration, "simulated time [s]")
+      .def_readwrite("record_every", &RigidSimulationConfig::record_every, "record every k-th tick")
+      .def_readwrite("substeps", &RigidSimulationConfig::substeps, "RK4 sub-steps per period (0: 8)")
+      .def("validate", [](const RigidSimulationConfig& c, const ModelPtr& model) { c.validate(*model); },
+           py::arg("model"), "raise ValueError naming a bad field");
+
   m.def(
       "simulate_elastic",
       [](const ModelPtr& model, const SimulationConfig& config, const ModelPtr& plant_model) {
-        if (!model) throw py::value_error("model: expected a RobotModel, got None");
-        SimulationTrace trace;
-        {
-          py::gil_scoped_release release;
-          trace = simulate(model, config, plant_model);
-        }
-        return trace_dict(trace);
+        return run_released(model, config, plant_model,
+                            [](const ModelPtr& a, const SimulationConfig& c, const ModelPtr& p) { return simulate(a, c, p); });
       },
       py::arg("model"), py::arg("config"), py::arg("plant_model") = py::none(),
-      R"doc(Run the elastic-joint arm with the ElasticPipeline in closed loop at the joint rate (sim/simulation.hpp),
+      (std::string(R"doc(Run the elastic-joint arm with the ElasticPipeline in closed loop at the joint rate (sim/simulation.hpp),
 with the GIL released. plant_model: the arm the plant simulates when it differs from the pipeline's model
-(model error: other masses, a payload; same joints, with drive parameters); None: the same. Returns a dict of numpy arrays, S samples (every record_every-th joint tick), n joints:
-  t (S,) [s], tick (S,), q, qd, theta, theta_dot, tau_J, tau_cmd, r, theta_d, tau_J_d, tau_K (S, n),
-  state (S,) uint8 (int(OperationState); names in state_names), collision (S,) bool,
-  contacts: list of dicts {label, kind, force (S, 3) [N], probe (S, 3) [m], other (S, 3) [m],
-            penetration (S,) [m] (< 0: gap), touching (S,) bool, tau_K (S, n) [N m]},
-  events: list of dicts {tick, from, to (OperationState), cause, status (str), joint, isolated_link, peak_residual},
-  events_dropped, joint_dt [s], record_every, substeps.
-Same config -> bitwise the same arrays.)doc");
+(model error: other masses, a payload; same joints, with drive parameters); None: the same.
+)doc") + kTraceDoc).c_str());
+
+  m.def(
+      "simulate_rigid",
+      [](const ModelPtr& model, const RigidSimulationConfig& config, const ModelPtr& plant_model) {
+        return run_released(model, config, plant_model, [](const ModelPtr& a, const RigidSimulationConfig& c,
+                                                           const ModelPtr& p) { return simulate_rigid(a, c, p); });
+      },
+      py::arg("model"), py::arg("config"), py::arg("plant_model") = py::none(),
+      (std::string(R"doc(Run the rigid arm with the RigidPipeline in closed loop, one tick per period dt, against the RK4
+RigidPlant (sim/simulation.hpp), with the GIL released: push, balloon and human-arm contacts at every RK4
+stage, the unmodelled friction and the measurement noise of the config. plant_model: the arm the plant
+and contacts simulate when it differs from the pipeline's model (same joints); None: the same.
+)doc") + kTraceDoc).c_str());
 }
 
 }  // namespace safereflex::python

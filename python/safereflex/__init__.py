@@ -29,6 +29,7 @@ from ._core import (
     RigidPipeline,
     RigidPipelineConfig,
     RigidPlant,
+    RigidSimulationConfig,
     RobotModel,
     SensorConfig,
     SimulationConfig,
@@ -46,6 +47,7 @@ from ._core import (
     point_position,
     defaults,
     simulate_elastic,
+    simulate_rigid,
 )
 from . import models, reproduce
 
@@ -64,6 +66,7 @@ __all__ = [
     "RigidPipeline",
     "RigidPipelineConfig",
     "RigidPlant",
+    "RigidSimulationConfig",
     "RobotModel",
     "SensorConfig",
     "SimulationConfig",
@@ -83,5 +86,6 @@ __all__ = [
     "point_position",
     "reproduce",
     "simulate_elastic",
+    "simulate_rigid",
 ]
 __version__ = "0.1.0"

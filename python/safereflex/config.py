@@ -143,7 +143,7 @@ FIELDS: tuple[Field, ...] = (
     # ---- simulation
     F("simulation.mode", "str", "", DERIVED,
       "elastic: the C++ closed-loop simulator of the elastic-joint arm (ElasticPipeline, simulate_elastic); "
-      "rigid: the RigidPipeline against the RK4 RigidPlant", choices=(E, R),
+      "rigid: the C++ closed loop of the rigid arm (RigidPipeline against the RK4 RigidPlant, simulate_rigid)", choices=(E, R),
       derived="elastic when the model has drive parameters, else rigid"),
     F("simulation.duration", "float", "s", 2.0, "simulated time", POSITIVE),
     F("simulation.joint_rate_hz", "int", "Hz", 3000, "joint-level rate (the DLR-III: 3 kHz)", POSITIVE, mode=E),
@@ -243,7 +243,7 @@ FIELDS: tuple[Field, ...] = (
     F("sensors.velocity_noise", "joints", "rad/s", 0.0, "standard deviation of the measured qd", NONNEGATIVE, mode=R),
     # ---- contacts ([[contacts]], any number)
     F("contacts[].kind", "str", "", REQUIRED, "balloon: a sphere fixed in space; human_arm: a sphere on a spring-damper "
-      "anchor; push: a scripted world force (rigid mode: push only)", choices=KINDS),
+      "anchor; push: a scripted world force", choices=KINDS),
     F("contacts[].label", "str", "", DERIVED, "name in traces and the summary", derived="the kind"),
     F("contacts[].body", "link", "", REQUIRED, "the probe's body: index (0-based, the body moved by joint body+1) "
       "or link name"),
@@ -368,6 +368,11 @@ class Config:
         """A new RigidPipelineConfig (rigid mode)."""
         _require_mode(self, R)
         return _rigid_config(self.model, self.values)
+
+    def rigid_simulation_config(self):
+        """A new RigidSimulationConfig (rigid mode), for safereflex.simulate_rigid."""
+        _require_mode(self, R)
+        return _rigid_simulation_config(self.model, self.values, self.contact_specs())
 
     def contact_specs(self) -> list:
         """New ContactSpec objects, one per [[contacts]] table."""
@@ -645,15 +650,10 @@ class _Loader:
                 obj.validate(self.model)
                 _core.ElasticPipeline(self.model, obj.pipeline)  # the constructor's checks too (r_stop ...)
             else:
-                obj = _rigid_config(self.model, values)
-                _read_back_rigid(obj, values)
+                obj = _rigid_simulation_config(self.model, values, specs)
+                _read_back_rigid(obj.pipeline, values)
                 obj.validate(self.model)
-                _core.RigidPipeline(self.model, obj)
-                for i, s in enumerate(specs):
-                    try:
-                        s.validate(self.model)
-                    except ValueError as e:
-                        raise ValueError(re.sub(r"^contact\b", f"contacts[{i}]", str(e))) from None
+                _core.RigidPipeline(self.model, obj.pipeline)
         except ValueError as e:
             raise ConfigError(f"{self.source}: {_cpp_hint(str(e))}") from None
         ordered = {f.path: values[f.path] for f in FIELDS if f.path in values}
@@ -752,9 +752,6 @@ class _Loader:
         if "kind" not in raw:
             raise ConfigError(f"{self.source}: missing key '{where}.kind' (one of {', '.join(map(repr, KINDS))})")
         kind = self.convert(BY_PATH["contacts[].kind"], raw["kind"], f"{where}.kind")
-        if values["simulation.mode"] == R and kind != "push":
-            raise ConfigError(f"{self.source}: {where}.kind = {kind!r}: the rigid simulation supports 'push' contacts "
-                              "only (balloon and human_arm need simulation.mode = 'elastic')")
         c = {"kind": kind}
         for key, value in raw.items():
             f = BY_PATH[CONTACT_PREFIX + key]
@@ -835,6 +832,9 @@ _CPP_KEYS = {
     "joint_rate_hz": "simulation.joint_rate_hz", "divider": "simulation.divider", "dt": "simulation.rate_hz",
     "duration": "simulation.duration", "cruise_speed": "trajectory.speed_deg_s",
     "theta_in": "trajectory.start_deg", "theta_fin": "trajectory.end_deg",
+    "q_in": "trajectory.start_deg", "q_fin": "trajectory.end_deg", "position_noise": "sensors.position_noise",
+    "velocity_noise": "sensors.velocity_noise", "friction.viscous": "robot.friction.viscous",
+    "friction.coulomb": "robot.friction.coulomb", "friction.velocity_scale": "robot.friction.velocity_scale",
 }
 
 
@@ -943,6 +943,27 @@ def _rigid_config(model, v):
     for attr in ("K_P", "K_D", "K_P_hold", "K_D_hold", "D_fault"):
         _set_if(c, attr, v, f"control.{attr}")
     c.D_reflex = _arr(v["reaction.D_reflex"]) if "reaction.D_reflex" in v else c.K_D
+    return c
+
+
+def _rigid_simulation_config(model, v, specs):
+    c = _core.RigidSimulationConfig()
+    c.pipeline = _rigid_config(model, v)
+    c.q_in = np.radians(v["trajectory.start_deg"])
+    c.q_fin = np.radians(v["trajectory.end_deg"])
+    c.cruise_speed = math.radians(v["trajectory.speed_deg_s"])
+    c.acceleration = math.radians(v["trajectory.acceleration_deg_s2"])
+    c.t_start = v["trajectory.t_start"]
+    c.position_noise = _arr(v["sensors.position_noise"])
+    c.velocity_noise = _arr(v["sensors.velocity_noise"])
+    c.seed = v["simulation.seed"]
+    c.friction_viscous = _arr(v["robot.friction.viscous"])
+    c.friction_coulomb = _arr(v["robot.friction.coulomb"])
+    c.friction_velocity_scale = _arr(v["robot.friction.velocity_scale"])
+    c.contacts = list(specs)
+    c.duration = v["simulation.duration"]
+    c.record_every = v["simulation.record_every"]
+    c.substeps = v["simulation.substeps"]
     return c
 
 

@@ -7,9 +7,12 @@ expected; exit code 2). Then, by simulation.mode:
   elastic  the C++ closed-loop simulator: the ElasticPipeline (r_EJ, detection, supervisor,
            strategies 0-4) on the RK4 elastic-joint plant, sensors and contacts in between
            (safereflex.simulate_elastic);
-  rigid    the RigidPipeline (momentum residual, detection, supervisor, reflex, braking) once
-           per period against the RK4 RigidPlant, driven from Python (push contacts,
-           unmodelled plant friction and measurement noise as configured).
+  rigid    the C++ closed loop of the rigid arm: the RigidPipeline (momentum residual,
+           detection, supervisor, reflex, braking) once per period against the RK4 RigidPlant,
+           with the same contacts, unmodelled plant friction and measurement noise as configured
+           (safereflex.simulate_rigid).
+Both return traces with the same keys for the shared quantities (the elastic ones add theta,
+theta_dot, tau_J, theta_d, tau_J_d).
 It prints a summary table (detection time, joint, isolated link, peak |r|, peak contact force
 and torque, final state) and writes into the output folder (output.dir, or --out):
   traces.npz             every recorded signal (contact i's as contact<i>_<name>)
@@ -21,7 +24,6 @@ and torque, final state) and writes into the output folder (output.dir, or --out
 from __future__ import annotations
 
 import json
-import math
 import sys
 import threading
 import time
@@ -63,8 +65,8 @@ def run(args) -> int:
 # ---- running ---------------------------------------------------------------------------------
 
 def simulate(cfg) -> dict:
-    """Run the configured simulation; returns the trace as simulate_elastic does (the rigid one has
-    the same keys where they apply, plus q_d and threshold)."""
+    """Run the configured simulation; returns the trace (safereflex.simulate_elastic's or
+    safereflex.simulate_rigid's: the same keys for the shared quantities)."""
     if cfg.mode == "elastic":
         return simulate_elastic(cfg)
     return simulate_rigid(cfg)
@@ -73,16 +75,28 @@ def simulate(cfg) -> dict:
 def simulate_elastic(cfg, progress=None, plant_model=None) -> dict:
     """safereflex.simulate_elastic in a worker thread (it releases the GIL) with an elapsed-time display.
     plant_model: the arm the plant simulates when it differs from cfg.model (model error)."""
-    sim_cfg = cfg.simulation_config()
+    return _in_worker(lambda: _core.simulate_elastic(cfg.model, cfg.simulation_config(), plant_model),
+                      progress or Progress("  simulating (elastic, C++)"))
+
+
+def simulate_rigid(cfg, progress=None, plant_model=None) -> dict:
+    """safereflex.simulate_rigid in a worker thread (it releases the GIL) with an elapsed-time display.
+    plant_model: the plant's own model (model error, as safereflex tune makes it: other masses, a
+    payload; same chain); the pipeline keeps cfg.model. Default cfg.model."""
+    return _in_worker(lambda: _core.simulate_rigid(cfg.model, cfg.rigid_simulation_config(), plant_model),
+                      progress or Progress("  simulating (rigid, C++)"))
+
+
+def _in_worker(run, progress) -> dict:
+    """run() (a simulator that releases the GIL) in a worker thread, updating `progress` meanwhile."""
     result: dict = {}
 
     def work():
         try:
-            result["trace"] = _core.simulate_elastic(cfg.model, sim_cfg, plant_model)
+            result["trace"] = run()
         except BaseException as e:  # noqa: BLE001 - re-raised in the caller's thread
             result["error"] = e
 
-    progress = progress or Progress("  simulating (elastic, C++)")
     worker = threading.Thread(target=work, daemon=True)
     worker.start()
     while worker.is_alive():
@@ -92,95 +106,6 @@ def simulate_elastic(cfg, progress=None, plant_model=None) -> dict:
     if "error" in result:
         raise result["error"]
     return result["trace"]
-
-
-def push_shape(spec, t):
-    """s(t) of a push (sim/contact.hpp): raised-cosine ramps over [t0, t1]."""
-    if t < spec.t0 or t > spec.t1:
-        return 0.0
-    if spec.ramp > 0.0 and t < spec.t0 + spec.ramp:
-        return 0.5 * (1.0 - math.cos(math.pi * (t - spec.t0) / spec.ramp))
-    if spec.ramp > 0.0 and t > spec.t1 - spec.ramp:
-        return 0.5 * (1.0 - math.cos(math.pi * (spec.t1 - t) / spec.ramp))
-    return 1.0
-
-
-def simulate_rigid(cfg, progress=None, plant_model=None) -> dict:
-    """The RigidPipeline once per period dt against the RK4 RigidPlant (as tests/python's rigid
-    closed loops do): measure (true state plus noise), tick (with the torque applied over the last
-    period), then step the plant by dt with the command and the external torque held: the push
-    forces evaluated at mid-period, J_v^T F with J_v at the period's start, minus the unmodelled
-    friction of the period's start velocity. The arm starts at rest at trajectory.start_deg.
-    plant_model: the plant's own model (model error, as safereflex tune makes it: other masses, a
-    payload; same chain); the pipeline and the contact geometry keep cfg.model. Default cfg.model."""
-    model, v = cfg.model, cfg.values
-    n = model.dof
-    if plant_model is not None and plant_model.dof != n:
-        raise ValueError(f"plant_model has {plant_model.dof} joints, the configuration's model {n}")
-    pcfg = cfg.rigid_pipeline_config()
-    pipe = _core.RigidPipeline(model, pcfg)
-    dt = pcfg.dt
-    plant = _core.RigidPlant(model if plant_model is None else plant_model, substeps=v["simulation.substeps"] or 8)
-    traj = _core.TrapezoidProfile(*cfg.trajectory())
-    q0 = traj.sample(0.0)[0]
-    plant.set_state(q0, np.zeros(n))
-    specs = cfg.contact_specs()
-    rng = np.random.default_rng(v["simulation.seed"])
-    pos_noise, vel_noise = np.array(v["sensors.position_noise"]), np.array(v["sensors.velocity_noise"])
-    viscous, coulomb = np.array(v["robot.friction.viscous"]), np.array(v["robot.friction.coulomb"])
-    scale = np.array(v["robot.friction.velocity_scale"])
-    ticks = int(round(v["simulation.duration"] / dt))
-    every = v["simulation.record_every"]
-    samples = ticks // every + 1
-    rec = {k: np.zeros((samples, n)) for k in ("q", "qd", "q_d", "tau_cmd", "r", "threshold", "tau_K")}
-    rec.update(t=np.zeros(samples), tick=np.zeros(samples, np.int64), state=np.zeros(samples, np.uint8),
-               collision=np.zeros(samples, bool), isolated_link=np.zeros(samples, np.int64))
-    contacts = [{"label": s.label, "kind": "push", "force": np.zeros((samples, 3)), "probe": np.zeros((samples, 3)),
-                 "other": np.zeros((samples, 3)), "penetration": np.zeros(samples), "touching": np.zeros(samples, bool),
-                 "tau_K": np.zeros((samples, n))} for s in specs]
-    events: list = []
-    tau = _core.Dynamics(model).gravity(q0)
-    progress = progress or Progress("  simulating (rigid)")
-    for k in range(ticks + 1):
-        t = k * dt
-        q_d, qd_d, qdd_d = traj.sample(t)
-        q, qd = plant.q, plant.qd
-        q_meas = q + rng.normal(0.0, 1.0, n) * pos_noise if pos_noise.any() else q
-        qd_meas = qd + rng.normal(0.0, 1.0, n) * vel_noise if vel_noise.any() else qd
-        out = pipe.tick(q_meas, qd_meas, tau, q_d=q_d, qd_d=qd_d, qdd_d=qdd_d)
-        tau = out.tau_cmd
-        tau_K = np.zeros(n)
-        per_contact = []
-        for s in specs:
-            F = push_shape(s, t + 0.5 * dt) * np.asarray(s.force)
-            tk = _core.point_jacobian(model, q, s.body, s.point)[3:].T @ F if F.any() else np.zeros(n)
-            tau_K += tk
-            per_contact.append((F, tk))
-        if k % every == 0:
-            i = k // every
-            rec["t"][i], rec["tick"][i] = t, k
-            for key, val in (("q", q), ("qd", qd), ("q_d", q_d), ("tau_cmd", tau), ("r", out.r),
-                             ("threshold", out.threshold), ("tau_K", tau_K)):
-                rec[key][i] = val
-            rec["state"][i], rec["collision"][i], rec["isolated_link"][i] = int(out.state), out.collision, out.isolated_link
-            for s, c, (F, tk) in zip(specs, contacts, per_contact):
-                p = _core.point_position(model, q, s.body, s.point)
-                c["force"][i], c["probe"][i], c["other"][i], c["touching"][i], c["tau_K"][i] = F, p, p, F.any(), tk
-        if k % 100 == 0:
-            events += pipe.events()
-            progress.update(k / max(ticks, 1))
-        if k == ticks:
-            break
-        friction = viscous * qd + coulomb * np.tanh(qd / scale)
-        plant.step(dt, tau, tau_K - friction)
-    events += pipe.events()
-    progress.done()
-    state_names = [str(s).split(".")[-1] for s in (_core.OperationState.normal, _core.OperationState.reflex,
-                                                   _core.OperationState.dissipation, _core.OperationState.stopped,
-                                                   _core.OperationState.fault)]
-    return {**rec, "state_names": state_names, "contacts": contacts, "events": events,
-            "events_dropped": pipe.events_dropped, "joint_dt": dt, "record_every": every,
-            "substeps": v["simulation.substeps"] or 8}
 
 
 # ---- the summary -----------------------------------------------------------------------------
@@ -243,20 +168,14 @@ def summarize(cfg, trace, wall_s=None) -> dict:
 
 def _episode_isolation(cfg, trace, t_det):
     """(15) over the whole episode: the highest joint over threshold from the detection until the
-    collision flag drops (the event reports it at the detection instant). Exact for the rigid
-    trace (the pipeline's own isolated_link); for the elastic trace recomputed from r and the
-    static thresholds r_low (exact unless a dynamic threshold is configured)."""
+    collision flag drops (the event reports it at the detection instant), from the pipeline's own
+    isolated_link in the trace (both simulators record it)."""
     t = np.asarray(trace["t"])
     k0 = int(np.searchsorted(t, t_det - 1e-12))
     flag = np.asarray(trace["collision"], bool)[k0:]
     k1 = k0 + (int(np.argmin(flag)) if not flag.all() else flag.size)
     k1 = max(k1, k0 + 1)
-    if "isolated_link" in trace:
-        return int(np.max(np.asarray(trace["isolated_link"])[k0:k1])), True
-    over = np.abs(np.asarray(trace["r"])[k0:k1]) > np.asarray(cfg["thresholds.r_low"])
-    joints = np.nonzero(over.any(axis=0))[0]
-    dynamic = cfg["thresholds.model_uncertainty"] > 0 or any(cfg["thresholds.k_qd"]) or any(cfg["thresholds.k_qdd"])
-    return (int(joints.max()) if joints.size else None), not dynamic
+    return int(np.max(np.asarray(trace["isolated_link"])[k0:k1])), True
 
 
 def _fmt(x, unit="", digits=3):
@@ -316,10 +235,7 @@ def plot(cfg, trace, summary, path):
     import matplotlib.pyplot as plt
 
     t, r = np.asarray(trace["t"]), np.asarray(trace["r"])
-    if "threshold" in trace:
-        th, th_label = np.asarray(trace["threshold"]), "threshold"
-    else:
-        th, th_label = np.broadcast_to(np.asarray(cfg["thresholds.r_low"]), r.shape), "static threshold r_low"
+    th, th_label = np.asarray(trace["threshold"]), "threshold"
     det = summary["detection_joint"]
     j = det["index"] if det else int(np.argmax(np.max(np.abs(r) / th, axis=0)))
     fig, (ax_r, ax_s, ax_f) = plt.subplots(3, 1, figsize=(9, 8), sharex=True,

@@ -248,7 +248,7 @@ def excess(trace) -> np.ndarray:
     """(S, n): |r| minus the dynamic part of the threshold at each detector sample; the
     detector's test finds joint j over r_low_j at sample k iff excess[k, j] > r_low_j."""
     r = np.abs(np.asarray(trace["r"], dtype=float))
-    return r - (np.asarray(trace["threshold"]) - OUT_OF_REACH) if "threshold" in trace else r
+    return r - (np.asarray(trace["threshold"]) - OUT_OF_REACH)
 
 
 def joint_alone(s: np.ndarray, m: int) -> np.ndarray:

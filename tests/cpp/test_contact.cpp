@@ -2,7 +2,8 @@
 // drop on the balloon keeps its energy without damping (e = 1) and loses exactly the damping's
 // work with it (e < 1, close to Hunt-Crossley's e^2 = 1 - 4/3 c v); tau_K = J_v^T F against
 // finite differences of the point position (virtual work); the human arm is pushed away and comes
-// back, its state stepping in the plant's RK4; the push profile; errors; no allocation.
+// back; ContactSet::rates is its own ODE and a pure function of (t, q, qd, y) (what a plant's RK4
+// integrates); the push profile; errors; no allocation.
 #include "safereflex/sim/contact.hpp"
 
 #include <gtest/gtest.h>
@@ -190,7 +191,7 @@ TEST(Contact, TauKIsTheVirtualWorkOfTheForce) {
 
 TEST(Contact, HumanArmIsPushedAwayAndComesBack) {
   // the probe moves into the resting arm at 0.5 m/s for 0.1 s, then back; the arm's state by
-  // the RK4 lockstep of ContactSet::stage against a plain RK4 of the same ODE
+  // a plain RK4 of its ODE
   const HumanArmContact arm(4, Vector3d::Zero(), 0.05, Vector3d(0.3, 0, 0), 0.04, 2.0, 300.0, 30.0,
                             HuntCrossley{4e4, 1.0, 0.2});
   const auto probe = [](double t, Vector3d& p, Vector3d& v) {
@@ -224,10 +225,11 @@ TEST(Contact, HumanArmIsPushedAwayAndComesBack) {
   EXPECT_GE(min_force, 0.0);
 }
 
-TEST(Contact, ContactSetStepsTheHumanArmInTheSameRk4AsThePlant) {
+TEST(Contact, ContactSetRatesAreTheHumanArmsOwnOde) {
   // the probe (flange) held still inside the arm's sphere: the arm is pushed off and oscillates
-  // on its anchor spring. ContactSet::stage called as a plant's RK4 would call it, against a
-  // plain RK4 of the arm's ODE.
+  // on its anchor spring. An RK4 on ContactSet::rates' ydot (as a plant's RK4 integrates it,
+  // sim/external_load.hpp) against a plain RK4 of the arm's own ODE; and rates() is a pure
+  // function: the same arguments give the same answer whatever was asked before, in any order.
   auto model = testing::builtin("lwr3");
   Dynamics dyn(model);
   const VectorXd q = (VectorXd(7) << 0.3, 0.5, -0.2, 0.8, 0.1, -0.4, 0.2).finished(), qd = VectorXd::Zero(7);
@@ -237,27 +239,37 @@ TEST(Contact, ContactSetStepsTheHumanArmInTheSameRk4AsThePlant) {
   ContactSpec spec = ContactSpec::human_arm(rest);
   spec.body = 6;
   ContactSet set(model, {spec});
+  ASSERT_EQ(set.state_size(), 6);
   const auto arm = make_contact(spec, *model);
-  VectorXd y(6), tau_K(7);
+  VectorXd y(6), y_set = set.initial_state(), tau_K(7);
   arm->initial_state(y);
-  Rk4 rk4(6);
+  EXPECT_EQ(y, y_set);
+  Rk4 rk4(6), rk4_set(6);
   const double dt = 1e-4;
   double t = 0.0;
   for (int i = 0; i < 2000; ++i) {
-    set.begin_step(dt);
-    for (double s : {t, t + 0.5 * dt, t + 0.5 * dt, t + dt}) set.stage(s, q, qd, tau_K);
+    rk4_set.step([&](double s, const VectorXd& x, VectorXd& dx) { ASSERT_EQ(set.rates(s, q, qd, x, tau_K, dx), Status::ok); },
+                 t, dt, y_set);
     ContactReading r;
     rk4.step([&](double s, const VectorXd& x, VectorXd& dx) { arm->evaluate(s, p, Vector3d::Zero(), x, r, dx); }, t, dt, y);
     t += dt;
   }
-  std::printf("lockstep RK4 vs plain RK4 after 0.2 s: |dy| = %.2e, arm moved %.4f m\n", (set.state() - y).norm(),
+  std::printf("RK4 on ContactSet::rates vs plain RK4 after 0.2 s: |dy| = %.2e, arm moved %.4f m\n", (y_set - y).norm(),
               (y.head<3>() - rest).norm());
-  EXPECT_LT((set.state() - y).norm(), 1e-12);
+  EXPECT_LT((y_set - y).norm(), 1e-12);
   EXPECT_GT((y.head<3>() - rest).norm(), 1e-3);
-  // a call at a time the RK4 would not use is an error
-  set.begin_step(dt);
-  set.stage(t, q, qd, tau_K);
-  EXPECT_THROW(set.stage(t + 0.3 * dt, q, qd, tau_K), std::logic_error);
+  // pure: the same (t, q, qd, y) twice, with another state asked in between, at any time
+  VectorXd a(7), b(7), ya(6), yb(6), scratch(7), yscratch(6);
+  ASSERT_EQ(set.rates(t, q, qd, y, a, ya), Status::ok);
+  ASSERT_EQ(set.rates(t + 0.3 * dt, q, qd, set.initial_state(), scratch, yscratch), Status::ok);
+  ASSERT_EQ(set.rates(t, q, qd, y, b, yb), Status::ok);
+  EXPECT_EQ(a, b);
+  EXPECT_EQ(ya, yb);
+  EXPECT_NE(ya, yscratch);
+  // a state of the wrong size is refused, the outputs untouched
+  VectorXd short_y(5);
+  EXPECT_EQ(set.rates(t, q, qd, short_y, b, yb), Status::wrong_size);
+  EXPECT_EQ(b, a);
 }
 
 TEST(Contact, PushRampsSmoothly) {
@@ -288,12 +300,12 @@ TEST(Contact, EvaluateAllocatesNothing) {
   ContactSet set(model, {ContactSpec::balloon(Vector3d(0, -0.5, 0.7)), ContactSpec::human_arm(Vector3d(0.1, -0.3, 0.8)),
                          ContactSpec::push(Vector3d(1, 2, 3), 0.0, 1.0)});
   const VectorXd q = VectorXd::Constant(7, 0.3), qd = VectorXd::Constant(7, 0.1);
-  VectorXd tau_K(7);
+  VectorXd tau_K(7), y = set.initial_state(), ydot(set.state_size());
   testing::AllocationGuard guard;
   for (int i = 0; i < 100; ++i) {
     (void)set.evaluate(0.5, q, qd, tau_K);
-    set.begin_step(1e-4);
-    for (double s : {0.0, 0.5e-4, 0.5e-4, 1e-4}) set.stage(s, q, qd, tau_K);
+    (void)set.evaluate(0.5, q, qd, y, tau_K);
+    for (double s : {0.0, 0.5e-4, 0.5e-4, 1e-4}) (void)set.rates(s, q, qd, y, tau_K, ydot);
   }
   EXPECT_EQ(guard.count(), 0u);
 }

@@ -3,6 +3,9 @@
 // a balloon in the way is detected, the recorded contact torque is J_v^T F and r_EJ follows it;
 // a human arm is pushed away and a later scripted push moves the reacting arm; the same config
 // gives a bitwise-identical trace; bad configs name the field; the cost per simulated second.
+// The rigid loop (simulate_rigid): the balloon experiment detected at the tick the former Python
+// loop gave and as the ideal low-pass of the contact torque predicts; a human arm touched,
+// detected, isolated to its link, knocked away and back at rest; bitwise determinism; errors.
 #include "safereflex/sim/simulation.hpp"
 
 #include <gtest/gtest.h>
@@ -75,6 +78,26 @@ double time_of(const SimulationConfig& c, double s) {
     ((q[j] - c.theta_in[j]) / (c.theta_fin[j] - c.theta_in[j]) < s ? lo : hi) = mid;
   }
   return lo;
+}
+
+// The paper's human-arm motion: joints 1, 2 and 4 swing the forearm through the workspace.
+VectorXd swing_in() { return (VectorXd(7) << 90, 45, 0, 90, 0, 0, 0).finished() * kDeg; }
+VectorXd swing_fin() { return (VectorXd(7) << 41.5, 84.5, 0, -10, 0, 0, 0).finished() * kDeg; }
+
+// A human arm resting where the forearm (body 4, 10 cm past joint 5's axis, probe 5 cm) arrives at
+// fraction s of the path from q_in to q_fin, head-on, just touching (R + r_p ahead of it).
+ContactSpec human_arm_on_forearm(const VectorXd& q_in, const VectorXd& q_fin, double s) {
+  Dynamics dyn(lwr3());
+  const Vector3d point(0, 0, 0.1);
+  const auto forearm = [&](double f) {
+    Vector3d p;
+    EXPECT_EQ(dyn.point_position(q_in + f * (q_fin - q_in), 4, point, p), Status::ok);
+    return p;
+  };
+  const Vector3d p = forearm(s), u = (forearm(s + 1e-4) - forearm(s - 1e-4)).normalized();
+  ContactSpec spec = ContactSpec::human_arm(p + (0.04 + 0.05) * u);
+  spec.point = point;
+  return spec;
 }
 
 TEST(Simulation, FreeMotionAlongTheBalloonPathRaisesNoAlarm) {
@@ -183,20 +206,11 @@ TEST(Simulation, HumanArmIsPushedAwayAndAScriptedPushMovesTheReactingArm) {
   // later a person pushes the flange up with 60 N: the arm, still reactive, yields. Run once
   // without the push (the reference) and once with it.
   SimulationConfig c = config(3, 90.0, 0.0);
-  c.theta_in = (VectorXd(7) << 90, 45, 0, 90, 0, 0, 0).finished() * kDeg;
-  c.theta_fin = (VectorXd(7) << 41.5, 84.5, 0, -10, 0, 0, 0).finished() * kDeg;
+  c.theta_in = swing_in(), c.theta_fin = swing_fin();
   Dynamics dyn(lwr3());
-  const Vector3d point(0, 0, 0.1);
-  const auto forearm = [&](double f) {
-    Vector3d p;
-    EXPECT_EQ(dyn.point_position(c.theta_in + f * (c.theta_fin - c.theta_in), 4, point, p), Status::ok);
-    return p;
-  };
   const double s_hit = 0.3;
-  const Vector3d p = forearm(s_hit), u = (forearm(s_hit + 1e-4) - forearm(s_hit - 1e-4)).normalized();
-  const Vector3d rest = p + (0.04 + 0.05) * u;
-  ContactSpec arm_spec = ContactSpec::human_arm(rest);
-  arm_spec.point = point;
+  const ContactSpec arm_spec = human_arm_on_forearm(c.theta_in, c.theta_fin, s_hit);
+  const Vector3d rest = arm_spec.centre;
   c.contacts = {arm_spec};
   c.duration = time_of(c, s_hit) + 2.0;
   std::printf("human arm at 90 deg/s, strategy 3, first touch expected near %.3f s:\n", time_of(c, s_hit));
@@ -372,6 +386,230 @@ TEST(Simulation, BadConfigNamesTheField) {
   c.pipeline.strategy = static_cast<Strategy>(7);
   EXPECT_NE(message(c).find("strategy"), std::string::npos) << message(c);
   EXPECT_THROW((void)simulate(nullptr, good), std::invalid_argument);
+}
+
+// ---- the rigid loop ----------------------------------------------------------------------------
+
+struct RigidRun {
+  SimulationTrace trace;
+  int touch = -1;   // first sample in contact
+  int ideal = -1;   // first sample at which the exact low-pass K_I/(s + K_I) of tau_K crosses r_low
+};
+
+RigidRun run_rigid(const RigidSimulationConfig& c) {
+  const auto t0 = std::chrono::steady_clock::now();
+  RigidRun r{simulate_rigid(lwr3(), c)};
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("  rigid: %.2f s simulated in %.2f s wall (%d sub-steps, %zu contacts)\n", c.duration, wall,
+              r.trace.substeps, c.contacts.size());
+  const SimulationTrace& tr = r.trace;
+  const double a = std::exp(-c.pipeline.K_I[0] * tr.joint_dt);
+  VectorXd y = VectorXd::Zero(7);
+  for (int s = 0; s < tr.samples(); ++s) {
+    if (r.touch < 0 && !tr.contacts.empty() && tr.contacts[0].touching[s]) r.touch = s;
+    y = a * y + (1.0 - a) * tr.tau_K.row(s).transpose();
+    for (int j = 0; j < 7 && r.ideal < 0; ++j)
+      if (std::abs(y[j]) > c.pipeline.detection.r_low[j]) r.ideal = s;
+  }
+  return r;
+}
+
+const Event* first_collision(const SimulationTrace& tr) {
+  for (const Event& e : tr.events)
+    if (e.cause == EventCause::collision) return &e;
+  return nullptr;
+}
+
+TEST(RigidSimulation, BalloonExperimentDetectsWhereThePythonLoopDid) {
+  // The balloon experiment run rigid: lwr3, the paper's slow motion as a link trajectory
+  // (RigidSimulationConfig::defaults: SimulationConfig::defaults' profile, 4 s to let the arm
+  // press the balloon long enough), RigidPipelineConfig::defaults but for the PD gains of
+  // examples/configs/lwr3_rigid_push.toml (the defaults' mid-range gains let the balloon push the
+  // soft base joint aside, 6 deg, and no joint reaches its threshold), and the balloon of
+  // safereflex.reproduce (BALLOON.contact(lwr3): its centre below, radius 0.15 m, on body 5 with a
+  // 0.06 m probe, k 1e4, p 1.5, c 0.5).
+  // Where the figure comes from: the former Python loop (simulate_rigid in
+  // python/safereflex/simulate.py at 2ae9be8, verbatim but for the force: this balloon's
+  // Hunt-Crossley force from the period's start state, held over the period, as it held a push)
+  // detected the collision at tick 2983 (first touch at tick 2450; the same tick with 4, 8 and 16
+  // RK4 sub-steps). This loop evaluates the contact at every RK4 stage and must agree within one
+  // tick. Independently: the detection follows the ideal detector (the exact low-pass K_I/(s + K_I)
+  // of the recorded tau_K crossing r_low) within one tick of observer lag, plus one.
+  constexpr std::int64_t kPythonTick = 2983;
+  RigidSimulationConfig c = RigidSimulationConfig::defaults(*lwr3());
+  c.duration = 4.0;
+  c.pipeline.K_P = (VectorXd(7) << 400, 900, 200, 300, 30, 30, 10).finished();
+  c.pipeline.K_D = (VectorXd(7) << 40, 60, 15, 20, 2, 2, 0.6).finished();
+  c.pipeline.D_reflex = c.pipeline.K_D;
+  const Vector3d centre(0.12537243310710064, -0.5894024562962109, 0.6152646021341669);
+  c.contacts = {ContactSpec::balloon(centre, 0.15, 1.0e4, 1.5, 0.5, 5, Vector3d::Zero(), 0.06)};
+  std::printf("rigid balloon experiment:\n");
+  const RigidRun r = run_rigid(c);
+  const SimulationTrace& tr = r.trace;
+  ASSERT_GE(r.touch, 0) << "the wrist never reached the balloon";
+  const Event* e = first_collision(tr);
+  ASSERT_NE(e, nullptr);
+  ASSERT_GE(r.ideal, 0);
+  std::printf("  first touch tick %lld, ideal low-pass crosses r_low at tick %lld, detected at tick %lld (the Python "
+              "loop: %lld), joint %d, isolated link %d\n",
+              static_cast<long long>(tr.tick[r.touch]), static_cast<long long>(tr.tick[r.ideal]),
+              static_cast<long long>(e->tick), static_cast<long long>(kPythonTick), e->joint + 1, e->isolated_link + 1);
+  EXPECT_LE(std::abs(e->tick - kPythonTick), 1);
+  EXPECT_GT(e->tick, tr.tick[r.touch]);
+  EXPECT_GE(e->tick, tr.tick[r.ideal] - 1);
+  EXPECT_LE(e->tick, tr.tick[r.ideal] + 2);
+  for (int s = 0; s < r.touch; ++s) ASSERT_FALSE(tr.collision[s]);
+}
+
+TEST(RigidSimulation, HumanArmIsTouchedDetectedIsolatedAndComesBack) {
+  // the forearm (body 4, 10 cm past joint 5's axis) of the rigid lwr3 swinging at 60 deg/s meets a
+  // resting human arm at 30 % of the path: the contact is detected after the first touch,
+  // isolated to the last joint its own J_v^T F loads above r_low (never past body 4), the
+  // reflex (K_R = 2) lets the arm yield, and the human arm, knocked away, comes back to rest.
+  // (With K_R = 1 the arm stops 6 mm into the human arm's rest position, pressing it a little.)
+  RigidSimulationConfig c = RigidSimulationConfig::defaults(*lwr3());
+  c.pipeline.K_R = VectorXd::Constant(7, 2.0);
+  c.q_in = swing_in(), c.q_fin = swing_fin();
+  c.cruise_speed = 60.0 * kDeg;
+  const ContactSpec arm_spec = human_arm_on_forearm(c.q_in, c.q_fin, 0.3);
+  const Vector3d rest = arm_spec.centre;
+  c.contacts = {arm_spec};
+  c.duration = 3.0;
+  std::printf("rigid arm into a human arm at 60 deg/s:\n");
+  const RigidRun r = run_rigid(c);
+  const SimulationTrace& tr = r.trace;
+  const ContactTrace& arm = tr.contacts[0];
+  ASSERT_GE(r.touch, 0) << "the forearm never reached the human arm";
+  const Event* e = first_collision(tr);
+  ASSERT_NE(e, nullptr) << "the impact on the human arm was not detected";
+  // the joints the contact itself loads above r_low while touching
+  int loaded = -1;
+  double max_disp = 0.0;
+  for (int s = 0; s < tr.samples(); ++s) {
+    max_disp = std::max(max_disp, (arm.other.row(s).transpose() - rest).norm());
+    if (!arm.touching[s]) continue;
+    for (int j = 0; j < 7; ++j)
+      if (std::abs(arm.tau_K(s, j)) > c.pipeline.detection.r_low[j]) loaded = std::max(loaded, j);
+  }
+  int episode = -1;
+  for (int s = 0; s < tr.samples(); ++s) episode = std::max(episode, tr.isolated_link[s]);
+  const int last = tr.samples() - 1;
+  const double back = (arm.other.row(last).transpose() - rest).norm();
+  std::printf("  first touch %.3f s, detected %.3f s (joint %d), isolated link %d at detection, %d over the run; joints "
+              "loaded above r_low up to %d; human arm pushed %.1f mm away, %.2f mm from rest at the end; final state %s\n",
+              tr.t[r.touch], e->tick * tr.joint_dt, e->joint + 1, e->isolated_link + 1, episode + 1, loaded + 1,
+              1e3 * max_disp, 1e3 * back, to_string(tr.state[last]));
+  EXPECT_GT(e->tick, tr.tick[r.touch]);
+  EXPECT_LT((e->tick - tr.tick[r.touch]) * tr.joint_dt, 0.05);
+  ASSERT_GE(loaded, 0);
+  EXPECT_LE(loaded, 4);
+  EXPECT_EQ(episode, loaded);
+  EXPECT_LE(e->isolated_link, loaded);
+  EXPECT_GT(max_disp, 5e-3);
+  EXPECT_FALSE(arm.touching[last]);
+  EXPECT_LT(back, 1e-3);
+  EXPECT_NE(tr.state[last], OperationState::normal);
+}
+
+TEST(RigidSimulation, SameConfigGivesABitwiseIdenticalTrace) {
+  RigidSimulationConfig c = RigidSimulationConfig::defaults(*lwr3());
+  c.cruise_speed = 100.0 * kDeg;
+  c.duration = 0.6;
+  c.contacts = {ContactSpec::human_arm(Vector3d(0.3, -0.3, 0.9)), ContactSpec::push(Vector3d(5, 0, 0), 0.2, 0.4)};
+  c.position_noise = VectorXd::Constant(7, 1e-5);
+  c.velocity_noise = VectorXd::Constant(7, 1e-3);
+  c.friction.viscous = VectorXd::Constant(7, 0.5);
+  c.friction.coulomb = VectorXd::Constant(7, 0.2);
+  c.friction.velocity_scale = VectorXd::Constant(7, 0.01);
+  c.record_every = 2;
+  const SimulationTrace a = simulate_rigid(lwr3(), c), b = simulate_rigid(lwr3(), c);
+  const auto same = [](const RowMatrix& x, const RowMatrix& y) {
+    return x.rows() == y.rows() && x.cols() == y.cols() && std::memcmp(x.data(), y.data(), sizeof(double) * x.size()) == 0;
+  };
+  ASSERT_EQ(a.samples(), 300);
+  EXPECT_FALSE(a.elastic);
+  for (auto m : {&SimulationTrace::q, &SimulationTrace::qd, &SimulationTrace::q_d, &SimulationTrace::tau_cmd,
+                 &SimulationTrace::r, &SimulationTrace::threshold, &SimulationTrace::tau_K})
+    EXPECT_TRUE(same(a.*m, b.*m));
+  for (auto m : {&SimulationTrace::theta, &SimulationTrace::theta_dot, &SimulationTrace::tau_J, &SimulationTrace::theta_d,
+                 &SimulationTrace::tau_J_d})
+    EXPECT_EQ((a.*m).rows(), 0);  // elastic only
+  EXPECT_EQ(a.state, b.state);
+  EXPECT_EQ(a.collision, b.collision);
+  EXPECT_EQ(a.isolated_link, b.isolated_link);
+  ASSERT_EQ(a.events.size(), b.events.size());
+  for (std::size_t i = 0; i < a.contacts.size(); ++i) {
+    EXPECT_TRUE(same(a.contacts[i].force, b.contacts[i].force));
+    EXPECT_TRUE(same(a.contacts[i].other, b.contacts[i].other));
+  }
+  EXPECT_EQ(a.tick[1], 2);
+  // the noise and the friction matter: another seed, or no friction, gives another trace
+  RigidSimulationConfig other = c;
+  other.seed = 99;
+  EXPECT_FALSE(same(a.r, simulate_rigid(lwr3(), other).r));
+  other = c;
+  other.friction = FrictionParameters{};
+  EXPECT_FALSE(same(a.r, simulate_rigid(lwr3(), other).r));
+}
+
+TEST(RigidSimulation, StartsAtRestAndTheUnmodelledFrictionIsWhatTheResidualReads) {
+  // no contact, no motion before t_start: the arm stays at q_in; in motion, the plant's
+  // unmodelled viscous friction is what the residual reports: r ~ -viscous qd at cruise
+  RigidSimulationConfig c = RigidSimulationConfig::defaults(*lwr3());
+  c.t_start = 0.2;
+  c.duration = 1.5;
+  c.friction.viscous = VectorXd::Constant(7, 2.0);
+  const SimulationTrace tr = simulate_rigid(lwr3(), c);
+  double still = 0.0;
+  for (int s = 0; tr.t[s] < c.t_start; ++s) still = std::max(still, (tr.q.row(s).transpose() - c.q_in).cwiseAbs().maxCoeff());
+  const int s = tr.samples() - 1;  // cruising at 10 deg/s
+  const VectorXd r = tr.r.row(s).transpose(), expected = -2.0 * tr.qd.row(s).transpose();
+  std::printf("rigid at rest: max |q - q_in| %.2e rad; at cruise r = %s vs -viscous qd, max diff %.3f N m\n", still,
+              [&] {
+                static char buf[96];
+                std::snprintf(buf, sizeof buf, "(%.3f %.3f .. %.3f)", r[0], r[1], r[3]);
+                return buf;
+              }(),
+              (r - expected).cwiseAbs().maxCoeff());
+  EXPECT_LT(still, 1e-9);
+  EXPECT_GT(expected.cwiseAbs().maxCoeff(), 0.3);
+  EXPECT_LT((r - expected).cwiseAbs().maxCoeff(), 0.1 * expected.cwiseAbs().maxCoeff());
+}
+
+TEST(RigidSimulation, BadConfigNamesTheField) {
+  const auto message = [](const RigidSimulationConfig& c) {
+    try {
+      (void)simulate_rigid(lwr3(), c);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  RigidSimulationConfig good = RigidSimulationConfig::defaults(*lwr3());
+  good.duration = 0.01;
+  RigidSimulationConfig c = good;
+  c.q_fin = VectorXd::Zero(6);
+  EXPECT_NE(message(c).find("q_fin"), std::string::npos) << message(c);
+  c = good;
+  c.cruise_speed = -1;
+  EXPECT_NE(message(c).find("cruise_speed"), std::string::npos) << message(c);
+  c = good;
+  c.position_noise = VectorXd::Constant(7, -1.0);
+  EXPECT_NE(message(c).find("position_noise[0]"), std::string::npos) << message(c);
+  c = good;
+  c.friction.coulomb = VectorXd::Constant(7, 1.0);
+  EXPECT_NE(message(c).find("friction.velocity_scale"), std::string::npos) << message(c);
+  c = good;
+  c.substeps = -1;
+  EXPECT_NE(message(c).find("substeps"), std::string::npos) << message(c);
+  c = good;
+  c.contacts = {ContactSpec::human_arm(Vector3d::Zero(), 0.04, 0.0)};
+  EXPECT_NE(message(c).find("contacts[0].mass"), std::string::npos) << message(c);
+  c = good;
+  c.pipeline.dt = 0.0;
+  EXPECT_NE(message(c).find("dt"), std::string::npos) << message(c);
+  EXPECT_THROW((void)simulate_rigid(nullptr, good), std::invalid_argument);
+  EXPECT_THROW((void)simulate_rigid(lwr3(), good, testing::builtin("planar_2r")), std::invalid_argument);
 }
 
 }  // namespace

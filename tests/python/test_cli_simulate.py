@@ -12,6 +12,10 @@
 - Bad files give exit code 2 with the message on stderr, and nothing is written.
 - The rigid runs are driven along safereflex.TrapezoidProfile, the profile the elastic simulator
   follows inside (its theta_d in NORMAL with reference = motor).
+- One trace schema: simulate_rigid and simulate_elastic return the same keys (and per-contact keys)
+  for the shared quantities, shaped alike; the elastic trace adds exactly its five own signals. The
+  rigid simulator runs in another thread while Python goes on (the GIL is released), and a rigid
+  configuration with a balloon and a human arm maps onto it.
 """
 
 import io
@@ -209,3 +213,76 @@ def test_unmodelled_friction_false_alarms_unless_k_qd_covers_it(tmp_path):
     assert ratios[2.0][0] < 0.9 and not ratios[2.0][1]["detected"]
     assert ratios[0.0][0] > 1.0 and ratios[0.0][1]["detected"]
     assert ratios[0.0][1]["detection_joint"]["name"] == "panda_joint6"
+
+
+def test_rigid_and_elastic_traces_have_the_same_keys_for_the_shared_quantities():
+    model = safereflex.models.builtin("lwr3")
+    contacts = [safereflex.ContactSpec.balloon([0.3, -0.3, 0.9]), safereflex.ContactSpec.human_arm([0.3, 0.3, 0.9]),
+                safereflex.ContactSpec.push([0.0, 0.0, -5.0], 0.01, 0.03, ramp=0.005)]
+    e = safereflex.SimulationConfig.defaults(model)
+    r = safereflex.RigidSimulationConfig.defaults(model)
+    for c in (e, r):
+        c.duration, c.contacts = 0.05, contacts
+    elastic, rigid = safereflex.simulate_elastic(model, e), safereflex.simulate_rigid(model, r)
+    own = {"theta", "theta_dot", "tau_J", "theta_d", "tau_J_d"}
+    assert set(elastic) - set(rigid) == own and set(rigid) <= set(elastic)
+    shared = {"t", "tick", "q", "qd", "q_d", "tau_cmd", "r", "threshold", "tau_K", "state", "collision", "isolated_link",
+              "contacts", "events", "events_dropped", "joint_dt", "record_every", "substeps", "state_names"}
+    assert shared <= set(rigid)
+    for trace in (elastic, rigid):
+        S = trace["t"].size
+        for key in ("q", "qd", "q_d", "tau_cmd", "r", "threshold", "tau_K"):
+            assert trace[key].shape == (S, 7), key
+        for key in ("tick", "state", "collision", "isolated_link"):
+            assert trace[key].shape == (S,), key
+        assert np.array_equal(trace["tick"] * trace["joint_dt"], trace["t"])
+        assert [c["kind"] for c in trace["contacts"]] == ["balloon", "human_arm", "push"]
+    assert [set(c) for c in elastic["contacts"]] == [set(c) for c in rigid["contacts"]]
+    assert {type(elastic[k]) for k in shared - {"contacts", "events", "state_names"}} == \
+        {type(rigid[k]) for k in shared - {"contacts", "events", "state_names"}}
+    assert rigid["joint_dt"] == r.pipeline.dt and rigid["substeps"] == 8 and rigid["t"].size == 50
+    # the thresholds are the detector's: static r_low here, in both
+    assert np.allclose(rigid["threshold"], r.pipeline.detection.r_low)
+    assert np.allclose(elastic["threshold"], e.pipeline.detection.r_low)
+
+
+def test_simulate_rigid_releases_the_gil():
+    import threading
+
+    model = safereflex.models.builtin("lwr3")
+    cfg = safereflex.RigidSimulationConfig.defaults(model)
+    cfg.duration = 2.0
+    done = threading.Event()
+    worker = threading.Thread(target=lambda: (safereflex.simulate_rigid(model, cfg), done.set()))
+    worker.start()
+    counted = 0
+    while not done.is_set():  # Python keeps running while the simulation does
+        counted += 1
+        done.wait(0.001)
+    worker.join()
+    assert counted > 5
+
+
+def test_a_rigid_configuration_maps_balloons_and_human_arms_onto_the_cpp_loop(tmp_path):
+    text = RIGID.read_text()
+    text = text[:text.index("[[contacts]]")] + """
+[[contacts]]
+kind = "balloon"
+body = 6
+centre = [0.5, 0.0, 0.2]
+
+[[contacts]]
+kind = "human_arm"
+body = 3
+centre = [0.0, 0.5, 0.5]
+"""
+    path = tmp_path / "rigid_spheres.toml"
+    path.write_text(text)
+    cfg = C.load_config(path)
+    rc = cfg.rigid_simulation_config()
+    assert [str(c.kind).split(".")[-1] for c in rc.contacts] == ["balloon", "human_arm"]
+    assert np.allclose(rc.q_in, np.radians(cfg["trajectory.start_deg"])) and rc.seed == cfg["simulation.seed"]
+    assert np.allclose(rc.position_noise, cfg["sensors.position_noise"]) and rc.pipeline.dt == 1.0 / cfg["simulation.rate_hz"]
+    assert np.allclose(rc.friction_velocity_scale, cfg["robot.friction.velocity_scale"])
+    trace = S.simulate(cfg)
+    assert [c["kind"] for c in trace["contacts"]] == ["balloon", "human_arm"] and "theta" not in trace

@@ -253,10 +253,11 @@ def test_top_level_structure(tmp_path):
 def test_model_dependent_checks(tmp_path):
     msg, _ = load_error(tmp_path, MINIMAL.replace(LWR3_START, "[60, 31, -78, 23, 200, -15, -15]"))
     assert "trajectory.start_deg[4] = 200.0: expected within the limits of joint 'lwr3_joint_5'" in msg
-    msg, _ = load_error(tmp_path, MINIMAL.replace("[trajectory]", "[simulation]\nmode = \"rigid\"\n"
-                                                  "[[contacts]]\nkind = \"balloon\"\nbody = 5\ncentre = [0, 0, 0]\n"
-                                                  "[trajectory]"))
-    assert "contacts[0].kind = 'balloon': the rigid simulation supports 'push' contacts only" in msg
+    # (the rigid simulation takes balloons and human arms too: the same file loads)
+    rigid_balloon = C.loads_config(MINIMAL.replace("[trajectory]", "[simulation]\nmode = \"rigid\"\n[[contacts]]\n"
+                                                   "kind = \"balloon\"\nbody = 5\ncentre = [0, 0, 0]\n[trajectory]"))
+    (balloon,) = rigid_balloon.rigid_simulation_config().contacts
+    assert str(balloon.kind).endswith("balloon") and balloon.body == 5
     panda = f'[robot]\nurdf = "{ROOT}/tests/data/robots/panda.urdf"\nbase = "panda_link0"\ntip = "panda_link8"\n'
     msg, _ = load_error(tmp_path, panda + "[simulation]\nmode = \"elastic\"\n[trajectory]\nstart_deg = [0, 0, 0, -90, 0, 90, 0]\n")
     assert "simulation.mode = 'elastic': model 'panda' has no drive parameters" in msg

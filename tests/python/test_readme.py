@@ -42,7 +42,7 @@ NOT_RUN = {  # every other shell command in the two pages, and why it is not run
 }
 EXPECT = {  # a command (by a part of it) -> what its output must contain
     "--thresholds 50,3.0,50,50,50,50,50": "1 collision event(s)",
-    "panda_rigid.toml": "(36.0 ms after the first contact)",
+    "panda_rigid.toml": "(35.0 ms after the first contact)",
     "replay ../shared": "residual floor",
     "model tests/data": "moving mass 16.062 kg",
 }

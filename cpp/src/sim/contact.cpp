@@ -250,18 +250,14 @@ void ContactSet::init() {
   readings_.assign(contacts_.size(), ContactReading{});
   stage_readings_ = readings_;
   tau_K_i_.assign(contacts_.size(), Eigen::VectorXd::Zero(n));
-  for (Eigen::VectorXd* v : {&y_, &y_stage_, &k_[0], &k_[1], &k_[2], &k_[3], &ydot_}) v->setZero(m);
-  reset();
-}
-
-void ContactSet::reset() noexcept {
+  y0_.setZero(m);
+  ydot_.setZero(m);
   for (std::size_t i = 0; i < contacts_.size(); ++i)
-    contacts_[i]->initial_state(y_.segment(offset_[i], contacts_[i]->state_size()));
-  stage_ = 0;
+    contacts_[i]->initial_state(y0_.segment(offset_[i], contacts_[i]->state_size()));
 }
 
-void ContactSet::forces(double t, In q, In qd, const Eigen::VectorXd& y, std::vector<ContactReading>& readings,
-                        Eigen::VectorXd& ydot, Out tau_K, bool keep) noexcept {
+void ContactSet::forces(double t, In q, In qd, In y, std::vector<ContactReading>& readings, Out ydot, Out tau_K,
+                        bool keep) noexcept {
   tau_K.setZero();
   const Eigen::Vector3d at_rest = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < contacts_.size(); ++i) {
@@ -272,7 +268,7 @@ void ContactSet::forces(double t, In q, In qd, const Eigen::VectorXd& y, std::ve
     // p = p_b(q); for a plant stage, a contact apart needs no velocity (F = 0 whatever v)
     Eigen::Vector3d p;
     if (dyn_.point_position(q, c.body(), c.point(), p) != Status::ok) {
-      tau_K.setConstant(std::numeric_limits<double>::quiet_NaN());  // unreachable after the callers' checks
+      tau_K.setConstant(std::numeric_limits<double>::quiet_NaN());  // unreachable after check()
       return;
     }
     if (!keep) {
@@ -295,43 +291,24 @@ void ContactSet::forces(double t, In q, In qd, const Eigen::VectorXd& y, std::ve
   }
 }
 
-Status ContactSet::evaluate(double t, In q, In qd, Out tau_K) noexcept {
+Status ContactSet::check(double t, In q, In qd, In y, const Out& tau_K) const noexcept {
   const int n = model_->dof();
-  if (q.size() != n || qd.size() != n || tau_K.size() != n) return Status::wrong_size;
-  if (!q.allFinite() || !qd.allFinite() || !std::isfinite(t)) return Status::not_finite;
-  forces(t, q, qd, y_, readings_, ydot_, tau_K, true);
+  if (q.size() != n || qd.size() != n || tau_K.size() != n || y.size() != y0_.size()) return Status::wrong_size;
+  if (!q.allFinite() || !qd.allFinite() || !y.allFinite() || !std::isfinite(t)) return Status::not_finite;
   return Status::ok;
 }
 
-void ContactSet::begin_step(double dt) noexcept {
-  dt_ = dt;
-  stage_ = 0;
+Status ContactSet::rates(double t, In q, In qd, In y, Out tau_K, Out ydot) noexcept {
+  if (ydot.size() != y0_.size()) return Status::wrong_size;
+  if (const Status s = check(t, q, qd, y, tau_K); s != Status::ok) return s;
+  forces(t, q, qd, y, stage_readings_, ydot, tau_K, false);
+  return Status::ok;
 }
 
-void ContactSet::stage(double t, const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::VectorXd& tau_K) {
-  if (y_.size() == 0) {  // no state: nothing to keep in step with the plant
-    forces(t, q, qd, y_, stage_readings_, ydot_, tau_K, false);
-    return;
-  }
-  // the stage's time and contact state: y_n, y_n + dt/2 k1, y_n + dt/2 k2, y_n + dt k3
-  const double expected[4] = {t_n_, t_n_ + 0.5 * dt_, t_n_ + 0.5 * dt_, t_n_ + dt_};
-  if (stage_ == 0) {
-    if (!(dt_ > 0.0)) throw std::logic_error("ContactSet::stage: call begin_step(dt) before the plant step");
-    t_n_ = t;
-  } else if (std::abs(t - expected[stage_]) > 1e-6 * dt_) {
-    throw std::logic_error("ContactSet::stage: called at t = " + detail::number(t) + " s, expected " +
-                           detail::number(expected[stage_]) + " s: the plant must call tau_K once per RK4 stage");
-  }
-  const double w[4] = {0.0, 0.5 * dt_, 0.5 * dt_, dt_};
-  if (stage_ == 0) y_stage_ = y_;
-  else y_stage_ = y_ + w[stage_] * k_[stage_ - 1];
-  forces(t, q, qd, y_stage_, stage_readings_, k_[stage_], tau_K, false);
-  // after the fourth stage: y_n+1 = y_n + dt/6 (k1 + 2 k2 + 2 k3 + k4)
-  if (++stage_ == 4) {
-    y_ += dt_ / 6.0 * (k_[0] + 2.0 * k_[1] + 2.0 * k_[2] + k_[3]);
-    t_n_ += dt_;
-    stage_ = 0;
-  }
+Status ContactSet::evaluate(double t, In q, In qd, In y, Out tau_K) noexcept {
+  if (const Status s = check(t, q, qd, y, tau_K); s != Status::ok) return s;
+  forces(t, q, qd, y, readings_, ydot_, tau_K, true);
+  return Status::ok;
 }
 
 }  // namespace safereflex

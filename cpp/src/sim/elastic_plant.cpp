@@ -37,13 +37,15 @@ void check_vector(const Eigen::VectorXd& v, int n, const char* name) {
 
 }  // namespace
 
-ElasticPlant::ElasticPlant(std::shared_ptr<const RobotModel> model, int substeps)
-    : dyn_(with_drive_checked(std::move(model))), substeps_(substeps), rk4_(4 * dyn_.dof()) {
+ElasticPlant::ElasticPlant(std::shared_ptr<const RobotModel> model, int substeps, std::shared_ptr<ContactSet> contacts)
+    : dyn_(with_drive_checked(std::move(model))), substeps_(substeps),
+      load_(dyn_.dof(), 4 * dyn_.dof(), std::move(contacts)), rk4_(load_.size()) {
   if (substeps < 1) throw std::invalid_argument("substeps = " + std::to_string(substeps) + ": expected >= 1");
-  x_.setZero(4 * dyn_.dof());
-  for (Eigen::VectorXd* v : {&q_, &qd_, &theta_, &theta_dot_, &tau_J_, &q_stage_, &qd_stage_, &tau_spring_, &tau_link_,
-                             &tau_ext_, &tau_f_})
+  x_.setZero(load_.size());
+  load_.reset(x_);
+  for (Eigen::VectorXd* v : {&q_, &qd_, &theta_, &theta_dot_, &tau_J_, &tau_spring_, &tau_link_, &tau_ext_, &tau_f_})
     v->setZero(dyn_.dof());
+  split_state();
 }
 
 double ElasticPlant::omega_max(const RobotModel& model, const Eigen::VectorXd& q) {
@@ -94,7 +96,8 @@ void ElasticPlant::set_state(const Eigen::VectorXd& q, const Eigen::VectorXd& qd
   check_vector(theta, n, "set_state: theta");
   check_vector(theta_dot, n, "set_state: theta_dot");
   if (!std::isfinite(t)) throw std::invalid_argument("set_state: t must be finite");
-  x_ << q, qd, theta, theta_dot;
+  x_.head(4 * n) << q, qd, theta, theta_dot;
+  load_.reset(x_);
   t_ = t;
   split_state();
 }
@@ -113,26 +116,22 @@ void ElasticPlant::derivative(double t, const Eigen::VectorXd& x, const Eigen::V
                               const ExternalTorque& tau_K, Eigen::VectorXd& xdot) {
   const int n = dyn_.dof();
   const DriveParameters& d = drive();
-  const auto theta = x.segment(2 * n, n), theta_dot = x.tail(n);
-  q_stage_ = x.head(n);
-  qd_stage_ = x.segment(n, n);
+  const auto q = x.head(n), qd = x.segment(n, n), theta = x.segment(2 * n, n), theta_dot = x.segment(3 * n, n);
   // tau_J + D K^-1 tau_J_dot = K (theta - q) + D (thetad - qd)
-  tau_spring_ = d.K.cwiseProduct(theta - q_stage_) + d.D.cwiseProduct(theta_dot - qd_stage_);
+  tau_spring_ = d.K.cwiseProduct(theta - q) + d.D.cwiseProduct(theta_dot - qd);
+  // tau_K(t, q, qd, y), and the contacts' ydot into xdot's tail
+  if (!load_.at(t, x, tau_K, tau_ext_, xdot))
+    throw std::runtime_error("ElasticPlant: the contacts failed at t = " + std::to_string(t) + " s (state not finite?)");
   // link side: M qdd + C qd + g = tau_J + D K^-1 tau_J_dot + tau_K
-  tau_link_ = tau_spring_;
-  if (tau_K) {
-    tau_ext_.setZero();
-    tau_K(t, q_stage_, qd_stage_, tau_ext_);
-    tau_link_ += tau_ext_;
-  }
-  if (dyn_.forward_dynamics(q_stage_, qd_stage_, tau_link_, xdot.segment(n, n)) != Status::ok)
+  tau_link_ = tau_spring_ + tau_ext_;
+  if (dyn_.forward_dynamics(q, qd, tau_link_, xdot.segment(n, n)) != Status::ok)
     throw std::runtime_error("ElasticPlant: forward dynamics failed at t = " + std::to_string(t) +
                              " s (state or tau_K not finite?)");
   // motor side: B thetadd = tau - tau_f(thetad) - (tau_J + D K^-1 tau_J_dot)
   friction_torque(dyn_.model().friction(), theta_dot, tau_f_);
-  xdot.tail(n) = (tau - tau_f_ - tau_spring_).cwiseQuotient(d.B);
+  xdot.segment(3 * n, n) = (tau - tau_f_ - tau_spring_).cwiseQuotient(d.B);
   // positions move with the velocities
-  xdot.head(n) = qd_stage_;
+  xdot.head(n) = qd;
   xdot.segment(2 * n, n) = theta_dot;
 }
 
@@ -141,11 +140,7 @@ void ElasticPlant::step(double h, const Eigen::VectorXd& tau, const ExternalTorq
     throw std::invalid_argument("step: h = " + std::to_string(h) + " s: expected finite and > 0");
   check_vector(tau, dyn_.dof(), "step: tau");
   const auto xdot = [&](double t, const Eigen::VectorXd& x, Eigen::VectorXd& dx) { derivative(t, x, tau, tau_K, dx); };
-  const double dt = h / substeps_;
-  for (int s = 0; s < substeps_; ++s) {
-    rk4_.step(xdot, t_, dt, x_);
-    t_ += dt;
-  }
+  t_ = rk4_.steps(xdot, t_, h, substeps_, x_);
   if (!x_.allFinite())
     throw std::runtime_error("ElasticPlant: the state stopped being finite at t = " + std::to_string(t_) +
                              " s (sub-step too long for the joint stiffness? see substeps_for)");
@@ -157,7 +152,8 @@ void ElasticPlant::split_state() {
   q_ = x_.head(n);
   qd_ = x_.segment(n, n);
   theta_ = x_.segment(2 * n, n);
-  theta_dot_ = x_.tail(n);
+  theta_dot_ = x_.segment(3 * n, n);
+  y_ = x_.tail(x_.size() - 4 * n);
   // tau_J = K (theta - q)
   tau_J_ = drive().K.cwiseProduct(theta_ - q_);
 }

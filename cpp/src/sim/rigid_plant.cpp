@@ -1,5 +1,6 @@
 #include "safereflex/sim/rigid_plant.hpp"
 
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -7,11 +8,14 @@
 
 namespace safereflex {
 
-RigidPlant::RigidPlant(std::shared_ptr<const RobotModel> model, int substeps)
-    : dyn_(std::move(model)), substeps_(substeps), rk4_(2 * dyn_.dof()) {
+RigidPlant::RigidPlant(std::shared_ptr<const RobotModel> model, int substeps, std::shared_ptr<ContactSet> contacts)
+    : dyn_(std::move(model)), substeps_(substeps), load_(dyn_.dof(), 2 * dyn_.dof(), std::move(contacts)),
+      rk4_(load_.size()) {
   if (substeps < 1) throw std::invalid_argument("substeps = " + std::to_string(substeps) + ": expected >= 1");
-  x_.setZero(2 * dyn_.dof());
-  for (Eigen::VectorXd* v : {&q_, &qd_, &q_stage_, &qd_stage_, &tau_net_, &tau_ext_, &tau_f_}) v->setZero(dyn_.dof());
+  x_.setZero(load_.size());
+  load_.reset(x_);
+  for (Eigen::VectorXd* v : {&q_, &qd_, &tau_net_, &tau_ext_, &tau_f_}) v->setZero(dyn_.dof());
+  split_state();
 }
 
 void RigidPlant::set_state(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, double t) {
@@ -20,43 +24,45 @@ void RigidPlant::set_state(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, 
     throw std::invalid_argument("set_state: expected q and qd of " + std::to_string(n) + " values, got " +
                                 std::to_string(q.size()) + " and " + std::to_string(qd.size()));
   if (!q.allFinite() || !qd.allFinite()) throw std::invalid_argument("set_state: q and qd must be finite");
-  x_ << q, qd;
-  q_ = q;
-  qd_ = qd;
+  x_.head(n) = q;
+  x_.segment(n, n) = qd;
+  load_.reset(x_);
   t_ = t;
+  split_state();
 }
 
-void RigidPlant::acceleration(double t, const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::VectorXd& tau,
-                              const ExternalTorque& tau_K, Eigen::Ref<Eigen::VectorXd> qdd) {
-  // tau_net = tau - tau_f(qd) + tau_K(t, q, qd)
+void RigidPlant::derivative(double t, const Eigen::VectorXd& x, const Eigen::VectorXd& tau,
+                            const ExternalTorque& tau_K, Eigen::VectorXd& xdot) {
+  const int n = dyn_.dof();
+  const auto q = x.head(n), qd = x.segment(n, n);
+  // tau_ext(t, q, qd, y), and the contacts' ydot into xdot's tail
+  if (!load_.at(t, x, tau_K, tau_ext_, xdot))
+    throw std::runtime_error("RigidPlant: the contacts failed at t = " + std::to_string(t) + " s (state not finite?)");
+  // tau_net = tau - tau_f(qd) + tau_ext
   friction_torque(dyn_.model().friction(), qd, tau_f_);
-  tau_net_ = tau - tau_f_;
-  if (tau_K) {
-    tau_ext_.setZero();
-    tau_K(t, q, qd, tau_ext_);
-    tau_net_ += tau_ext_;
-  }
-  if (dyn_.forward_dynamics(q, qd, tau_net_, qdd) != Status::ok)
+  tau_net_ = tau - tau_f_ + tau_ext_;
+  if (dyn_.forward_dynamics(q, qd, tau_net_, xdot.segment(n, n)) != Status::ok)
     throw std::runtime_error("RigidPlant: forward dynamics failed at t = " + std::to_string(t) + " s (state not finite?)");
+  xdot.head(n) = qd;
 }
 
 void RigidPlant::step(double h, const Eigen::VectorXd& tau, const ExternalTorque& tau_K) {
   const int n = dyn_.dof();
+  if (!(std::isfinite(h) && h > 0.0))
+    throw std::invalid_argument("step: h = " + std::to_string(h) + " s: expected finite and > 0");
   if (tau.size() != n) throw std::invalid_argument("step: tau has " + std::to_string(tau.size()) + " values");
-  // x = (q, qd), xdot = (qd, qdd)
-  const auto xdot = [&](double t, const Eigen::VectorXd& x, Eigen::VectorXd& dx) {
-    q_stage_ = x.head(n);
-    qd_stage_ = x.tail(n);
-    dx.head(n) = qd_stage_;
-    acceleration(t, q_stage_, qd_stage_, tau, tau_K, dx.tail(n));
-  };
-  const double dt = h / substeps_;
-  for (int s = 0; s < substeps_; ++s) {
-    rk4_.step(xdot, t_, dt, x_);
-    t_ += dt;
-  }
+  const auto xdot = [&](double t, const Eigen::VectorXd& x, Eigen::VectorXd& dx) { derivative(t, x, tau, tau_K, dx); };
+  t_ = rk4_.steps(xdot, t_, h, substeps_, x_);
+  if (!x_.allFinite())
+    throw std::runtime_error("RigidPlant: the state stopped being finite at t = " + std::to_string(t_) + " s");
+  split_state();
+}
+
+void RigidPlant::split_state() {
+  const int n = dyn_.dof();
   q_ = x_.head(n);
-  qd_ = x_.tail(n);
+  qd_ = x_.segment(n, n);
+  y_ = x_.tail(x_.size() - 2 * n);
 }
 
 }  // namespace safereflex

@@ -6,7 +6,9 @@
 
 #include "../config_checks.hpp"
 #include "safereflex/control/elastic_gravity.hpp"
+#include "safereflex/dynamics/friction.hpp"
 #include "safereflex/sim/elastic_plant.hpp"
+#include "safereflex/sim/rigid_plant.hpp"
 #include "safereflex/trajectory/trapezoid.hpp"
 
 namespace safereflex {
@@ -37,59 +39,101 @@ void put(RowMatrix& m, int s, const V& v) {
   m.row(s) = v.transpose();
 }
 
+// What both loops' configurations share: the profile, the run and the contacts.
+void check_profile(const char* in, const char* fin, const Eigen::VectorXd& q_in, const Eigen::VectorXd& q_fin,
+                   double cruise_speed, double acceleration, double t_start, int n) {
+  using detail::Bound;
+  check_reference(in, q_in, n);
+  check_reference(fin, q_fin, n);
+  detail::check_scalar("cruise_speed", cruise_speed, Bound::positive, "[rad/s]");
+  detail::check_scalar("acceleration", acceleration, Bound::positive, "[rad/s^2]");
+  detail::check_scalar("t_start", t_start, Bound::nonnegative, "[s]");
+}
+
+void check_run(double duration, double rate_hz, int record_every, int substeps, const std::vector<ContactSpec>& contacts,
+               const RobotModel& model) {
+  detail::check_scalar("duration", duration, detail::Bound::positive, "[s]");
+  if (duration * rate_hz > 1e9)
+    throw std::invalid_argument("duration = " + detail::number(duration) + " s: more than 1e9 ticks");
+  if (record_every < 1) throw std::invalid_argument("record_every = " + std::to_string(record_every) + ": expected >= 1");
+  if (substeps < 0 || substeps > 100000)
+    throw std::invalid_argument("substeps = " + std::to_string(substeps) + ": expected 0 (automatic) .. 1e5");
+  for (std::size_t i = 0; i < contacts.size(); ++i) contacts[i].validate(model, "contacts[" + std::to_string(i) + "]");
+}
+
+// The paper's balloon motion (start, end, slow cruise speed) into a config's profile fields.
+template <class Config>
+void balloon_motion(const RobotModel& model, const char* who, Config& c, Eigen::VectorXd& in, Eigen::VectorXd& fin) {
+  if (model.dof() != 7)
+    throw std::invalid_argument(std::string(who) + "::defaults: the paper's balloon motion is for 7 joints; model '" +
+                                model.name() + "' has " + std::to_string(model.dof()));
+  in = degrees(defaults::kBalloonThetaInDeg);
+  fin = degrees(defaults::kBalloonThetaFinDeg);
+  c.cruise_speed = defaults::kBalloonSlowSpeedDeg * deg;
+}
+
 }  // namespace
 
 SimulationConfig SimulationConfig::defaults(const RobotModel& model, Strategy strategy) {
-  if (model.dof() != 7)
-    throw std::invalid_argument("SimulationConfig::defaults: the paper's balloon motion is for 7 joints; model '" +
-                                model.name() + "' has " + std::to_string(model.dof()));
   SimulationConfig c;
+  balloon_motion(model, "SimulationConfig", c, c.theta_in, c.theta_fin);
   c.pipeline = ElasticPipelineConfig::defaults(model, strategy);
   c.pipeline.reference = ReferenceKind::motor;
-  c.theta_in = degrees(defaults::kBalloonThetaInDeg);
-  c.theta_fin = degrees(defaults::kBalloonThetaFinDeg);
-  c.cruise_speed = defaults::kBalloonSlowSpeedDeg * deg;
   return c;
 }
 
 void SimulationConfig::validate(const RobotModel& model) const {
-  using detail::Bound;
-  const int n = model.dof();
   if (!model.has_drive())
     throw std::invalid_argument("simulate: model '" + model.name() + "' has no drive parameters (B, K, D): load a drive file");
   pipeline.validate(model);
-  check_reference("theta_in", theta_in, n);
-  check_reference("theta_fin", theta_fin, n);
-  detail::check_scalar("cruise_speed", cruise_speed, Bound::positive, "[rad/s]");
-  detail::check_scalar("acceleration", acceleration, Bound::positive, "[rad/s^2]");
-  detail::check_scalar("t_start", t_start, Bound::nonnegative, "[s]");
-  detail::check_scalar("duration", duration, Bound::positive, "[s]");
-  if (duration * static_cast<double>(pipeline.joint_rate_hz) > 1e9)
-    throw std::invalid_argument("duration = " + detail::number(duration) + " s: more than 1e9 joint ticks");
-  if (record_every < 1) throw std::invalid_argument("record_every = " + std::to_string(record_every) + ": expected >= 1");
-  if (substeps < 0 || substeps > 100000)
-    throw std::invalid_argument("substeps = " + std::to_string(substeps) + ": expected 0 (automatic) .. 1e5");
+  check_profile("theta_in", "theta_fin", theta_in, theta_fin, cruise_speed, acceleration, t_start, model.dof());
+  check_run(duration, static_cast<double>(pipeline.joint_rate_hz), record_every, substeps, contacts, model);
   sensors.validate(model);
-  for (std::size_t i = 0; i < contacts.size(); ++i) contacts[i].validate(model, "contacts[" + std::to_string(i) + "]");
+}
+
+RigidSimulationConfig RigidSimulationConfig::defaults(const RobotModel& model) {
+  RigidSimulationConfig c;  // acceleration, t_start and duration: the same defaults as SimulationConfig's
+  balloon_motion(model, "RigidSimulationConfig", c, c.q_in, c.q_fin);
+  c.pipeline = RigidPipelineConfig::defaults(model);
+  return c;
+}
+
+void RigidSimulationConfig::validate(const RobotModel& model) const {
+  using detail::Bound;
+  const int n = model.dof();
+  pipeline.validate(model);
+  check_profile("q_in", "q_fin", q_in, q_fin, cruise_speed, acceleration, t_start, n);
+  detail::check_optional_vector("position_noise", position_noise, n, Bound::nonnegative, "[rad]");
+  detail::check_optional_vector("velocity_noise", velocity_noise, n, Bound::nonnegative, "[rad/s]");
+  detail::check_optional_vector("friction.viscous", friction.viscous, n, Bound::nonnegative, "[N m s/rad]");
+  detail::check_optional_vector("friction.coulomb", friction.coulomb, n, Bound::nonnegative, "[N m]");
+  detail::check_optional_vector("friction.velocity_scale", friction.velocity_scale, n, Bound::positive, "[rad/s]");
+  if (friction.coulomb.size() && !friction.velocity_scale.size())
+    throw std::invalid_argument("friction.velocity_scale: expected " + std::to_string(n) +
+                                " values > 0 [rad/s] with friction.coulomb, got none");
+  check_run(duration, 1.0 / pipeline.dt, record_every, substeps, contacts, model);
 }
 
 namespace {
 
-// The trace, sized for `samples` samples of n joints and the given contacts.
-SimulationTrace allocate(const SimulationConfig& c, int n, int samples, double dt, int substeps) {
+// The trace, sized for `samples` samples of n joints and the given contacts (the elastic-only
+// fields only for an elastic trace).
+SimulationTrace allocate(const std::vector<ContactSpec>& contacts, bool elastic, int n, int samples, double dt,
+                         int record_every, int substeps) {
   SimulationTrace tr;
+  tr.elastic = elastic;
   tr.n = n;
   tr.joint_dt = dt;
-  tr.record_every = c.record_every;
+  tr.record_every = record_every;
   tr.substeps = substeps;
   tr.tick.assign(samples, 0);
   tr.t.setZero(samples);
-  for (RowMatrix* m : {&tr.q, &tr.qd, &tr.theta, &tr.theta_dot, &tr.tau_J, &tr.tau_cmd, &tr.r, &tr.theta_d, &tr.tau_J_d,
-                       &tr.tau_K})
-    m->setZero(samples, n);
+  for (RowMatrix* m : {&tr.q, &tr.qd, &tr.q_d, &tr.tau_cmd, &tr.r, &tr.threshold, &tr.tau_K}) m->setZero(samples, n);
+  for (RowMatrix* m : {&tr.theta, &tr.theta_dot, &tr.tau_J, &tr.theta_d, &tr.tau_J_d}) m->setZero(elastic ? samples : 0, n);
   tr.state.assign(samples, OperationState::normal);
   tr.collision.assign(samples, 0);
-  for (const ContactSpec& s : c.contacts) {
+  tr.isolated_link.assign(samples, -1);
+  for (const ContactSpec& s : contacts) {
     ContactTrace ct;
     ct.label = s.label;
     ct.kind = s.kind;
@@ -102,6 +146,56 @@ SimulationTrace allocate(const SimulationConfig& c, int n, int samples, double d
     tr.contacts.push_back(std::move(ct));
   }
   return tr;
+}
+
+// The pipeline's output fields both kinds share (RigidOutput, ElasticOutput).
+template <class Output>
+void record_output(SimulationTrace& tr, int s, const Output& out) {
+  const int n = tr.n;
+  put(tr.tau_cmd, s, Eigen::Map<const Eigen::VectorXd>(out.tau_cmd, n));
+  put(tr.r, s, Eigen::Map<const Eigen::VectorXd>(out.r, n));
+  put(tr.threshold, s, Eigen::Map<const Eigen::VectorXd>(out.threshold, n));
+  tr.state[s] = out.state;
+  tr.collision[s] = out.collision ? 1 : 0;
+  tr.isolated_link[s] = out.isolated_link;
+}
+
+// Sample s at tick k: time, the true link state, the reference, and every contact at the plant's
+// state (q, qd, contact states y) at t_k.
+void record_plant(SimulationTrace& tr, int s, std::int64_t k, double t, double t_plant, const Eigen::VectorXd& q,
+                  const Eigen::VectorXd& qd, const Eigen::VectorXd& y, const Eigen::Ref<const Eigen::VectorXd>& q_d,
+                  ContactSet& contacts, Eigen::VectorXd& tau_K) {
+  if (contacts.evaluate(t_plant, q, qd, y, tau_K) != Status::ok)
+    throw std::runtime_error("simulate: contacts could not be evaluated at t = " + detail::number(t) + " s");
+  tr.tick[s] = k;
+  tr.t[s] = t;
+  put(tr.q, s, q);
+  put(tr.qd, s, qd);
+  put(tr.q_d, s, q_d);
+  put(tr.tau_K, s, tau_K);
+  for (int i = 0; i < contacts.size(); ++i) {
+    const ContactReading& c = contacts.reading(i);
+    ContactTrace& ct = tr.contacts[i];
+    put(ct.force, s, c.force);
+    put(ct.probe, s, c.probe);
+    put(ct.other, s, c.other);
+    ct.penetration[s] = c.penetration;
+    ct.touching[s] = c.touching ? 1 : 0;
+    put(ct.tau_K, s, contacts.tau_K(i));
+  }
+}
+
+std::shared_ptr<const RobotModel> checked_plant_model(std::shared_ptr<const RobotModel> model,
+                                                      std::shared_ptr<const RobotModel> plant_model) {
+  if (!plant_model) return model;
+  if (plant_model->dof() != model->dof())
+    throw std::invalid_argument("plant_model '" + plant_model->name() + "' has " + std::to_string(plant_model->dof()) +
+                                " joints: expected " + std::to_string(model->dof()) + ", as the pipeline's model");
+  return plant_model;
+}
+
+std::int64_t tick_count(double duration, double rate_hz) {
+  return static_cast<std::int64_t>(std::llround(duration * rate_hz));
 }
 
 // The plant at rest at the start of the reference (see the header).
@@ -123,36 +217,29 @@ SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const Simulati
   if (!model) throw std::invalid_argument("simulate: model is null");
   config.validate(*model);
   const int n = model->dof();
-  if (!plant_model) plant_model = model;
-  if (plant_model->dof() != n)
-    throw std::invalid_argument("plant_model '" + plant_model->name() + "' has " + std::to_string(plant_model->dof()) +
-                                " joints: expected " + std::to_string(n) + ", as the pipeline's model");
+  plant_model = checked_plant_model(model, plant_model);
   if (!plant_model->has_drive())
     throw std::invalid_argument("plant_model '" + plant_model->name() + "' has no drive parameters: expected an elastic arm");
   ElasticPipeline pipe(model, config.pipeline);
   const double dt = pipe.clock().joint_dt();
   const int substeps = config.substeps > 0 ? config.substeps : ElasticPlant::substeps_for(*plant_model, dt);
-  ElasticPlant plant(plant_model, substeps);
+  auto contacts = std::make_shared<ContactSet>(plant_model, config.contacts);
+  ElasticPlant plant(plant_model, substeps, contacts);
   start_at_rest(plant, plant_model, config);
   Sensors sensors(plant_model, config.sensors);
   sensors.reset(plant.theta(), plant.tau_J());
-  ContactSet contacts(plant_model, config.contacts);
   const TrapezoidProfile profile(config.theta_in, config.theta_fin, config.cruise_speed, config.acceleration,
                                  config.t_start);
 
-  const auto ticks = static_cast<std::int64_t>(std::llround(config.duration * static_cast<double>(pipe.clock().joint_rate_hz())));
+  const std::int64_t ticks = tick_count(config.duration, static_cast<double>(pipe.clock().joint_rate_hz()));
   const int samples = static_cast<int>((ticks + config.record_every - 1) / config.record_every);
-  SimulationTrace tr = allocate(config, n, samples, dt, substeps);
+  SimulationTrace tr = allocate(config.contacts, true, n, samples, dt, config.record_every, substeps);
 
   ElasticInput in;
   in.n = n;
   ElasticOutput out;
   Eigen::VectorXd theta_meas(n), tau_J_meas(n), tau(n), tau_K(n);
   Eigen::Map<Eigen::VectorXd> q_d(in.q_d, n), qd_d(in.qd_d, n), qdd_d(in.qdd_d, n);
-  const ElasticPlant::ExternalTorque external = [&contacts](double t, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                                            Eigen::VectorXd& out_tau) { contacts.stage(t, q, qd, out_tau); };
-  const ElasticPlant::ExternalTorque none{};
-  const ElasticPlant::ExternalTorque& tau_K_of = contacts.size() ? external : none;
   Event e;
   for (std::int64_t k = 0; k < ticks; ++k) {
     const double t = static_cast<double>(k) * dt;
@@ -170,36 +257,102 @@ SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const Simulati
     // 4. record
     if (k % config.record_every == 0) {
       const int s = static_cast<int>(k / config.record_every);
-      if (contacts.evaluate(plant.t(), plant.q(), plant.qd(), tau_K) != Status::ok)
-        throw std::runtime_error("simulate: contacts could not be evaluated at t = " + detail::number(t) + " s");
-      tr.tick[s] = k;
-      tr.t[s] = t;
-      put(tr.q, s, plant.q());
-      put(tr.qd, s, plant.qd());
+      record_plant(tr, s, k, t, plant.t(), plant.q(), plant.qd(), plant.contact_state(), q_d, *contacts, tau_K);
+      record_output(tr, s, out);
+      put(tr.tau_cmd, s, tau);
       put(tr.theta, s, plant.theta());
       put(tr.theta_dot, s, plant.theta_dot());
       put(tr.tau_J, s, plant.tau_J());
-      put(tr.tau_cmd, s, tau);
-      put(tr.r, s, Eigen::Map<const Eigen::VectorXd>(out.r, n));
       put(tr.theta_d, s, Eigen::Map<const Eigen::VectorXd>(out.theta_d, n));
       put(tr.tau_J_d, s, Eigen::Map<const Eigen::VectorXd>(out.tau_J_d, n));
-      put(tr.tau_K, s, tau_K);
-      tr.state[s] = out.state;
-      tr.collision[s] = out.collision ? 1 : 0;
-      for (int i = 0; i < contacts.size(); ++i) {
-        const ContactReading& c = contacts.reading(i);
-        ContactTrace& ct = tr.contacts[i];
-        put(ct.force, s, c.force);
-        put(ct.probe, s, c.probe);
-        put(ct.other, s, c.other);
-        ct.penetration[s] = c.penetration;
-        ct.touching[s] = c.touching ? 1 : 0;
-        put(ct.tau_K, s, contacts.tau_K(i));
-      }
     }
     // 5. plant, with the contacts' tau_K at every RK4 stage
-    contacts.begin_step(dt / substeps);
-    plant.step(dt, tau, tau_K_of);
+    plant.step(dt, tau);
+  }
+  tr.events_dropped = pipe.events().dropped();
+  return tr;
+}
+
+namespace {
+
+// The unmodelled friction with every part filled in (empty: none).
+FrictionParameters full_friction(const FrictionParameters& f, int n) {
+  FrictionParameters g;
+  g.viscous = f.viscous.size() ? f.viscous : Eigen::VectorXd::Zero(n);
+  g.coulomb = f.coulomb.size() ? f.coulomb : Eigen::VectorXd::Zero(n);
+  g.velocity_scale = f.velocity_scale.size() ? f.velocity_scale : Eigen::VectorXd::Ones(n);
+  return g;
+}
+
+// x + sigma w, w ~ N(0, 1) per entry; nothing drawn when sigma is empty or zero.
+void add_noise(GaussianNoise& w, const Eigen::VectorXd& sigma, double* x, int n) {
+  if (!sigma.size() || !(sigma.array() > 0.0).any()) return;
+  for (int j = 0; j < n; ++j) x[j] += sigma[j] * w();
+}
+
+}  // namespace
+
+SimulationTrace simulate_rigid(std::shared_ptr<const RobotModel> model, const RigidSimulationConfig& config,
+                               std::shared_ptr<const RobotModel> plant_model) {
+  if (!model) throw std::invalid_argument("simulate_rigid: model is null");
+  config.validate(*model);
+  const int n = model->dof();
+  plant_model = checked_plant_model(model, plant_model);
+  RigidPipeline pipe(model, config.pipeline);
+  const double dt = config.pipeline.dt;
+  const int substeps = config.substeps > 0 ? config.substeps : 8;
+  auto contacts = std::make_shared<ContactSet>(plant_model, config.contacts);
+  RigidPlant plant(plant_model, substeps, contacts);
+  plant.set_state(config.q_in, Eigen::VectorXd::Zero(n));
+  const TrapezoidProfile profile(config.q_in, config.q_fin, config.cruise_speed, config.acceleration, config.t_start);
+  GaussianNoise noise(config.seed);
+  // the unmodelled friction -tau_f(qd), at every RK4 stage
+  const FrictionParameters friction = full_friction(config.friction, n);
+  Eigen::VectorXd tau_f(n);
+  const bool has_friction = config.friction.viscous.size() || config.friction.coulomb.size();
+  const ExternalTorque none{}, unmodelled = [&](double, const Eigen::VectorXd&, const Eigen::VectorXd& qd, Eigen::VectorXd& tau_ext) {
+    friction_torque(friction, qd, tau_f);
+    tau_ext -= tau_f;
+  };
+
+  const std::int64_t ticks = tick_count(config.duration, 1.0 / dt);
+  const int samples = static_cast<int>((ticks + config.record_every - 1) / config.record_every);
+  SimulationTrace tr = allocate(config.contacts, false, n, samples, dt, config.record_every, substeps);
+
+  RigidInput in;
+  in.n = n;
+  RigidOutput out;
+  // tau_applied of the first tick: g(q_in) of the pipeline's model
+  {
+    Dynamics dyn(model);
+    Eigen::VectorXd g(n);
+    if (dyn.gravity(config.q_in, g) != Status::ok) throw std::invalid_argument("q_in: g(q_in) failed");
+    Eigen::Map<Eigen::VectorXd>(in.tau_applied, n) = g;
+  }
+  Eigen::VectorXd tau(n), tau_K(n);
+  Eigen::Map<Eigen::VectorXd> q_d(in.q_d, n), qd_d(in.qd_d, n), qdd_d(in.qdd_d, n);
+  Event e;
+  for (std::int64_t k = 0; k < ticks; ++k) {
+    const double t = static_cast<double>(k) * dt;
+    // 1. reference, 2. sensors
+    profile.sample(t, q_d, qd_d, qdd_d);
+    Eigen::Map<Eigen::VectorXd>(in.q, n) = plant.q();
+    Eigen::Map<Eigen::VectorXd>(in.qd, n) = plant.qd();
+    add_noise(noise, config.position_noise, in.q, n);
+    add_noise(noise, config.velocity_noise, in.qd, n);
+    // 3. pipeline; its command acts over the next period and is the next tick's tau_applied
+    pipe.tick(in, out);
+    while (pipe.events().pop(e)) tr.events.push_back(e);
+    tau = Eigen::Map<const Eigen::VectorXd>(out.tau_cmd, n);
+    Eigen::Map<Eigen::VectorXd>(in.tau_applied, n) = tau;
+    // 4. record
+    if (k % config.record_every == 0) {
+      const int s = static_cast<int>(k / config.record_every);
+      record_plant(tr, s, k, t, plant.t(), plant.q(), plant.qd(), plant.contact_state(), q_d, *contacts, tau_K);
+      record_output(tr, s, out);
+    }
+    // 5. plant, with the contacts' tau_K and the unmodelled friction at every RK4 stage
+    plant.step(dt, tau, has_friction ? unmodelled : none);
   }
   tr.events_dropped = pipe.events().dropped();
   return tr;

@@ -35,10 +35,9 @@
 //             through the same Hunt-Crossley law with v_c its velocity:
 //                 m xdd = -k_a (x - a) - c_a xd - F        (F the force it puts on the probe)
 //             No gravity on it (the person holds the arm; a is where it rests). Its state
-//             y = (x, xd) (6 values, starts at (a, 0)) is integrated together with the plant:
-//             ContactSet advances it by the same RK4 sub-steps as ElasticPlant, one RK4 stage
-//             per call of the plant's ExternalTorque callback (see ContactSet), so the coupled
-//             system (arm + human arm) is integrated as one RK4 system.
+//             y = (x, xd) (6 values, starts at (a, 0)) is part of the plant's integrated state:
+//             the plant's RK4 advances (arm state, contact states) as one system, asking
+//             ContactSet::rates for tau_K and ydot at every stage (sim/external_load.hpp).
 //  push       a scripted world force F(t) = F0 s(t) on the probe point over [t0, t1] with
 //             raised-cosine ramps of `ramp` [s] at both ends:
 //                 s = 0 (t < t0 or t > t1), (1 - cos(pi (t - t0)/ramp))/2 on the rise,
@@ -46,9 +45,8 @@
 //             penetration = 0, touching = s > 0. The probe radius is not used.
 //
 // Real-time: construction (ContactSpec::validate, make_contact, ContactSet) allocates and
-// throws std::invalid_argument naming the field; PointContact::evaluate() and
-// ContactSet::evaluate() allocate nothing and throw nothing. ContactSet::stage() throws
-// std::logic_error if the plant does not call it once per RK4 stage (a bug, not an input error).
+// throws std::invalid_argument naming the field; PointContact::evaluate(), ContactSet::rates()
+// and ContactSet::evaluate() allocate nothing and throw nothing.
 #pragma once
 
 #include <Eigen/Core>
@@ -201,18 +199,18 @@ class PushContact final : public PointContact {
 std::unique_ptr<PointContact> make_contact(const ContactSpec& spec, const RobotModel& model,
                                            const std::string& where = "contact");
 
-// A set of contacts on one arm: their kinematics, their states, and the total tau_K.
+// A set of contacts on one arm: their kinematics and the total tau_K. The set holds no state of
+// its own: the contacts' states y (the concatenation of every contact's, state_size() values,
+// contact i's at state_offset(i)) live in the plant's integrated state, so that the plant's RK4
+// advances (arm, contacts) as one system. Everything here is a function of (t, q, qd, y).
 //
-// Two ways in:
-//  - evaluate(t, q, qd, tau_K): everything at one instant with the committed contact states
-//    (for recording); fills reading(i) and tau_K(i). Does not advance any state.
-//  - stage(t, q, qd, tau_K) as the plant's ExternalTorque (plant_callback()), after
-//    begin_step(dt) with dt the plant's sub-step h / substeps. The plant's RK4 calls it once per
-//    stage, at t_n, t_n + dt/2, t_n + dt/2, t_n + dt; ContactSet forms the contact states of the
-//    same stages, y_n, y_n + dt/2 k1, y_n + dt/2 k2, y_n + dt k3, and after the fourth call sets
-//    y_n+1 = y_n + dt/6 (k1 + 2 k2 + 2 k3 + k4): the plant and the contacts step as one RK4
-//    system. A call at an unexpected time throws std::logic_error.
-// Real-time: constructor allocates and throws; evaluate() and stage() allocate nothing.
+//  - rates(t, q, qd, y, tau_K, ydot): tau_K = sum_i J_v,i^T F_i and the state derivative ydot,
+//    for one RK4 stage of the plant (sim/external_load.hpp). A contact apart costs one
+//    point-position pass (its force is zero whatever v); touching, one more for the Jacobian.
+//  - evaluate(t, q, qd, y, tau_K): the same instant for recording: fills reading(i) and tau_K(i)
+//    too. The overload without y takes the contacts' initial states.
+// Real-time: constructors allocate and throw; rates() and evaluate() allocate nothing, throw
+// nothing, and return Status::wrong_size / not_finite (q, qd, y, t) leaving the outputs untouched.
 class ContactSet {
  public:
   using In = Eigen::Ref<const Eigen::VectorXd>;
@@ -223,38 +221,39 @@ class ContactSet {
   ContactSet(std::shared_ptr<const RobotModel> model, std::vector<std::unique_ptr<PointContact>> contacts);
 
   int size() const noexcept { return static_cast<int>(contacts_.size()); }
+  int dof() const noexcept { return model_->dof(); }
   const PointContact& contact(int i) const { return *contacts_[i]; }
 
-  // All contacts at (t [s], q [rad], qd [rad/s]) with the committed states; tau_K (N,) [N m] the
-  // sum. Returns Status::wrong_size / not_finite (q, qd) and leaves the outputs untouched then.
-  Status evaluate(double t, In q, In qd, Out tau_K) noexcept;
+  // The contacts' state: its size, where contact i's starts, and its initial value (every
+  // contact's initial_state()).
+  int state_size() const noexcept { return static_cast<int>(y0_.size()); }
+  int state_offset(int i) const { return offset_[i]; }
+  const Eigen::VectorXd& initial_state() const noexcept { return y0_; }
+
+  // tau_K (N,) [N m] and ydot (state_size()) at (t [s], q [rad], qd [rad/s], y).
+  Status rates(double t, In q, In qd, In y, Out tau_K, Out ydot) noexcept;
+  // All contacts at (t, q, qd) with states y (or the initial states); tau_K (N,) [N m] the sum.
+  Status evaluate(double t, In q, In qd, In y, Out tau_K) noexcept;
+  Status evaluate(double t, In q, In qd, Out tau_K) noexcept { return evaluate(t, q, qd, y0_, tau_K); }
   const ContactReading& reading(int i) const { return readings_[i]; }
   const Eigen::VectorXd& tau_K(int i) const { return tau_K_i_[i]; }  // contact i's J_v^T F [N m]
 
-  // One RK4 stage for the plant (see above).
-  void begin_step(double dt) noexcept;
-  void stage(double t, const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::VectorXd& tau_K);
-  // The contacts' state (the concatenated y of every contact) and back to the initial states.
-  const Eigen::VectorXd& state() const noexcept { return y_; }
-  void reset() noexcept;
-
  private:
   void init();
-  // tau_K of every contact at (t, q, qd) with states y; per-contact readings into `readings`,
-  // state derivatives into ydot; per-contact torques into tau_K_i_ if keep.
-  void forces(double t, In q, In qd, const Eigen::VectorXd& y, std::vector<ContactReading>& readings,
-              Eigen::VectorXd& ydot, Out tau_K, bool keep) noexcept;
+  Status check(double t, In q, In qd, In y, const Out& tau_K) const noexcept;
+  // tau_K of every contact at (t, q, qd, y); readings and state derivatives into `readings` and
+  // ydot; keep: every contact's Jacobian and torque (into tau_K_i_), else only the touching ones'.
+  void forces(double t, In q, In qd, In y, std::vector<ContactReading>& readings, Out ydot, Out tau_K,
+              bool keep) noexcept;
 
   std::shared_ptr<const RobotModel> model_;
   std::vector<std::unique_ptr<PointContact>> contacts_;
-  std::vector<int> offset_;  // start of contact i's state in y_
+  std::vector<int> offset_;  // start of contact i's state in y
   Dynamics dyn_;
   Eigen::Matrix<double, 6, Eigen::Dynamic> J_;
   std::vector<ContactReading> readings_, stage_readings_;
   std::vector<Eigen::VectorXd> tau_K_i_;
-  Eigen::VectorXd y_, y_stage_, k_[4], ydot_;
-  double dt_ = 0.0, t_n_ = 0.0;
-  int stage_ = 0;
+  Eigen::VectorXd y0_, ydot_;  // initial states; scratch derivative of evaluate()
 };
 
 }  // namespace safereflex

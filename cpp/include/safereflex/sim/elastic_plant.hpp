@@ -8,8 +8,10 @@
 //
 // tau_f is the model's friction (dynamics/friction.hpp) acting on the motor velocity thetad:
 // drive friction, as identified from motor torques (lwr3.drive.toml). State x = (q, qd,
-// theta, thetad), integrated by classical RK4 (sim/rk4.hpp) on `substeps` equal sub-steps of
-// each step, with the motor torque tau held over the step; tau_K is asked for at every stage.
+// theta, thetad, y), integrated by classical RK4 (sim/rk4.hpp) on `substeps` equal sub-steps of
+// each step, with the motor torque tau held over the step; tau_K is asked for at every stage
+// (sim/external_load.hpp: an optional callback plus the plant's contacts, whose own states y
+// are integrated with the arm as one RK4 system).
 //
 // Energy and its balance (what the tests check):
 //     E = T(q,qd) + U(q) + 1/2 (theta-q)^T K (theta-q) + 1/2 thetad^T B thetad         [J]
@@ -32,10 +34,10 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <functional>
 #include <memory>
 
 #include "safereflex/dynamics/dynamics.hpp"
+#include "safereflex/sim/external_load.hpp"
 #include "safereflex/sim/rk4.hpp"
 
 namespace safereflex {
@@ -43,12 +45,13 @@ namespace safereflex {
 class ElasticPlant {
  public:
   // tau_K(t [s], q, qd, tau_K out (N,) [N m]) on the link side; empty means no external torque.
-  using ExternalTorque =
-      std::function<void(double t, const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::VectorXd& tau_K)>;
+  using ExternalTorque = safereflex::ExternalTorque;
 
-  // Throws std::invalid_argument for substeps < 1 or a model without drive parameters (load
-  // them from a drive file: RobotModel::with_drive_file, or from_urdf(..., drive_file)).
-  ElasticPlant(std::shared_ptr<const RobotModel> model, int substeps);
+  // contacts (optional): the contacts on this arm (a ContactSet of the same model's joints);
+  // their states join the plant's. Throws std::invalid_argument for substeps < 1, contacts for
+  // another number of joints, or a model without drive parameters (load them from a drive
+  // file: RobotModel::with_drive_file, or from_urdf(..., drive_file)).
+  ElasticPlant(std::shared_ptr<const RobotModel> model, int substeps, std::shared_ptr<ContactSet> contacts = nullptr);
 
   // Highest natural frequency [rad/s] of the linearised undamped chain at posture q (N,)
   // (see the header comment); throws std::invalid_argument for a model without drive
@@ -60,7 +63,7 @@ class ElasticPlant {
   static int substeps_for(const RobotModel& model, double h, double omega_dt = 0.2);
 
   // Set the state: link q [rad], qd [rad/s], motor theta [rad], theta_dot [rad/s] (link side),
-  // time t [s]. Throws std::invalid_argument for a wrong size or a non-finite value.
+  // time t [s]; the contacts back at their initial states. Throws std::invalid_argument for a wrong size or a non-finite value.
   void set_state(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::VectorXd& theta,
                  const Eigen::VectorXd& theta_dot, double t = 0.0);
   // At rest at link position q: qd = thetad = 0 and theta = q + K^-1 g(q), so tau_J = g(q).
@@ -76,6 +79,9 @@ class ElasticPlant {
   const Eigen::VectorXd& theta() const { return theta_; }          // motor position [rad]
   const Eigen::VectorXd& theta_dot() const { return theta_dot_; }  // motor velocity [rad/s]
   const Eigen::VectorXd& tau_J() const { return tau_J_; }          // K (theta - q) [N m]
+  // The contacts' states y (ContactSet::state_size() values; empty without contacts).
+  const Eigen::VectorXd& contact_state() const { return y_; }
+  ContactSet* contacts() const { return load_.contacts(); }
   double t() const { return t_; }                                  // [s]
   int substeps() const { return substeps_; }
   // E = T + U + 1/2 (theta-q)^T K (theta-q) + 1/2 thetad^T B thetad [J]
@@ -83,18 +89,18 @@ class ElasticPlant {
   Dynamics& dynamics() { return dyn_; }
 
  private:
-  // xdot = (qd, qdd, thetad, thetadd) at (t, x) under the held tau
+  // xdot = (qd, qdd, thetad, thetadd, ydot) at (t, x) under the held tau
   void derivative(double t, const Eigen::VectorXd& x, const Eigen::VectorXd& tau, const ExternalTorque& tau_K,
                   Eigen::VectorXd& xdot);
-  void split_state();  // x_ -> q_, qd_, theta_, theta_dot_, tau_J_
+  void split_state();  // x_ -> q_, qd_, theta_, theta_dot_, tau_J_, y_
   const DriveParameters& drive() const { return dyn_.model().drive(); }
 
   Dynamics dyn_;
   int substeps_;
+  ExternalLoad load_;
   Rk4 rk4_;
-  Eigen::VectorXd x_;                                       // (q, qd, theta, thetad)
-  Eigen::VectorXd q_, qd_, theta_, theta_dot_, tau_J_;      // its parts, for the accessors
-  Eigen::VectorXd q_stage_, qd_stage_;                      // an RK stage's link state
+  Eigen::VectorXd x_;                                       // (q, qd, theta, thetad, y)
+  Eigen::VectorXd q_, qd_, theta_, theta_dot_, tau_J_, y_;  // its parts, for the accessors
   Eigen::VectorXd tau_spring_, tau_link_, tau_ext_, tau_f_;  // stage torques [N m]
   double t_ = 0.0;
 };

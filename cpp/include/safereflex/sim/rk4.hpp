@@ -37,6 +37,18 @@ class Rk4 {
     x += dt / 6.0 * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
   }
 
+  // Advance x from t to t + h by `substeps` equal steps (t + s h / substeps after step s);
+  // returns the new time. Real-time safe if f is.
+  template <class F>
+  double steps(F&& f, double t, double h, int substeps, Eigen::VectorXd& x) {
+    const double dt = h / substeps;
+    for (int s = 0; s < substeps; ++s) {
+      step(f, t, dt, x);
+      t += dt;
+    }
+    return t;
+  }
+
  private:
   Eigen::VectorXd k1_, k2_, k3_, k4_, x_stage_;
 };
