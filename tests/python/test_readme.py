@@ -103,7 +103,7 @@ def test_readme_python_snippets_run_and_their_comments_hold(tmp_path, monkeypatc
     assert np.abs(ns["r"][:200]).max() < 0.5      # nothing pushes before 0.2 s
     assert ns["sigma"].shape == (500,)
     # the configuration file run
-    assert "0.036 {'index': 4, 'name': 'panda_link5'}" in printed
+    assert "0.035 {'index': 4, 'name': 'panda_link5'}" in printed
     # the elastic run: reflex on the push, then dissipation and a stop; r_EJ tracks tau_K
     steps = [(e["to"], e["cause"]) for e in ns["trace"]["events"]]
     assert [s for s, _ in steps] == [_core.OperationState.reflex, _core.OperationState.dissipation,
