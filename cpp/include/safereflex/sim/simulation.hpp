@@ -52,7 +52,8 @@
 // one core; printed by tests/cpp/test_simulation.cpp): about 0.19 s wall per simulated second
 // without contacts, 0.25 with a balloon, 0.27-0.32 with a human arm (and a push). A contact
 // apart costs one point-position pass per RK4 stage; touching, one more for its Jacobian.
-// The rigid loop at 1 kHz with 8 sub-steps costs a fraction of that.
+// The rigid loop (1 kHz, 8 sub-steps: 32 forward-dynamics calls per tick, a third of the elastic
+// loop's per simulated second) costs about a third of it (test_simulation.cpp prints both).
 #pragma once
 
 #include <Eigen/Core>
