@@ -32,6 +32,7 @@ from ._core import (
     RigidPipeline,
     RigidPipelineConfig,
     RigidPlant,
+    RigidSimulationConfig,
     RobotModel,
     SafetyFrameConfig,
     SensorConfig,
@@ -52,6 +53,7 @@ from ._core import (
     point_position,
     defaults,
     simulate_elastic,
+    simulate_rigid,
 )
 from . import models, reproduce
 
@@ -73,6 +75,7 @@ __all__ = [
     "RigidPipeline",
     "RigidPipelineConfig",
     "RigidPlant",
+    "RigidSimulationConfig",
     "RobotModel",
     "SafetyFrameConfig",
     "SensorConfig",
@@ -95,5 +98,6 @@ __all__ = [
     "point_position",
     "reproduce",
     "simulate_elastic",
+    "simulate_rigid",
 ]
 __version__ = "0.1.0"

@@ -9,7 +9,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic']
+__all__: list[str] = ['CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -1745,6 +1745,151 @@ class SimulationConfig:
     @theta_in.setter
     def theta_in(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
         ...
+class RigidSimulationConfig:
+    """
+    Configuration of simulate_rigid (sim/simulation.hpp).
+    Start from RigidSimulationConfig.defaults(model): the paper's balloon motion as a link trajectory.
+    Assign whole values (cfg.contacts = [...], cfg.q_fin = ...): element writes act on a copy.
+    """
+    @staticmethod
+    def defaults(model: RobotModel) -> RigidSimulationConfig:
+        """
+        The paper's balloon motion as a link trajectory: q_in -> q_fin at 10 deg/s, 10 rad/s^2, from 0.1 s, 3 s long, RigidPipelineConfig.defaults(model), no noise, no friction, no contact (7 joints)
+        """
+    def __init__(self) -> None:
+        ...
+    def validate(self, model: RobotModel) -> None:
+        """
+        raise ValueError naming a bad field
+        """
+    @property
+    def acceleration(self) -> float:
+        """
+        [rad/s^2]
+        """
+    @acceleration.setter
+    def acceleration(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def contacts(self) -> list[ContactSpec]:
+        """
+        list of ContactSpec
+        """
+    @contacts.setter
+    def contacts(self, arg0: collections.abc.Sequence[ContactSpec]) -> None:
+        ...
+    @property
+    def cruise_speed(self) -> float:
+        """
+        [rad/s] of the longest-path joint
+        """
+    @cruise_speed.setter
+    def cruise_speed(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def duration(self) -> float:
+        """
+        simulated time [s]
+        """
+    @duration.setter
+    def duration(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def friction_coulomb(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) unmodelled plant friction: Coulomb level of coulomb * tanh(qd / velocity_scale) [N m] (empty: none)
+        """
+    @friction_coulomb.setter
+    def friction_coulomb(self, arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        ...
+    @property
+    def friction_velocity_scale(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) tanh smoothing velocity of the unmodelled Coulomb term [rad/s] (required with friction_coulomb)
+        """
+    @friction_velocity_scale.setter
+    def friction_velocity_scale(self, arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        ...
+    @property
+    def friction_viscous(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) unmodelled plant friction: viscous coefficient [N m s/rad] (empty: none)
+        """
+    @friction_viscous.setter
+    def friction_viscous(self, arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        ...
+    @property
+    def pipeline(self) -> RigidPipelineConfig:
+        """
+        RigidPipelineConfig (dt: the period)
+        """
+    @pipeline.setter
+    def pipeline(self, arg0: RigidPipelineConfig) -> None:
+        ...
+    @property
+    def position_noise(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) standard deviation of the measured q [rad] (empty: none)
+        """
+    @position_noise.setter
+    def position_noise(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        ...
+    @property
+    def q_fin(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) end of the link trajectory [rad]
+        """
+    @q_fin.setter
+    def q_fin(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        ...
+    @property
+    def q_in(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) start of the link trajectory [rad]
+        """
+    @q_in.setter
+    def q_in(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        ...
+    @property
+    def record_every(self) -> int:
+        """
+        record every k-th tick
+        """
+    @record_every.setter
+    def record_every(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def seed(self) -> int:
+        """
+        seed of the measurement noise
+        """
+    @seed.setter
+    def seed(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def substeps(self) -> int:
+        """
+        RK4 sub-steps per period (0: 8)
+        """
+    @substeps.setter
+    def substeps(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def t_start(self) -> float:
+        """
+        when the motion begins [s]
+        """
+    @t_start.setter
+    def t_start(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def velocity_noise(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) standard deviation of the measured qd [rad/s] (empty: none)
+        """
+    @velocity_noise.setter
+    def velocity_noise(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        ...
 def builtin_model(name: str, model_dir: os.PathLike | str | bytes) -> RobotModel:
     """
     Load a built-in model by name from the folder of its data files (safereflex.models.builtin(name) passes the package's).
@@ -1853,12 +1998,34 @@ def simulate_elastic(model: RobotModel, config: SimulationConfig, plant_model: R
     """
     Run the elastic-joint arm with the ElasticPipeline in closed loop at the joint rate (sim/simulation.hpp),
     with the GIL released. plant_model: the arm the plant simulates when it differs from the pipeline's model
-    (model error: other masses, a payload; same joints, with drive parameters); None: the same. Returns a dict of numpy arrays, S samples (every record_every-th joint tick), n joints:
-      t (S,) [s], tick (S,), q, qd, theta, theta_dot, tau_J, tau_cmd, r, theta_d, tau_J_d, tau_K (S, n),
-      state (S,) uint8 (int(OperationState); names in state_names), collision (S,) bool,
+    (model error: other masses, a payload; same joints, with drive parameters); None: the same.
+    Returns a dict of numpy arrays, S samples (every record_every-th tick), n joints; the same keys in
+    both simulators for the shared quantities:
+      t (S,) [s], tick (S,), q, qd (S, n) the true link state, q_d (S, n) the reference sample given to the
+      pipeline, tau_cmd, r, threshold, tau_K (S, n) [N m], state (S,) uint8 (int(OperationState); names in
+      state_names), collision (S,) bool, isolated_link (S,) int ((15) link of the episode, -1: none),
       contacts: list of dicts {label, kind, force (S, 3) [N], probe (S, 3) [m], other (S, 3) [m],
                 penetration (S,) [m] (< 0: gap), touching (S,) bool, tau_K (S, n) [N m]},
       events: list of dicts {tick, from, to (OperationState), cause, status (str), joint, isolated_link, peak_residual},
-      events_dropped, joint_dt [s], record_every, substeps.
+      events_dropped, joint_dt [s] (the tick's period), record_every, substeps (RK4 sub-steps per tick);
+    and in elastic traces only: theta, theta_dot, tau_J, theta_d, tau_J_d (S, n).
+    Same config -> bitwise the same arrays.
+    """
+def simulate_rigid(model: RobotModel, config: RigidSimulationConfig, plant_model: RobotModel = None) -> dict:
+    """
+    Run the rigid arm with the RigidPipeline in closed loop, one tick per period dt, against the RK4
+    RigidPlant (sim/simulation.hpp), with the GIL released: push, balloon and human-arm contacts at every RK4
+    stage, the unmodelled friction and the measurement noise of the config. plant_model: the arm the plant
+    and contacts simulate when it differs from the pipeline's model (same joints); None: the same.
+    Returns a dict of numpy arrays, S samples (every record_every-th tick), n joints; the same keys in
+    both simulators for the shared quantities:
+      t (S,) [s], tick (S,), q, qd (S, n) the true link state, q_d (S, n) the reference sample given to the
+      pipeline, tau_cmd, r, threshold, tau_K (S, n) [N m], state (S,) uint8 (int(OperationState); names in
+      state_names), collision (S,) bool, isolated_link (S,) int ((15) link of the episode, -1: none),
+      contacts: list of dicts {label, kind, force (S, 3) [N], probe (S, 3) [m], other (S, 3) [m],
+                penetration (S,) [m] (< 0: gap), touching (S,) bool, tau_K (S, n) [N m]},
+      events: list of dicts {tick, from, to (OperationState), cause, status (str), joint, isolated_link, peak_residual},
+      events_dropped, joint_dt [s] (the tick's period), record_every, substeps (RK4 sub-steps per tick);
+    and in elastic traces only: theta, theta_dot, tau_J, theta_d, tau_J_d (S, n).
     Same config -> bitwise the same arrays.
     """

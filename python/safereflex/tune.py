@@ -247,9 +247,9 @@ def simulate_variant(cfg, var: Variation, probe: bool, r_low=None) -> dict:
 def motion(trace) -> dict:
     """What the detector saw in a simulated motion: t (S,) [s], r (S, n) and the dynamic part of
     the thresholds (S, n) [N m] at each detector sample: the recorded r_th minus its static part
-    OUT_OF_REACH (the elastic trace records none: it has no dynamic part, see check_tunable)."""
+    OUT_OF_REACH (both simulators record the thresholds in force)."""
     r = np.asarray(trace["r"], dtype=float)
-    dynamic = np.asarray(trace["threshold"], dtype=float) - OUT_OF_REACH if "threshold" in trace else np.zeros(r.shape)
+    dynamic = np.asarray(trace["threshold"], dtype=float) - OUT_OF_REACH
     return {"t": np.asarray(trace["t"], dtype=float), "r": r, "dynamic": dynamic}
 
 

@@ -44,7 +44,7 @@ from .schema import (  # noqa: F401
 )
 from .mapping import (  # noqa: F401
     _CPP_KEYS, _cpp_key, _cpp_error, _arr, _detection, _supervisor, _input, _set_if, _elastic_config,
-    _read_back_elastic, _rigid_config, _read_back_rigid, _contact_spec,
+    _read_back_elastic, _rigid_config, _rigid_simulation_config, _read_back_rigid, _contact_spec,
 )
 from .loading import (  # noqa: F401
     Config, _require_mode, _version, load_config, loads_config, _Loader, dumps_toml, _refuse_nan, _toml,

@@ -19,7 +19,8 @@ from .schema import (
     BY_PATH, CONTACT_PREFIX, ConfigError, DERIVED, E, FIELDS, Field, INT_LIMIT, KINDS, KNOWN, OPTIONAL, R, REQUIRED,
     SECTIONS, SPHERES, TABLES, TYPE_TEXT, _applies, _contact_order, _expected, _show, _tuple,
 )
-from .mapping import _contact_spec, _cpp_error, _elastic_config, _read_back_elastic, _read_back_rigid, _rigid_config
+from .mapping import (_contact_spec, _cpp_error, _elastic_config, _read_back_elastic, _read_back_rigid, _rigid_config,
+                      _rigid_simulation_config)
 
 try:  # Python >= 3.11
     import tomllib as _toml
@@ -78,6 +79,11 @@ class Config:
         """A new RigidPipelineConfig (rigid mode)."""
         _require_mode(self, R)
         return _rigid_config(self.model, self.values)
+
+    def rigid_simulation_config(self):
+        """A new RigidSimulationConfig (rigid mode), for safereflex.simulate_rigid."""
+        _require_mode(self, R)
+        return _rigid_simulation_config(self.model, self.values, self.contact_specs())
 
     def contact_specs(self) -> list:
         """New ContactSpec objects, one per [[contacts]] table."""
@@ -342,12 +348,11 @@ class _Loader:
                 obj.validate(self.model)
                 _core.ElasticPipeline(self.model, obj.pipeline)  # the constructor's checks too (r_stop ...)
             else:
-                obj = _rigid_config(self.model, values)
-                _read_back_rigid(obj, values)
+                obj = _rigid_simulation_config(self.model, values, specs)
+                _read_back_rigid(obj.pipeline, values)
+                obj.pipeline.validate(self.model)  # first: its fields relative to the pipeline, as in the elastic mode
                 obj.validate(self.model)
-                _core.RigidPipeline(self.model, obj)
-                for i, s in enumerate(specs):
-                    s.validate(self.model, f"contacts[{i}]")
+                _core.RigidPipeline(self.model, obj.pipeline)
         except ValueError as e:
             raise _cpp_error(self.source, e) from None
         ordered = {f.path: values[f.path] for f in FIELDS if f.path in values}
@@ -446,9 +451,6 @@ class _Loader:
         if "kind" not in raw:
             raise ConfigError(f"{self.source}: missing key '{where}.kind' (one of {', '.join(map(repr, KINDS))})")
         kind = self.convert(BY_PATH["contacts[].kind"], raw["kind"], f"{where}.kind")
-        if values["simulation.mode"] == R and kind != "push":
-            raise ConfigError(f"{self.source}: {where}.kind = {kind!r}: the rigid simulation supports 'push' contacts "
-                              "only (balloon and human_arm need simulation.mode = 'elastic')")
         c = {"kind": kind}
         for key, value in raw.items():
             f = BY_PATH[CONTACT_PREFIX + key]

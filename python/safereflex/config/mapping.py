@@ -34,6 +34,9 @@ _CPP_KEYS = {
     "duration": "simulation.duration", "record_every": "simulation.record_every", "substeps": "simulation.substeps",
     "cruise_speed": "trajectory.speed_deg_s", "acceleration": "trajectory.acceleration_deg_s2",
     "t_start": "trajectory.t_start", "theta_in": "trajectory.start_deg", "theta_fin": "trajectory.end_deg",
+    "q_in": "trajectory.start_deg", "q_fin": "trajectory.end_deg", "position_noise": "sensors.position_noise",
+    "velocity_noise": "sensors.velocity_noise", "friction.viscous": "robot.friction.viscous",
+    "friction.coulomb": "robot.friction.coulomb", "friction.velocity_scale": "robot.friction.velocity_scale",
 }
 
 
@@ -126,6 +129,11 @@ def _elastic_config(model, v, specs):
     s.seed = v["simulation.seed"]
     s.saturate = v["sensors.saturate"]
     c.sensors = s
+    return _set_run(c, v, specs)
+
+
+def _set_run(c, v, specs):
+    """The fields both simulation configurations share: the contacts and the run."""
     c.contacts = list(specs)
     c.duration = v["simulation.duration"]
     c.record_every = v["simulation.record_every"]
@@ -156,6 +164,23 @@ def _rigid_config(model, v):
         _set_if(c, attr, v, f"control.{attr}")
     c.D_reflex = _arr(v["reaction.D_reflex"]) if "reaction.D_reflex" in v else c.K_D
     return c
+
+
+def _rigid_simulation_config(model, v, specs):
+    c = _core.RigidSimulationConfig()
+    c.pipeline = _rigid_config(model, v)
+    c.q_in = np.radians(v["trajectory.start_deg"])
+    c.q_fin = np.radians(v["trajectory.end_deg"])
+    c.cruise_speed = math.radians(v["trajectory.speed_deg_s"])
+    c.acceleration = math.radians(v["trajectory.acceleration_deg_s2"])
+    c.t_start = v["trajectory.t_start"]
+    c.position_noise = _arr(v["sensors.position_noise"])
+    c.velocity_noise = _arr(v["sensors.velocity_noise"])
+    c.seed = v["simulation.seed"]
+    c.friction_viscous = _arr(v["robot.friction.viscous"])
+    c.friction_coulomb = _arr(v["robot.friction.coulomb"])
+    c.friction_velocity_scale = _arr(v["robot.friction.velocity_scale"])
+    return _set_run(c, v, specs)
 
 
 def _read_back_rigid(c, v):

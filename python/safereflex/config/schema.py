@@ -114,7 +114,7 @@ FIELDS: tuple[Field, ...] = (
     # ---- simulation
     F("simulation.mode", "str", "", DERIVED,
       "elastic: the C++ closed-loop simulator of the elastic-joint arm (ElasticPipeline, simulate_elastic); "
-      "rigid: the RigidPipeline against the RK4 RigidPlant", choices=(E, R),
+      "rigid: the C++ closed loop of the rigid arm (RigidPipeline against the RK4 RigidPlant, simulate_rigid)", choices=(E, R),
       derived="elastic when the model has drive parameters, else rigid"),
     F("simulation.duration", "float", "s", 2.0, "simulated time", POSITIVE),
     F("simulation.joint_rate_hz", "int", "Hz", 3000, "joint-level rate (the DLR-III: 3 kHz)", POSITIVE, mode=E),
@@ -214,7 +214,7 @@ FIELDS: tuple[Field, ...] = (
     F("sensors.velocity_noise", "joints", "rad/s", 0.0, "standard deviation of the measured qd", NONNEGATIVE, mode=R),
     # ---- contacts ([[contacts]], any number)
     F("contacts[].kind", "str", "", REQUIRED, "balloon: a sphere fixed in space; human_arm: a sphere on a spring-damper "
-      "anchor; push: a scripted world force (rigid mode: push only)", choices=KINDS),
+      "anchor; push: a scripted world force", choices=KINDS),
     F("contacts[].label", "str", "", DERIVED, "name in traces and the summary", derived="the kind"),
     F("contacts[].body", "link", "", REQUIRED, "the probe's body: index (0-based, the body moved by joint body+1) "
       "or link name"),
