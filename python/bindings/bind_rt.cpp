@@ -216,7 +216,7 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_readwrite("D_s", &ElasticGains::D_s, "(n,) torque damping [N m s/rad]")
       .def_readwrite("K_theta", &ElasticGains::K_theta, "(n,) motor-side stiffness [N m/rad]")
       .def_readwrite("D_theta", &ElasticGains::D_theta, "(n,) motor-side damping [N m s/rad]")
-      .def("check", &ElasticGains::check, py::arg("model"),
+      .def("validate", &ElasticGains::validate, py::arg("model"),
            "raise ConfigError (a ValueError) naming the joint and values; .field \"B_theta\" ..., .index the joint");
 
   py::enum_<ReferenceKind>(m, "ReferenceKind", "What ElasticPipeline.tick's q_d is")

@@ -824,7 +824,7 @@ class ElasticGains:
         """
     def __init__(self) -> None:
         ...
-    def check(self, model: RobotModel) -> None:
+    def validate(self, model: RobotModel) -> None:
         """
         raise ConfigError (a ValueError) naming the joint and values; .field "B_theta" ..., .index the joint
         """

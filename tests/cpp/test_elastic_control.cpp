@@ -243,9 +243,9 @@ TEST(ElasticControl, RefusesNonPassiveGainsNamingJointAndValues) {
   ElasticGains low = base;
   low.D_theta[j] = 1.0;
   low.D_s[j] = 0.5;
-  EXPECT_TRUE(contains(message_of([&] { low.check(*model); }), "D_s in [0.527864045, 9.472135955]"));
+  EXPECT_TRUE(contains(message_of([&] { low.validate(*model); }), "D_s in [0.527864045, 9.472135955]"));
   low.D_s[j] = 0.53;
-  EXPECT_NO_THROW(low.check(*model));
+  EXPECT_NO_THROW(low.validate(*model));
 }
 
 TEST(ElasticControl, RefusesBadGainsWithMessages) {
@@ -254,7 +254,7 @@ TEST(ElasticControl, RefusesBadGainsWithMessages) {
   auto msg_with = [&](const std::function<void(ElasticGains&)>& edit) {
     ElasticGains g = base;
     edit(g);
-    return message_of([&] { g.check(*model); });
+    return message_of([&] { g.validate(*model); });
   };
   std::string m = msg_with([](ElasticGains& g) { g.B_theta[0] = 3.1; });  // = B: no shaping is not 0 < B_theta < B
   EXPECT_TRUE(contains(m, "joint 'lwr3_joint_1' (index 0): B_theta = 3.1 kg m^2 must be below the motor inertia B = 3.1"))
@@ -269,7 +269,7 @@ TEST(ElasticControl, RefusesBadGainsWithMessages) {
   EXPECT_TRUE(contains(m, "ElasticGains.D_s of joint 'lwr3_joint_5' (index 4) = 0: expected finite and > 0")) << m;
   m = msg_with([](ElasticGains& g) { g.D_s = VectorXd::Constant(6, 1.0); });
   EXPECT_TRUE(contains(m, "ElasticGains.D_s: expected 7 values (one per joint), got 6")) << m;
-  EXPECT_NO_THROW(base.with_zero_stiffness().check(*model));  // K_theta = 0 is allowed
+  EXPECT_NO_THROW(base.with_zero_stiffness().validate(*model));  // K_theta = 0 is allowed
   // a joint without viscosity admits no D_s > 0
   VectorXd D = model->drive().D;
   D[5] = 0.0;

@@ -16,7 +16,7 @@
 //   what()   the message: by convention it starts with the field path, e.g.
 //            "detection.r_low[2] = -1: expected finite and > 0 [N m]"; nesting puts the parent's
 //            name in front. A message that does not start with the path (one that names the
-//            joint first, as ElasticGains::check does) is kept as it is; field() still has the
+//            joint first, as ElasticGains::validate does) is kept as it is; field() still has the
 //            full path.
 //
 // Not real-time: thrown at construction only (the tick never throws).

@@ -107,7 +107,7 @@ ElasticGains ElasticGains::defaults(const RobotModel& model, double bandwidth_hz
   g.D_theta = (2.0 * zeta * w_i * J).matrix();
   // D_s = D + 2 sqrt(D D_theta / margin): passivity holds with D = margin (D_s - D)^2 / (4 D_theta)
   g.D_s = drive.D + 2.0 * (drive.D.cwiseProduct(g.D_theta) / passivity_margin).cwiseSqrt();
-  g.check(model);
+  g.validate(model);
   return g;
 }
 
@@ -117,7 +117,7 @@ ElasticGains ElasticGains::with_zero_stiffness() const {
   return g;
 }
 
-void ElasticGains::check(const RobotModel& model) const {
+void ElasticGains::validate(const RobotModel& model) const {
   const DriveParameters& drive = drive_of(model, "ElasticGains");
   check_field(model, "B_theta", B_theta, Bound::positive, "kg m^2");
   check_field(model, "D_s", D_s, Bound::positive, "N m s/rad");
@@ -145,7 +145,7 @@ void ElasticGains::check(const RobotModel& model) const {
 }
 
 ElasticTorqueGains ElasticTorqueGains::from(const RobotModel& model, const ElasticGains& gains) {
-  gains.check(model);
+  gains.validate(model);
   return from_unchecked(model.drive(), gains);
 }
 

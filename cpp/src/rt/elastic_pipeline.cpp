@@ -34,8 +34,8 @@ void ElasticPipelineConfig::validate(const RobotModel& model) const {
   if (reaction_delay_ticks < 0 || reaction_delay_ticks > kMaxReactionDelay)
     throw ConfigError("reaction_delay_ticks", "reaction_delay_ticks = " + std::to_string(reaction_delay_ticks) +
                                                   ": expected 0.." + std::to_string(kMaxReactionDelay));
-  detail::nested("gains", [&] { gains.check(model); });
-  detail::nested("hold_gains", [&] { hold_gains.check(model); });
+  detail::nested("gains", [&] { gains.validate(model); });
+  detail::nested("hold_gains", [&] { hold_gains.validate(model); });
   if (input.max_sample_gap != 1)
     throw ConfigError("input.max_sample_gap", "input.max_sample_gap = " + std::to_string(input.max_sample_gap) +
                                                   ": expected 1 for elastic joints (the joint level differentiates over ticks)");

@@ -118,7 +118,7 @@ struct ElasticGains {
   // joint name) and the values unless: sizes
   // N, all finite, 0 < B_theta < B, K_theta >= 0, D_theta > 0, D_s > 0, and per joint
   // D >= (D_s - D)^2 / (4 D_theta). Also throws if the model has no drive parameters.
-  void check(const RobotModel& model) const;
+  void validate(const RobotModel& model) const;
 };
 
 // The largest diagonal M_ii(q) of the link inertia over the zero posture and `samples` postures
@@ -134,7 +134,7 @@ struct ElasticTorqueGains {
   Eigen::VectorXd K_Ptau;  // B B_theta^-1 - I                     [-]
   Eigen::VectorXd K_Dtau;  // (B B_theta^-1 D_s - D) K^-1           [s]
 
-  // gains.check(model), then the conversion. Throws std::invalid_argument.
+  // gains.validate(model), then the conversion. Throws std::invalid_argument.
   static ElasticTorqueGains from(const RobotModel& model, const ElasticGains& gains);
   // The conversion alone, without the checks (sizes must agree, else std::invalid_argument): for
   // tests and studies of gains that the check refuses.
