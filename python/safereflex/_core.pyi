@@ -105,6 +105,7 @@ class defaults:
     BALLOON_SLOW_SPEED_DEG: typing.ClassVar[float] = 10.0
     BALLOON_THETA_FIN_DEG: typing.ClassVar[tuple] = (60.0, 65.0, -78.0, 53.0, 158.0, -15.0, -15.0)
     BALLOON_THETA_IN_DEG: typing.ClassVar[tuple] = (60.0, 31.0, -78.0, 23.0, 158.0, -15.0, -15.0)
+    DISSIPATION_LINEAR_ZONE: typing.ClassVar[float] = 0.05
     ENERGY_GAIN: typing.ClassVar[float] = 25.0
     REFLEX_TORQUE_GAIN: typing.ClassVar[float] = 1.4
     RESIDUAL_GAIN: typing.ClassVar[float] = 25.0

@@ -20,7 +20,7 @@ RigidPipelineConfig RigidPipelineConfig::defaults(const RobotModel& model) {
   c.k_D = defaults::kEnergyGain;
   c.K_R = Eigen::VectorXd::Ones(n);
   c.tau_dissipation = model.tau_max();
-  c.eps_dissipation = Eigen::VectorXd::Constant(n, 0.05);
+  c.eps_dissipation = Eigen::VectorXd::Constant(n, defaults::kDissipationLinearZone);
   // PD: K_P = omega^2 M_jj, K_D = 2 omega M_jj at the middle of the joint range (0 if unlimited)
   const Eigen::VectorXd q_mid = (model.q_min().array().isFinite() && model.q_max().array().isFinite())
                                     .select(0.5 * (model.q_min() + model.q_max()), 0.0);

@@ -94,6 +94,14 @@ KINDS = ("balloon", "human_arm", "push")
 SPHERES = ("balloon", "human_arm")
 F = Field
 
+# The C++ defaults of the plain configuration structs: the schema reads them instead of
+# writing the numbers again (safereflex/defaults.hpp and the structs' member initializers).
+_DETECTION = _core.DetectionConfig()
+_SUPERVISOR = _core.SupervisorConfig()
+_INPUT = _core.InputMonitorConfig()
+_ELASTIC = _core.ElasticPipelineConfig()
+_RIGID = _core.RigidPipelineConfig()
+
 FIELDS: tuple[Field, ...] = (
     # ---- robot
     F("robot.builtin", "str", "", OPTIONAL, "a built-in model (safereflex.models.names()); or give robot.urdf",
@@ -117,9 +125,9 @@ FIELDS: tuple[Field, ...] = (
       "rigid: the C++ closed loop of the rigid arm (RigidPipeline against the RK4 RigidPlant, simulate_rigid)", choices=(E, R),
       derived="elastic when the model has drive parameters, else rigid"),
     F("simulation.duration", "float", "s", 2.0, "simulated time", POSITIVE),
-    F("simulation.joint_rate_hz", "int", "Hz", 3000, "joint-level rate (the DLR-III: 3 kHz)", POSITIVE, mode=E),
-    F("simulation.divider", "int", "", 3, "observer and supervisor every divider-th joint tick", AT_LEAST_1, mode=E),
-    F("simulation.rate_hz", "float", "Hz", 1000.0, "control rate of the rigid pipeline (dt = 1 / rate_hz)", POSITIVE,
+    F("simulation.joint_rate_hz", "int", "Hz", _ELASTIC.joint_rate_hz, "joint-level rate (the DLR-III: 3 kHz)", POSITIVE, mode=E),
+    F("simulation.divider", "int", "", _ELASTIC.divider, "observer and supervisor every divider-th joint tick", AT_LEAST_1, mode=E),
+    F("simulation.rate_hz", "float", "Hz", 1.0 / _RIGID.dt, "control rate of the rigid pipeline (dt = 1 / rate_hz)", POSITIVE,
       mode=R),
     F("simulation.substeps", "int", "", 0,
       "RK4 sub-steps of the plant per period; 0: automatic (elastic: ElasticPlant.substeps_for, rigid: 8)",
@@ -129,17 +137,17 @@ FIELDS: tuple[Field, ...] = (
     # ---- observer
     F("observer.K_I", "joints", "1/s", _core.defaults.RESIDUAL_GAIN, "gains of the residual (r_EJ elastic, r rigid)", POSITIVE),
     F("observer.k_D", "float", "1/s", _core.defaults.ENERGY_GAIN, "gain of the energy signal sigma", POSITIVE, mode=R),
-    F("observer.differentiator_window", "int", "", 3, "window of r_EJ's centred differentiator [samples]",
+    F("observer.differentiator_window", "int", "", _ELASTIC.differentiator_window, "window of r_EJ's centred differentiator [samples]",
       AT_LEAST_1, mode=E),
     # ---- thresholds
     F("thresholds.r_low", "joints", "N m", DERIVED, "static detection threshold per joint", POSITIVE,
       derived="thresholds.r_low_fraction x tau_max"),
     F("thresholds.r_low_fraction", "float", "", _core.defaults.THRESHOLD_FRACTION, "r_low as a fraction of tau_max when r_low is not given "
       "(the paper: 10 %)", FRACTION),
-    F("thresholds.r_norm", "float", "N m", math.inf, "threshold on ||r|| (inf: off)", POSITIVE, allow_inf=True),
-    F("thresholds.min_samples", "int", "", 1, "samples in a row over threshold before the flag rises", AT_LEAST_1),
-    F("thresholds.release_fraction", "float", "", 0.5, "the flag drops below this fraction of the thresholds", FRACTION),
-    F("thresholds.model_uncertainty", "float", "", 0.0, "relative inertial-parameter error eps of the dynamic "
+    F("thresholds.r_norm", "float", "N m", _DETECTION.r_norm_low, "threshold on ||r|| (inf: off)", POSITIVE, allow_inf=True),
+    F("thresholds.min_samples", "int", "", _DETECTION.min_samples, "samples in a row over threshold before the flag rises", AT_LEAST_1),
+    F("thresholds.release_fraction", "float", "", _DETECTION.release_fraction, "the flag drops below this fraction of the thresholds", FRACTION),
+    F("thresholds.model_uncertainty", "float", "", _DETECTION.model_uncertainty, "relative inertial-parameter error eps of the dynamic "
       "threshold", UNIT_OPEN),
     F("thresholds.k_qd", "joints", "N m s/rad", 0.0, "dynamic threshold per |qd| (unmodelled friction)", NONNEGATIVE),
     F("thresholds.k_qdd", "joints", "N m s^2/rad", 0.0, "dynamic threshold per |qdd_d| (unmodelled inertia)",
@@ -147,28 +155,28 @@ FIELDS: tuple[Field, ...] = (
     # ---- supervisor
     F("supervisor.r_stop", "float", "N m", DERIVED, "||r|| that ends the reflex (below every r_low)", POSITIVE,
       derived="a quarter of the smallest r_low"),
-    F("supervisor.qd_stop", "float", "rad/s", 0.01, "every |qd_i| below it counts as stopped", POSITIVE),
-    F("supervisor.event_capacity", "int", "", 1024, "size of the event log", AT_LEAST_1),
+    F("supervisor.qd_stop", "float", "rad/s", _SUPERVISOR.qd_stop, "every |qd_i| below it counts as stopped", POSITIVE),
+    F("supervisor.event_capacity", "int", "", _SUPERVISOR.event_capacity, "size of the event log", AT_LEAST_1),
     # ---- reaction
-    F("reaction.strategy", "int", "", 3, "reaction strategy: 0 none, 1 stop, 2 float (torque control with gravity "
+    F("reaction.strategy", "int", "", int(_ELASTIC.strategy), "reaction strategy: 0 none, 1 stop, 2 float (torque control with gravity "
       "compensation), 3 reflex K_R r_EJ, 4 admittance (SPEC section 2)", choices=(0, 1, 2, 3, 4), mode=E),
     F("reaction.K_R", "joints", "- (rad/s per N m for strategy 4)", DERIVED, "reflex gains", NONNEGATIVE,
       derived="elastic: 1.4 for strategy 3, 0.05 for 4, else 0 (the paper's); rigid: 1"),
-    F("reaction.delay_ticks", "int", "", 0, "high level -> joint level delay [joint ticks] (the paper: 4-6 ms)",
+    F("reaction.delay_ticks", "int", "", _ELASTIC.reaction_delay_ticks, "high level -> joint level delay [joint ticks] (the paper: 4-6 ms)",
       NONNEGATIVE, mode=E),
     F("reaction.tau_dissipation", "joints", "N m", DERIVED, "braking torque bound in DISSIPATION", POSITIVE, mode=R,
       derived="tau_max"),
-    F("reaction.eps_dissipation", "joints", "rad/s", 0.05, "linear zone of the braking law", POSITIVE, mode=R),
+    F("reaction.eps_dissipation", "joints", "rad/s", _core.defaults.DISSIPATION_LINEAR_ZONE, "linear zone of the braking law", POSITIVE, mode=R),
     F("reaction.D_reflex", "joints", "N m s/rad", DERIVED, "damping added to the reflex (18); 0: the paper's law, which "
       "lets a light joint whip while the arm yields (docs/detection-and-reaction.md)", NONNEGATIVE, mode=R,
       derived="control.K_D (the damped reflex)"),
     # ---- input checks (supervisor/input_monitor.hpp, docs/faults.md)
-    F("input.max_sample_gap", "int", "", 1, "sequence advance one tick may span (elastic: must be 1)", AT_LEAST_1),
-    F("input.max_speed_factor", "float", "", 10.0, "encoder jump: a step that neither the measured velocity nor this "
+    F("input.max_sample_gap", "int", "", _INPUT.max_sample_gap, "sequence advance one tick may span (elastic: must be 1)", AT_LEAST_1),
+    F("input.max_speed_factor", "float", "", _INPUT.max_speed_factor, "encoder jump: a step that neither the measured velocity nor this "
       "factor times qd_max explains (inf: off)", AT_LEAST_1, allow_inf=True),
-    F("input.max_torque_factor", "float", "", 2.0, "measured joint torque beyond this factor times tau_max (inf: off)",
+    F("input.max_torque_factor", "float", "", _INPUT.max_torque_factor, "measured joint torque beyond this factor times tau_max (inf: off)",
       AT_LEAST_1, allow_inf=True),
-    F("input.max_deadline_misses", "int", "", 3, "overruns in a row that send the arm to FAULT (0: never)", NONNEGATIVE),
+    F("input.max_deadline_misses", "int", "", _INPUT.max_deadline_misses, "overruns in a row that send the arm to FAULT (0: never)", NONNEGATIVE),
     # ---- control
     F("control.tau_rate_max", "joints", "N m/s", math.inf, "torque-rate limit of every command (inf: none)", POSITIVE,
       allow_inf=True),
