@@ -144,7 +144,7 @@ def summarize(cfg, trace, wall_s=None) -> dict:
     for s in state:
         if names[s] not in visited:
             visited.append(names[s])
-    episode_link, exact = (None, True) if det is None else _episode_isolation(cfg, trace, det["t_s"])
+    episode_link = None if det is None else _episode_isolation(trace, det["t_s"])
     link = lambda i: None if i is None or i < 0 else {"index": int(i), "name": model.link_names[i]}
     joint = lambda i: None if i is None or i < 0 else {"index": int(i), "name": model.joint_names[i]}
     return {
@@ -156,7 +156,7 @@ def summarize(cfg, trace, wall_s=None) -> dict:
         "detection_delay_s": None if det is None or first_touch is None else float(det["t_s"] - first_touch),
         "detection_joint": None if det is None else joint(det["joint"]),
         "isolated_link": None if det is None else link(det["isolated_link"]),
-        "isolated_link_episode": link(episode_link), "isolated_link_episode_exact": exact,
+        "isolated_link_episode": link(episode_link),
         "detections": len(detections),
         "first_contact_s": first_touch,
         "peak_abs_r_Nm": float(np.abs(r).max()), "peak_r_joint": joint(jr),
@@ -166,7 +166,7 @@ def summarize(cfg, trace, wall_s=None) -> dict:
     }
 
 
-def _episode_isolation(cfg, trace, t_det):
+def _episode_isolation(trace, t_det):
     """(15) over the whole episode: the highest joint over threshold from the detection until the
     collision flag drops (the event reports it at the detection instant), from the pipeline's own
     isolated_link in the trace (both simulators record it)."""
@@ -175,7 +175,7 @@ def _episode_isolation(cfg, trace, t_det):
     flag = np.asarray(trace["collision"], bool)[k0:]
     k1 = k0 + (int(np.argmin(flag)) if not flag.all() else flag.size)
     k1 = max(k1, k0 + 1)
-    return int(np.max(np.asarray(trace["isolated_link"])[k0:k1])), True
+    return int(np.max(np.asarray(trace["isolated_link"])[k0:k1]))
 
 
 def _fmt(x, unit="", digits=3):
@@ -193,7 +193,7 @@ def print_summary(s, out=None):
          + ("" if s["detection_delay_s"] is None else f" ({1e3 * s['detection_delay_s']:.1f} ms after the first contact)")),
         ("joint (0-based)", who(s["detection_joint"])),
         ("isolated link", f"{who(s['isolated_link'])} at detection, {who(s['isolated_link_episode'])} over the "
-                          "episode" + ("" if s["isolated_link_episode_exact"] else " (static thresholds)")
+                          "episode"
          if s["detected"] else "–"),
         ("detections", str(s["detections"])),
         ("peak |r|", f"{s['peak_abs_r_Nm']:.2f} N m at joint {who(s['peak_r_joint'])}"),
