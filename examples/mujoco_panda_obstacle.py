@@ -26,7 +26,6 @@ Needs MuJoCo (pip install 'safereflex[mujoco]') and matplotlib for the figure. d
 """
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -34,6 +33,7 @@ import numpy as np
 
 import safereflex
 from safereflex import mujoco_plant as mp
+from safereflex import outputs
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF = ROOT / "tests" / "data" / "robots" / "panda.urdf"
@@ -178,7 +178,7 @@ def plot(results, path):
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    outputs.save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -192,20 +192,20 @@ def main(argv=None):
         p.error(f"--duration {args.duration}: expected more than the move's end, {MOVE_START + MOVE_TIME} s")
     if args.substeps < 1:
         p.error(f"--substeps {args.substeps}: expected >= 1")
-    out = Path(args.out)
+    out = outputs.check_folder(args.out)  # before the runs: a file in the way, a read-only folder
     out.mkdir(parents=True, exist_ok=True)
     results = {name: run(name, duration=args.duration, substeps=args.substeps, progress=f"{name:7s}")
                for name in REACTIONS}
     text = table(results)
     print(text)
-    (out / "table.md").write_text(text + "\n")
+    outputs.write_text(out / "table.md", text + "\n")  # each file atomically (docs/outputs.md)
     summary = {"scenario": {"urdf": str(URDF.relative_to(ROOT)), "q0": Q0.tolist(), "q1": Q1.tolist(),
                             "move": [MOVE_START, MOVE_START + MOVE_TIME], "forearm": FOREARM, "block": BLOCK,
                             "contact": {"solref": PADDED.solref, "solimp": PADDED.solimp,
                                         "friction": PADDED.friction},
                             "substeps": args.substeps, "duration": args.duration},
                "reactions": {name: m for name, (_, m) in results.items()}}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    outputs.write_json(out / "summary.json", summary)
     try:
         plot(results, out / "panda_obstacle.png")
         print(f"figure: {out / 'panda_obstacle.png'}")

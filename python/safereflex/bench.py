@@ -41,7 +41,6 @@ writes every number (the fields: benches/README.md, section "From Python").
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
@@ -53,7 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core, models
+from . import _core, models, outputs
 from .progress import Progress
 
 TARGET_SAMPLES_PER_S = 1e6  # issue 6: batch residual >= 10^6 samples/s for 7 DoF from Python
@@ -113,6 +112,8 @@ def _check_args(args):
             raise ValueError(f"--core: expected one of the cores this process may use {allowed}, got {args.core}")
     if args.panda is not None and not Path(args.panda).is_file():
         raise FileNotFoundError(f"--panda: {args.panda}: URDF file not found")
+    if args.json:
+        outputs.check_file_target(args.json, "--json")  # before the minutes of timing
 
 
 def run(args) -> int:
@@ -126,7 +127,7 @@ def run(args) -> int:
     if args.json:
         path = Path(args.json)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(result, indent=2) + "\n")
+        outputs.write_json(path, result)
         print(f"\nnumbers written to {path}")
     failed = [row for row in result["batch"] if row["agreement"] and not row["agreement"]["ok"]]
     if failed:

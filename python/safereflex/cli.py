@@ -11,7 +11,10 @@
     safereflex bench [--python]      binding call costs, batch residual throughput vs NumPy + Pinocchio
                                      (C++: bash benches/run.sh)
 
-Exit codes: 0 ok, 2 bad input, 1 internal error.
+Exit codes: 0 ok, 2 bad input (named in a one-line message), 130 interrupted (Ctrl-C),
+143 terminated (SIGTERM), 1 internal error.
+A closed stdout (`safereflex replay LOG | head -1`) is not an error: the printing stops, the work
+and the files are completed. Result files are written atomically (docs/outputs.md).
 """
 
 import argparse
@@ -21,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import Dynamics, RobotModel, defaults, models
+from . import Dynamics, RobotModel, defaults, models, progress
 
 # The paper's balloon experiment postures (SPEC.md section 3), degrees.
 THETA_IN_DEG = list(defaults.BALLOON_THETA_IN_DEG)
@@ -73,9 +76,9 @@ def cmd_model(args):
 
 
 def cmd_reproduce(args):
-    from . import reproduce
+    from . import outputs, reproduce
 
-    out = Path(args.out).resolve()
+    out = outputs.check_folder(args.out)  # before the calibration and the runs
     print(f"safereflex reproduce: the paper's balloon and human-arm experiments on the built-in lwr3 -> {out}")
     balloon = None
     if args.calibrate:
@@ -137,23 +140,87 @@ def _plug(sub, name, help_text):
     parser.set_defaults(func=module.run)
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that the command unwinds as for Ctrl-C (workers
+    stopped, temporary files removed, the result folder's manifest marked interrupted)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+class _Stdout:
+    """sys.stdout that turns a closed pipe (`| head`) into silence: output after the reader left
+    goes nowhere, the command goes on to write its files."""
+
+    def __init__(self, stream):
+        self.stream, self.closed_pipe = stream, False
+
+    def write(self, text):
+        if not self.closed_pipe:
+            try:
+                return self.stream.write(text)
+            except BrokenPipeError:
+                self._close()
+        return len(text)
+
+    def flush(self):
+        if not self.closed_pipe:
+            try:
+                self.stream.flush()
+            except BrokenPipeError:
+                self._close()
+
+    def _close(self):
+        self.closed_pipe = True
+        try:  # the interpreter flushes fd 1 at exit: point it at /dev/null, not at the broken pipe
+            import os
+
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self.stream.fileno())
+            os.close(devnull)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
+
+
 def main(argv=None):
-    """Exit codes: 0 ok, 2 bad input (argparse errors too), 1 internal error."""
+    """Exit codes: 0 ok, 2 bad input (argparse errors too), 130 interrupted, 143 SIGTERM,
+    1 internal error (module docstring)."""
     args = build_parser().parse_args(argv)
+    import signal
+    import threading
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
+    stdout, sys.stdout = sys.stdout, _Stdout(sys.stdout)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as e:
+    except (ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
+        progress.end_line()
         print(f"safereflex: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        progress.end_line()
         print("safereflex: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        progress.end_line()
+        print("safereflex: terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except Exception as e:  # noqa: BLE001 - the contract is exit code 1 with the cause printed
         import traceback
 
+        progress.end_line()
         traceback.print_exc()
         print(f"safereflex: internal error: {type(e).__name__}: {e}", file=sys.stderr)
         return 1
+    finally:
+        sys.stdout = stdout
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -36,10 +36,12 @@ from __future__ import annotations
 import dataclasses
 import re
 import warnings
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from . import outputs
 from .progress import Progress
 
 QUANTITIES = ("q", "qd", "tau", "theta", "theta_dot", "tau_J")
@@ -399,8 +401,8 @@ def load_npz(path, columns: dict | None = None, time_unit: str = "s", **check) -
     try:
         with np.load(path, allow_pickle=False) as z:
             table = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as e:
-        raise ValueError(f"{path}: not a readable NPZ file ({e})") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:  # EOFError: 0 bytes; BadZipFile: truncated
+        raise ValueError(f"{path}: not a readable NPZ file ({type(e).__name__}: {e})") from None
     if not table:
         raise ValueError(f"{path}: the file is empty (no arrays)")
     names = table.pop("names", None)
@@ -586,7 +588,8 @@ def load_log(path, *, columns: dict | None = None, time_unit: str = "s", topic: 
 
 def save_csv(path, t, columns: dict):
     """Write a CSV in the loader's convention: t, then each (N, n) array as <name>_1..<name>_n
-    and each (N,) array as <name>."""
+    and each (N,) array as <name>; atomically (safereflex.outputs)."""
+
     names, cols = ["t"], [np.asarray(t, float)]
     for name, a in columns.items():
         a = np.asarray(a, float)
@@ -596,4 +599,5 @@ def save_csv(path, t, columns: dict):
         else:
             names += [f"{name}_{j + 1}" for j in range(a.shape[1])]
             cols += list(a.T)
-    np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(names), comments="", fmt="%.9g")
+    with outputs.open_replacing(path, "w") as f:
+        np.savetxt(f, np.column_stack(cols), delimiter=",", header=",".join(names), comments="", fmt="%.9g")

@@ -6,6 +6,16 @@ import math
 import sys
 import time
 
+_open_line = None  # the stream on which a progress line is drawn and not finished yet
+
+
+def end_line():
+    """Finish a progress line left open (by an interruption), so that a message starts a line."""
+    global _open_line
+    if _open_line is not None:
+        print(file=_open_line, flush=True)
+        _open_line = None
+
 
 class Progress:
     def __init__(self, label, stream=None, after=1.0, every=0.5):
@@ -26,9 +36,13 @@ class Progress:
         else:
             filled = int(30 * min(max(fraction, 0.0), 1.0))
             text = f"{self.label} [{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:3.0f}%  {elapsed:.0f} s"
+        global _open_line
         print("\r" + text, end="", file=self.stream, flush=True)
+        _open_line = self.stream
 
     def done(self):
+        global _open_line
+        _open_line = None
         if self.shown:
             print(f"\r{self.label}: done in {time.monotonic() - self.start:.1f} s" + " " * 30, file=self.stream,
                   flush=True)

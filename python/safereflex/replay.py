@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 import math
 import sys
 import time
@@ -35,8 +34,10 @@ import numpy as np
 from . import _core
 from . import logs as _logs
 from . import models as _models
+from . import outputs as _outputs
 
 DEFAULT_THRESHOLDS = "10%"  # the paper's experiments: 10 % of tau_max per joint
+FILES = ("traces.npz", "traces.csv", "events.csv", "summary.json", "residual.png")  # what run() writes
 
 
 # ---- the detector ------------------------------------------------------------------------------
@@ -228,15 +229,16 @@ def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=_core.
 # ---- outputs -----------------------------------------------------------------------------------
 
 def write_outputs(out: Path, res: Replay, model, plots=True, title="") -> dict:
-    """traces.npz, traces.csv, events.csv and residual.png into out; returns {name: path}."""
+    """traces.npz, traces.csv, events.csv and residual.png into out, each atomically
+    (safereflex.outputs); returns {name: path}."""
     out.mkdir(parents=True, exist_ok=True)
     log, det, names = res.log, res.detections, list(model.joint_names)
     files = {"traces_npz": out / "traces.npz", "traces_csv": out / "traces.csv", "events_csv": out / "events.csv"}
-    np.savez_compressed(files["traces_npz"], t=log.t, r=res.r, sigma=res.sigma, thresholds=det.thresholds,
+    _outputs.save_npz(files["traces_npz"], t=log.t, r=res.r, sigma=res.sigma, thresholds=det.thresholds,
                         collision=det.collision, names=np.array(names))
     _logs.save_csv(files["traces_csv"], log.t, {"r": res.r, "sigma": res.sigma,
                                                 "collision": det.collision.astype(float)})
-    with open(files["events_csv"], "w", newline="") as f:
+    with _outputs.open_replacing(files["events_csv"], "w", newline="") as f:
         fields = ["t_start_s", "t_end_s", "duration_s", "joint", "joint_name", "isolated_link",
                   "isolated_joint_name", "peak_Nm", "peak_joint", "t_peak_s"]
         w = csv.DictWriter(f, fieldnames=fields)
@@ -287,7 +289,7 @@ def _plot(res, model, path, title):
                  f"± thresholds (dashed), dot: max |{symbol}j|; {n_ev} collision event{'s' if n_ev != 1 else ''}",
                  fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _outputs.save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -386,6 +388,7 @@ def run(args) -> int:
     model, model_source = load_model(args)
     K_I = _per_joint(args.K_I, model.dof, "--K-I", "[1/s]")
     columns = _logs.parse_columns(args.columns)
+    out = _outputs.check_folder(args.out if args.out else Path("results") / "replay" / (Path(args.log).stem or "log"))
     print(f"safereflex replay: {args.log}", file=sys.stderr)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -410,9 +413,15 @@ def run(args) -> int:
     print(f"residual: {kind_text}, K_I = {np.array2string(K_I, precision=3)} 1/s, torque {args.torque}; "
           f"thresholds {args.thresholds} = {np.array2string(res.detections.thresholds, precision=3)} N m")
     print_report(res, model)
-    out = Path(args.out if args.out else Path("results") / "replay" / (Path(args.log).stem or "log")).resolve()
     print(f"writing traces{'' if args.no_plot else ', plot'} and summary ...", file=sys.stderr, flush=True)
-    files = write_outputs(out, res, model, plots=not args.no_plot, title=Path(args.log).name)
+    with _outputs.ResultFolder(out, "replay", FILES):
+        files = write_outputs(out, res, model, plots=not args.no_plot, title=Path(args.log).name)
+        _write_summary(args, start, out, log, notes, steps, model, model_source, K_I, res, files)
+    print(f"\noutput: {out}")
+    return 0
+
+
+def _write_summary(args, start, out, log, notes, steps, model, model_source, K_I, res, files):
     names = list(model.joint_names)
     summary = {
         "log": {"path": str(Path(args.log).resolve()), "format": log.format, "samples": log.samples,
@@ -430,6 +439,4 @@ def run(args) -> int:
         "outputs": files,
         "elapsed_s": time.monotonic() - start,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(f"\noutput: {out}")
-    return 0
+    _outputs.write_json(out / "summary.json", summary)

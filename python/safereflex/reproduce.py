@@ -26,16 +26,15 @@ Balloon placement (calibrated once, `calibrate_balloon()`, the result is BALLOON
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from . import _core
 from . import models as _models
+from . import outputs as _outputs
 
 THETA_IN_DEG = list(_core.defaults.BALLOON_THETA_IN_DEG)
 THETA_FIN_DEG = list(_core.defaults.BALLOON_THETA_FIN_DEG)
@@ -48,6 +47,9 @@ WINDOW_S = 1.5           # the paper's traces: 1.5 s
 BEFORE_IMPACT_S = 0.2    # of which this much before the first contact
 RELEASED_NM = 0.5        # contact torque at joint 4 below which the balloon counts as released
 BUS_DELAY_TICKS = 15     # the paper's 4-6 ms high-level -> joint delay: 5 ms at 3 kHz
+# what run_all writes into its folder (an earlier run's are removed first)
+FILES = ("report.md", "summary.json", "human_arm.json", "config.json", "balloon_*_r4_qd4.png", "balloon_*_contact.png",
+         "human_arm.png", "traces/balloon_*.npz", "traces/human_arm_*.npz")
 
 
 @dataclasses.dataclass
@@ -256,7 +258,7 @@ def _plot_balloon(traces, speed, path):
     for ax in (ax_r, ax_v):
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _outputs.save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -280,7 +282,7 @@ def _plot_contact(traces, speed, path):
     for ax in (ax_f, ax_t):
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _outputs.save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -309,17 +311,18 @@ def _plot_human(traces, path):
     for ax in (ax_f, ax_r, ax_s):
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _outputs.save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
 def save_trace(trace, path):
+    """The trace as an NPZ (contact i's arrays as contact<i>_<name>), written atomically."""
     flat = {k: np.asarray(v) for k, v in trace.items() if k not in ("contacts", "events")}
     for i, c in enumerate(trace["contacts"]):
         for k, v in c.items():
             if k not in ("label", "kind"):
                 flat[f"contact{i}_{k}"] = np.asarray(v)
-    np.savez_compressed(path, **flat)
+    _outputs.save_npz(path, **flat)
 
 
 def _fmt(x, unit=""):
@@ -445,8 +448,14 @@ def human_metrics(trace, speed_deg):
 
 def run_all(out_dir, quick: bool = False, progress=print, balloon: Balloon | None = None):
     """Run every experiment and write the report into out_dir; returns the balloon summary rows.
-    quick=True: ideal sensors and no human-arm runs (for tests)."""
-    out = Path(out_dir)
+    quick=True: ideal sensors and no human-arm runs (for tests). out_dir is a result folder
+    (safereflex.outputs): checked first, FILES of an earlier run removed, each file written
+    atomically as its run ends, manifest.json saying whether the whole job completed."""
+    with _outputs.ResultFolder(out_dir, "reproduce", FILES) as folder:
+        return _run_all(folder.path, quick, progress, balloon)
+
+
+def _run_all(out, quick, progress, balloon):
     (out / "traces").mkdir(parents=True, exist_ok=True)
     model = _models.lwr3()
     balloon = balloon or BALLOON
@@ -489,13 +498,12 @@ def run_all(out_dir, quick: bool = False, progress=print, balloon: Balloon | Non
         if figures:
             _plot_human(human_traces, out / "human_arm.png")
     checks = check_against_paper(rows)
-    (out / "summary.json").write_text(json.dumps(rows, indent=2))
-    (out / "human_arm.json").write_text(json.dumps(human, indent=2))
-    (out / "config.json").write_text(json.dumps({"runs": configs, "balloon": dataclasses.asdict(balloon), "quick": quick,
-                                                 "K_R": K_R, "speeds_deg_s": SPEEDS_DEG,
-                                                 "theta_in_deg": THETA_IN_DEG, "theta_fin_deg": THETA_FIN_DEG,
-                                                 "human_from_deg": HUMAN_FROM_DEG, "human_to_deg": HUMAN_TO_DEG},
-                                                indent=2))
+    _outputs.write_json(out / "summary.json", rows)
+    _outputs.write_json(out / "human_arm.json", human)
+    _outputs.write_json(out / "config.json", {"runs": configs, "balloon": dataclasses.asdict(balloon), "quick": quick,
+                                              "K_R": K_R, "speeds_deg_s": SPEEDS_DEG,
+                                              "theta_in_deg": THETA_IN_DEG, "theta_fin_deg": THETA_FIN_DEG,
+                                              "human_from_deg": HUMAN_FROM_DEG, "human_to_deg": HUMAN_TO_DEG})
     _write_report(out, rows, human, checks, balloon, figures)
     progress(f"done in {time.monotonic() - start:.1f} s")
     return rows, human, checks
@@ -520,7 +528,7 @@ def _write_report(out, rows, human, checks, balloon, figures=True):
         lines += [f"| {h['speed_deg_s']:g} | {_fmt(h['contact_speed_m_s'])} | {h['peak_contact_force_N']:.0f} | "
                   f"{_fmt(h['detected_at_s'])} | {h['isolated_link']} | {h['detections']} | {', '.join(h['states'])} |"
                   for h in human]
-    (out / "report.md").write_text("\n".join(lines) + "\n")
+    _outputs.write_text(out / "report.md", "\n".join(lines) + "\n")
 
 
 def print_summary(rows, checks, out=sys.stdout):

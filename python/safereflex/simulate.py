@@ -19,11 +19,16 @@ and torque, final state) and writes into the output folder (output.dir, or --out
   summary.json           the summary, the events and the run's facts
   simulation.png         residuals against thresholds, operation state, contact forces
   effective_config.toml  the configuration with every default filled in (loads back unchanged)
+  manifest.json          what this run wrote and whether it completed (docs/outputs.md)
+Before simulating it checks that the output folder can be written and that the trace fits in
+the memory available (exit code 2 otherwise). Each file is written atomically; the files of an
+earlier run in the folder are removed first (and the removal printed).
 """
 
 from __future__ import annotations
 
-import json
+import math
+import os
 import sys
 import threading
 import time
@@ -34,9 +39,11 @@ import numpy as np
 from .progress import Progress
 from . import _core
 from . import config as _config
+from . import outputs as _outputs
 from . import reproduce as _reproduce
 
 DETECTIONS = ("collision", "renewed_contact")
+FILES = ("traces.npz", "summary.json", "simulation.png", "effective_config.toml")  # what write_outputs writes
 
 
 def add_arguments(parser):
@@ -52,12 +59,16 @@ def run(args) -> int:
     out = Path(cfg["output.dir"])
     print(f"safereflex simulate: {cfg.source} ({cfg.mode}, model '{cfg.model.name}', {cfg.model.dof} joints, "
           f"{cfg['simulation.duration']:g} s)")
+    what = "--out" if args.out is not None else "output.dir"
+    out = _outputs.check_folder(out, what)
+    check_trace_memory(cfg)
     start = time.monotonic()
     trace = simulate(cfg)
     wall = time.monotonic() - start
     summary = summarize(cfg, trace, wall)
     print_summary(summary)
-    write_outputs(cfg, trace, summary, out)
+    with _outputs.ResultFolder(out, "simulate", FILES, what=what):
+        write_outputs(cfg, trace, summary, out)
     print(f"\noutput written to {out}")
     return 0
 
@@ -85,6 +96,61 @@ def simulate_rigid(cfg, progress=None, plant_model=None) -> dict:
     payload; same chain); the pipeline keeps cfg.model. Default cfg.model."""
     return _in_worker(lambda: _core.simulate_rigid(cfg.model, cfg.rigid_simulation_config(), plant_model),
                       progress or Progress("  simulating (rigid, C++)"))
+
+
+def available_memory():
+    """Bytes of memory available to a new allocation (Linux MemAvailable, else the free physical
+    pages), None when the system does not say."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def trace_bytes(cfg) -> tuple[int, int]:
+    """(samples, bytes) of the trace the configured simulation will return: the samples from the
+    duration, the rate and simulation.record_every, the bytes per sample measured on a run of a few
+    ticks of the same configuration (every channel, every contact), twice (the C++ trace and its
+    NumPy copy coexist while it is handed over)."""
+    rate = cfg["simulation.joint_rate_hz"] if cfg.mode == "elastic" else cfg["simulation.rate_hz"]
+    every = cfg["simulation.record_every"]
+    samples = math.ceil(round(cfg["simulation.duration"] * rate, 6) / every)
+    short = cfg.with_values({"simulation.duration": 64 * every / rate})
+    run = _core.simulate_elastic if cfg.mode == "elastic" else _core.simulate_rigid
+    small = run(cfg.model, short.simulation_config() if cfg.mode == "elastic" else short.rigid_simulation_config())
+
+    def nbytes(x):
+        if isinstance(x, dict):
+            return sum(nbytes(v) for v in x.values())
+        if isinstance(x, (list, tuple)):
+            return sum(nbytes(v) for v in x)
+        return getattr(x, "nbytes", 0)
+
+    per_sample = nbytes({k: v for k, v in small.items() if k != "events"}) / max(len(small["t"]), 1)
+    return samples, int(2 * per_sample * samples)
+
+
+def check_trace_memory(cfg, copies: int = 1):
+    """Refuse (ValueError naming the keys) a simulation whose trace cannot fit in the memory
+    available now, before it runs rather than after (copies: traces held at once, e.g. by workers)."""
+    avail = available_memory()
+    if avail is None:
+        return
+    samples, need = trace_bytes(cfg)
+    if copies * need > avail:
+        raise ValueError(
+            f"{cfg.source}: simulation.duration = {cfg['simulation.duration']:g} s with simulation.record_every = "
+            f"{cfg['simulation.record_every']}: the trace would hold {samples} samples, about "
+            f"{copies * need / 1e9:.3g} GB{f' ({copies} at once)' if copies > 1 else ''}, more than the "
+            f"{avail / 1e9:.3g} GB of memory available; expected a shorter simulation.duration or a larger "
+            "simulation.record_every")
 
 
 def _in_worker(run, progress) -> dict:
@@ -215,11 +281,12 @@ def print_summary(s, out=None):
 # ---- the output folder -------------------------------------------------------------------------
 
 def write_outputs(cfg, trace, summary, out: Path):
+    """FILES into out, each atomically (safereflex.outputs)."""
     out.mkdir(parents=True, exist_ok=True)
     if cfg["output.traces"]:
         _reproduce.save_trace(trace, out / "traces.npz")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (out / "effective_config.toml").write_text(cfg.to_toml())
+    _outputs.write_json(out / "summary.json", summary)
+    _outputs.write_text(out / "effective_config.toml", cfg.to_toml())
     if cfg["output.plot"]:
         try:
             plot(cfg, trace, summary, out / "simulation.png")
@@ -265,5 +332,5 @@ def plot(cfg, trace, summary, path):
             ax.axvline(summary["detection_time_s"], color="r", ls=":", lw=1)
     ax_r.set_title(f"{Path(cfg.source).name}: {cfg.mode} simulation of '{cfg.model.name}'")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _outputs.save_figure(fig, path, dpi=110)
     plt.close(fig)

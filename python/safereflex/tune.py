@@ -16,7 +16,8 @@ cores; the results are bitwise the same whatever the number of workers.
 The recommendation per joint is the smallest r_low whose false-alarm rate meets
 tune.target_false_alarm_rate with tune.confidence: the one-sided Clopper-Pearson upper bound
 of the binomial rate (runs over r_low / runs) must not exceed the target. It prints a table
-per joint and writes into the output folder (--out, default results/tune/<config name>):
+per joint and writes into the output folder (--out, default results/tune/<config name>; checked
+before the runs start, each file written atomically, docs/outputs.md):
   results.json           the recommendation, the curves (false-alarm rate, bound and delay
                          against the threshold) and every run's variation and statistics
   recommendation.toml    [thresholds] r_low = [...] to paste into a configuration
@@ -24,13 +25,13 @@ per joint and writes into the output folder (--out, default results/tune/<config
                          recommendation marked; and false-alarm bound against delay (unless
                          output.plot = false)
   effective_config.toml  the configuration with every default (and --runs/--seed/--workers)
+  manifest.json          what this run wrote and whether it completed
 """
 
 from __future__ import annotations
 
 import concurrent.futures as _futures
 import dataclasses
-import json
 import math
 import os
 import sys
@@ -43,6 +44,7 @@ import numpy as np
 from . import _core
 from . import config as _config
 from . import models as _models
+from . import outputs as _outputs
 from . import simulate as _simulate
 from .progress import Progress
 
@@ -51,6 +53,7 @@ from .progress import Progress
 OUT_OF_REACH = 1.0e6  # [N m]
 PAYLOAD_RADIUS = 0.05  # [m] the payload is a solid sphere of this radius
 PAYLOAD_LINK = "safereflex_tune_payload"
+FILES = ("results.json", "recommendation.toml", "tuning.png", "effective_config.toml")  # what write_outputs writes
 
 
 def add_arguments(parser):
@@ -73,8 +76,9 @@ def run(args) -> int:
     cfg = cfg.with_values(overrides)
     check_tunable(cfg)
     out = Path(args.out) if args.out is not None else Path("results", "tune", Path(cfg.source).name.removesuffix(".toml"))
-    out = out.resolve()
+    out = _outputs.check_folder(out)
     workers = worker_count(cfg)
+    _simulate.check_trace_memory(variant_config(cfg, draw_variation(cfg, 0), probe=True), copies=workers)
     runs = cfg["tune.runs"]
     print(f"safereflex tune: {cfg.source} ({cfg.mode}, model '{cfg.model.name}', {runs} runs x 2 simulations of "
           f"{cfg['simulation.duration']:g} s, seed {cfg['tune.seed']}, {workers} worker{'s' * (workers != 1)})")
@@ -86,7 +90,8 @@ def run(args) -> int:
     report = analyse(cfg, results)
     report["wall_time_s"], report["workers"] = wall, workers
     print_table(report)
-    write_outputs(cfg, report, out)
+    with _outputs.ResultFolder(out, "tune", FILES):
+        write_outputs(cfg, report, out)
     print(f"\n{runs} runs in {wall:.1f} s; output written to {out}")
     return 0
 
@@ -556,10 +561,11 @@ def recommendation_toml(rep) -> str:
 
 
 def write_outputs(cfg, rep, out: Path):
+    """FILES into out, each atomically (safereflex.outputs)."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "results.json").write_text(json.dumps(rep, indent=1) + "\n")
-    (out / "recommendation.toml").write_text(recommendation_toml(rep))
-    (out / "effective_config.toml").write_text(cfg.to_toml())
+    _outputs.write_json(out / "results.json", rep, indent=1)
+    _outputs.write_text(out / "recommendation.toml", recommendation_toml(rep))
+    _outputs.write_text(out / "effective_config.toml", cfg.to_toml())
     if not cfg["output.plot"]:
         return
     try:
@@ -623,5 +629,5 @@ def plot(rep, path):
     fig.suptitle(f"{Path(rep['config']).name}: {rep['runs']} runs, seed {rep['seed']}, target "
                  f"{rep['target_false_alarm_rate']:g} at {100 * rep['confidence']:g} %", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    _outputs.save_figure(fig, path, dpi=100)
     plt.close(fig)

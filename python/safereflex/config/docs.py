@@ -26,7 +26,9 @@ DOC_INTRO = """# Configuration files (`safereflex simulate CONFIG`)
 A simulation is described by one TOML file. `safereflex simulate CONFIG [--out DIR]` validates it
 completely, runs it and writes traces (`traces.npz`), `summary.json`, a figure (`simulation.png`)
 and the effective configuration (`effective_config.toml`, every default filled in; it loads back
-to the same configuration). Examples: [examples/configs/](../examples/configs/).
+to the same configuration). Examples: [examples/configs/](../examples/configs/). The output
+folder is checked before the run, each file is written atomically and `manifest.json` says what
+the run wrote ([outputs.md](outputs.md)).
 
     [robot]
     builtin = "lwr3"
