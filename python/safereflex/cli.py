@@ -11,8 +11,8 @@
     safereflex bench [--python]      binding call costs, batch residual throughput vs NumPy + Pinocchio
                                      (C++: bash benches/run.sh)
 
-Exit codes: 0 ok, 2 bad input (named in a one-line message), 130 interrupted (Ctrl-C),
-143 terminated (SIGTERM), 1 internal error.
+Exit codes: 0 ok, 2 bad input (named in a one-line message), 3 `tune` completed but its runs do
+not demonstrate the target, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM), 1 internal error.
 A closed stdout (`safereflex replay LOG | head -1`) is not an error: the printing stops, the work
 and the files are completed. Result files are written atomically (docs/outputs.md).
 """
@@ -187,8 +187,8 @@ class _Stdout:
 
 
 def main(argv=None):
-    """Exit codes: 0 ok, 2 bad input (argparse errors too), 130 interrupted, 143 SIGTERM,
-    1 internal error (module docstring)."""
+    """Exit codes: 0 ok, 2 bad input (argparse errors too), 3 tune's target not demonstrated,
+    130 interrupted, 143 SIGTERM, 1 internal error (module docstring)."""
     args = build_parser().parse_args(argv)
     import signal
     import threading

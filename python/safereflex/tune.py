@@ -11,7 +11,10 @@ noise and the detector watching but never reacting (thresholds out of reach): wi
 [[contacts]] (the first time after the first touch that each joint's residual exceeds a
 threshold: the detection delay for every threshold at once). Residual means |r| minus the
 dynamic part of the threshold, held min_samples samples in a row. Runs go in parallel over the
-cores; the results are bitwise the same whatever the number of workers.
+cores; each worker process gets the configuration as the parent holds it (with --runs/--seed
+and any in-memory change), so the results are bitwise the same whatever the number of workers.
+Ctrl-C (or SIGTERM) stops the workers at once (exit code 130, or 143 for SIGTERM); they also die
+with the parent if it is killed.
 
 The recommendation per joint is the smallest r_low whose false-alarm rate meets
 tune.target_false_alarm_rate with tune.confidence: the one-sided Clopper-Pearson upper bound
@@ -20,21 +23,27 @@ per joint and writes into the output folder (--out, default results/tune/<config
 before the runs start, each file written atomically, docs/outputs.md):
   results.json           the recommendation, the curves (false-alarm rate, bound and delay
                          against the threshold) and every run's variation and statistics
-  recommendation.toml    [thresholds] r_low = [...] to paste into a configuration
+  recommendation.toml    [thresholds] r_low = [...] to paste into a configuration; when the runs
+                         cannot demonstrate the target, the line is commented out under the reason
   tuning.png             per joint: false-alarm rate and delay against the threshold, the
                          recommendation marked; and false-alarm bound against delay (unless
                          output.plot = false)
   effective_config.toml  the configuration with every default (and --runs/--seed/--workers)
   manifest.json          what this run wrote and whether it completed
+Exit codes: 0 the target is demonstrated; 3 the runs completed but are too few to demonstrate
+the target (NOT DEMONSTRATED: every file is written, the recommendation commented out); 2 bad
+input; 130 interrupted; 1 internal error.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as _futures
 import dataclasses
 import math
+import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -54,6 +63,7 @@ OUT_OF_REACH = 1.0e6  # [N m]
 PAYLOAD_RADIUS = 0.05  # [m] the payload is a solid sphere of this radius
 PAYLOAD_LINK = "safereflex_tune_payload"
 FILES = ("results.json", "recommendation.toml", "tuning.png", "effective_config.toml")  # what write_outputs writes
+EXIT_NOT_DEMONSTRATED = 3  # the exit code when the runs cannot demonstrate the target (docs/tuning.md)
 
 
 def add_arguments(parser):
@@ -85,7 +95,7 @@ def run(args) -> int:
     if math.isfinite(cfg["thresholds.r_norm"]):
         print(f"  note: thresholds.r_norm = {cfg['thresholds.r_norm']:g} is not tuned; its alarms are not counted")
     start = time.monotonic()
-    results = run_all(cfg, workers, overrides, Progress(f"  tuning ({runs} runs, {workers} workers)"))
+    results = run_all(cfg, workers, Progress(f"  tuning ({runs} runs, {workers} workers)"))
     wall = time.monotonic() - start
     report = analyse(cfg, results)
     report["wall_time_s"], report["workers"] = wall, workers
@@ -93,6 +103,11 @@ def run(args) -> int:
     with _outputs.ResultFolder(out, "tune", FILES):
         write_outputs(cfg, report, out)
     print(f"\n{runs} runs in {wall:.1f} s; output written to {out}")
+    if not report["target_demonstrated"]:
+        print(f"safereflex tune: the target is NOT DEMONSTRATED with {runs} runs (needs >= "
+              f"{report['runs_needed_for_target']}): recommendation.toml holds the thresholds commented out; "
+              f"exit code {EXIT_NOT_DEMONSTRATED}", file=sys.stderr)
+        return EXIT_NOT_DEMONSTRATED
     return 0
 
 
@@ -338,21 +353,56 @@ def delay_for(records_j, threshold: float):
 
 # ---- all runs, in parallel ---------------------------------------------------------------------
 
+# Worker processes get the parent's Config itself (pickled: its values and contacts, the model
+# rebuilt and checked, Config.__reduce__), never the file again: in-memory changes (with_values,
+# loads_config, --runs/--seed) reach them, and the results do not depend on the worker count.
+# They ignore SIGINT (a Ctrl-C reaches the whole process group: the parent alone stops them) and
+# die with the parent (PR_SET_PDEATHSIG on Linux, and a thread watching the parent's pid).
 _WORKER_CFG = None
 
 
-def _init_worker(path, overrides):
+def _die_with_parent(creator: int):
+    """End this worker when its parent process ends: the main process (fork, spawn) or the
+    forkserver, which ends with the main process. creator: the main process's pid."""
+    try:  # Linux: the kernel sends SIGKILL when the parent exits, even by SIGKILL
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+    parent = os.getppid()
+    try:
+        os.kill(creator, 0)  # gone before this line ran: nobody would notice
+    except ProcessLookupError:
+        os._exit(1)
+    except OSError:
+        pass
+
+    def watch():  # elsewhere (and as a second guard): poll the parent
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="safereflex-parent-watch").start()
+
+
+def _init_worker(cfg, creator: int):
     global _WORKER_CFG
-    _WORKER_CFG = _config.load_config(path).with_values(overrides)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # Pool.terminate(): end at once
+    _die_with_parent(creator)
+    _WORKER_CFG = cfg
 
 
 def _run_in_worker(index):
-    return run_one(_WORKER_CFG, index)
+    return index, run_one(_WORKER_CFG, index)
 
 
-def run_all(cfg, workers: int, overrides=None, progress=None) -> list:
-    """run_one for every run index, in index order; in `workers` processes (each loads the
-    configuration file again, with `overrides`) when more than one."""
+def run_all(cfg, workers: int, progress=None) -> list:
+    """run_one for every run index, in index order; in `workers` processes when more than one,
+    each given `cfg` as this process holds it. An exception or an interruption (KeyboardInterrupt)
+    terminates the workers at once (multiprocessing.Pool.terminate) and propagates."""
     runs = cfg["tune.runs"]
     progress = progress or Progress("  tuning")
     results = [None] * runs
@@ -361,15 +411,18 @@ def run_all(cfg, workers: int, overrides=None, progress=None) -> list:
             results[i] = run_one(cfg, i)
             progress.update((i + 1) / runs)
     else:
-        with _futures.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
-                                          initargs=(cfg.source, dict(overrides or {}))) as pool:
-            pending = {pool.submit(_run_in_worker, i): i for i in range(runs)}
+        # Pool's context manager calls terminate() on the way out, whatever the way
+        with multiprocessing.Pool(workers, initializer=_init_worker, initargs=(cfg, os.getpid())) as pool:
+            pending = pool.imap_unordered(_run_in_worker, range(runs))
             done = 0
-            while pending:
-                finished, _ = _futures.wait(pending, timeout=0.25, return_when=_futures.FIRST_COMPLETED)
-                for f in finished:
-                    results[pending.pop(f)] = f.result()
-                    done += 1
+            while done < runs:
+                try:
+                    i, r = pending.next(timeout=0.25)
+                except multiprocessing.TimeoutError:
+                    progress.update(done / runs)
+                    continue
+                results[i] = r
+                done += 1
                 progress.update(done / runs)
     progress.done()
     return results
@@ -548,16 +601,23 @@ def print_table(rep, out=None):
 
 
 def recommendation_toml(rep) -> str:
+    """The [thresholds] snippet. When the target is demonstrated, one r_low line to paste over a
+    configuration's (tomli_w writes an array over several lines; the thresholds are finite floats,
+    whose repr is TOML). When it is not, the same line commented out under the reason: a snippet
+    that would be pasted as it is sets nothing."""
     x = rep["allowed_false_alarms"]
-    what = (f"at most {x} of {rep['runs']} free motions over r_low per joint" if x is not None else
-            f"NOT DEMONSTRATED: the largest of {rep['runs']} free-motion residuals (needs >= "
-            f"{rep['runs_needed_for_target']} runs)")
-    return (f"# safereflex tune {rep['config']}: {rep['runs']} runs, seed {rep['seed']}\n"
-            f"# per joint false-alarm rate <= {rep['target_false_alarm_rate']:g} at {100 * rep['confidence']:g} % "
-            f"confidence (one-sided Clopper-Pearson): {what}\n"
-            # one line, to paste over a configuration's r_low line (tomli_w writes an array over several);
-            # the thresholds are finite floats, whose repr is TOML
-            "[thresholds]\n" + "r_low = [" + ", ".join(repr(float(r)) for r in rep["recommended_r_low_Nm"]) + "]\n")
+    line = "r_low = [" + ", ".join(repr(float(r)) for r in rep["recommended_r_low_Nm"]) + "]\n"
+    head = (f"# safereflex tune {rep['config']}: {rep['runs']} runs, seed {rep['seed']}\n"
+            f"# target: per joint false-alarm rate <= {rep['target_false_alarm_rate']:g} at "
+            f"{100 * rep['confidence']:g} % confidence (one-sided Clopper-Pearson)\n")
+    if x is not None:
+        return head + f"# at most {x} of {rep['runs']} free motions over r_low per joint\n[thresholds]\n" + line
+    return (head + f"# NOT DEMONSTRATED: {rep['runs']} runs cannot show the target (0 false alarms in {rep['runs']} "
+            f"bound the rate at {upper_bound(0, rep['runs'], rep['confidence']):.4f}; it needs >= "
+            f"{rep['runs_needed_for_target']} runs).\n"
+            "# The line below is the largest free-motion residual seen per joint, not a recommendation: run\n"
+            f"# safereflex tune with --runs {rep['runs_needed_for_target']} or more before using thresholds from it.\n"
+            "# [thresholds]\n# " + line)
 
 
 def write_outputs(cfg, rep, out: Path):

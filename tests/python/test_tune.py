@@ -17,10 +17,18 @@
   2 and 4; a larger sensor noise raises the thresholds where noise dominates.
 - Elastic mode (the balloon example, 2 runs) tunes too; bad configurations and options exit
   with code 2 and a message naming the key.
+- Too few runs for the target: every file is written, the recommendation commented out under
+  the reason (pasted as it is it sets nothing), exit code 3 (EXIT_NOT_DEMONSTRATED).
+- The workers get the configuration held in memory (loads_config, with_values), with fork and
+  with spawn; Ctrl-C, SIGTERM and SIGKILL of a 2-worker run return within 2 s and leave no
+  process of its session.
 """
 
 import json
 import math
+import os
+import signal
+import time
 import tomllib
 
 import numpy as np
@@ -31,6 +39,7 @@ from safereflex import cli
 from safereflex import config as C
 from safereflex import tune as T
 
+import processes
 from conftest import ROOT
 
 EXAMPLE = ROOT / "examples" / "configs" / "lwr3_tune.toml"
@@ -74,7 +83,7 @@ def example_run(tmp_path_factory):
     """The example, 8 runs on 2 workers."""
     out = tmp_path_factory.mktemp("tune_example")
     code = cli.main(["tune", str(EXAMPLE), "--out", str(out), "--runs", "8", "--workers", "2"])
-    assert code == 0
+    assert code == T.EXIT_NOT_DEMONSTRATED == 3  # 8 runs cannot demonstrate 5 % at 95 %
     return out
 
 
@@ -88,13 +97,18 @@ def checked_run(tmp_path_factory):
         ("target_false_alarm_rate = 0.05", "target_false_alarm_rate = 0.6")])
     out = tmp / "out"
     assert cli.main(["tune", str(path), "--out", str(out), "--runs", str(RUNS), "--workers", "2"]) == 0
+    snippet = (out / "recommendation.toml").read_text()  # demonstrated: the line is active, to paste
+    assert tomllib.loads(snippet)["thresholds"]["r_low"] == results(out)["recommended_r_low_Nm"]
     return C.load_config(path).with_values({"tune.runs": RUNS}), results(out)
 
 
 def test_the_example_runs_and_writes_its_outputs(example_run, capsys):
     out = example_run
-    for name in ("results.json", "recommendation.toml", "tuning.png", "effective_config.toml"):
+    for name in ("results.json", "recommendation.toml", "tuning.png", "effective_config.toml", "manifest.json"):
         assert (out / name).is_file(), name
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and manifest["command"] == "tune"
+    assert manifest["files"] == sorted(["results.json", "recommendation.toml", "tuning.png", "effective_config.toml"])
     rep = results(out)
     cfg = C.load_config(EXAMPLE)
     assert rep["runs"] == 8 and len(rep["per_run"]) == 8 and rep["probe_runs"] == 8
@@ -105,11 +119,14 @@ def test_the_example_runs_and_writes_its_outputs(example_run, capsys):
     for j in (1, 3):
         d = rep["joints"][j]["delay_at_recommended"]
         assert d["detected_fraction"] == 1.0 and 0 < d["median_s"] < 0.05, d
-    # the snippet pasted into the example is a valid configuration with those thresholds
+    # not demonstrated: the snippet pasted as it is sets nothing; it says why, and its commented
+    # line, uncommented and pasted into the example, is a valid configuration with those thresholds
     snippet = (out / "recommendation.toml").read_text()
-    r_low = tomllib.loads(snippet)["thresholds"]["r_low"]
+    assert tomllib.loads(snippet) == {}
+    assert "NOT DEMONSTRATED" in snippet and "--runs 59" in snippet
+    (line,) = [l[2:] for l in snippet.splitlines() if l.startswith("# r_low = ")]
+    r_low = tomllib.loads(line)["r_low"]
     assert r_low == rep["recommended_r_low_Nm"]
-    (line,) = [l for l in snippet.splitlines() if l.startswith("r_low = ")]
     pasted = variant(out, "pasted.toml", [("r_low_fraction = 0.05", line)], append="")
     assert C.load_config(pasted)["thresholds.r_low"] == tuple(r_low)
     effective = C.load_config(out / "effective_config.toml")
@@ -121,7 +138,7 @@ def test_same_seed_same_results_with_1_and_2_workers_other_seed_differs(tmp_path
     reps = {}
     for name, extra in (("w1", ["--workers", "1"]), ("w2", ["--workers", "2"]), ("s2", ["--workers", "2", "--seed", "2"])):
         code, out, err = run_cli(["tune", path, "--out", tmp_path / name, "--runs", "3"] + extra, capsys)
-        assert code == 0, err
+        assert code == T.EXIT_NOT_DEMONSTRATED, err  # 3 runs: every file written, the target not shown
         for text in ("recommended", "free max", "lwr3_joint_7", "whole arm", "NOT DEMONSTRATED", "output written to"):
             assert text in out, text
         reps[name] = without_timing(results(tmp_path / name))
@@ -247,7 +264,7 @@ def test_more_model_error_or_noise_raises_the_thresholds(tmp_path, capsys):
     for name, rep_lines in cases.items():
         path = variant(tmp_path, f"{name}.toml", base + rep_lines)
         code, _, err = run_cli(["tune", path, "--out", tmp_path / name, "--runs", "3", "--workers", "2"], capsys)
-        assert code == 0, err
+        assert code == T.EXIT_NOT_DEMONSTRATED, err
         rec[name] = np.array(results(tmp_path / name)["recommended_r_low_Nm"])
     # gravity-loaded joints 2 and 4: the plant's extra (or missing) mass shows as a residual
     assert (rec["error"][[1, 3]] > 3 * rec["exact"][[1, 3]]).all(), rec
@@ -261,7 +278,7 @@ def test_elastic_mode_tunes_the_balloon(tmp_path, capsys):
     path.write_text(BALLOON.read_text() + "\n[tune]\nnoise_scale = [0.5, 2.0]\nspeed_deg_s = [90.0, 110.0]\n"
                     "mass_error_percent = 5.0\npayload_kg = 0.3\n")  # model error reaches the elastic plant
     code, out, err = run_cli(["tune", path, "--out", tmp_path / "o", "--runs", "2", "--workers", "2"], capsys)
-    assert code == 0, err
+    assert code == T.EXIT_NOT_DEMONSTRATED, err
     rep = results(tmp_path / "o")
     assert rep["mode"] == "elastic" and rep["probe_runs"] == 2
     d = rep["joints"][3]["delay_at_recommended"]  # the balloon loads joint 4 most (SPEC section 3)
@@ -299,3 +316,73 @@ def test_what_the_tuner_cannot_do_exits_with_code_2(tmp_path, capsys):
     code, _, err = run_cli(["tune", tmp_path / "missing.toml"], capsys)
     assert code == 2 and "configuration file not found" in err, err
     assert not (tmp_path / "o").exists()
+
+
+# ---- the workers: the parent's configuration, and no process left behind -----------------------
+
+def test_workers_get_the_configuration_held_in_memory(tmp_path):
+    """In-memory changes reach the workers: with a configuration that exists only in memory
+    (loads_config) and a with_values change, 1 and 2 workers give bitwise the same report, and the
+    change shows in it. (The workers used to load cfg.source from disk again: '<in memory>' was
+    not found with 2 workers, and a with_values change was dropped there but kept with 1.)"""
+    text = variant(tmp_path, "mem.toml", SHORT).read_text()
+    base = C.loads_config(text, source="<in memory>", base_dir=ROOT).with_values({"tune.runs": 2})
+    noisy = base.with_values({"sensors.velocity_noise": tuple(4 * x for x in base["sensors.velocity_noise"])})
+    report = lambda cfg, workers: json.dumps(T.analyse(cfg, T.run_all(cfg, workers)))
+    one = report(noisy, 1)
+    assert report(noisy, 2) == one
+    assert report(base, 2) != one
+
+
+def test_a_configuration_crosses_to_a_spawned_worker_as_held():
+    """The start methods that pickle (spawn: macOS, Windows; forkserver) get the same Config:
+    its values and contacts, the model rebuilt and checked; the run there equals the run here."""
+    import multiprocessing
+    import os
+    import pickle
+
+    cfg = C.load_config(EXAMPLE).with_values({"tune.runs": 1, "simulation.duration": 0.3, "tune.seed": 7})
+    back = pickle.loads(pickle.dumps(cfg))
+    assert back.same_as(cfg) and back.source == cfg.source and back["tune.seed"] == 7
+    assert C.loading.model_fingerprint(back.model) == C.loading.model_fingerprint(cfg.model)
+    with multiprocessing.get_context("spawn").Pool(1, initializer=T._init_worker, initargs=(cfg, os.getpid())) as pool:
+        index, there = pool.apply(T._run_in_worker, (0,))
+    here = T.run_one(cfg, 0)
+    assert index == 0 and there["free_max"] == here["free_max"] and there["records"] == here["records"]
+    # the model is built from the robot.* keys: changing them in memory would leave it behind
+    with pytest.raises(KeyError, match="robot.builtin"):
+        cfg.with_values({"robot.builtin": "elbow_3r"})
+
+
+INTERRUPTIONS = {  # how, the signal sent (to the group for a terminal's Ctrl-C), the exit code, the message
+    "ctrl-c": (lambda p: os.killpg(p.pid, signal.SIGINT), 130, "safereflex: interrupted"),
+    "sigterm": (lambda p: p.send_signal(signal.SIGTERM), 143, "safereflex: terminated (SIGTERM)"),
+    "sigkill": (lambda p: p.kill(), -signal.SIGKILL, None),
+}
+
+
+@processes.needs_proc
+@pytest.mark.parametrize("how", list(INTERRUPTIONS))
+def test_interrupting_tune_stops_every_worker_at_once(how, tmp_path):
+    """tune with 2 workers, interrupted once both work: it returns within 2 s (exit 130 for
+    Ctrl-C, 143 for SIGTERM, each with one line and no traceback) and no process of its session
+    is left, also when the parent is killed outright (the workers die with it). It used to wait
+    for every submitted run, and a killed parent left its workers running."""
+    send, code, message = INTERRUPTIONS[how]
+    proc = processes.start_cli(["tune", EXAMPLE, "--out", tmp_path / "o", "--runs", "40", "--workers", "2"])
+    try:
+        assert processes.wait_until(lambda: len(processes.children(proc.pid)) >= 2, 60), proc.stderr.read()
+        time.sleep(1.0)  # the runs have begun
+        start = time.monotonic()
+        send(proc)
+        _, err = proc.communicate(timeout=10)
+        elapsed = time.monotonic() - start
+        assert processes.wait_until(lambda: not processes.session_processes(proc.pid), 2.0), \
+            processes.session_processes(proc.pid)
+    finally:
+        processes.kill_session(proc)
+    assert elapsed < 2.0, elapsed
+    assert proc.returncode == code, err
+    if message is not None:
+        assert err.rstrip().splitlines()[-1] == message and "Traceback" not in err, err
+    assert not (tmp_path / "o" / "results.json").exists()  # interrupted before writing: nothing half-done

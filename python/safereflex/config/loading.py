@@ -52,13 +52,25 @@ class Config:
         return dict(self.values) == dict(other.values) and [dict(c) for c in self.contacts] == [
             dict(c) for c in other.contacts]
 
+    def __reduce__(self):
+        """Pickled as its values and contacts (what the parent holds in memory, with_values
+        changes included: safereflex tune's worker processes get exactly that); the immutable
+        model is rebuilt from the robot.* values on the other side and checked against this one
+        (model_fingerprint)."""
+        return _unpickle_config, (self.source, dict(self.values), [dict(c) for c in self.contacts],
+                                  model_fingerprint(self.model))
+
     def with_values(self, changes: Mapping[str, Any], contacts=None) -> "Config":
         """A copy with some resolved values (and, if given, the contacts) replaced, NOT validated
-        again: for programs that vary a validated configuration (safereflex tune)."""
+        again: for programs that vary a validated configuration (safereflex tune). The robot.*
+        keys cannot change (the model is built from them): load a new configuration instead."""
         values = dict(self.values)
         for key, value in changes.items():
             if key not in values:
                 raise KeyError(f"with_values: {key!r} is not a key of this configuration")
+            if key.startswith("robot.") and value != values[key]:
+                raise KeyError(f"with_values: {key!r}: the model is built from the robot.* keys; expected them "
+                               "unchanged (load a configuration with the other robot instead)")
             values[key] = value
         frozen = self.contacts if contacts is None else tuple(types.MappingProxyType(dict(c)) for c in contacts)
         return dataclasses.replace(self, values=types.MappingProxyType(values), contacts=frozen)
@@ -378,22 +390,14 @@ class _Loader:
         drive = self.convert(BY_PATH["robot.drive"], given["robot.drive"], "robot.drive") if "robot.drive" in given else None
         gravity = self.convert(BY_PATH["robot.gravity"], given["robot.gravity"], "robot.gravity") \
             if "robot.gravity" in given else BY_PATH["robot.gravity"].default
+        if urdf is not None:
+            urdf = self.convert(BY_PATH["robot.urdf"], urdf, "robot.urdf")
         try:
-            if builtin is not None:
-                model = _models.builtin(builtin)
-                if drive is not None:
-                    model = model.with_drive_file(drive)
-                if tuple(model.gravity) != tuple(gravity):
-                    model = model.with_gravity(np.array(gravity))
-            else:
-                model = _core.RobotModel.from_urdf(self.convert(BY_PATH["robot.urdf"], urdf, "robot.urdf"),
-                                                   base_link=given["robot.base"], tip_link=given["robot.tip"],
-                                                   gravity=np.array(gravity), drive_file=drive)
+            return build_model(builtin, urdf, given.get("robot.base"), given.get("robot.tip"), drive, gravity)
         except ConfigError:
             raise
         except ValueError as e:
             raise ConfigError(f"{self.source}: robot: {e}") from None
-        return model
 
     def fill_derived(self, v):
         m = self.model
@@ -496,6 +500,46 @@ class _Loader:
 
 
 # ---- writing TOML ------------------------------------------------------------------------------
+
+def build_model(builtin, urdf, base, tip, drive, gravity):
+    """The RobotModel of the [robot] table, from resolved values: a built-in name or a URDF file
+    (with its base and tip links), an optional drive file, the gravity vector."""
+    if builtin is not None:
+        model = _models.builtin(builtin)
+        if drive is not None:
+            model = model.with_drive_file(drive)
+        if tuple(model.gravity) != tuple(gravity):
+            model = model.with_gravity(np.array(gravity))
+        return model
+    return _core.RobotModel.from_urdf(urdf, base_link=base, tip_link=tip, gravity=np.array(gravity), drive_file=drive)
+
+
+def model_fingerprint(model) -> tuple:
+    """What tells two RobotModels apart: names, limits, drive data, and M(q) and g(q) at a fixed
+    posture inside the limits (geometry and inertia); equal for models built from the same files."""
+    q = np.clip(np.linspace(0.3, -0.4, model.dof), model.q_min, model.q_max)
+    dyn = _core.Dynamics(model)
+    arrays = [model.masses, model.gravity, model.q_min, model.q_max, model.qd_max, model.tau_max,
+              dyn.mass_matrix(q), dyn.gravity(q)]
+    if model.has_drive:
+        arrays += [model.B, model.K, model.D, model.gear_ratio]
+    return (model.name, tuple(model.joint_names), tuple(model.link_names), model.has_drive,
+            tuple(np.asarray(a, float).tobytes() for a in arrays))
+
+
+def _unpickle_config(source, values, contacts, fingerprint):
+    """Config.__reduce__'s inverse: the model rebuilt from the robot.* values, checked against the
+    sender's."""
+    v = values
+    model = build_model(v.get("robot.builtin"), v.get("robot.urdf"), v.get("robot.base"), v.get("robot.tip"),
+                        v.get("robot.drive"), v["robot.gravity"])
+    if model_fingerprint(model) != fingerprint:
+        raise ValueError(f"{source}: the robot model rebuilt from robot.* ({v.get('robot.urdf') or v.get('robot.builtin')}"
+                         f"{', ' + v['robot.drive'] if v.get('robot.drive') else ''}) differs from the one the "
+                         "configuration was loaded with: a model file changed on disk since")
+    return Config(source, types.MappingProxyType(dict(values)),
+                  tuple(types.MappingProxyType(dict(c)) for c in contacts), model)
+
 
 def dumps_toml(data: Mapping[str, Any]) -> str:
     """Nested dicts (tables), lists of dicts (arrays of tables) and scalars / lists as TOML text,
