@@ -137,9 +137,11 @@ def trace_bytes(cfg) -> tuple[int, int]:
     return samples, int(2 * per_sample * samples)
 
 
-def check_trace_memory(cfg, copies: int = 1):
+def check_trace_memory(cfg, copies: int = 1,
+                       fix: str = "expected a shorter simulation.duration or a larger simulation.record_every"):
     """Refuse (ValueError naming the keys) a simulation whose trace cannot fit in the memory
-    available now, before it runs rather than after (copies: traces held at once, e.g. by workers)."""
+    available now, before it runs rather than after (copies: traces held at once, e.g. by workers;
+    fix: what the user can change)."""
     avail = available_memory()
     if avail is None:
         return
@@ -149,8 +151,7 @@ def check_trace_memory(cfg, copies: int = 1):
             f"{cfg.source}: simulation.duration = {cfg['simulation.duration']:g} s with simulation.record_every = "
             f"{cfg['simulation.record_every']}: the trace would hold {samples} samples, about "
             f"{copies * need / 1e9:.3g} GB{f' ({copies} at once)' if copies > 1 else ''}, more than the "
-            f"{avail / 1e9:.3g} GB of memory available; expected a shorter simulation.duration or a larger "
-            "simulation.record_every")
+            f"{avail / 1e9:.3g} GB of memory available; {fix}")
 
 
 def _in_worker(run, progress) -> dict:

@@ -88,7 +88,9 @@ def run(args) -> int:
     out = Path(args.out) if args.out is not None else Path("results", "tune", Path(cfg.source).name.removesuffix(".toml"))
     out = _outputs.check_folder(out)
     workers = worker_count(cfg)
-    _simulate.check_trace_memory(variant_config(cfg, draw_variation(cfg, 0), probe=True), copies=workers)
+    _simulate.check_trace_memory(variant_config(cfg, draw_variation(cfg, 0), probe=True), copies=workers,
+                                 fix="expected a shorter simulation.duration or fewer --workers (the tuner records "
+                                     "every detector sample, whatever simulation.record_every says)")
     runs = cfg["tune.runs"]
     print(f"safereflex tune: {cfg.source} ({cfg.mode}, model '{cfg.model.name}', {runs} runs x 2 simulations of "
           f"{cfg['simulation.duration']:g} s, seed {cfg['tune.seed']}, {workers} worker{'s' * (workers != 1)})")

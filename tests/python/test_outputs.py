@@ -259,11 +259,12 @@ def test_a_trace_that_cannot_fit_in_memory_is_refused_before_the_simulation(tmp_
     the same for its runs."""
     path = tmp_path / "long.toml"
     path.write_text(TUNE.read_text().replace("duration = 0.8", "duration = 9e5"))
-    for argv in (["simulate", path, "--out", tmp_path / "o"], ["tune", path, "--out", tmp_path / "o", "--runs", "2"]):
+    for argv, fix in ((["simulate", path, "--out", tmp_path / "o"], "or a larger simulation.record_every"),
+                      (["tune", path, "--out", tmp_path / "o", "--runs", "2"], "or fewer --workers")):
         code, _, err, wall = run_cli(argv, capsys)
         assert code == 2, err
         assert "simulation.duration = 900000 s" in err and "900000000 samples" in err and "GB" in err, err
-        assert "expected a shorter simulation.duration or a larger simulation.record_every" in err, err
+        assert "expected a shorter simulation.duration " + fix in err, err
         assert wall < 10 and not (tmp_path / "o").exists()
     cfg = C.load_config(TUNE)
     samples, need = S.trace_bytes(cfg)
