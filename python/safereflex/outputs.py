@@ -113,7 +113,7 @@ def check_folder(path, what: str = "--out") -> Path:
 
 
 def check_file_target(path, what: str) -> Path:
-    """A file to be written later: not a folder, its folder created and writable (check_folder)."""
+    """A file to be written later: not a folder, and its folder writable (check_folder)."""
     path = Path(path).resolve()
     if path.is_dir():
         raise IsADirectoryError(f"{what} {path}: is a folder, expected a file name")
@@ -122,6 +122,20 @@ def check_file_target(path, what: str) -> Path:
 
 
 # ---- a command's result folder --------------------------------------------------------------------
+
+def _writing(tmp: Path) -> bool:
+    """Whether the process named by a temporary file's suffix is alive (and not this one)."""
+    pid = tmp.name.rpartition(TMP_MARK)[2]
+    if not pid.isdigit() or int(pid) == os.getpid():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
+
 
 def _now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
@@ -147,8 +161,9 @@ class ResultFolder:
         return sorted(found)
 
     def _leftovers(self) -> list[Path]:
+        """Temporary files that a killed process left (not those of a process still writing)."""
         dirs = {self.path} | {(self.path / p).parent for p in self.patterns}
-        return [p for d in dirs if d.is_dir() for p in d.glob(f".*{TMP_MARK}*") if p.is_file()]
+        return [p for d in dirs if d.is_dir() for p in d.glob(f".*{TMP_MARK}*") if p.is_file() and not _writing(p)]
 
     def __enter__(self) -> "ResultFolder":
         self.path = check_folder(self.path, self.what)

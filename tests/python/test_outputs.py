@@ -7,7 +7,9 @@ before their work.
   other programs kept, manifest.json lists what this run wrote and how it ended.
 - An interrupted `reproduce` (SIGINT in the middle of writing a trace, the folder holding stale and
   truncated files of an earlier run): every file left in the folder loads (NPZ, JSON, PNG, ...),
-  none is stale, the manifest says "interrupted" and lists exactly the files there.
+  none is stale, the manifest says "interrupted" and lists exactly the files there. An interrupted
+  `simulate` returns within 2 s and leaves the earlier run's folder as it was.
+- Temporary files of a killed writer are removed, those of a process still writing are not.
 - Checked before the work, exit code 2 with a message naming the value: an output path that is a
   file, a read-only folder, a rigid duration whose trace cannot fit in memory, an empty or
   truncated NPZ log. A closed stdout (`replay ... | head`) is no traceback: the files are written.
@@ -82,10 +84,13 @@ def test_a_figure_is_written_whole_with_its_format_from_the_name(tmp_path):
 def test_a_result_folder_removes_its_own_earlier_files_and_says_what_it_wrote(tmp_path, capsys):
     out = tmp_path / "out"
     (out / "traces").mkdir(parents=True)
-    for name in ("summary.json", "traces/old_run.npz", "notes.txt", ".summary.json.tmp-999"):
+    dead, alive = 4194305, os.getppid()  # above any pid_max; a process writing its file right now
+    for name in ("summary.json", "traces/old_run.npz", "notes.txt", f".summary.json.tmp-{dead}",
+                 f".plot.png.tmp-{alive}"):
         (out / name).write_text("from before")
     with outputs.ResultFolder(out, "demo", ("summary.json", "plot.png", "traces/*.npz")):
-        assert sorted(p.name for p in out.rglob("*")) == ["manifest.json", "notes.txt", "traces"]
+        assert sorted(p.name for p in out.rglob("*")) == [f".plot.png.tmp-{alive}", "manifest.json", "notes.txt",
+                                                           "traces"]
         assert json.loads((out / "manifest.json").read_text())["status"] == "running"
         outputs.write_json(out / "summary.json", {"new": True})
     err = capsys.readouterr().err
@@ -166,6 +171,34 @@ def test_an_interrupted_reproduce_leaves_only_files_that_load(tmp_path):
     assert m["status"] == "interrupted"
     assert m["files"] == sorted(set(names) - {"manifest.json", "notes.txt"})
     assert m["files"] and all(f.startswith("traces/balloon_") for f in m["files"]), m["files"]
+
+
+@processes.needs_proc
+def test_an_interrupted_simulate_leaves_the_earlier_run_as_it_was(tmp_path):
+    """Ctrl-C during the simulation (the C++ loop in a worker thread): exit 130 within 2 s, and the
+    folder still holds the earlier run's files, complete and loadable (simulate writes at the end)."""
+    out = tmp_path / "o"
+    short = tmp_path / "short.toml"
+    short.write_text(TUNE.read_text().replace("duration = 0.8", "duration = 0.2"))
+    assert cli.main(["simulate", str(short), "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    long = tmp_path / "long.toml"
+    long.write_text(TUNE.read_text().replace("duration = 0.8", "duration = 500"))
+    proc = processes.start_cli(["simulate", long, "--out", out])
+    try:
+        time.sleep(3.0)  # imported, validated, simulating
+        assert proc.poll() is None
+        os.killpg(proc.pid, signal.SIGINT)
+        start = time.monotonic()
+        _, err = proc.communicate(timeout=20)
+        elapsed = time.monotonic() - start
+    finally:
+        processes.kill_session(proc)
+    assert proc.returncode == 130 and elapsed < 2.0, (elapsed, err)
+    assert err.rstrip().splitlines()[-1] == "safereflex: interrupted", err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert json.loads(before["manifest.json"])["status"] == "complete"
+    load_every_file(out)
 
 
 # ---- checked before the work ------------------------------------------------------------------------
