@@ -37,8 +37,10 @@ Vectors are float64 numpy arrays in model joint order (base to tip), SI units.)d
           "from_urdf",
           [](const std::filesystem::path& path, const std::string& base_link, const std::string& tip_link,
              const py::object& gravity, const std::optional<std::filesystem::path>& drive_file) {
-            return share(RobotModel::from_urdf(path.string(), base_link, tip_link, gravity_arg(gravity),
-                                               drive_file ? drive_file->string() : ""));
+            const Eigen::Vector3d g = gravity_arg(gravity);
+            const std::string drive = drive_file ? drive_file->string() : "";
+            py::gil_scoped_release release;  // a large URDF takes a while: other threads (a progress display) run
+            return share(RobotModel::from_urdf(path.string(), base_link, tip_link, g, drive));
           },
           py::arg("path"), py::kw_only(), py::arg("base_link"), py::arg("tip_link"),
           py::arg("gravity") = py::make_tuple(0.0, 0.0, -9.81), py::arg("drive_file") = py::none(),
@@ -50,7 +52,9 @@ Raises ValueError naming the file, element and value for bad input.)doc")
           "from_urdf_string",
           [](const std::string& xml, const std::string& base_link, const std::string& tip_link,
              const py::object& gravity) {
-            return share(RobotModel::from_urdf_string(xml, base_link, tip_link, gravity_arg(gravity)));
+            const Eigen::Vector3d g = gravity_arg(gravity);
+            py::gil_scoped_release release;
+            return share(RobotModel::from_urdf_string(xml, base_link, tip_link, g));
           },
           py::arg("xml"), py::kw_only(), py::arg("base_link"), py::arg("tip_link"),
           py::arg("gravity") = py::make_tuple(0.0, 0.0, -9.81), "Same as from_urdf, from URDF text.")

@@ -96,12 +96,13 @@ py::dict trace_dict(const SimulationTrace& tr) {
 
 // Run one of the simulators with the GIL released; the trace as a dict.
 template <class Config, class Run>
-py::dict run_released(const ModelPtr& model, const Config& config, const ModelPtr& plant_model, Run run) {
+py::dict run_released(const ModelPtr& model, const Config& config, const ModelPtr& plant_model,
+                      SimulationProgress* progress, Run run) {
   if (!model) throw py::value_error("model: expected a RobotModel, got None");
   SimulationTrace trace;
   {
     py::gil_scoped_release release;
-    trace = run(model, config, plant_model);
+    trace = run(model, config, plant_model, progress);
   }
   return trace_dict(trace);
 }
@@ -223,6 +224,21 @@ void bind_simulation(py::module_& m) {
   bind_contacts(m);
   bind_sensors(m);
 
+  py::class_<SimulationProgress>(m, "SimulationProgress", R"doc(How far a running simulate_elastic / simulate_rigid is
+(sim/simulation.hpp): pass one as progress= and read it from another thread (the GIL is released while
+the simulator runs). done and total are joint ticks (total is 0 until the run starts).)doc")
+      .def(py::init<>())
+      .def_property_readonly("done", [](const SimulationProgress& p) { return p.done.load(std::memory_order_relaxed); },
+                             "ticks simulated so far")
+      .def_property_readonly("total", [](const SimulationProgress& p) { return p.total.load(std::memory_order_relaxed); },
+                             "ticks of the whole run (0 before it starts)")
+      .def_property_readonly("fraction",
+                             [](const SimulationProgress& p) {
+                               const auto total = p.total.load(std::memory_order_relaxed);
+                               return total > 0 ? static_cast<double>(p.done.load(std::memory_order_relaxed)) / total : 0.0;
+                             },
+                             "done / total in [0, 1] (0 before the run starts)");
+
   py::class_<SimulationConfig>(m, "SimulationConfig", R"doc(Configuration of simulate_elastic (sim/simulation.hpp).
 Start from SimulationConfig.defaults(model, strategy): the paper's balloon motion on the motor reference.
 Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes act on a copy.)doc")
@@ -285,27 +301,33 @@ Assign whole values (cfg.contacts = [...], cfg.q_fin = ...): element writes act 
 
   m.def(
       "simulate_elastic",
-      [](const ModelPtr& model, const SimulationConfig& config, const ModelPtr& plant_model) {
-        return run_released(model, config, plant_model,
-                            [](const ModelPtr& a, const SimulationConfig& c, const ModelPtr& p) { return simulate(a, c, p); });
+      [](const ModelPtr& model, const SimulationConfig& config, const ModelPtr& plant_model, SimulationProgress* progress) {
+        return run_released(model, config, plant_model, progress,
+                            [](const ModelPtr& a, const SimulationConfig& c, const ModelPtr& p, SimulationProgress* g) {
+                              return simulate(a, c, p, g);
+                            });
       },
-      py::arg("model"), py::arg("config"), py::arg("plant_model") = py::none(),
+      py::arg("model"), py::arg("config"), py::arg("plant_model") = py::none(), py::arg("progress") = nullptr,
       (std::string(R"doc(Run the elastic-joint arm with the ElasticPipeline in closed loop at the joint rate (sim/simulation.hpp),
 with the GIL released. plant_model: the arm the plant simulates when it differs from the pipeline's model
 (model error: other masses, a payload; same joints, with drive parameters); None: the same.
+progress: a SimulationProgress that another thread may read while this one runs (its fraction).
 )doc") + kTraceDoc).c_str());
 
   m.def(
       "simulate_rigid",
-      [](const ModelPtr& model, const RigidSimulationConfig& config, const ModelPtr& plant_model) {
-        return run_released(model, config, plant_model, [](const ModelPtr& a, const RigidSimulationConfig& c,
-                                                           const ModelPtr& p) { return simulate_rigid(a, c, p); });
+      [](const ModelPtr& model, const RigidSimulationConfig& config, const ModelPtr& plant_model, SimulationProgress* progress) {
+        return run_released(model, config, plant_model, progress,
+                            [](const ModelPtr& a, const RigidSimulationConfig& c, const ModelPtr& p, SimulationProgress* g) {
+                              return simulate_rigid(a, c, p, g);
+                            });
       },
-      py::arg("model"), py::arg("config"), py::arg("plant_model") = py::none(),
+      py::arg("model"), py::arg("config"), py::arg("plant_model") = py::none(), py::arg("progress") = nullptr,
       (std::string(R"doc(Run the rigid arm with the RigidPipeline in closed loop, one tick per period dt, against the RK4
 RigidPlant (sim/simulation.hpp), with the GIL released: push, balloon and human-arm contacts at every RK4
 stage, the unmodelled friction and the measurement noise of the config. plant_model: the arm the plant
 and contacts simulate when it differs from the pipeline's model (same joints); None: the same.
+progress: a SimulationProgress that another thread may read while this one runs (its fraction).
 )doc") + kTraceDoc).c_str());
 }
 

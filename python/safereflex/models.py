@@ -34,3 +34,13 @@ def elbow_3r() -> "_core.RobotModel":
 
 def lwr3() -> "_core.RobotModel":
     return builtin("lwr3")
+
+
+def from_urdf(path, *, base_link: str, tip_link: str, gravity=(0.0, 0.0, -9.81), drive_file=None) -> "_core.RobotModel":
+    """RobotModel.from_urdf with a progress line on stderr while a large file loads (the
+    command line's way to load a URDF: `safereflex model`, `replay --urdf`, robot.urdf)."""
+    from .progress import while_running
+
+    with while_running(f"  loading {Path(path).name}"):
+        return _core.RobotModel.from_urdf(path, base_link=base_link, tip_link=tip_link, gravity=gravity,
+                                          drive_file=drive_file)

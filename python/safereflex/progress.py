@@ -1,34 +1,104 @@
-"""One progress display for every long job of the package (simulate, replay of bags, MuJoCo
-runs, bench): a single stderr line, drawn only once the job has run for `after` seconds and
-at most every `every` seconds, finished by done(). Short jobs print nothing."""
+"""One progress display for every long job of the package (simulate, tune's runs, replay of large
+logs, loading large URDFs, MuJoCo runs, bench): a single stderr line, drawn only once the job
+has run for `after` seconds and at most every `every` seconds, finished by done(). Short jobs
+print nothing.
 
+With the fraction done known, the line shows a bar, the percentage, the elapsed time and the
+time left (ETA, from the rate so far); without it, the elapsed time only. Nothing is drawn when
+the stream is not a terminal (a pipe, a file, CI logs) or when the display is switched off:
+`safereflex --quiet ...`, set_enabled(False), or the environment variable SAFEREFLEX_NO_PROGRESS=1.
+"""
+
+import contextlib
 import math
+import os
 import sys
+import threading
 import time
+
+_ENABLED = True  # set_enabled(); the command line's --quiet turns it off
+
+
+def set_enabled(on: bool) -> None:
+    """Switch every progress display of this process on (default) or off."""
+    global _ENABLED
+    _ENABLED = bool(on)
+
+
+def _wanted(stream) -> bool:
+    if not _ENABLED or os.environ.get("SAFEREFLEX_NO_PROGRESS", "") not in ("", "0"):
+        return False
+    isatty = getattr(stream, "isatty", None)
+    try:
+        return bool(isatty and isatty())
+    except (ValueError, OSError):  # a closed stream
+        return False
+
+
+def _duration(s: float) -> str:
+    s = max(0.0, s)
+    if s < 60:
+        return f"{s:.0f} s"
+    m, s = divmod(int(round(s)), 60)
+    return f"{m} min {s:02d} s" if m < 60 else f"{m // 60} h {m % 60:02d} min"
 
 
 class Progress:
-    def __init__(self, label, stream=None, after=1.0, every=0.5):
+    def __init__(self, label, stream=None, after=1.0, every=0.5, enabled=None):
+        """enabled: None (default) draws only on a terminal and when not switched off (see the
+        module's doc); True or False decides alone (tests)."""
         self.label, self.stream, self.after, self.every = label, stream or sys.stderr, after, every
+        self.enabled = _wanted(self.stream) if enabled is None else bool(enabled)
         self.start = time.monotonic()
         self.last = -math.inf
         self.shown = False
 
+    def text(self, fraction=None, elapsed=None) -> str:
+        """The line for `fraction` done (None: unknown) after `elapsed` seconds."""
+        elapsed = time.monotonic() - self.start if elapsed is None else elapsed
+        if fraction is None:
+            return f"{self.label}: {_duration(elapsed)}"
+        f = min(max(float(fraction), 0.0), 1.0)
+        filled = int(30 * f)
+        eta = f"{_duration(elapsed * (1.0 - f) / f)} left" if f > 0 else "time left unknown"
+        return f"{self.label} [{'#' * filled}{'.' * (30 - filled)}] {100 * f:3.0f}%  {_duration(elapsed)}, {eta}"
+
     def update(self, fraction=None):
         """fraction in [0, 1] of the work done, or None when unknown (elapsed time only)."""
+        if not self.enabled:
+            return
         now = time.monotonic()
         elapsed = now - self.start
         if elapsed < self.after or now - self.last < self.every:
             return
         self.last, self.shown = now, True
-        if fraction is None:
-            text = f"{self.label}: {elapsed:.0f} s"
-        else:
-            filled = int(30 * min(max(fraction, 0.0), 1.0))
-            text = f"{self.label} [{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:3.0f}%  {elapsed:.0f} s"
-        print("\r" + text, end="", file=self.stream, flush=True)
+        print("\r" + self.text(fraction, elapsed), end="", file=self.stream, flush=True)
 
     def done(self):
         if self.shown:
-            print(f"\r{self.label}: done in {time.monotonic() - self.start:.1f} s" + " " * 30, file=self.stream,
+            print(f"\r{self.label}: done in {time.monotonic() - self.start:.1f} s" + " " * 40, file=self.stream,
                   flush=True)
+
+
+@contextlib.contextmanager
+def while_running(label, fraction=None, **kwargs):
+    """A Progress redrawn from a helper thread while the body runs (work that gives no chance to
+    call update(), such as loading a large URDF); fraction: a callable giving the fraction done,
+    or None (elapsed time only)."""
+    progress = Progress(label, **kwargs)
+    stop = threading.Event()
+
+    def tick():
+        while not stop.wait(0.25):
+            progress.update(None if fraction is None else fraction())
+
+    thread = threading.Thread(target=tick, daemon=True) if progress.enabled else None
+    if thread:
+        thread.start()
+    try:
+        yield progress
+    finally:
+        stop.set()
+        if thread:
+            thread.join()
+        progress.done()

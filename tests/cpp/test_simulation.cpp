@@ -2,7 +2,8 @@
 // trajectory raises no alarm at 10 % tau_max thresholds with sensor noise on (slow and fast);
 // a balloon in the way is detected, the recorded contact torque is J_v^T F and r_EJ follows it;
 // a human arm is pushed away and a later scripted push moves the reacting arm; the same config
-// gives a bitwise-identical trace; bad configs name the field; the cost per simulated second.
+// gives a bitwise-identical trace; bad configs name the field; the cost per simulated second;
+// SimulationProgress counts every tick of both simulators.
 // The rigid loop (simulate_rigid): the balloon experiment detected at the tick the former Python
 // loop gave and as the ideal low-pass of the contact torque predicts; a human arm touched,
 // detected, isolated to its link, knocked away and back at rest; bitwise determinism; errors.
@@ -349,6 +350,24 @@ TEST(Simulation, StartsAtRestAtThetaIn) {
   EXPECT_LT(drift, 1e-9);
   EXPECT_LT(speed, 1e-9);
   EXPECT_GT(deflection.cwiseAbs().maxCoeff(), 1e-4);  // the links hang on the springs
+}
+
+TEST(Simulation, ProgressCountsEveryTickOfBothSimulators) {
+  // SimulationProgress: total set before the first tick, done after each, whatever record_every
+  SimulationConfig c = config(0, 10.0, 0.05);
+  c.record_every = 4;
+  SimulationProgress p;
+  const SimulationTrace tr = simulate(lwr3(), c, nullptr, &p);
+  const std::int64_t ticks = std::llround(c.duration * c.pipeline.joint_rate_hz);
+  EXPECT_EQ(p.total.load(), ticks);
+  EXPECT_EQ(p.done.load(), ticks);
+  EXPECT_EQ(tr.samples(), (ticks + 3) / 4);
+  RigidSimulationConfig r = RigidSimulationConfig::defaults(*lwr3());
+  r.duration = 0.05;
+  SimulationProgress q;
+  (void)simulate_rigid(lwr3(), r, nullptr, &q);
+  EXPECT_EQ(q.total.load(), std::llround(r.duration / r.pipeline.dt));
+  EXPECT_EQ(q.done.load(), q.total.load());
 }
 
 TEST(Simulation, BadConfigNamesTheField) {

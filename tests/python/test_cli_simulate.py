@@ -177,13 +177,13 @@ def test_progress_line():
     from safereflex.progress import Progress
 
     stream = io.StringIO()
-    p = Progress("  run", stream=stream, after=0.0, every=0.0)
+    p = Progress("  run", stream=stream, after=0.0, every=0.0, enabled=True)  # as on a terminal
     p.update(0.5)
     p.done()
     text = stream.getvalue()
     assert "[###############...............]  50%" in text and "run: done in" in text
     quiet = io.StringIO()
-    q = Progress("  run", stream=quiet, after=60.0)
+    q = Progress("  run", stream=quiet, after=60.0, enabled=True)
     q.update(0.5)
     q.done()
     assert quiet.getvalue() == ""  # short runs print nothing

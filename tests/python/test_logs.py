@@ -385,11 +385,11 @@ def test_progress_bar_only_for_long_work():
     from safereflex.progress import Progress
 
     short, long = io.StringIO(), io.StringIO()
-    p = Progress("reading", stream=short, after=60.0)
+    p = Progress("reading", stream=short, after=60.0, enabled=True)  # as on a terminal
     p.update(0.5)
     p.done()
     assert short.getvalue() == ""
-    p = Progress("reading", stream=long, after=0.0, every=0.0)
+    p = Progress("reading", stream=long, after=0.0, every=0.0, enabled=True)
     for k in range(100):
         p.update((k + 1) / 100)
     p.done()

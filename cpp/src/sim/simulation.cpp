@@ -214,7 +214,7 @@ void start_at_rest(ElasticPlant& plant, std::shared_ptr<const RobotModel> model,
 }  // namespace
 
 SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const SimulationConfig& config,
-                         std::shared_ptr<const RobotModel> plant_model) {
+                         std::shared_ptr<const RobotModel> plant_model, SimulationProgress* progress) {
   if (!model) throw std::invalid_argument("simulate: model is null");
   config.validate(*model);
   const int n = model->dof();
@@ -242,6 +242,7 @@ SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const Simulati
   Eigen::VectorXd theta_meas(n), tau_J_meas(n), tau(n), tau_K(n);
   Eigen::Map<Eigen::VectorXd> q_d(in.q_d, n), qd_d(in.qd_d, n), qdd_d(in.qdd_d, n);
   Event e;
+  if (progress) progress->total.store(ticks, std::memory_order_relaxed);
   for (std::int64_t k = 0; k < ticks; ++k) {
     const double t = static_cast<double>(k) * dt;
     // 1. reference, 2. sensors
@@ -269,6 +270,7 @@ SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const Simulati
     }
     // 5. plant, with the contacts' tau_K at every RK4 stage
     plant.step(dt, tau);
+    if (progress) progress->done.store(k + 1, std::memory_order_relaxed);
   }
   tr.events_dropped = pipe.events().dropped();
   return tr;
@@ -294,7 +296,7 @@ void add_noise(GaussianNoise& w, const Eigen::VectorXd& sigma, double* x, int n)
 }  // namespace
 
 SimulationTrace simulate_rigid(std::shared_ptr<const RobotModel> model, const RigidSimulationConfig& config,
-                               std::shared_ptr<const RobotModel> plant_model) {
+                               std::shared_ptr<const RobotModel> plant_model, SimulationProgress* progress) {
   if (!model) throw std::invalid_argument("simulate_rigid: model is null");
   config.validate(*model);
   const int n = model->dof();
@@ -333,6 +335,7 @@ SimulationTrace simulate_rigid(std::shared_ptr<const RobotModel> model, const Ri
   Eigen::VectorXd tau(n), tau_K(n);
   Eigen::Map<Eigen::VectorXd> q_d(in.q_d, n), qd_d(in.qd_d, n), qdd_d(in.qdd_d, n);
   Event e;
+  if (progress) progress->total.store(ticks, std::memory_order_relaxed);
   for (std::int64_t k = 0; k < ticks; ++k) {
     const double t = static_cast<double>(k) * dt;
     // 1. reference, 2. sensors
@@ -354,6 +357,7 @@ SimulationTrace simulate_rigid(std::shared_ptr<const RobotModel> model, const Ri
     }
     // 5. plant, with the contacts' tau_K and the unmodelled friction at every RK4 stage
     plant.step(dt, tau, has_friction ? unmodelled : none);
+    if (progress) progress->done.store(k + 1, std::memory_order_relaxed);
   }
   tr.events_dropped = pipe.events().dropped();
   return tr;
