@@ -112,12 +112,13 @@ Returns r of shape (N, n) [N m] ~ K_I/(s + K_I) tau_K (observers/elastic_residua
           return r;
         },
         py::arg("model"), py::arg("q"), py::arg("qd"), py::arg("tau"), py::kw_only(), py::arg("dt") = py::none(),
-        py::arg("t") = py::none(), py::arg("K_I") = 25.0, py::arg("torque") = "held",
+        py::arg("t") = py::none(), py::arg("K_I") = 25.0, py::arg("torque") = "sampled",
         R"doc(Momentum residual r (13) over a trajectory: r ~ K_I/(s + K_I) tau_K.
 
 q, qd, tau: (N, n) [rad, rad/s, N m]; give dt [s] (uniform) or t (N,) [s] (strictly increasing).
-K_I: scalar or (n,) gains [1/s]. torque="held": tau[k] acts over [t_k, t_k+1) (a command);
-"sampled": tau[k] is a measurement at t_k. Returns r of shape (N, n) [N m], r[0] = 0.
+K_I: scalar or (n,) gains [1/s]. torque="sampled" (the default, as in `safereflex replay`): tau[k]
+was measured at t_k (a torque sensor, a motor current: what a log records at its stamps);
+"held": tau[k] is a command applied over [t_k, t_k+1). Returns r of shape (N, n) [N m], r[0] = 0.
 The discretisation is exact for a piecewise-constant tau_K (observers/momentum_residual.hpp).)doc");
 
   m.def("energy_signal",
@@ -131,7 +132,7 @@ The discretisation is exact for a piecewise-constant tau_K (observers/momentum_r
           return sigma;
         },
         py::arg("model"), py::arg("q"), py::arg("qd"), py::arg("tau"), py::kw_only(), py::arg("dt") = py::none(),
-        py::arg("t") = py::none(), py::arg("k_D") = 25.0, py::arg("torque") = "held",
+        py::arg("t") = py::none(), py::arg("k_D") = 25.0, py::arg("torque") = "sampled",
         R"doc(Energy-based detection signal sigma (11) over a trajectory: sigma ~ k_D/(s + k_D) qd^T tau_K.
 
 Arguments as momentum_residual; returns sigma of shape (N,) [W], sigma[0] = 0.

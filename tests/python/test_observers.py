@@ -60,7 +60,7 @@ def test_residual_tracks_the_continuous_residual(lwr3_bump_run, K_I, bound):
     # flanks. (For a contact torque constant over each interval it is exact: next test.)
     model, runs = lwr3_bump_run
     s = runs[K_I]
-    r = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT, K_I=K_I)
+    r = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT, K_I=K_I, torque="held")
     peak = np.abs(s["r_ideal"]).max()
     err = np.abs(r - s["r_ideal"]).max() / peak
     print(f"K_I={K_I}: max |r - r_ideal| = {err:.2e} of the peak {peak:.2f} N m")
@@ -74,7 +74,7 @@ def test_residual_tracks_the_continuous_residual(lwr3_bump_run, K_I, bound):
 def test_textbook_euler_is_worse_by_orders(lwr3_bump_run):
     model, runs = lwr3_bump_run
     s = runs[100.0]
-    ours = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT, K_I=100.0)
+    ours = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT, K_I=100.0, torque="held")
     euler = euler_residual(model, s["q"], s["qd"], s["tau"], DT, 100.0)
     peak = np.abs(s["r_ideal"]).max()
     e_ours = np.abs(ours - s["r_ideal"]).max() / peak
@@ -86,7 +86,7 @@ def test_textbook_euler_is_worse_by_orders(lwr3_bump_run):
 def test_energy_signal_equals_the_continuous_signal_sampled(lwr3_bump_run):
     model, runs = lwr3_bump_run
     s = runs[25.0]
-    sigma = safereflex.energy_signal(model, s["q"], s["qd"], s["tau"], dt=DT, k_D=25.0)
+    sigma = safereflex.energy_signal(model, s["q"], s["qd"], s["tau"], dt=DT, k_D=25.0, torque="held")
     peak = np.abs(s["sigma_ideal"]).max()
     assert sigma[0] == 0.0 and peak > 0.1
     assert np.abs(sigma - s["sigma_ideal"]).max() / peak < 1e-3
@@ -100,7 +100,7 @@ def test_step_response_unit_dc_gain_and_time_constant():
     K_I = 25.0
     amp = np.array([2.0, -1.0])
     s = simulate(model, q0, 0.5, step(0.1, amp), control=pd_gravity(model, q0), K_I=K_I)
-    r = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT, K_I=K_I)
+    r = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT, K_I=K_I, torque="held")
     k0 = int(round(0.1 / DT))
     k_tau = k0 + int(round(1 / K_I / DT))                       # one time constant later
     assert np.abs(r - s["r_ideal"]).max() / np.abs(amp).max() < 3e-4
@@ -115,7 +115,7 @@ def test_stable_for_any_gain_step_product():
     q0 = np.array([0.4, -0.3])
     amp = np.array([2.0, -1.0])
     s = simulate(model, q0, 0.3, step(0.1, amp), control=pd_gravity(model, q0), K_I=1.0)
-    r = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT, K_I=50.0 / DT)
+    r = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT, K_I=50.0 / DT, torque="held")
     assert np.all(np.isfinite(r))
     assert r[-1] == pytest.approx(amp, rel=1e-6)
 
@@ -142,8 +142,8 @@ def test_energy_signal_blind_spots():
     ctrl = pd_gravity(model, q0, omega=150.0, zeta=1.0)  # stiff hold: the arm barely moves
     # 1. at rest: r sees the push, sigma sees (almost) nothing, since qd = 0
     s = simulate(model, q0, 0.4, step(0.1, [3.0, 1.5]), control=ctrl)
-    r = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT)
-    sigma = safereflex.energy_signal(model, s["q"], s["qd"], s["tau"], dt=DT)
+    r = safereflex.momentum_residual(model, s["q"], s["qd"], s["tau"], dt=DT, torque="held")
+    sigma = safereflex.energy_signal(model, s["q"], s["qd"], s["tau"], dt=DT, torque="held")
     assert np.abs(r[-1]) == pytest.approx([3.0, 1.5], rel=1e-3)
     assert np.abs(sigma - s["sigma_ideal"]).max() < 1e-3
     assert np.abs(sigma).max() < 0.01  # W: useless for detection, while r reads 3 N m
@@ -167,7 +167,7 @@ def test_no_false_alarm_in_noisy_free_motion():
     rng = np.random.default_rng(1)
     q = s["q"] + rng.normal(0, 1e-5, s["q"].shape)
     qd = s["qd"] + rng.normal(0, 1e-3, s["qd"].shape)
-    r = safereflex.momentum_residual(model, q, qd, s["tau"], dt=DT, K_I=25.0)
+    r = safereflex.momentum_residual(model, q, qd, s["tau"], dt=DT, K_I=25.0, torque="held")
     floor = np.abs(r).max(axis=0)
     print("noise floor per joint [N m]:", np.array2string(floor, precision=3))
     assert np.all(floor < 0.1 * model.tau_max), floor
