@@ -34,6 +34,7 @@ first few times. The observers integrate over the actual stamps.
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import warnings
 from pathlib import Path
@@ -133,6 +134,17 @@ def _warn(msg):
     warnings.warn(msg, LogWarning, stacklevel=3)
 
 
+def _real_above(x, lo: float) -> bool:
+    """x is a real number (not a bool or a string), finite and > lo."""
+    if isinstance(x, (bool, str, bytes)):
+        return False
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return False
+    return math.isfinite(v) and v > lo
+
+
 def check_log(raw: dict, *, source: str, labels: dict | None = None, row_label=None, names=None, fmt="",
               nan: str = "error", gap_factor: float = 5.0, irregular_tolerance: float = 0.5,
               t_origin: float = 0.0) -> JointLog:
@@ -147,6 +159,13 @@ def check_log(raw: dict, *, source: str, labels: dict | None = None, row_label=N
     """
     if nan not in ("error", "drop"):
         raise ValueError(f"nan: expected 'error' or 'drop', got {nan!r}")
+    # a gap factor <= 1 calls the median step itself (or every step) a gap: meaningless
+    if not _real_above(gap_factor, 1.0):
+        raise ValueError(f"gap_factor (--gap-factor): expected a finite number > 1 (times the median step), "
+                         f"got {gap_factor!r}")
+    if not _real_above(irregular_tolerance, 0.0):
+        raise ValueError(f"irregular_tolerance: expected a finite fraction > 0 of the median step, got "
+                         f"{irregular_tolerance!r}")
     row_label = row_label or (lambda k: f"sample {k}")
     labels = dict(labels or {})
     if raw.get("t") is None:

@@ -38,7 +38,7 @@ Everything is importable from safereflex.config, as when it was one module.
 from __future__ import annotations
 
 from .schema import (  # noqa: F401
-    INT_LIMIT, ConfigError, REQUIRED, OPTIONAL, DERIVED, Check, POSITIVE, NONNEGATIVE, FRACTION, UNIT_OPEN,
+    INT_LIMIT, ConfigError, ConfigWarning, REQUIRED, OPTIONAL, DERIVED, Check, POSITIVE, NONNEGATIVE, FRACTION, UNIT_OPEN,
     AT_LEAST_1, TYPE_TEXT, Field, E, R, KINDS, SPHERES, FIELDS, BY_PATH, CONTACT_PREFIX, SECTIONS, TABLES,
     KNOWN, _show, _applies, _contact_order, _tuple, _expected,
 )
@@ -54,6 +54,6 @@ from .docs import (  # noqa: F401
 )
 
 # the public names are documented (scripts/gen_api.py) and shown as safereflex.config's
-for _obj in (ConfigError, Check, Field, Config, load_config, loads_config, dumps_toml, reference_markdown):
+for _obj in (ConfigError, ConfigWarning, Check, Field, Config, load_config, loads_config, dumps_toml, reference_markdown):
     _obj.__module__ = __name__
 del _obj

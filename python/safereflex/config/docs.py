@@ -55,8 +55,20 @@ Rules:
 - Defaults in parentheses are derived; the effective configuration shows the values they took.
 - The same file drives `safereflex tune CONFIG` (Monte Carlo threshold tuning, its `[tune]`
   table; [docs/tuning.md](tuning.md)).
-- Units are SI except the trajectory (degrees). Body indices are 0-based: body *i* is the link
-  moved by joint *i + 1* (`model.link_names[i]`).
+- Units are SI except the trajectory (degrees). Body indices and list positions are 0-based (the
+  file is a programming interface): body *i* is the link moved by joint *i + 1*
+  (`model.link_names[i]`), and `thresholds.r_low[3]` in a message is joint 4. What the commands
+  print numbers the joints from 1 ([notation.md](notation.md#joint-numbering)).
+- A file valid key by key but meaningless as a whole is refused too, naming the key: a run that
+  records fewer than 2 samples (`simulation.rate_hz`, `simulation.record_every`), a
+  `thresholds.min_samples` longer than the run, what would start after the end of the run (a
+  push's `t0`, `trajectory.t_start`, a sphere's `path_fraction` the probe reaches only after
+  `simulation.duration`, a `reaction.delay_ticks` or `sensors.delay_ticks` longer than the run),
+  and two settings of one thing (`thresholds.r_low` with `r_low_fraction`, `speed_deg_s` with
+  `move_time`, `centre` with `path_fraction`). A part that is merely ignored is a
+  `safereflex.config.ConfigWarning`, printed as `safereflex: warning: ...`: a push that ends after
+  the run (cut off), `reaction.K_R` under a strategy without a reflex, `tune.payload_offset`
+  without a payload.
 
 This page is generated from the schema in `python/safereflex/config/schema.py`
 (`python -m safereflex.config docs/configuration.md`); a test checks that it matches.

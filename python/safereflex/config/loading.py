@@ -7,6 +7,7 @@ import dataclasses
 import difflib
 import math
 import types
+import warnings
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -16,7 +17,7 @@ import tomli_w
 from .. import _core
 from .. import models as _models
 from .schema import (
-    BY_PATH, CONTACT_PREFIX, ConfigError, DERIVED, E, FIELDS, Field, INT_LIMIT, KINDS, KNOWN, OPTIONAL, R, REQUIRED,
+    BY_PATH, CONTACT_PREFIX, ConfigError, ConfigWarning, DERIVED, E, FIELDS, Field, INT_LIMIT, KINDS, KNOWN, OPTIONAL, R, REQUIRED,
     SECTIONS, SPHERES, TABLES, TYPE_TEXT, _applies, _contact_order, _expected, _show, _tuple,
 )
 from .mapping import (_contact_spec, _cpp_error, _elastic_config, _read_back_elastic, _read_back_rigid, _rigid_config,
@@ -297,6 +298,9 @@ class _Loader:
     def load(self, raw: dict) -> Config:
         given, raw_contacts = self.walk(raw)
         self.given_speed = "trajectory.speed_deg_s" in given
+        if "thresholds.r_low" in given and "thresholds.r_low_fraction" in given:
+            raise ConfigError(f"{self.source}: thresholds.r_low and thresholds.r_low_fraction are both given; expected "
+                              "one of them (r_low_fraction sets r_low when r_low is not given, and would be ignored)")
         self.model = self.load_model(given)
         values: dict[str, Any] = {}
         for key in ("robot.builtin", "robot.urdf", "robot.base", "robot.tip", "robot.drive", "robot.gravity"):
@@ -332,6 +336,7 @@ class _Loader:
             raise ConfigError(f"{self.source}: {e}") from None
         self.check_model(values)
         contacts = [self.contact(i, c, values) for i, c in enumerate(raw_contacts)]
+        self.check_meaning(values, contacts, given)
         # build the binding objects once: the C++ defaults fill what is still derived, then the
         # C++ checks run on exactly what a simulation will get
         specs = [_contact_spec(self.model, c) for c in contacts]
@@ -386,7 +391,7 @@ class _Loader:
                 if tuple(model.gravity) != tuple(gravity):
                     model = model.with_gravity(np.array(gravity))
             else:
-                model = _core.RobotModel.from_urdf(self.convert(BY_PATH["robot.urdf"], urdf, "robot.urdf"),
+                model = _models.from_urdf(self.convert(BY_PATH["robot.urdf"], urdf, "robot.urdf"),
                                                    base_link=given["robot.base"], tip_link=given["robot.tip"],
                                                    gravity=np.array(gravity), drive_file=drive)
         except ConfigError:
@@ -403,8 +408,9 @@ class _Loader:
             v["trajectory.speed_deg_s"] = self.speed_for(v.pop("trajectory.move_time"), v)
         if "tune.speed_deg_s" not in v:
             v["tune.speed_deg_s"] = (v["trajectory.speed_deg_s"],) * 2
-        if "thresholds.r_low" not in v:
-            v["thresholds.r_low"] = _tuple(_core.DetectionConfig.from_torque_limits(m, v["thresholds.r_low_fraction"]).r_low)
+        if "thresholds.r_low" not in v:  # the effective configuration has r_low (one setting of the thresholds)
+            fraction = v.pop("thresholds.r_low_fraction", _core.defaults.THRESHOLD_FRACTION)
+            v["thresholds.r_low"] = _tuple(_core.DetectionConfig.from_torque_limits(m, fraction).r_low)
         if "supervisor.r_stop" not in v:
             v["supervisor.r_stop"] = _core.defaults.r_stop(np.asarray(v["thresholds.r_low"], float))
         if "output.dir" not in v:
@@ -446,6 +452,50 @@ class _Loader:
                                  f"trajectory of joint '{m.joint_names[i]}' spans [{a:g}, {b:g}] deg within its "
                                  f"limits [{lo:g}, {hi:g}] deg)")
 
+    def check_meaning(self, v, contacts, given):
+        """What is valid key by key but means nothing as a whole: an error (ConfigError naming the
+        key) when the run could not show anything, a ConfigWarning when part of it is ignored."""
+        T = v["simulation.duration"]
+        rate_key = "simulation.joint_rate_hz" if v["simulation.mode"] == E else "simulation.rate_hz"
+        ticks = int(math.floor(T * v[rate_key] + 0.5))  # the simulators' tick count (llround, both > 0)
+        samples = -(-ticks // v["simulation.record_every"])
+        if ticks < 2:
+            raise self.error(rate_key, v[rate_key], f"a rate giving at least 2 ticks over simulation.duration = {T:g} s "
+                             f"(it gives {ticks}: a trace of at most one sample)")
+        if samples < 2:
+            raise self.error("simulation.record_every", v["simulation.record_every"], f"at most {ticks - 1} (the run has "
+                             f"{ticks} ticks: {T:g} s at {v[rate_key]:g} Hz; this records {samples} sample)")
+        detector = -(-ticks // v["simulation.divider"]) if v["simulation.mode"] == E else ticks
+        if v["thresholds.min_samples"] > detector:
+            raise self.error("thresholds.min_samples", v["thresholds.min_samples"], f"at most {detector} (the detector "
+                             f"sees {detector} samples in the run: it could never detect)")
+        moves = any(a != b for a, b in zip(v["trajectory.start_deg"], v["trajectory.end_deg"]))
+        if moves and v["trajectory.t_start"] >= T:
+            raise self.error("trajectory.t_start", v["trajectory.t_start"], f"a time before the end of the run "
+                             f"(simulation.duration = {T:g} s): the motion would never begin")
+        for key in ("sensors.delay_ticks", "reaction.delay_ticks"):
+            if key in v and v[key] >= ticks:
+                raise self.error(key, v[key], f"fewer than the run's {ticks} ticks (simulation.duration = {T:g} s): "
+                                 "nothing would arrive before the end")
+        for i, c in enumerate(contacts):
+            where = f"contacts[{i}]"
+            if c["kind"] == "push":
+                if c["t0"] >= T:
+                    raise self.error(f"{where}.t0", c["t0"], f"a start before the end of the run (simulation.duration "
+                                     f"= {T:g} s): the push would never act")
+                if c["t1"] > T:
+                    self.warn(f"{where}.t1 = {c['t1']:g} s is after the end of the run (simulation.duration = {T:g} s): "
+                              "the push is cut off there")
+        if v["simulation.mode"] == E and "reaction.K_R" in given and v["reaction.strategy"] not in (3, 4) \
+                and any(v["reaction.K_R"]):
+            self.warn(f"reaction.K_R is given but reaction.strategy = {v['reaction.strategy']} does not use it (only "
+                      "strategies 3 and 4 do)")
+        if v["tune.payload_kg"] == 0 and any(v["tune.payload_offset"]):
+            self.warn("tune.payload_offset is given but tune.payload_kg = 0: there is no payload to place")
+
+    def warn(self, message):
+        warnings.warn(f"{self.source}: {message}", ConfigWarning, stacklevel=4)
+
     def contact(self, i, raw: dict, values) -> dict:
         where = f"contacts[{i}]"
         if "kind" not in raw:
@@ -472,6 +522,12 @@ class _Loader:
                                   "frame [m]) and 'path_fraction' (placed on the probe's path)")
             if "path_fraction" in c:
                 c["centre"] = self.place(c, values, where)
+                t_touch = _time_at_fraction(values, c["path_fraction"])
+                if t_touch >= values["simulation.duration"]:
+                    raise self.error(f"{where}.path_fraction", c["path_fraction"], f"a point of the path reached before "
+                                     f"the end of the run: the probe gets there at t = {t_touch:.4g} s, after "
+                                     f"simulation.duration = {values['simulation.duration']:g} s (the contact would "
+                                     "never happen)")
                 del c["path_fraction"]
         if "label" not in c:
             c["label"] = kind
@@ -493,6 +549,23 @@ class _Loader:
             raise ConfigError(f"{self.source}: {where}.path_fraction = {c['path_fraction']:g}: the probe does not "
                               "move there; give contacts[].centre instead")
         return _tuple(p + (defaults.radius + defaults.probe_radius) * v / np.linalg.norm(v))
+
+
+def _time_at_fraction(values, fraction: float) -> float:
+    """When the trajectory's TrapezoidProfile has covered `fraction` of its path [s] (bisection
+    on the longest-path joint, whose position is monotonic along the profile)."""
+    q0, q1 = np.radians(values["trajectory.start_deg"]), np.radians(values["trajectory.end_deg"])
+    profile = _core.TrapezoidProfile(q0, q1, math.radians(values["trajectory.speed_deg_s"]),
+                                     math.radians(values["trajectory.acceleration_deg_s2"]), values["trajectory.t_start"])
+    j = int(np.argmax(np.abs(q1 - q0)))
+    lo, hi = values["trajectory.t_start"], values["trajectory.t_start"] + profile.duration
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if (profile.sample(mid)[0][j] - q0[j]) / (q1[j] - q0[j]) < fraction:
+            lo = mid
+        else:
+            hi = mid
+    return hi
 
 
 # ---- writing TOML ------------------------------------------------------------------------------

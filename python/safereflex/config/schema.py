@@ -29,6 +29,12 @@ class ConfigError(_core.ConfigError):
         self.field, self.index = field, index
 
 
+class ConfigWarning(UserWarning):
+    """A configuration that runs but of which a part means nothing (a push cut off by the end of
+    the run, gains the chosen strategy does not use); the message names the file and the key.
+    `safereflex simulate` and `tune` print it as "safereflex: warning: ..."."""
+
+
 REQUIRED = "required"  # the key must be given
 OPTIONAL = "optional"  # may be absent (then off / not used); never filled in
 DERIVED = "derived"    # filled in from other keys or the C++ defaults (Field.derived says how)
@@ -132,7 +138,8 @@ FIELDS: tuple[Field, ...] = (
     F("simulation.substeps", "int", "", 0,
       "RK4 sub-steps of the plant per period; 0: automatic (elastic: ElasticPlant.substeps_for, rigid: 8)",
       NONNEGATIVE),
-    F("simulation.record_every", "int", "", 1, "record every k-th tick in the traces", AT_LEAST_1),
+    F("simulation.record_every", "int", "", 1, "record every k-th tick in the traces (the trace must hold at least "
+      "2 samples)", AT_LEAST_1),
     F("simulation.seed", "int", "", 1, "seed of the sensor noise", NONNEGATIVE),
     # ---- observer
     F("observer.K_I", "joints", "1/s", _core.defaults.RESIDUAL_GAIN, "gains of the residual (r_EJ elastic, r rigid)", POSITIVE),
@@ -141,11 +148,13 @@ FIELDS: tuple[Field, ...] = (
       AT_LEAST_1, mode=E),
     # ---- thresholds
     F("thresholds.r_low", "joints", "N m", DERIVED, "static detection threshold per joint", POSITIVE,
-      derived="thresholds.r_low_fraction x tau_max"),
-    F("thresholds.r_low_fraction", "float", "", _core.defaults.THRESHOLD_FRACTION, "r_low as a fraction of tau_max when r_low is not given "
-      "(the paper: 10 %)", FRACTION),
+      derived=f"thresholds.r_low_fraction x tau_max; without it {_core.defaults.THRESHOLD_FRACTION:g} x tau_max (the "
+              "paper's 10 %)"),
+    F("thresholds.r_low_fraction", "float", "", OPTIONAL, "instead of r_low: r_low as this fraction of tau_max; giving "
+      "both is an error (the effective configuration has r_low)", FRACTION),
     F("thresholds.r_norm", "float", "N m", _DETECTION.r_norm_low, "threshold on ||r|| (inf: off)", POSITIVE, allow_inf=True),
-    F("thresholds.min_samples", "int", "", _DETECTION.min_samples, "samples in a row over threshold before the flag rises", AT_LEAST_1),
+    F("thresholds.min_samples", "int", "", _DETECTION.min_samples, "samples in a row over threshold before the flag rises "
+      "(at most the detector samples of the run)", AT_LEAST_1),
     F("thresholds.release_fraction", "float", "", _DETECTION.release_fraction, "the flag drops below this fraction of the thresholds", FRACTION),
     F("thresholds.model_uncertainty", "float", "", _DETECTION.model_uncertainty, "relative inertial-parameter error eps of the dynamic "
       "threshold", UNIT_OPEN),
@@ -248,16 +257,16 @@ FIELDS: tuple[Field, ...] = (
     F("contacts[].anchor_damping", "float", "N s/m", DERIVED, "human arm anchor damper", NONNEGATIVE,
       kinds=("human_arm",), derived="30"),
     F("contacts[].force", "vec3", "N", REQUIRED, "push force, world frame", kinds=("push",)),
-    F("contacts[].t0", "float", "s", REQUIRED, "push start", NONNEGATIVE, kinds=("push",)),
-    F("contacts[].t1", "float", "s", REQUIRED, "push end (> t0)", NONNEGATIVE, kinds=("push",)),
+    F("contacts[].t0", "float", "s", REQUIRED, "push start, before simulation.duration", NONNEGATIVE, kinds=("push",)),
+    F("contacts[].t1", "float", "s", REQUIRED, "push end (> t0; after simulation.duration: cut off, warned)", NONNEGATIVE,
+      kinds=("push",)),
     F("contacts[].ramp", "float", "s", DERIVED, "raised-cosine ramp at both ends, <= (t1 - t0) / 2", NONNEGATIVE,
       kinds=("push",), derived="0.05"),
     # ---- output
     F("output.dir", "dir", "", DERIVED, "output folder (the command line's --out overrides it)",
       derived="results/simulate/<config file name without .toml>"),
     F("output.traces", "bool", "", True, "write the traces (traces.npz)"),
-    F("output.plot", "bool", "", True, "write the figure (simulation.png; safereflex tune: tuning.png; needs "
-      "matplotlib)"),
+    F("output.plot", "bool", "", True, "write the figure (simulation.png; safereflex tune: tuning.png)"),
     # ---- tune (safereflex tune CONFIG, docs/tuning.md; safereflex simulate ignores the table)
     F("tune.runs", "int", "", 100, "Monte Carlo runs; each is one free motion and one with the [[contacts]]",
       AT_LEAST_1),
