@@ -22,7 +22,7 @@ force and residual over time, per reaction) and summary.json into --out.
 
     .venv/bin/python examples/mujoco_panda_obstacle.py --out results/mujoco_panda
 
-Needs MuJoCo (pip install 'safereflex[mujoco]') and matplotlib for the figure. docs/mujoco.md.
+Needs MuJoCo (pip install 'safereflex[mujoco]'). docs/mujoco.md.
 """
 
 import argparse
@@ -206,11 +206,8 @@ def main(argv=None):
                             "substeps": args.substeps, "duration": args.duration},
                "reactions": {name: m for name, (_, m) in results.items()}}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    try:
-        plot(results, out / "panda_obstacle.png")
-        print(f"figure: {out / 'panda_obstacle.png'}")
-    except ImportError:
-        print("matplotlib is not installed: no figure (pip install 'safereflex[plots]')", file=sys.stderr)
+    plot(results, out / "panda_obstacle.png")
+    print(f"figure: {out / 'panda_obstacle.png'}")
     print(f"table and summary.json in {out}")
     return 0
 

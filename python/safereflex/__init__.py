@@ -37,6 +37,7 @@ from ._core import (
     SafetyFrameConfig,
     SensorConfig,
     SimulationConfig,
+    SimulationProgress,
     Strategy,
     SupervisorConfig,
     TickOutput,
@@ -80,6 +81,7 @@ __all__ = [
     "SafetyFrameConfig",
     "SensorConfig",
     "SimulationConfig",
+    "SimulationProgress",
     "Strategy",
     "SupervisorConfig",
     "TickOutput",
@@ -100,4 +102,16 @@ __all__ = [
     "simulate_elastic",
     "simulate_rigid",
 ]
-__version__ = "0.1.0"
+
+
+def _package_version() -> str:
+    """The installed distribution's version (pyproject.toml's, through the package metadata)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("safereflex")
+    except metadata.PackageNotFoundError:  # a source tree on sys.path, not installed
+        return "0+unknown"
+
+
+__version__ = _package_version()

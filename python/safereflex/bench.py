@@ -1,4 +1,4 @@
-"""Benchmarks from Python (issue 6): the per-call cost of the bindings and the throughput of the
+"""Benchmarks from Python: the per-call cost of the bindings and the throughput of the
 batch momentum residual against a NumPy + Pinocchio implementation of the same observer.
 
     safereflex bench [--python] [--samples N] [--repeats R] [--peer-repeats R] [--min-time S]
@@ -13,7 +13,7 @@ batch momentum residual against a NumPy + Pinocchio implementation of the same o
     marginal cost of one sample inside a batch, (t(N samples) - t(1 sample)) / (N - 1), of
     momentum_residual on the same model. observer_terms' overhead is then a lower bound (a batch
     sample also runs the residual update); the 1-sample call's is its fixed cost.
- 2. Batch residual throughput: momentum_residual(model, q, qd, tau, dt=1e-3, K_I=25) on N
+ 2. Batch residual throughput: momentum_residual(model, q, qd, tau, dt=1e-3, K_I=25, torque="held") on N
     samples (default 10^5) of planar_2r, lwr3 and the Panda (tests/data/robots/panda.urdf,
     panda_link0 -> panda_link8), in samples/s, against pinocchio_momentum_residual() below: the
     same discrete observer with M by pin.crba, C^T qd by pin.computeCoriolisMatrix(...).T @ qd,
@@ -34,7 +34,7 @@ Timing: timeit's loop (garbage collector off) on the process's CPU time (--clock
 default, as the C++ tables: the intervals in which another process had the core are not
 counted; --clock wall for elapsed time), the number of calls per repeat chosen so that one
 repeat lasts >= --min-time, the best (minimum) of --repeats repeats: noise only adds time.
-The target of issue 6 (batch residual >= 10^6 samples/s for 7 DoF from Python) is shown as met
+The throughput target (batch residual >= 10^6 samples/s for 7 DoF from Python) is shown as met
 or MISSED with the figure; a missed target is a result, not an error (exit code 0). --json PATH
 writes every number (the fields: benches/README.md, section "From Python").
 """
@@ -53,10 +53,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core, models
+from . import _core, models, text
 from .progress import Progress
 
-TARGET_SAMPLES_PER_S = 1e6  # issue 6: batch residual >= 10^6 samples/s for 7 DoF from Python
+TARGET_SAMPLES_PER_S = 1e6  # the target: batch residual >= 10^6 samples/s for 7 DoF from Python
 TARGET_DOF = 7
 DT = 1e-3  # [s] the loop period of the paper
 K_I = _core.defaults.RESIDUAL_GAIN  # [1/s] residual gain
@@ -435,7 +435,7 @@ def _batch_row(label, model, urdf, samples, timing, peer_repeats, peer_missing, 
     q, qd, tau, tau_K = residual_log(model, samples)
     step()
     ns = {"mr": _core.momentum_residual, "model": model, "q": q, "qd": qd, "tau": tau, "DT": DT, "K": K_I}
-    r = _core.momentum_residual(model, q, qd, tau, dt=DT, K_I=K_I)
+    r = _core.momentum_residual(model, q, qd, tau, dt=DT, K_I=K_I, torque="held")
     t_ours = timing.best("mr(model, q, qd, tau, dt=DT, K_I=K)", ns)
     step()
     expected = np.outer(-np.expm1(-K_I * DT * np.arange(samples)), tau_K)  # tau_K (1 - e^{-K_I t})
@@ -473,7 +473,7 @@ def _agree(model, urdf, pm, pd, friction, q, qd, tau, r):
     idx = np.linspace(0, len(q) - 1, 16).astype(int)
     m_err = max(_rel(dyn.mass_matrix(q[k]), pin.crba(pm, pd, q[k])) for k in idx)
     g_err = max(_rel(dyn.gravity(q[k]), pin.computeGeneralizedGravity(pm, pd, q[k])) for k in idx)
-    r_err = _rel(r, pinocchio_momentum_residual(pm, pd, q, qd, tau, dt=DT, K_I=K_I, friction=friction))
+    r_err = _rel(r, pinocchio_momentum_residual(pm, pd, q, qd, tau, dt=DT, K_I=K_I, torque="held", friction=friction))
     ok = m_err <= MODEL_TOL and g_err <= MODEL_TOL and r_err <= RESIDUAL_TOL
     message = (f"safereflex against NumPy + Pinocchio on {urdf}: M {m_err:.1e}, g {g_err:.1e} (tolerance "
                f"{MODEL_TOL:g}), residual {r_err:.1e} (tolerance {RESIDUAL_TOL:g}) max relative difference")
@@ -495,7 +495,7 @@ def print_report(result, out=None):
     print(f"{s['clock']} time, best of {s['repeats']} repeats (>= {s['min_time_s']:g} s each; the peer: best of "
           f"{s['peer_repeats']}), GC off\n", file=out)
     print("1. per-call time from Python [ns]", file=out)
-    print(f"{'call':<40}{'model':<11}{'per call':>10}{'C++/sample':>12}{'overhead':>11}  note", file=out)
+    rows = []
     for row in result["per_call"]:
         cpp = "-" if row["cpp_ns"] is None else f"{row['cpp_ns']:.0f}"
         if row["overhead_ns"] is None:
@@ -503,22 +503,24 @@ def print_report(result, out=None):
         else:
             over = (">= " if row["overhead_kind"] == "lower bound" else "") + f"{row['overhead_ns']:.0f}"
             note = row["overhead_kind"]
-        print(f"{row['call']:<40}{row['model']:<11}{row['per_call_ns']:>10.0f}{cpp:>12}{over:>11}  {note}", file=out)
+        rows.append((row["call"], row["model"], f"{row['per_call_ns']:.0f}", cpp, over, note))
+    print(text.table(("call", "model", "per call [ns]", "C++/sample [ns]", "overhead [ns]", "note"), rows,
+                     align="<<>>><", indent=""), file=out)
     print("C++/sample: the marginal cost of one sample of momentum_residual in a batch (observer_terms + update).",
           file=out)
 
     print(f"\n2. batch momentum residual, {s['samples']} samples, dt {s['dt_s']:g} s, K_I {s['K_I']:g}, "
           f"torque {s['torque']}", file=out)
-    print(f"{'model':<11}{'DoF':>4}{'safereflex':>15}{'ns/sample':>11}{'NumPy+Pinocchio':>17}{'ns/sample':>11}"
-          f"{'ratio':>8}{'r agree':>10}{'M agree':>10}{'r vs tau_K':>12}", file=out)
+    rows = []
     for row in result["batch"]:
         ours, peer, agree = row["safereflex"], row["peer"], row["agreement"]
-        print(f"{row['model']:<11}{row['dof']:>4}{_si(ours['samples_per_s'], 'S/s'):>15}{ours['ns_per_sample']:>11.0f}"
-              + (f"{_si(peer['samples_per_s'], 'S/s'):>17}{peer['ns_per_sample']:>11.0f}{row['ratio']:>7.1f}x"
-                 if peer else f"{'-':>17}{'-':>11}{'-':>8}")
-              + (f"{agree['residual_max_rel_diff']:>10.1e}{agree['mass_matrix_max_rel_diff']:>10.1e}"
-                 if agree else f"{'-':>10}{'-':>10}")
-              + f"{row['residual_vs_tau_K']:>12.1e}", file=out)
+        rows.append((row["model"], row["dof"], _si(ours["samples_per_s"], "S/s"), f"{ours['ns_per_sample']:.0f}",
+                     _si(peer["samples_per_s"], "S/s") if peer else "-", f"{peer['ns_per_sample']:.0f}" if peer else "-",
+                     f"{row['ratio']:.1f}x" if peer else "-",
+                     f"{agree['residual_max_rel_diff']:.1e}" if agree else "-",
+                     f"{agree['mass_matrix_max_rel_diff']:.1e}" if agree else "-", f"{row['residual_vs_tau_K']:.1e}"))
+    print(text.table(("model", "DoF", "safereflex", "[ns/sample]", "NumPy+Pinocchio", "[ns/sample]", "ratio",
+                      "r agree", "M agree", "r vs tau_K"), rows, indent=""), file=out)
     print("ratio: NumPy + Pinocchio time per sample over safereflex's; r agree, M agree: max relative difference "
           "of the two\nlibraries (checked before timing); r vs tau_K: max |r - tau_K (1 - e^-K_I t)| / |tau_K|.",
           file=out)
@@ -530,5 +532,5 @@ def print_report(result, out=None):
 
     tg = result["target"]
     figures = ", ".join(f"{k} {_si(v, 'samples/s')}" for k, v in tg["samples_per_s"].items())
-    print(f"\ntarget (issue 6): {tg['statement']}: {'met' if tg['met'] else 'MISSED'} ({figures}; "
+    print(f"\ntarget: {tg['statement']}: {'met' if tg['met'] else 'MISSED'} ({figures}; "
           f"worst {tg['worst'] / tg['samples_per_s_min']:.2f}x the target)", file=out)

@@ -17,11 +17,12 @@ Exit codes: 0 ok, 2 bad input, 1 internal error.
 import argparse
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from . import Dynamics, RobotModel, defaults, models
+from . import Dynamics, __version__, defaults, models, progress, text
 
 # The paper's balloon experiment postures (SPEC.md section 3), degrees.
 THETA_IN_DEG = list(defaults.BALLOON_THETA_IN_DEG)
@@ -33,20 +34,22 @@ def _fmt(x, digits=3):
 
 
 def print_model(model, out=None):
-    """A table of the chain: joint, link, mass, limits, and drive parameters when present."""
+    """A table of the chain: joint (1-based, as in the paper), its name, the link it moves, mass,
+    limits, and drive parameters when present; each column as wide as its content."""
     out = out or sys.stdout
-    head = f"{'joint':<16}{'link':<16}{'mass kg':>9}{'q_min deg':>11}{'q_max deg':>11}{'qd_max deg/s':>14}{'tau_max':>9}"
+    head = ["joint", "name", "link", "mass [kg]", "q_min [deg]", "q_max [deg]", "qd_max [deg/s]", "tau_max [N m]"]
     if model.has_drive:
-        head += f"{'gear':>7}{'B kgm2':>9}{'K Nm/rad':>10}{'D':>7}"
-    print(f"model '{model.name}': {model.dof} joints, gravity {np.array2string(model.gravity)} m/s^2", file=out)
-    print(head, file=out)
+        head += ["gear", "B [kg m^2]", "K [N m/rad]", "D [N m s/rad]"]
+    rows = []
     for i in range(model.dof):
-        row = (f"{model.joint_names[i]:<16}{model.link_names[i]:<16}{model.masses[i]:>9.3f}"
-               f"{_fmt(math.degrees(model.q_min[i]), 1):>11}{_fmt(math.degrees(model.q_max[i]), 1):>11}"
-               f"{_fmt(math.degrees(model.qd_max[i]), 1):>14}{_fmt(model.tau_max[i], 1):>9}")
+        row = [text.joint_number(i), model.joint_names[i], model.link_names[i], f"{model.masses[i]:.3f}",
+               _fmt(math.degrees(model.q_min[i]), 1), _fmt(math.degrees(model.q_max[i]), 1),
+               _fmt(math.degrees(model.qd_max[i]), 1), _fmt(model.tau_max[i], 1)]
         if model.has_drive:
-            row += f"{model.gear_ratio[i]:>7.0f}{model.B[i]:>9.3f}{model.K[i]:>10.0f}{model.D[i]:>7.2f}"
-        print(row, file=out)
+            row += [f"{model.gear_ratio[i]:.0f}", f"{model.B[i]:.3f}", f"{model.K[i]:.0f}", f"{model.D[i]:.2f}"]
+        rows.append(row)
+    print(f"model '{model.name}': {model.dof} joints, gravity {np.array2string(model.gravity)} m/s^2", file=out)
+    print(text.table(head, rows, align="<<<" + ">" * (len(head) - 3), indent=""), file=out)
     print(f"moving mass {model.masses.sum():.3f} kg", file=out)
 
 
@@ -66,8 +69,7 @@ def cmd_demo(args):
 
 
 def cmd_model(args):
-    model = RobotModel.from_urdf(args.urdf, base_link=args.base, tip_link=args.tip,
-                                 drive_file=args.drive)
+    model = models.from_urdf(args.urdf, base_link=args.base, tip_link=args.tip, drive_file=args.drive)
     print_model(model)
     return 0
 
@@ -91,6 +93,9 @@ def cmd_reproduce(args):
 
 def build_parser():
     p = argparse.ArgumentParser(prog="safereflex", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"safereflex {__version__}")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress lines on stderr (they are never drawn when stderr is not a terminal)")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("reproduce", help="the paper's experiments (balloon at two speeds x strategies 0-4, human arm)",
                        description="Simulate the paper's experiments on the built-in DLR-III-like arm and write "
@@ -137,11 +142,20 @@ def _plug(sub, name, help_text):
     parser.set_defaults(func=module.run)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """A warning as the command line prints it: one line on stderr, no source location."""
+    print(f"safereflex: warning: {message}", file=sys.stderr)
+
+
 def main(argv=None):
     """Exit codes: 0 ok, 2 bad input (argparse errors too), 1 internal error."""
     args = build_parser().parse_args(argv)
+    if args.quiet:
+        progress.set_enabled(False)
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return args.func(args)
     except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as e:
         print(f"safereflex: error: {e}", file=sys.stderr)
         return 2

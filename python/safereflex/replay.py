@@ -35,6 +35,8 @@ import numpy as np
 from . import _core
 from . import logs as _logs
 from . import models as _models
+from . import text as _text
+from .progress import while_running
 
 DEFAULT_THRESHOLDS = "10%"  # the paper's experiments: 10 % of tau_max per joint
 
@@ -61,12 +63,13 @@ class Event:
     t_peak: float
 
     def as_dict(self, names=None) -> dict:
-        """JSON form, joints numbered from 1 as in the paper (and their names when given)."""
+        """JSON / CSV form for programs: 0-based indices (the *_index fields, as everywhere in the
+        programming interfaces) and the joints' names when given."""
         name = (lambda j: None) if names is None else (lambda j: names[j])
         return {"t_start_s": self.t_start, "t_end_s": self.t_end, "duration_s": None if self.t_end is None
-                else self.t_end - self.t_start, "joint": self.joint + 1, "joint_name": name(self.joint),
-                "isolated_link": self.isolated_link + 1, "isolated_joint_name": name(self.isolated_link),
-                "peak_Nm": self.peak, "peak_joint": self.peak_joint + 1, "t_peak_s": self.t_peak}
+                else self.t_end - self.t_start, "joint_index": self.joint, "joint_name": name(self.joint),
+                "isolated_link_index": self.isolated_link, "isolated_joint_name": name(self.isolated_link),
+                "peak_Nm": self.peak, "peak_joint_index": self.peak_joint, "t_peak_s": self.t_peak}
 
 
 @dataclasses.dataclass
@@ -193,10 +196,11 @@ def residuals(log, model, *, kind="auto", K_I=_core.defaults.RESIDUAL_GAIN, k_D=
 
 
 def floor_report(t, r, thresholds) -> list:
-    """Per joint: max |r_j| [N m], its time, the rms, the threshold and max |r_j| / threshold."""
+    """Per joint (joint_index, 0-based): max |r_j| [N m], its time, the rms, the threshold and
+    max |r_j| / threshold."""
     a = np.abs(r)
     k = np.argmax(a, axis=0)
-    return [{"joint": j + 1, "max_abs_r_Nm": float(a[k[j], j]), "t_max_s": float(t[k[j]]),
+    return [{"joint_index": j, "max_abs_r_Nm": float(a[k[j], j]), "t_max_s": float(t[k[j]]),
              "rms_r_Nm": float(np.sqrt(np.mean(r[:, j] ** 2))), "threshold_Nm": float(thresholds[j]),
              "ratio": float(a[k[j], j] / thresholds[j])} for j in range(r.shape[1])]
 
@@ -237,20 +241,15 @@ def write_outputs(out: Path, res: Replay, model, plots=True, title="") -> dict:
     _logs.save_csv(files["traces_csv"], log.t, {"r": res.r, "sigma": res.sigma,
                                                 "collision": det.collision.astype(float)})
     with open(files["events_csv"], "w", newline="") as f:
-        fields = ["t_start_s", "t_end_s", "duration_s", "joint", "joint_name", "isolated_link",
-                  "isolated_joint_name", "peak_Nm", "peak_joint", "t_peak_s"]
+        fields = ["t_start_s", "t_end_s", "duration_s", "joint_index", "joint_name", "isolated_link_index",
+                  "isolated_joint_name", "peak_Nm", "peak_joint_index", "t_peak_s"]
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         for e in det.events:
             w.writerow(e.as_dict(names))
-    if plots:
-        try:
-            import matplotlib  # noqa: F401
-        except ImportError:
-            print("matplotlib is not installed: no plot (pip install 'safereflex[plots]')", file=sys.stderr)
-        else:
-            files["plot"] = out / "residual.png"
-            _plot(res, model, files["plot"], title or Path(res.log.source).name)
+    if plots:  # matplotlib is a dependency: figures are a main output
+        files["plot"] = out / "residual.png"
+        _plot(res, model, files["plot"], title or Path(res.log.source).name)
     return {k: str(v) for k, v in files.items()}
 
 
@@ -292,28 +291,26 @@ def _plot(res, model, path, title):
 
 
 def print_report(res: Replay, model, out=None):
+    """The floor table and the events, joints numbered from 1 as in the paper."""
     out = out or sys.stdout
     names = list(model.joint_names)
-    w = max(8, max(len(s) for s in names))
-    print(f"\nresidual floor ({res.kind}; max |r_j| over the log against its threshold):", file=out)
-    print(f"  {'joint':<6}{'name':<{w + 2}}{'max |r| N m':>12}{'at t s':>10}{'rms N m':>10}{'threshold':>11}"
-          f"{'ratio':>8}", file=out)
-    for f in res.floor:
-        mark = "  OVER" if f["ratio"] > 1 else ""
-        print(f"  {f['joint']:<6}{names[f['joint'] - 1]:<{w + 2}}{f['max_abs_r_Nm']:>12.3f}{f['t_max_s']:>10.3f}"
-              f"{f['rms_r_Nm']:>10.3f}{f['threshold_Nm']:>11.3f}{f['ratio']:>8.3f}{mark}", file=out)
+    symbol = "r" if res.kind == "rigid" else "r_EJ"
+    print(f"\nresidual floor ({res.kind}; max |{symbol}_j| over the log against its threshold):", file=out)
+    rows = [(_text.joint_number(f["joint_index"]), names[f["joint_index"]], f"{f['max_abs_r_Nm']:.3f}",
+             f"{f['t_max_s']:.3f}", f"{f['rms_r_Nm']:.3f}", f"{f['threshold_Nm']:.3f}", f"{f['ratio']:.3f}",
+             "OVER" if f["ratio"] > 1 else "") for f in res.floor]
+    print(_text.table(("joint", "name", f"max |{symbol}| [N m]", "at t [s]", f"rms {symbol} [N m]", "threshold [N m]",
+                       "max / threshold", ""), rows, align="<<>>>>><"), file=out)
     events = res.detections.events
     if not events:
         print("\nno collision detected", file=out)
         return
-    print(f"\n{len(events)} collision event(s) (joints from 1; isolated link by (15): the highest joint over "
-          f"threshold):", file=out)
-    print(f"  {'#':<4}{'start s':>10}{'end s':>10}{'joint':>7}{'isolated link':>15}{'peak N m':>10}"
-          f"{'on joint':>10}{'at t s':>10}", file=out)
-    for i, e in enumerate(events, 1):
-        end = "-" if e.t_end is None else f"{e.t_end:.4f}"
-        print(f"  {i:<4}{e.t_start:>10.4f}{end:>10}{e.joint + 1:>7}{e.isolated_link + 1:>15}{e.peak:>10.3f}"
-              f"{e.peak_joint + 1:>10}{e.t_peak:>10.4f}", file=out)
+    print(f"\n{len(events)} collision event(s) (isolated link by (15): the highest joint over threshold):", file=out)
+    rows = [(i, f"{e.t_start:.4f}", "-" if e.t_end is None else f"{e.t_end:.4f}", _text.joint_number(e.joint),
+             _text.joint_number(e.isolated_link), f"{e.peak:.3f}", _text.joint_number(e.peak_joint), f"{e.t_peak:.4f}")
+            for i, e in enumerate(events, 1)]
+    print(_text.table(("#", "start [s]", "end [s]", "joint", "isolated link", "peak [N m]", "on joint", "at t [s]"),
+                      rows), file=out)
 
 
 # ---- the subcommand ----------------------------------------------------------------------------
@@ -345,7 +342,8 @@ def add_arguments(p):
     o.add_argument("--K-I", dest="K_I", default="25", help="residual gain(s) [1/s]: one value or one per joint (default 25)")
     o.add_argument("--k-D", dest="k_D", type=float, default=_core.defaults.ENERGY_GAIN, help="energy-signal gain [1/s] (default %(default)g)")
     o.add_argument("--torque", default="sampled", choices=("sampled", "held"),
-                   help="tau[k] measured at t_k (default, a log of measured torques) or held over [t_k, t_k+1) (commands)")
+                   help="tau[k] measured at t_k (default, as safereflex.momentum_residual: a log of measured "
+                        "torques) or held over [t_k, t_k+1) (a log of commands)")
     o.add_argument("--thresholds", default=DEFAULT_THRESHOLDS,
                    help="'10%%' of tau_max (default), one value [N m], or one per joint '20,20,8,8,3,3,3'")
     o.add_argument("--min-samples", type=int, default=1, help="over samples in a row before the flag rises (default 1)")
@@ -368,7 +366,7 @@ def load_model(args):
             raise ValueError(f"--urdf {args.urdf} needs {' and '.join(missing)} (the chain's base and tip links)")
         if not Path(args.urdf).is_file():
             raise FileNotFoundError(f"--urdf: no such file {args.urdf}")
-        model = _core.RobotModel.from_urdf(args.urdf, base_link=args.base, tip_link=args.tip)
+        model = _models.from_urdf(args.urdf, base_link=args.base, tip_link=args.tip)
         source = {"urdf": str(Path(args.urdf).resolve()), "base": args.base, "tip": args.tip}
     else:
         raise ValueError(f"which robot? give --robot NAME ({', '.join(_models.names())}) or "
@@ -401,11 +399,9 @@ def run(args) -> int:
           f"(step {1e3 * steps['dt_min_s']:.3g} / {1e3 * steps['dt_median_s']:.3g} / {1e3 * steps['dt_max_s']:.3g} ms "
           f"min / median / max), channels {', '.join(log.channels)}")
     print(f"model: '{model.name}', {model.dof} joints" + (f", drive file {args.drive}" if args.drive else ""))
-    t0 = time.monotonic()
-    print(f"computing the residual and sigma over {log.samples} samples ...", file=sys.stderr, flush=True)
-    res = replay(log, model, thresholds=args.thresholds, kind=args.residual, K_I=K_I, k_D=args.k_D,
-                 torque=args.torque, min_samples=args.min_samples, release_fraction=args.release)
-    print(f"  done in {time.monotonic() - t0:.2f} s", file=sys.stderr)
+    with while_running(f"computing the residual and sigma over {log.samples} samples"):  # C++, GIL released
+        res = replay(log, model, thresholds=args.thresholds, kind=args.residual, K_I=K_I, k_D=args.k_D,
+                     torque=args.torque, min_samples=args.min_samples, release_fraction=args.release)
     kind_text = ("rigid momentum residual r (13)" if res.kind == "rigid" else "elastic-joint residual r_EJ (22)")
     print(f"residual: {kind_text}, K_I = {np.array2string(K_I, precision=3)} 1/s, torque {args.torque}; "
           f"thresholds {args.thresholds} = {np.array2string(res.detections.thresholds, precision=3)} N m")
@@ -424,7 +420,7 @@ def run(args) -> int:
                       "min_samples": args.min_samples, "release_fraction": args.release},
         "collision_detected": bool(res.detections.events),
         "events": [e.as_dict(names) for e in res.detections.events],
-        "floor": [dict(f, name=names[f["joint"] - 1]) for f in res.floor],
+        "floor": [dict(f, name=names[f["joint_index"]]) for f in res.floor],
         "sigma": {"max_abs_W": float(np.abs(res.sigma).max()),
                   "t_max_s": float(log.t[int(np.argmax(np.abs(res.sigma)))])},
         "outputs": files,

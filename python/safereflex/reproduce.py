@@ -36,6 +36,7 @@ import numpy as np
 
 from . import _core
 from . import models as _models
+from .delays import detection_delay
 
 THETA_IN_DEG = list(_core.defaults.BALLOON_THETA_IN_DEG)
 THETA_FIN_DEG = list(_core.defaults.BALLOON_THETA_FIN_DEG)
@@ -174,9 +175,13 @@ def balloon_metrics(trace, speed: str, strategy: int) -> dict:
     rel = lambda k: None if k is None else float(t[k] - t0)
     det = next((e for e in trace["events"] if e["cause"] == "collision"), None)
     k_det = None if det is None else int(np.searchsorted(t, det["tick"] * trace["joint_dt"]))
+    # a detection before the balloon is touched is a false alarm, not a negative delay
+    delay = detection_delay([] if det is None else [det["tick"] * trace["joint_dt"]],
+                            None if first_touch is None else t[first_touch])
     out = {
         "experiment": "balloon", "speed": speed, "strategy": strategy,
-        "detected_at_s": rel(k_det),
+        "detected_at_s": rel(k_det), "first_contact_s": rel(first_touch),
+        "false_alarm": delay["false_alarms"] > 0, "detection_delay_s": delay["delay_s"],
         "first_reversal_s": None, "contact_released_at_s": None, "contact_lost_at_s": None,
         "peak_r4_Nm": float(np.abs(r4[window]).max()), "final_r4_Nm": float(abs(r4[window][-1])),
         "peak_contact_torque4_Nm": float(tau4[window].max()), "final_contact_torque4_Nm": float(tau4[window][-1]),
@@ -327,12 +332,15 @@ def _fmt(x, unit=""):
 
 
 def balloon_table(rows):
-    head = ("| speed | strategy | detected [s] | reversal [s] | released [s] | contact lost [s] | peak r4 | final r4 |"
-            " peak τ4 contact | final τ4 contact | peak F [N] | final F [N] | max δ [mm] | back travel4 [deg] |")
-    lines = [head, "|" + "---|" * 14]
+    head = ("| speed | strategy | detected [s] | delay [ms] | reversal [s] | released [s] | contact lost [s] |"
+            " peak r4 [N m] | final r4 [N m] | peak τ4 contact [N m] | final τ4 contact [N m] | peak F [N] |"
+            " final F [N] | max δ [mm] | back travel4 [deg] |")
+    lines = [head, "|" + "---|" * 15]
     for m in rows:
+        delay = ("false alarm" if m["false_alarm"] else "–" if m["detection_delay_s"] is None
+                 else f"{1e3 * m['detection_delay_s']:.1f}")
         lines.append(
-            f"| {m['speed']} | {m['strategy']} | {_fmt(m['detected_at_s'])} | {_fmt(m['first_reversal_s'])} |"
+            f"| {m['speed']} | {m['strategy']} | {_fmt(m['detected_at_s'])} | {delay} | {_fmt(m['first_reversal_s'])} |"
             f" {_fmt(m['contact_released_at_s'])} | {_fmt(m['contact_lost_at_s'])} | {m['peak_r4_Nm']:.1f} |"
             f" {m['final_r4_Nm']:.1f} | {m['peak_contact_torque4_Nm']:.1f} | {m['final_contact_torque4_Nm']:.1f} |"
             f" {m['peak_contact_force_N']:.0f} | {m['final_contact_force_N']:.0f} | {1e3 * m['max_penetration_m']:.1f} |"
@@ -430,13 +438,14 @@ def human_metrics(trace, speed_deg):
     k0 = int(np.argmax(touch)) if touch.any() else None
     events = trace["events"]
     detections = [e for e in events if e["cause"] in ("collision", "renewed_contact")]
+    delay = detection_delay([e["tick"] * trace["joint_dt"] for e in detections], None if k0 is None else t[k0])
     return {
         "experiment": "human_arm", "speed_deg_s": speed_deg,
         "contact_speed_m_s": None if k0 is None else float(probe_speed[k0]),
         "peak_contact_force_N": float(force.max()),
         "detected_at_s": None if not detections else float(detections[0]["tick"] * trace["joint_dt"]),
-        "isolated_link": None if not detections else int(detections[0]["isolated_link"]) + 1,
-        "detections": len(detections),
+        "isolated_link_index": None if not detections else int(detections[0]["isolated_link"]),
+        "detections": len(detections), "false_alarms": delay["false_alarms"], "detection_delay_s": delay["delay_s"],
         "states": sorted({str(e["to"]).split(".")[-1] for e in events}),
     }
 
@@ -464,16 +473,9 @@ def run_all(out_dir, quick: bool = False, progress=print, balloon: Balloon | Non
         progress(f"[{i:2d}/{len(runs)}] balloon {speed:4s} strategy {strategy}: detected "
                  f"{_fmt(m['detected_at_s'], ' s')}, final contact torque4 {m['final_contact_torque4_Nm']:.2f} N m "
                  f"({time.monotonic() - start:.1f} s)")
-    try:
-        import matplotlib  # noqa: F401  (the figures need it: pip install safereflex[plots])
-
-        for speed in SPEEDS_DEG:
-            _plot_balloon(traces[speed], speed, out / f"balloon_{speed}_r4_qd4.png")
-            _plot_contact(traces[speed], speed, out / f"balloon_{speed}_contact.png")
-        figures = True
-    except ImportError:
-        progress("matplotlib is not installed: no figures (pip install 'safereflex[plots]')")
-        figures = False
+    for speed in SPEEDS_DEG:
+        _plot_balloon(traces[speed], speed, out / f"balloon_{speed}_r4_qd4.png")
+        _plot_contact(traces[speed], speed, out / f"balloon_{speed}_contact.png")
     human = []
     if not quick:
         human_traces = []
@@ -486,8 +488,7 @@ def run_all(out_dir, quick: bool = False, progress=print, balloon: Balloon | Non
             save_trace(trace, out / "traces" / f"human_arm_{v:g}.npz")
             progress(f"[{j}/{len(HUMAN_SPEEDS_DEG)}] human arm at {v:g} deg/s: contact at "
                      f"{_fmt(human[-1]['contact_speed_m_s'], ' m/s')}, {human[-1]['detections']} detection(s)")
-        if figures:
-            _plot_human(human_traces, out / "human_arm.png")
+        _plot_human(human_traces, out / "human_arm.png")
     checks = check_against_paper(rows)
     (out / "summary.json").write_text(json.dumps(rows, indent=2))
     (out / "human_arm.json").write_text(json.dumps(human, indent=2))
@@ -496,18 +497,18 @@ def run_all(out_dir, quick: bool = False, progress=print, balloon: Balloon | Non
                                                  "theta_in_deg": THETA_IN_DEG, "theta_fin_deg": THETA_FIN_DEG,
                                                  "human_from_deg": HUMAN_FROM_DEG, "human_to_deg": HUMAN_TO_DEG},
                                                 indent=2))
-    _write_report(out, rows, human, checks, balloon, figures)
+    _write_report(out, rows, human, checks, balloon)
     progress(f"done in {time.monotonic() - start:.1f} s")
     return rows, human, checks
 
 
-def _write_report(out, rows, human, checks, balloon, figures=True):
+def _write_report(out, rows, human, checks, balloon):
     lines = ["# The paper's experiments, simulated on the built-in DLR-III-like arm", "",
              "De Luca, Albu-Schäffer, Haddadin, Hirzinger, IROS 2006, Sect. V; see SPEC.md §3.", "",
              f"Balloon: radius {balloon.radius} m, Hunt–Crossley k = {balloon.stiffness:g} N/m^{balloon.exponent:g}, "
              f"c = {balloon.damping} s/m, touched by the wrist at {100 * balloon.path_fraction:.1f} % of the slow path "
              f"with the contact normal {balloon.tilt_deg(_models.lwr3()):.0f}° from the vertical (placement calibrated so that strategy 0 ends at 35 N m).", ""]
-    for speed in SPEEDS_DEG if figures else ():
+    for speed in SPEEDS_DEG:
         lines += [f"## Balloon, {speed} impact ({SPEEDS_DEG[speed]:g} deg/s)", "",
                   f"![r4 and q̇4](balloon_{speed}_r4_qd4.png)", "", f"![contact](balloon_{speed}_contact.png)", ""]
     lines += ["## Summary", "", balloon_table(rows), "", "## Against the paper", "",
@@ -515,10 +516,14 @@ def _write_report(out, rows, human, checks, balloon, figures=True):
     lines += [f"| {c['statement']} | {'yes' if c['holds'] else 'no'} | {c['measured']} |" for c in checks]
     if human:
         lines += ["", "## Human arm (strategy 3, then a scripted push)", "", "![human arm](human_arm.png)", "",
-                  "| cruise [deg/s] | contact speed [m/s] | peak force [N] | detected [s] | isolated link | detections | states |",
-                  "|---|---|---|---|---|---|---|"]
+                  "| cruise [deg/s] | contact speed [m/s] | peak force [N] | detected [s] | delay [ms] | isolated link |"
+                  " detections | states |",
+                  "|---|---|---|---|---|---|---|---|"]
+        delay = lambda h: ("false alarm" if h["false_alarms"] else "–" if h["detection_delay_s"] is None
+                           else f"{1e3 * h['detection_delay_s']:.1f}")
+        link = lambda h: "–" if h["isolated_link_index"] is None else str(h["isolated_link_index"] + 1)  # from 1
         lines += [f"| {h['speed_deg_s']:g} | {_fmt(h['contact_speed_m_s'])} | {h['peak_contact_force_N']:.0f} | "
-                  f"{_fmt(h['detected_at_s'])} | {h['isolated_link']} | {h['detections']} | {', '.join(h['states'])} |"
+                  f"{_fmt(h['detected_at_s'])} | {delay(h)} | {link(h)} | {h['detections']} | {', '.join(h['states'])} |"
                   for h in human]
     (out / "report.md").write_text("\n".join(lines) + "\n")
 

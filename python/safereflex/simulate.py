@@ -14,9 +14,13 @@ expected; exit code 2). Then, by simulation.mode:
 Both return traces with the same keys for the shared quantities (the elastic ones add theta,
 theta_dot, tau_J, theta_d, tau_J_d).
 It prints a summary table (detection time, joint, isolated link, peak |r|, peak contact force
-and torque, final state) and writes into the output folder (output.dir, or --out):
+and torque, final state; joints and links numbered from 1, as in the paper) and writes into the
+output folder (output.dir, or --out):
   traces.npz             every recorded signal (contact i's as contact<i>_<name>)
-  summary.json           the summary, the events and the run's facts
+  summary.json           the summary, the events and the run's facts (joints as {"index": 0-based,
+                         "name": ...}; a detection before the first contact is counted in
+                         false_alarms, and detection_delay_s is that of the first detection at
+                         or after the contact, never negative)
   simulation.png         residuals against thresholds, operation state, contact forces
   effective_config.toml  the configuration with every default filled in (loads back unchanged)
 """
@@ -33,6 +37,8 @@ import numpy as np
 
 from .progress import Progress
 from . import _core
+from . import text as _text
+from .delays import detection_delay
 from . import config as _config
 from . import reproduce as _reproduce
 
@@ -73,22 +79,27 @@ def simulate(cfg) -> dict:
 
 
 def simulate_elastic(cfg, progress=None, plant_model=None) -> dict:
-    """safereflex.simulate_elastic in a worker thread (it releases the GIL) with an elapsed-time display.
+    """safereflex.simulate_elastic in a worker thread (it releases the GIL) with a progress display
+    (fraction done and time left, from the simulator's SimulationProgress).
     plant_model: the arm the plant simulates when it differs from cfg.model (model error)."""
-    return _in_worker(lambda: _core.simulate_elastic(cfg.model, cfg.simulation_config(), plant_model),
-                      progress or Progress("  simulating (elastic, C++)"))
+    counter = _core.SimulationProgress()
+    return _in_worker(lambda: _core.simulate_elastic(cfg.model, cfg.simulation_config(), plant_model, progress=counter),
+                      progress or Progress("  simulating (elastic, C++)"), counter)
 
 
 def simulate_rigid(cfg, progress=None, plant_model=None) -> dict:
-    """safereflex.simulate_rigid in a worker thread (it releases the GIL) with an elapsed-time display.
+    """safereflex.simulate_rigid in a worker thread (it releases the GIL) with a progress display.
     plant_model: the plant's own model (model error, as safereflex tune makes it: other masses, a
     payload; same chain); the pipeline keeps cfg.model. Default cfg.model."""
-    return _in_worker(lambda: _core.simulate_rigid(cfg.model, cfg.rigid_simulation_config(), plant_model),
-                      progress or Progress("  simulating (rigid, C++)"))
+    counter = _core.SimulationProgress()
+    return _in_worker(lambda: _core.simulate_rigid(cfg.model, cfg.rigid_simulation_config(), plant_model,
+                                                   progress=counter),
+                      progress or Progress("  simulating (rigid, C++)"), counter)
 
 
-def _in_worker(run, progress) -> dict:
-    """run() (a simulator that releases the GIL) in a worker thread, updating `progress` meanwhile."""
+def _in_worker(run, progress, counter) -> dict:
+    """run() (a simulator that releases the GIL) in a worker thread, updating `progress` meanwhile
+    with the fraction of `counter` (the SimulationProgress the simulator advances)."""
     result: dict = {}
 
     def work():
@@ -101,7 +112,7 @@ def _in_worker(run, progress) -> dict:
     worker.start()
     while worker.is_alive():
         worker.join(timeout=0.25)
-        progress.update()
+        progress.update(counter.fraction)
     progress.done()
     if "error" in result:
         raise result["error"]
@@ -135,10 +146,12 @@ def summarize(cfg, trace, wall_s=None) -> dict:
                          "first_touch_s": float(t[np.argmax(touching)]) if touching.any() else None,
                          "peak_force_N": float(force.max()) if force.size else 0.0,
                          "final_force_N": float(force[-1]) if force.size else 0.0,
-                         "peak_torque_Nm": float(tau_K.max()) if tau_K.size else 0.0, "peak_torque_joint": j})
+                         "peak_torque_Nm": float(tau_K.max()) if tau_K.size else 0.0, "peak_torque_joint_index": j})
     touches = [c["first_touch_s"] for c in contacts if c["first_touch_s"] is not None]
     first_touch = min(touches) if touches else None
     det = detections[0] if detections else None
+    # a detection before the first contact is a false alarm, not a negative delay (delays.py)
+    delay = detection_delay([e["t_s"] for e in detections], first_touch)
     jr = int(np.unravel_index(np.argmax(np.abs(r)), r.shape)[1])
     visited = []
     for s in state:
@@ -153,7 +166,8 @@ def summarize(cfg, trace, wall_s=None) -> dict:
         "wall_time_s": None if wall_s is None else float(wall_s),
         "detected": det is not None,
         "detection_time_s": None if det is None else float(det["t_s"]),
-        "detection_delay_s": None if det is None or first_touch is None else float(det["t_s"] - first_touch),
+        "false_alarms": delay["false_alarms"], "first_false_alarm_s": delay["first_false_alarm_s"],
+        "detection_after_contact_s": delay["detection_s"], "detection_delay_s": delay["delay_s"],
         "detection_joint": None if det is None else joint(det["joint"]),
         "isolated_link": None if det is None else link(det["isolated_link"]),
         "isolated_link_episode": link(episode_link),
@@ -183,31 +197,42 @@ def _fmt(x, unit="", digits=3):
 
 
 def print_summary(s, out=None):
+    """The summary as a person reads it: joints and links numbered from 1, as in the paper (the
+    JSON keeps the 0-based "index" beside the name)."""
     out = out or sys.stdout
-    who = lambda d: "–" if d is None else f"{d['index']} ({d['name']})"
+    who = lambda d, what="joint": "–" if d is None else _text.joint_label(d["index"], {d["index"]: d["name"]}, what)
     wall = "" if s["wall_time_s"] is None else f" in {s['wall_time_s']:.1f} s"
+    if not s["detected"]:
+        detection = "none"
+    else:
+        detection = _fmt(s["detection_time_s"], " s")
+        if s["false_alarms"]:
+            detection += (f", a FALSE ALARM ({s['false_alarms']} detection(s) before the first contact)"
+                          if s["first_contact_s"] is not None else ", a FALSE ALARM (nothing touched the arm)")
+        if s["detection_delay_s"] is not None:
+            detection += (f" ({1e3 * s['detection_delay_s']:.1f} ms after the first contact)" if not s["false_alarms"]
+                          else f"; the contact detected at {s['detection_after_contact_s']:.3f} s, "
+                               f"{1e3 * s['detection_delay_s']:.1f} ms after it")
     rows = [
         ("simulated", f"{s['duration_s']:g} s, {s['samples']} samples{wall}"),
         ("first contact", _fmt(s["first_contact_s"], " s")),
-        ("detection", "none" if not s["detected"] else f"{_fmt(s['detection_time_s'], ' s')}"
-         + ("" if s["detection_delay_s"] is None else f" ({1e3 * s['detection_delay_s']:.1f} ms after the first contact)")),
-        ("joint (0-based)", who(s["detection_joint"])),
-        ("isolated link", f"{who(s['isolated_link'])} at detection, {who(s['isolated_link_episode'])} over the "
-                          "episode"
-         if s["detected"] else "–"),
+        ("detection", detection),
+        ("detected on", who(s["detection_joint"])),
+        ("isolated link", f"{who(s['isolated_link'], 'link')} at detection, {who(s['isolated_link_episode'], 'link')} "
+                          "over the episode" if s["detected"] else "–"),
         ("detections", str(s["detections"])),
-        ("peak |r|", f"{s['peak_abs_r_Nm']:.2f} N m at joint {who(s['peak_r_joint'])}"),
+        ("peak |r|", f"{s['peak_abs_r_Nm']:.2f} N m on {who(s['peak_r_joint'])}"),
         ("final state", f"{s['final_state']} (visited: {', '.join(s['states_visited'])})"),
     ]
     print("", file=out)
-    for k, val in rows:
-        print(f"  {k:<18}{val}", file=out)
+    print(_text.table(None, rows, align="<<"), file=out)
     if s["contacts"]:
-        print(f"\n  {'contact':<20}{'kind':<11}{'first touch':>12}{'peak |F| N':>12}{'final |F| N':>12}"
-              f"{'peak |tau_K| N m':>18}", file=out)
-        for c in s["contacts"]:
-            print(f"  {c['label'][:19]:<20}{c['kind']:<11}{_fmt(c['first_touch_s'], ' s'):>12}{c['peak_force_N']:>12.1f}"
-                  f"{c['final_force_N']:>12.1f}{c['peak_torque_Nm']:>12.2f} (j{c['peak_torque_joint']})", file=out)
+        head = ("contact", "kind", "first touch [s]", "peak |F| [N]", "final |F| [N]", "peak |tau_K| [N m]", "on")
+        cells = [(c["label"], c["kind"], _fmt(c["first_touch_s"]), f"{c['peak_force_N']:.1f}",
+                  f"{c['final_force_N']:.1f}", f"{c['peak_torque_Nm']:.2f}",
+                  _text.joint_label(c["peak_torque_joint_index"])) for c in s["contacts"]]
+        print("", file=out)
+        print(_text.table(head, cells, align="<<>>>><"), file=out)
     else:
         print("\n  no contacts", file=out)
 
@@ -220,11 +245,8 @@ def write_outputs(cfg, trace, summary, out: Path):
         _reproduce.save_trace(trace, out / "traces.npz")
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "effective_config.toml").write_text(cfg.to_toml())
-    if cfg["output.plot"]:
-        try:
-            plot(cfg, trace, summary, out / "simulation.png")
-        except ImportError:
-            print("matplotlib is not installed: no figure (pip install 'safereflex[plots]')", file=sys.stderr)
+    if cfg["output.plot"]:  # matplotlib is a dependency: figures are a main output
+        plot(cfg, trace, summary, out / "simulation.png")
 
 
 def plot(cfg, trace, summary, path):

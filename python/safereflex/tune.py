@@ -44,6 +44,8 @@ from . import _core
 from . import config as _config
 from . import models as _models
 from . import simulate as _simulate
+from . import text as _text
+from .delays import detection_delay
 from .progress import Progress
 
 # The free and probe runs set every r_low out of reach so that the pipeline never reacts: the
@@ -274,8 +276,14 @@ def first_alarm(mo, r_low, m: int, start: int = 0):
     the first sample k >= start that ends m samples in a row on which some joint is over; None when
     there is none. safereflex.detect with release_fraction = 1, whose flag is up exactly on the
     samples that end m over samples in a row."""
-    hits = np.flatnonzero(_detect(mo, r_low, m, 1.0)["collision"][start:])
-    return int(start + hits[0]) if hits.size else None
+    hits = alarms(mo, r_low, m)
+    hits = hits[hits >= start]
+    return int(hits[0]) if hits.size else None
+
+
+def alarms(mo, r_low, m: int) -> np.ndarray:
+    """Every sample that ends m samples in a row on which some joint is over (first_alarm's rule)."""
+    return np.flatnonzero(_detect(mo, r_low, m, 1.0)["collision"])
 
 
 def first_touch_index(trace):
@@ -319,9 +327,10 @@ def arm(cfg, result, r_low):
     probe = result["probe_motion"]
     if probe is None:
         return alarm, None
-    k0 = result["touch_index"]
-    k = first_alarm(probe, r_low, m, start=k0)
-    return alarm, None if k is None else float(probe["t"][k] - probe["t"][k0])
+    # an alarm of the probe before its first touch is the free motion's false alarm (the same
+    # motion and noise up to the touch), not a negative delay: the delay is the first at or after it
+    t = probe["t"]
+    return alarm, detection_delay(t[alarms(probe, r_low, m)], t[result["touch_index"]])["delay_s"]
 
 
 def delay_for(records_j, threshold: float):
@@ -523,18 +532,20 @@ def print_table(rep, out=None):
               "largest free-motion residual seen.", file=out)
     else:
         print(f"  with {N} runs: at most {x} free motions over the threshold", file=out)
-    print(f"\n  {'':<16}{'--- configured ---':^27}{'':10}{'----------------- recommended ------------------':^59}",
-          file=out)
-    print(f"  {'joint':<16}{'r_low':>8}{'FA':>5}{'delay med ms':>14}{'free max':>10}{'r_low':>10}{'FA':>5}"
-          f"{'FA bound':>10}{'delay med ms':>14}{'p90 ms':>8}{'detected %':>12}", file=out)
+    head = ("joint", "name", "now [N m]", "FA", "delay [ms]", "free max [N m]", "new [N m]", "FA", "FA bound",
+            "delay [ms]", "p90 [ms]", "detected [%]")
+    rows = []
     for j in rep["joints"]:
         d = j["delay_at_recommended"] or {}
         now = j["delay_at_configured"] or {}
-        print(f"  {j['name'][:15]:<16}{j['configured_r_low_Nm']:>8.4g}{j['configured_false_alarms']:>5}"
-              f"{_ms(now.get('median_s')):>14}"
-              f"{j['free_max_Nm']:>10.4g}{j['recommended_r_low_Nm']:>10.4g}{j['false_alarms']:>5}"
-              f"{j['false_alarm_upper']:>10.4f}{_ms(d.get('median_s')):>14}{_ms(d.get('p90_s')):>8}"
-              f"{_pct(d.get('detected_fraction')):>12}", file=out)
+        rows.append((_text.joint_number(j["index"]), j["name"], f"{j['configured_r_low_Nm']:.4g}",
+                     j["configured_false_alarms"], _ms(now.get("median_s")), f"{j['free_max_Nm']:.4g}",
+                     f"{j['recommended_r_low_Nm']:.4g}", j["false_alarms"], f"{j['false_alarm_upper']:.4f}",
+                     _ms(d.get("median_s")), _ms(d.get("p90_s")), _pct(d.get("detected_fraction"))))
+    print(f"\n  now: the configured r_low, its false alarms (FA: free motions of {N} over it) and median delay; new: "
+          "the recommended r_low,\n  its FA, their bound, the median and p90 delay and the probe runs detected. "
+          "Delays from the first contact.\n", file=out)
+    print(_text.table(head, rows, align="<<" + ">" * 10), file=out)
     arm = rep["arm"]
     d = arm["delay"] or {}
     print(f"\n  whole arm with the recommendation: {arm['false_alarms']} of {N} free motions alarm (bound "
@@ -562,10 +573,7 @@ def write_outputs(cfg, rep, out: Path):
     (out / "effective_config.toml").write_text(cfg.to_toml())
     if not cfg["output.plot"]:
         return
-    try:
-        plot(rep, out / "tuning.png")
-    except ImportError:
-        print("matplotlib is not installed: no figure (pip install 'safereflex[plots]')", file=sys.stderr)
+    plot(rep, out / "tuning.png")  # matplotlib is a dependency: figures are a main output
 
 
 def plot(rep, path):

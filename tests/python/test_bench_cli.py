@@ -71,7 +71,7 @@ def test_bench_python_writes_consistent_numbers(tmp_path, capsys):
     assert set(target["samples_per_s"]) == {"lwr3", "panda"}  # the 7-DoF rows
     assert target["worst"] == min(target["samples_per_s"].values())
     assert target["met"] == (target["worst"] >= 1e6)
-    assert f"target (issue 6): batch residual >= 10^6 samples/s for 7 DoF from Python: " \
+    assert f"target: batch residual >= 10^6 samples/s for 7 DoF from Python: " \
            f"{'met' if target['met'] else 'MISSED'}" in out
     assert "1. per-call time from Python" in out and "2. batch momentum residual, 2000 samples" in out
 

@@ -43,7 +43,7 @@ def test_model_prints_chain_masses_limits_and_drive(capsys):
     assert cli.main(["model", str(lwr3 / "lwr3.urdf"), "--base", "lwr3_base", "--tip", "lwr3_flange",
                      "--drive", str(lwr3 / "lwr3.drive.toml")]) == 0
     out = capsys.readouterr().out
-    assert "gear" in out and "K Nm/rad" in out
+    assert "gear" in out and "K [N m/rad]" in out
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -190,7 +190,7 @@ def test_guide_floor_numbers_are_those_of_a_fresh_replay():
         assert _table_row(text, f"rms {name} friction, N·m") == [round(f["rms_r_Nm"], 3) for f in floor]
     # the floor table of step 3: joint, max, at t, rms, threshold, ratio
     for f in rows["without"]:
-        j = f["joint"]
+        j = f["joint_index"] + 1  # the guide numbers joints from 1
         assert _table_row(text, str(j)) == [round(f["max_abs_r_Nm"], 3), round(f["t_max_s"], 3), round(f["rms_r_Nm"], 3),
                                             round(f["threshold_Nm"], 1), round(f["ratio"], 3)]
     # friction lowers every joint's floor; joint 2 at 3.0 N m is under its floor (step 5)

@@ -114,7 +114,7 @@ def test_detect_on_hand_made_residuals():
     assert episode.t_start == t[10] and episode.t_end == t[25]
     assert det.collision.sum() == 1 + 15 and det.over.sum() == 1 + 10
     d = episode.as_dict(["a", "b", "c"])
-    assert (d["joint"], d["isolated_link"], d["isolated_joint_name"]) == (2, 3, "c")
+    assert (d["joint_index"], d["isolated_link_index"], d["isolated_joint_name"]) == (1, 2, "c")  # 0-based in JSON
     # debounce: the spike is not a collision with min_samples = 3, the episode rises 2 samples late
     det3 = replay.detect(t, r, th, min_samples=3)
     assert [(e.start, e.end) for e in det3.events] == [(12, 25)]
@@ -178,7 +178,7 @@ def test_rigid_log_with_contact_on_link_k(tmp_path, capsys, body):
         assert max(f["max_abs_r_Nm"] for f in s["floor"]) < 0.01  # the model is exact: the floor is the discretisation
         return
     (event,) = s["events"]
-    assert event["isolated_link"] == body + 1, event  # (15): the contact's link, joints from 1
+    assert event["isolated_link_index"] == body, event  # (15): the contact's link (0-based in JSON)
     assert T_CONTACT < event["t_start_s"] < T_CONTACT + 0.05 and event["t_end_s"] is None
     # joints past the contact's link carry nothing; the contact's joint does
     floor = [f["max_abs_r_Nm"] for f in s["floor"]]
@@ -203,7 +203,7 @@ def test_elastic_log_gives_r_EJ_events(tmp_path, capsys, body):
         assert max(f["max_abs_r_Nm"] for f in s["floor"]) < 0.05
         return
     (event,) = s["events"]
-    assert event["isolated_link"] == body + 1
+    assert event["isolated_link_index"] == body
     assert T_CONTACT < event["t_start_s"] < T_CONTACT + 0.05
 
 
@@ -268,7 +268,7 @@ def test_panda_log_other_gain_and_thresholds(tmp_path, capsys, panda_direct):
                                                     "--out", tmp_path / "j2", "--no-plot"))
     assert code == 0, err
     events = summary_of(tmp_path / "j2")["events"]
-    assert events and all(e["joint"] == 2 and e["isolated_link"] == 2 for e in events)
+    assert events and all(e["joint_index"] == 1 and e["isolated_link_index"] == 1 for e in events)
     worst = max(events, key=lambda e: e["peak_Nm"])
     assert worst["peak_Nm"] == pytest.approx(PANDA_FLOOR[1], abs=1.5e-3)
     assert worst["t_peak_s"] == pytest.approx(20.348, abs=2e-3)
@@ -276,8 +276,8 @@ def test_panda_log_other_gain_and_thresholds(tmp_path, capsys, panda_direct):
     code, _, _ = run_replay(capsys, *panda_args("--thresholds", "2%", "--out", tmp_path / "p", "--no-plot"))
     s = summary_of(tmp_path / "p")
     np.testing.assert_allclose(s["detection"]["thresholds_Nm"], [1.74] * 4 + [0.24] * 3)
-    over = {f["joint"] for f in s["floor"] if f["ratio"] > 1}
-    assert code == 0 and over and {e["isolated_link"] for e in s["events"]} <= over
+    over = {f["joint_index"] for f in s["floor"] if f["ratio"] > 1}
+    assert code == 0 and over and {e["isolated_link_index"] for e in s["events"]} <= over
 
 
 # ---- bad command lines ---------------------------------------------------------------------------
@@ -334,7 +334,31 @@ def test_rosbag_replay_matches_the_csv_replay(tmp_path, capsys):
         assert code == 0, err
     b, c = summary_of(tmp_path / "b"), summary_of(tmp_path / "c")
     assert b["log"]["format"] == "ros2-bag" and len(b["events"]) == 1
-    assert b["events"][0]["isolated_link"] == c["events"][0]["isolated_link"] == 4
+    assert b["events"][0]["isolated_link_index"] == c["events"][0]["isolated_link_index"] == 3
     assert b["events"][0]["t_start_s"] == pytest.approx(c["events"][0]["t_start_s"], abs=1e-9)
     np.testing.assert_allclose([f["max_abs_r_Nm"] for f in b["floor"]], [f["max_abs_r_Nm"] for f in c["floor"]],
                                rtol=1e-6, atol=1e-5)
+
+
+# ---- one torque default ------------------------------------------------------------------------
+
+def test_python_and_the_command_line_give_the_same_numbers_for_a_log(tmp_path, capsys):
+    """The batch functions, replay.replay and `safereflex replay` share one default (torque =
+    "sampled"): the same log gives the same r and sigma from Python and from the CLI, and only
+    an explicit torque="held" changes them."""
+    model = safereflex.models.lwr3()
+    raw = rigid_log(model, 3, duration=0.5)
+    path = tmp_path / "run.csv"
+    logs.save_csv(path, raw["t"], {"q": raw["q"], "qd": raw["qd"], "tau": raw["tau"]})
+    code, _, err = run_replay(capsys, path, "--robot", "lwr3", "--out", tmp_path / "o", "--no-plot")
+    assert code == 0, err
+    cli_traces = np.load(tmp_path / "o" / "traces.npz")
+    assert summary_of(tmp_path / "o")["residual"]["torque"] == "sampled"
+    log = logs.load_log(path)
+    r = safereflex.momentum_residual(model, log.q, log.qd, log.tau, t=log.t)
+    sigma = safereflex.energy_signal(model, log.q, log.qd, log.tau, t=log.t)
+    np.testing.assert_array_equal(r, cli_traces["r"])
+    np.testing.assert_array_equal(sigma, cli_traces["sigma"])
+    np.testing.assert_array_equal(replay.replay(log, model).r, cli_traces["r"])
+    held = safereflex.momentum_residual(model, log.q, log.qd, log.tau, t=log.t, torque="held")
+    assert np.abs(held - r).max() > 1e-3  # the choice matters on this log: it is not a no-op

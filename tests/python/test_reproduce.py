@@ -86,5 +86,5 @@ def test_human_arm_is_detected_and_the_arm_stays_reactive_to_a_push():
     m = reproduce.human_metrics(trace, 90.0)
     print(m)
     assert m["detections"] >= 2          # the hit, then the push after it
-    assert 4 <= m["isolated_link"] <= 6  # between links 4 and 6
+    assert 3 <= m["isolated_link_index"] <= 5  # between links 4 and 6 (0-based 3 .. 5)
     assert 0.5 < m["contact_speed_m_s"] < 1.5
