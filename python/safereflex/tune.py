@@ -35,6 +35,7 @@ import math
 import os
 import sys
 import time
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -347,6 +348,7 @@ _WORKER_CFG = None
 
 def _init_worker(path, overrides):
     global _WORKER_CFG
+    warnings.simplefilter("ignore", _config.ConfigWarning)  # the parent has printed them once
     _WORKER_CFG = _config.load_config(path).with_values(overrides)
 
 

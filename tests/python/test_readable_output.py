@@ -257,7 +257,11 @@ def test_elastic_simulate_shows_the_fraction_done_unless_quiet(tmp_path, monkeyp
     S.simulate_elastic(cfg, progress=progress.Progress("  simulating", stream=stream, after=0.0, every=0.0))
     shown = [float(x) for x in re.findall(r"(\d+)%", stream.getvalue())]
     assert shown and max(shown) > 0 and "left" in stream.getvalue(), stream.getvalue()
-    # the command line on a terminal: progress on stderr, none with --quiet
+    # the command line on a terminal: progress on stderr, none with --quiet (drawn from the first
+    # update, so that the test does not depend on how fast the machine is)
+    init = progress.Progress.__init__
+    monkeypatch.setattr(progress.Progress, "__init__", lambda self, label, stream=None, after=1.0, every=0.5,
+                        enabled=None: init(self, label, stream, 0.0, 0.0, enabled))
     for quiet, expect in ((False, True), (True, False)):
         err = Terminal()
         monkeypatch.setattr(sys, "stderr", err)
@@ -267,3 +271,39 @@ def test_elastic_simulate_shows_the_fraction_done_unless_quiet(tmp_path, monkeyp
         finally:
             progress.set_enabled(True)
         assert ("%" in err.getvalue() and "left" in err.getvalue()) == expect, err.getvalue()
+
+
+def test_a_large_urdf_loads_with_the_gil_released(tmp_path):
+    """RobotModel.from_urdf releases the GIL: another Python thread (the progress display of
+    models.from_urdf) runs while a long chain loads."""
+    import threading
+
+    n = 1500
+    parts = ['<robot name="long"><link name="l0"/>']
+    for i in range(1, n + 1):
+        parts.append(f'<link name="l{i}"><inertial><origin xyz="0 0 0.05"/><mass value="1"/><inertia ixx="0.01" '
+                     f'iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="j{i}" '
+                     f'type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/><origin xyz="0 0 0.1"/><axis '
+                     f'xyz="0 {i % 2} {1 - i % 2}"/><limit lower="-1" upper="1" velocity="1" effort="10"/></joint>')
+    path = tmp_path / "long.urdf"
+    path.write_text("".join(parts) + "</robot>")
+    ticks, stop = [0], threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks[0] += 1
+
+    thread = threading.Thread(target=count)
+    thread.start()
+    try:
+        time.sleep(0.05)
+        before = ticks[0]
+        start = time.monotonic()
+        model = safereflex.models.from_urdf(path, base_link="l0", tip_link=f"l{n}")
+        during, took = ticks[0] - before, time.monotonic() - start
+    finally:
+        stop.set()
+        thread.join()
+    assert model.dof == n
+    print(f"{n} links loaded in {took:.2f} s; the other thread counted {during} meanwhile")
+    assert during > 1000
