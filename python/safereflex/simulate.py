@@ -20,7 +20,8 @@ output folder (output.dir, or --out):
   summary.json           the summary, the events and the run's facts (joints as {"index": 0-based,
                          "name": ...}; a detection before the first contact is counted in
                          false_alarms, and detection_delay_s is that of the first detection at
-                         or after the contact, never negative)
+                         or after the contact, never negative; with record_every > 1 the contact
+                         counts from the earliest tick it could have begun)
   simulation.png         residuals against thresholds, operation state, contact forces
   effective_config.toml  the configuration with every default filled in (loads back unchanged)
 """
@@ -150,8 +151,13 @@ def summarize(cfg, trace, wall_s=None) -> dict:
     touches = [c["first_touch_s"] for c in contacts if c["first_touch_s"] is not None]
     first_touch = min(touches) if touches else None
     det = detections[0] if detections else None
-    # a detection before the first contact is a false alarm, not a negative delay (delays.py)
-    delay = detection_delay([e["t_s"] for e in detections], first_touch)
+    # a detection before the first contact is a false alarm, not a negative delay (delays.py); the
+    # touch is known to a record interval: it counts from the earliest tick it could have been
+    earliest = None
+    if first_touch is not None:
+        k = int(np.searchsorted(t, first_touch))
+        earliest = float(t[k - 1] + trace["joint_dt"]) if k > 0 else first_touch
+    delay = detection_delay([e["t_s"] for e in detections], earliest)
     jr = int(np.unravel_index(np.argmax(np.abs(r)), r.shape)[1])
     visited = []
     for s in state:

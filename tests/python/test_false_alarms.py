@@ -85,3 +85,15 @@ def test_tune_probe_alarm_before_the_touch_is_not_a_negative_delay():
     alarm, delay = T.arm({"thresholds.min_samples": 1}, result, np.ones(2))
     assert alarm  # the free motion's false alarm (the same noise up to the touch)
     assert delay == pytest.approx(t[15] - t[10])
+
+
+def test_a_coarse_record_never_turns_a_detection_after_the_touch_into_a_false_alarm(tmp_path):
+    """With record_every = 50 the recorded first touch lags the true one by up to 49 ticks; a
+    detection inside that gap is still a detection (its delay counted from the earliest tick the
+    touch could have been), and the delay is the same as with every tick recorded, to a record
+    interval."""
+    fine = C.load_config(RIGID)
+    coarse = fine.with_values({"simulation.record_every": 50})
+    a, b = (S.summarize(c, S.simulate(c)) for c in (fine, coarse))
+    assert a["false_alarms"] == b["false_alarms"] == 0
+    assert b["detection_delay_s"] >= 0 and abs(b["detection_delay_s"] - a["detection_delay_s"]) < 50e-3
