@@ -7,7 +7,7 @@ code 2 from the command line, nothing written) or, when only a part is ignored, 
   after the run is cut off (warning);
 - two settings of one thing where one would be dropped: thresholds.r_low with r_low_fraction;
 - settings nothing uses: K_R under a strategy without a reflex, a payload offset without a
-  payload (warnings);
+  payload, a noise scale without noise, a speed range for a motion that does not move (warnings);
 - replay's gap factor <= 1 (every step, or the median one, a gap).
 """
 
@@ -73,6 +73,12 @@ WARNINGS = [
      "reaction.K_R is given but reaction.strategy = 1 does not use it"),
     ("payload-offset-without-payload", RIGID + "\n[tune]\npayload_offset = [0.0, 0.0, 0.1]\n",
      "tune.payload_offset is given but tune.payload_kg = 0"),
+    ("noise-scale-without-noise", edit(RIGID, ("position_noise = 1e-5", "position_noise = 0.0"),
+                                       ("velocity_noise = 1e-3", "velocity_noise = 0.0"))
+     + "\n[tune]\nnoise_scale = [0.5, 2.0]\n", "tune.noise_scale is given but sensors.position_noise and "
+                                              "sensors.velocity_noise are 0"),
+    ("speed-range-without-motion", edit(RIGID, ("end_deg = [10, 55, 0, -45, 0, 30, 0]\n", ""))
+     + "\n[tune]\nspeed_deg_s = [20.0, 40.0]\n", "tune.speed_deg_s is given but the trajectory does not move"),
 ]
 
 
@@ -114,3 +120,12 @@ def test_replay_gap_factor_must_exceed_1(factor, tmp_path, capsys):
     assert code == 2 and "--gap-factor" in err and "expected a finite number > 1" in err, err
     with pytest.raises(ValueError, match="gap_factor"):
         logs.load_log(path, gap_factor=float(factor))
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "examples" / "configs").glob("*.toml")), ids=lambda p: p.name)
+def test_the_examples_and_their_effective_configurations_warn_of_nothing(path, tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cfg = C.load_config(path)
+        (tmp_path / "effective.toml").write_text(cfg.to_toml())
+        C.load_config(tmp_path / "effective.toml")

@@ -68,7 +68,8 @@ Rules:
   `move_time`, `centre` with `path_fraction`). A part that is merely ignored is a
   `safereflex.config.ConfigWarning`, printed as `safereflex: warning: ...`: a push that ends after
   the run (cut off), `reaction.K_R` under a strategy without a reflex, `tune.payload_offset`
-  without a payload.
+  without a payload, `tune.noise_scale` without sensor noise, `tune.speed_deg_s` for a
+  trajectory that does not move.
 
 This page is generated from the schema in `python/safereflex/config/schema.py`
 (`python -m safereflex.config docs/configuration.md`); a test checks that it matches.

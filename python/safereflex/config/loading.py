@@ -492,6 +492,13 @@ class _Loader:
                       "strategies 3 and 4 do)")
         if v["tune.payload_kg"] == 0 and any(v["tune.payload_offset"]):
             self.warn("tune.payload_offset is given but tune.payload_kg = 0: there is no payload to place")
+        noises = ("sensors.torque_noise",) if v["simulation.mode"] == E else ("sensors.position_noise",
+                                                                                "sensors.velocity_noise")
+        # (the effective configuration has every key: a warning only for a value that means a change)
+        if tuple(v["tune.noise_scale"]) != (1.0, 1.0) and not any(any(v[k]) for k in noises):
+            self.warn(f"tune.noise_scale is given but {' and '.join(noises)} are 0: there is no noise to scale")
+        if v["tune.speed_deg_s"][0] != v["tune.speed_deg_s"][1] and not moves:
+            self.warn("tune.speed_deg_s is given but the trajectory does not move (trajectory.end_deg = start_deg)")
 
     def warn(self, message):
         warnings.warn(f"{self.source}: {message}", ConfigWarning, stacklevel=4)
