@@ -9,7 +9,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -1641,6 +1641,29 @@ class SensorConfig:
     @torque_noise.setter
     def torque_noise(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
         ...
+class SimulationProgress:
+    """
+    How far a running simulate_elastic / simulate_rigid is
+    (sim/simulation.hpp): pass one as progress= and read it from another thread (the GIL is released while
+    the simulator runs). done and total are joint ticks (total is 0 until the run starts).
+    """
+    def __init__(self) -> None:
+        ...
+    @property
+    def done(self) -> int:
+        """
+        ticks simulated so far
+        """
+    @property
+    def fraction(self) -> float:
+        """
+        done / total in [0, 1] (0 before the run starts)
+        """
+    @property
+    def total(self) -> int:
+        """
+        ticks of the whole run (0 before it starts)
+        """
 class SimulationConfig:
     """
     Configuration of simulate_elastic (sim/simulation.hpp).
@@ -1942,7 +1965,7 @@ def elastic_residual(model: RobotModel, theta: numpy.typing.ArrayLike, tau_J: nu
     r[0] = r[1] = r[2] = 0.
     Returns r of shape (N, n) [N m] ~ K_I/(s + K_I) tau_K (observers/elastic_residual.hpp).
     """
-def energy_signal(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, k_D: typing.SupportsFloat | typing.SupportsIndex = 25.0, torque: str = 'held') -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+def energy_signal(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, k_D: typing.SupportsFloat | typing.SupportsIndex = 25.0, torque: str = 'sampled') -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
     """
     Energy-based detection signal sigma (11) over a trajectory: sigma ~ k_D/(s + k_D) qd^T tau_K.
     
@@ -1974,13 +1997,14 @@ def identify_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typi
     the link than unknowns), condition (inf when sigma_min = 0), ill_conditioned, fit_residual
     = |J_K^T F - r| over all joints [N m] (large for a wrong link or point), damping.
     """
-def momentum_residual(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, torque: str = 'held') -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+def momentum_residual(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, torque: str = 'sampled') -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """
     Momentum residual r (13) over a trajectory: r ~ K_I/(s + K_I) tau_K.
     
     q, qd, tau: (N, n) [rad, rad/s, N m]; give dt [s] (uniform) or t (N,) [s] (strictly increasing).
-    K_I: scalar or (n,) gains [1/s]. torque="held": tau[k] acts over [t_k, t_k+1) (a command);
-    "sampled": tau[k] is a measurement at t_k. Returns r of shape (N, n) [N m], r[0] = 0.
+    K_I: scalar or (n,) gains [1/s]. torque="sampled" (the default, as in `safereflex replay`): tau[k]
+    was measured at t_k (a torque sensor, a motor current: what a log records at its stamps);
+    "held": tau[k] is a command applied over [t_k, t_k+1). Returns r of shape (N, n) [N m], r[0] = 0.
     The discretisation is exact for a piecewise-constant tau_K (observers/momentum_residual.hpp).
     """
 def point_jacobian(model: RobotModel, q: numpy.typing.ArrayLike, link: int | str, point: numpy.typing.ArrayLike) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
@@ -1995,11 +2019,12 @@ def point_position(model: RobotModel, q: numpy.typing.ArrayLike, link: int | str
     """
     World position (3,) [m] of a point (3,) fixed on a link (body frame), at q (n,) [rad].
     """
-def simulate_elastic(model: RobotModel, config: SimulationConfig, plant_model: RobotModel = None) -> dict:
+def simulate_elastic(model: RobotModel, config: SimulationConfig, plant_model: RobotModel = None, progress: SimulationProgress = None) -> dict:
     """
     Run the elastic-joint arm with the ElasticPipeline in closed loop at the joint rate (sim/simulation.hpp),
     with the GIL released. plant_model: the arm the plant simulates when it differs from the pipeline's model
     (model error: other masses, a payload; same joints, with drive parameters); None: the same.
+    progress: a SimulationProgress that another thread may read while this one runs (its fraction).
     Returns a dict of numpy arrays, S samples (every record_every-th tick), n joints; the same keys in
     both simulators for the shared quantities:
       t (S,) [s], tick (S,), q, qd (S, n) the true link state, q_d (S, n) the reference sample given to the
@@ -2012,12 +2037,13 @@ def simulate_elastic(model: RobotModel, config: SimulationConfig, plant_model: R
     and in elastic traces only: theta, theta_dot, tau_J, theta_d, tau_J_d (S, n).
     Same config -> bitwise the same arrays.
     """
-def simulate_rigid(model: RobotModel, config: RigidSimulationConfig, plant_model: RobotModel = None) -> dict:
+def simulate_rigid(model: RobotModel, config: RigidSimulationConfig, plant_model: RobotModel = None, progress: SimulationProgress = None) -> dict:
     """
     Run the rigid arm with the RigidPipeline in closed loop, one tick per period dt, against the RK4
     RigidPlant (sim/simulation.hpp), with the GIL released: push, balloon and human-arm contacts at every RK4
     stage, the unmodelled friction and the measurement noise of the config. plant_model: the arm the plant
     and contacts simulate when it differs from the pipeline's model (same joints); None: the same.
+    progress: a SimulationProgress that another thread may read while this one runs (its fraction).
     Returns a dict of numpy arrays, S samples (every record_every-th tick), n joints; the same keys in
     both simulators for the shared quantities:
       t (S,) [s], tick (S,), q, qd (S, n) the true link state, q_d (S, n) the reference sample given to the
