@@ -179,7 +179,7 @@ def test_an_interrupted_simulate_leaves_the_earlier_run_as_it_was(tmp_path):
     folder still holds the earlier run's files, complete and loadable (simulate writes at the end)."""
     out = tmp_path / "o"
     short = tmp_path / "short.toml"
-    short.write_text(TUNE.read_text().replace("duration = 0.8", "duration = 0.2"))
+    short.write_text(TUNE.read_text().replace("duration = 0.8", "duration = 0.6"))  # the push starts at 0.5 s
     assert cli.main(["simulate", str(short), "--out", str(out)]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     long = tmp_path / "long.toml"
