@@ -7,6 +7,8 @@
 #include <kdl/chainidsolver_recursive_newton_euler.hpp>
 
 #include "alloc_guard.hpp"
+#include "safereflex/control/rigid_control.hpp"
+#include "safereflex/sim/rigid_plant.hpp"
 #include "test_helpers.hpp"
 
 namespace safereflex {
@@ -242,6 +244,54 @@ TEST(DynamicsInput, WrongSizeAndNonFiniteAreReportedAndOutputUntouched) {
   EXPECT_EQ(dyn.inverse_dynamics(q, qd, q, out), Status::not_finite);
   EXPECT_EQ(out, VectorXd::Constant(7, 42.0));
   EXPECT_STREQ(to_string(Status::not_finite), "not_finite");
+}
+
+// tests/data/aligning_massless.urdf: loads (M is positive definite over j2's range [0.1, 1] rad),
+// but M(q) is singular at q2 = 0, where j3 lines up with j1 and only the tip link has mass.
+std::shared_ptr<const RobotModel> aligning_model() {
+  return std::make_shared<const RobotModel>(
+      RobotModel::from_urdf(std::string(SAFEREFLEX_TEST_DATA_DIR) + "/aligning_massless.urdf", "base", "c"));
+}
+
+TEST(SingularMassMatrix, ForwardDynamicsReportsItInsteadOfHugeAccelerations) {
+  Dynamics dyn(aligning_model());
+  VectorXd qd = VectorXd::Zero(3), tau = VectorXd::Constant(3, 1.0), qdd = VectorXd::Constant(3, 42.0);
+  VectorXd q(3);
+  q << 0.2, 0.5, -0.3;
+  ASSERT_EQ(dyn.forward_dynamics(q, qd, tau, qdd), Status::ok);
+  EXPECT_LT(qdd.cwiseAbs().maxCoeff(), 1e3);
+  // exactly aligned, and aligned to rounding (M's smallest eigenvalue ~ q2^2, here ~1e-18 relative)
+  for (double q2 : {0.0, 1e-9}) {
+    q[1] = q2;
+    qdd.setConstant(42.0);
+    EXPECT_EQ(dyn.forward_dynamics(q, qd, tau, qdd), Status::singular) << "q2 = " << q2;
+    EXPECT_EQ(qdd, VectorXd::Constant(3, 42.0)) << "output untouched";
+  }
+  // the floor itself: a diagonal M one decade above and below it
+  Eigen::LLT<MatrixXd> llt(2);
+  EXPECT_EQ(factor_mass_matrix(Eigen::Vector2d(1.0, 10 * kMassMatrixFloor).asDiagonal().toDenseMatrix(), llt), Status::ok);
+  EXPECT_EQ(factor_mass_matrix(Eigen::Vector2d(1.0, 0.1 * kMassMatrixFloor).asDiagonal().toDenseMatrix(), llt),
+            Status::singular);
+  EXPECT_EQ(factor_mass_matrix(Eigen::Vector2d(1.0, std::nan("")).asDiagonal().toDenseMatrix(), llt), Status::singular);
+}
+
+TEST(SingularMassMatrix, ThePlantThrowsAndTheBrakingLawFaultsWithoutNaN) {
+  auto model = aligning_model();
+  VectorXd q = VectorXd::Zero(3), qd = VectorXd::Constant(3, 0.1);
+  RigidPlant plant(model);
+  plant.set_state(q, qd);
+  try {
+    plant.step(1e-3, VectorXd::Constant(3, 1.0));
+    ADD_FAILURE() << "the plant integrated through a singular M(q)";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("M(q) is singular"), std::string::npos) << e.what();
+  }
+  // real-time side: the braking law (it needs M^-1) returns singular, its output untouched
+  RigidController ctl(model);
+  VectorXd tau = VectorXd::Constant(3, 7.0);
+  const VectorXd g = VectorXd::Zero(3), tau_max = VectorXd::Constant(3, 10.0), eps = VectorXd::Constant(3, 0.1);
+  EXPECT_EQ(ctl.dissipation(q, qd, g, tau_max, eps, 1e-3, tau), Status::singular);
+  EXPECT_EQ(tau, VectorXd::Constant(3, 7.0));
 }
 
 }  // namespace

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import safereflex
-from conftest import REAL_ROBOTS
+from conftest import REAL_ROBOTS, ROBOTS
 
 GOOD_LINK = """<link name="{name}"><inertial><origin xyz="0 0 0.1"/><mass value="{mass}"/>
   <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial></link>"""
@@ -196,3 +196,70 @@ def test_absurd_gravity_is_refused(g, message):
         safereflex.RobotModel.from_urdf_string(urdf(), base_link="base", tip_link="b", gravity=np.array(g))
     with pytest.raises(ValueError, match=message):
         safereflex.models.lwr3().with_gravity(np.array(g))
+
+
+# ---- a model that cannot be simulated (issue 19) -----------------------------------------------
+
+def coaxial(tip_inertial=True, middle_inertial=False):
+    """base -(j1, z)-> a -(j2, z, the same line)-> b; link a without <inertial> is massless."""
+    a = GOOD_LINK.format(name="a", mass="1.0", ixx="0.01", iyy="0.01", izz="0.01") if middle_inertial else '<link name="a"/>'
+    b = GOOD_LINK.format(name="b", mass="1.0", ixx="0.01", iyy="0.01", izz="0.01") if tip_inertial else '<link name="b"/>'
+    return f"""<robot name="r"><link name="base"/>{a}{b}
+  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 0.3"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/></joint></robot>"""
+
+
+def test_a_massless_link_between_coaxial_joints_is_refused_at_load():
+    # it loaded with mass 0, M(q) singular: forward dynamics gave 1e17, the plant 1e15 rad
+    with pytest.raises(ValueError) as e:
+        load(coaxial())
+    msg = str(e.value)
+    assert msg.startswith("<string>: model 'r' cannot be simulated: M(q) is singular"), msg
+    assert "joints 'j1', 'j2' have dependent columns" in msg and "link(s) 'a' between them have no mass" in msg
+    assert "a URDF link without <inertial> has mass 0" in msg
+    # with an inertial on 'a' it is a good model, and the dynamics are sane
+    m = load(coaxial(middle_inertial=True))
+    qdd = safereflex.Dynamics(m).forward_dynamics(np.zeros(2), np.zeros(2), np.ones(2))
+    assert np.all(np.abs(qdd) < 1e3)
+
+
+def test_a_joint_that_carries_no_mass_is_refused():
+    with pytest.raises(ValueError, match="joint 'j2' moves no inertia; link\\(s\\) 'b' that it carries have no mass"):
+        load(coaxial(tip_inertial=False, middle_inertial=True))
+
+
+def test_every_real_and_builtin_model_passes_the_check():
+    for name in safereflex.models.names():
+        assert safereflex.models.builtin(name).dof > 0
+    for path, base, tip in REAL_ROBOTS.values():
+        assert safereflex.RobotModel.from_urdf(path, base_link=base, tip_link=tip).dof > 0
+
+
+def test_the_cli_refuses_such_a_urdf_with_exit_2(tmp_path):
+    import subprocess
+    import sys
+
+    f = tmp_path / "coaxial.urdf"
+    f.write_text(coaxial())
+    p = subprocess.run([sys.executable, "-m", "safereflex", "model", str(f), "--base", "base", "--tip", "b"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+    assert "coaxial.urdf: model 'r' cannot be simulated" in p.stderr and "'a'" in p.stderr
+
+
+def test_a_singular_mass_matrix_at_run_time_is_an_error_not_1e17():
+    """tests/data/aligning_massless.urdf: regular over its joint ranges (so it loads), M(q) singular
+    outside them (q2 = 0 lines j3 up with j1, and only the tip link has mass): forward dynamics
+    and the plant raise instead of returning huge accelerations."""
+    m = safereflex.RobotModel.from_urdf(ROBOTS.parent / "aligning_massless.urdf", base_link="base", tip_link="c")
+    dyn = safereflex.Dynamics(m)
+    assert np.all(np.abs(dyn.forward_dynamics(np.array([0.2, 0.5, -0.3]), np.zeros(3), np.ones(3))) < 1e3)
+    for q2 in (0.0, 1e-9):
+        with pytest.raises(RuntimeError, match="forward_dynamics failed: M\\(q\\) is singular at this q"):
+            dyn.forward_dynamics(np.array([0.0, q2, 0.0]), np.zeros(3), np.ones(3))
+    plant = safereflex.RigidPlant(m)
+    plant.set_state(np.zeros(3), np.full(3, 0.1))
+    with pytest.raises(RuntimeError, match="RigidPlant: forward dynamics failed at t = 0.* M\\(q\\) is singular"):
+        plant.step(1e-3, np.ones(3))

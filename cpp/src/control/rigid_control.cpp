@@ -28,8 +28,7 @@ Status RigidController::pd_feedforward(ConstVec q, ConstVec qd, ConstVec q_d, Co
 Status RigidController::dissipation(ConstVec q, ConstVec qd, ConstVec g, ConstVec tau_max, ConstVec eps, double h,
                                     OutVec tau_prime) {
   if (Status s = dyn_.mass_matrix(q, M_); s != Status::ok) return s;
-  llt_.compute(M_);
-  if (llt_.info() != Eigen::Success) return Status::singular;
+  if (Status s = factor_mass_matrix(M_, llt_); s != Status::ok) return s;
   M_inv_.setIdentity();
   llt_.solveInPlace(M_inv_);
   // slope cap M_ii / (2 h tr(M^-1 D)): no mode of the sampled linear zone overshoots

@@ -16,6 +16,17 @@ Eigen::Matrix3d skew(const Vec3& x) {
 
 }  // namespace
 
+Status factor_mass_matrix(const Eigen::MatrixXd& M, Eigen::LLT<Eigen::MatrixXd>& llt) {
+  llt.compute(M);
+  if (llt.info() != Eigen::Success) return Status::singular;
+  // pivot d_k = L_kk^2 against the largest diagonal entry of M (a NaN fails the test too)
+  const double floor = kMassMatrixFloor * M.diagonal().maxCoeff();
+  const auto L = llt.matrixLLT().diagonal();
+  for (Eigen::Index k = 0; k < L.size(); ++k)
+    if (!(L[k] * L[k] >= floor)) return Status::singular;
+  return Status::ok;
+}
+
 Dynamics::Dynamics(std::shared_ptr<const RobotModel> model)
     : model_(std::move(model)),
       n_(model_->dof()),
@@ -289,8 +300,7 @@ Status Dynamics::forward_dynamics(In q, In qd, In tau, Out qdd) {
   kinematics(q);
   crba(M_);
   rnea(qd, zeros_, true, bias_);  // C qd + g
-  llt_.compute(M_);
-  if (llt_.info() != Eigen::Success) return Status::singular;
+  if (Status s = factor_mass_matrix(M_, llt_); s != Status::ok) return s;
   qdd = tau - bias_;
   llt_.solveInPlace(qdd);
   return Status::ok;

@@ -2,11 +2,14 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <kdl/chaindynparam.hpp>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
 
+#include "safereflex/dynamics/dynamics.hpp"  // kMassMatrixFloor
 #include "safereflex/model/drive_parameters.hpp"
 
 namespace safereflex {
@@ -102,6 +105,72 @@ void check_gravity(const Eigen::Vector3d& g) {
   if (!g.allFinite() || g.norm() > 1000.0) {
     std::ostringstream s;
     s << "gravity = (" << g.x() << ", " << g.y() << ", " << g.z() << "): expected finite, with a norm <= 1000 m/s^2";
+    throw std::invalid_argument(s.str());
+  }
+}
+
+// Probe configurations for the mass-matrix check: the middle of each joint's range (0 for an
+// unbounded revolute joint: the home posture), then three spread over the range by a
+// low-discrepancy sequence. Unbounded sides are cut to +-pi rad or +-0.5 m.
+std::vector<Eigen::VectorXd> probe_configurations(const std::vector<Body>& bodies, const JointLimits& L) {
+  const int n = static_cast<int>(bodies.size());
+  std::vector<Eigen::VectorXd> out(4, Eigen::VectorXd(n));
+  for (int i = 0; i < n; ++i) {
+    const double R = bodies[i].type == JointType::revolute ? M_PI : 0.5;
+    const double lo = std::isfinite(L.q_min[i]) ? L.q_min[i] : (std::isfinite(L.q_max[i]) ? L.q_max[i] - 2 * R : -R);
+    const double hi = std::isfinite(L.q_max[i]) ? L.q_max[i] : lo + 2 * R;
+    for (int k = 0; k < 4; ++k) {
+      const double u = k == 0 ? 0.5 : std::fmod(0.5 + 0.6180339887 * k + 0.4142135624 * i, 1.0);
+      out[k][i] = lo + u * (hi - lo);
+    }
+  }
+  return out;
+}
+
+// "'a', 'b'" for a list of names
+std::string quoted(const std::vector<std::string>& names) {
+  std::string s;
+  for (const std::string& x : names) s += (s.empty() ? "'" : ", '") + x + "'";
+  return s;
+}
+
+// A model that cannot be simulated: M(q) (KDL's ChainDynParam, independent of our own pass) must
+// be positive definite at every probe configuration, its smallest eigenvalue at least
+// kMassMatrixFloor x its largest. Otherwise throw, naming the joints whose columns are dependent
+// (the large entries of the eigenvector of the smallest eigenvalue) and the massless links that
+// make them so.
+void check_mass_matrix(const RobotModel& m) {
+  const int n = m.dof();
+  KDL::ChainDynParam solver(m.kdl_chain(), KDL::Vector::Zero());
+  KDL::JntArray q(n);
+  KDL::JntSpaceInertiaMatrix M(n);
+  for (const Eigen::VectorXd& qk : probe_configurations(m.bodies(), m.limits())) {
+    q.data = qk;
+    if (solver.JntToMass(q, M) != 0) throw std::invalid_argument("model '" + m.name() + "': KDL could not compute M(q)");
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(M.data);
+    const double lmin = eig.eigenvalues()[0], lmax = eig.eigenvalues()[n - 1];
+    if (eig.info() == Eigen::Success && lmin >= kMassMatrixFloor * lmax && lmax > 0.0) continue;
+    // the joints of the null direction, and the massless bodies they span
+    const Eigen::VectorXd v = eig.eigenvectors().col(0).cwiseAbs();
+    std::vector<std::string> joints, links;
+    int first = n, last = -1;
+    for (int i = 0; i < n; ++i)
+      if (v[i] >= 0.1 * v.maxCoeff()) joints.push_back(m.joint_names()[i]), first = std::min(first, i), last = i;
+    const int end = joints.size() == 1 ? n : last;  // one joint: everything it carries
+    for (int i = first; i < end; ++i)
+      if (m.bodies()[i].mass == 0.0) links.push_back(m.bodies()[i].link_name);
+    std::ostringstream s;
+    s << "model '" << m.name() << "' cannot be simulated: M(q) is singular (smallest eigenvalue " << fmt(lmin)
+      << " against the largest " << fmt(lmax) << " kg m^2, expected a ratio >= " << kMassMatrixFloor << ") at q = (";
+    for (int i = 0; i < n; ++i) s << (i ? ", " : "") << fmt(qk[i]);
+    s << "): ";
+    if (joints.size() == 1)
+      s << "joint '" << joints[0] << "' moves no inertia";
+    else
+      s << "joints " << quoted(joints) << " have dependent columns (they move the same inertia about the same axis)";
+    if (!links.empty())
+      s << "; link(s) " << quoted(links) << (joints.size() == 1 ? " that it carries" : " between them")
+        << " have no mass (a URDF link without <inertial> has mass 0): give them an <inertial>, or make the joint fixed";
     throw std::invalid_argument(s.str());
   }
 }
@@ -205,6 +274,7 @@ RobotModel RobotModel::from_kdl_chain(const KDL::Chain& chain, const std::string
                                   fmt(m.limits_.qd_max[i]) + " and " + fmt(m.limits_.tau_max[i]));
   }
   m.friction_ = {Eigen::VectorXd::Zero(n), Eigen::VectorXd::Zero(n), Eigen::VectorXd::Constant(n, 0.01)};  // as a drive file's default
+  check_mass_matrix(m);
   return m;
 }
 

@@ -124,9 +124,9 @@ void ElasticPlant::derivative(double t, const Eigen::VectorXd& x, const Eigen::V
     throw std::runtime_error("ElasticPlant: the contacts failed at t = " + std::to_string(t) + " s (state not finite?)");
   // link side: M qdd + C qd + g = tau_J + D K^-1 tau_J_dot + tau_K
   tau_link_ = tau_spring_ + tau_ext_;
-  if (dyn_.forward_dynamics(q, qd, tau_link_, xdot.segment(n, n)) != Status::ok)
-    throw std::runtime_error("ElasticPlant: forward dynamics failed at t = " + std::to_string(t) +
-                             " s (state or tau_K not finite?)");
+  if (const Status s = dyn_.forward_dynamics(q, qd, tau_link_, xdot.segment(n, n)); s != Status::ok)
+    throw std::runtime_error("ElasticPlant: forward dynamics failed at t = " + std::to_string(t) + " s: " +
+                             (s == Status::singular ? "M(q) is singular (kMassMatrixFloor)" : "state or tau_K not finite"));
   // motor side: B thetadd = tau - tau_f(thetad) - (tau_J + D K^-1 tau_J_dot)
   friction_torque(dyn_.model().friction(), theta_dot, tau_f_);
   xdot.segment(3 * n, n) = (tau - tau_f_ - tau_spring_).cwiseQuotient(d.B);

@@ -41,8 +41,9 @@ void RigidPlant::derivative(double t, const Eigen::VectorXd& x, const Eigen::Vec
   // tau_net = tau - tau_f(qd) + tau_ext
   friction_torque(dyn_.model().friction(), qd, tau_f_);
   tau_net_ = tau - tau_f_ + tau_ext_;
-  if (dyn_.forward_dynamics(q, qd, tau_net_, xdot.segment(n, n)) != Status::ok)
-    throw std::runtime_error("RigidPlant: forward dynamics failed at t = " + std::to_string(t) + " s (state not finite?)");
+  if (const Status s = dyn_.forward_dynamics(q, qd, tau_net_, xdot.segment(n, n)); s != Status::ok)
+    throw std::runtime_error("RigidPlant: forward dynamics failed at t = " + std::to_string(t) + " s: " +
+                             (s == Status::singular ? "M(q) is singular (kMassMatrixFloor)" : "state not finite"));
   xdot.head(n) = qd;
 }
 

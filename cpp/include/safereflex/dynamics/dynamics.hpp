@@ -70,6 +70,18 @@ struct ObserverTerms {
   explicit ObserverTerms(int n = 0) : p(n), ct_qd(n), g(n) {}
 };
 
+// Relative floor on M(q)'s positive definiteness: a Cholesky pivot (a Schur complement, >= the
+// smallest eigenvalue) below kMassMatrixFloor x the largest diagonal entry of M means M is
+// singular to working precision (a joint that moves no inertia, or two joints that move the same
+// inertia about the same axis). A real arm sits many decades above it (its lightest wrist
+// against its heaviest shoulder is ~1e-5); rounding on a singular M lands near 1e-16.
+inline constexpr double kMassMatrixFloor = 1e-10;
+
+// Factorise M = L L^T into llt and check it against kMassMatrixFloor: ok, or singular (llt then
+// unusable). The one test every M^-1 in safereflex goes through (forward dynamics, the braking
+// law's energy prediction). Real-time safe when llt was sized in advance (Eigen::LLT(n)).
+Status factor_mass_matrix(const Eigen::MatrixXd& M, Eigen::LLT<Eigen::MatrixXd>& llt);
+
 class Dynamics {
  public:
   using In = Eigen::Ref<const Eigen::VectorXd>;
@@ -95,6 +107,7 @@ class Dynamics {
   // M(q) qdd + C(q,qd) qd: RNEA without gravity, for a feedforward that adds g separately [N m]
   Status inverse_dynamics_without_gravity(In q, In qd, In qdd, Out tau);
   Status forward_dynamics(In q, In qd, In tau, Out qdd);     // qdd from (1) [rad/s^2]
+                                                             // singular: M(q) below kMassMatrixFloor
 
   // Kinematics of a point fixed on a moving body, for tau_K = J_K^T(q) F_K (9), (10).
   // body: 0-based index into model().bodies(), the body moved by joint `body`; point: the

@@ -10,7 +10,12 @@
 //    stiffness K, damping D) and a joint friction model.
 //
 // Building a model allocates and may throw std::invalid_argument with a message naming the
-// offending link, joint or value. A built model never changes: share it across threads
+// offending link, joint or value. A model that cannot be simulated is refused too: M(q)
+// (KDL's ChainDynParam) must be positive definite, its smallest eigenvalue at least
+// kMassMatrixFloor (dynamics.hpp) x its largest, at four probe configurations (the middle of
+// the joint ranges, then three spread over them); the message names the joints whose columns
+// are dependent and the massless links between them. A link may be massless (a URDF link
+// without <inertial> has mass 0) as long as M stays positive definite. A built model never changes: share it across threads
 // (std::shared_ptr<const RobotModel>) and give each loop its own workspace (e.g. Dynamics).
 // Nothing in this header is real-time code except the const accessors (real-time safe).
 #pragma once

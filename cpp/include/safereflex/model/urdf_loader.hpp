@@ -10,8 +10,9 @@
 // Errors (std::invalid_argument, naming the file and the element): file not found, XML or
 // URDF syntax errors (urdfdom's own message), missing base or tip link, no path from base to
 // tip, floating/planar/mimic joints on the chain, a zero joint axis, a negative or NaN mass,
-// an inertia that is not positive definite or breaks the triangle inequality (checked when
-// the RobotModel is built from the chain). Not real-time.
+// an inertia that is not positive definite or breaks the triangle inequality, a chain whose
+// M(q) is singular (e.g. a link without <inertial>, so mass 0, between two coaxial joints)
+// (checked when the RobotModel is built from the chain). Not real-time.
 #pragma once
 
 #include <kdl/chain.hpp>
