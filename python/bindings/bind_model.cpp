@@ -67,6 +67,11 @@ Raises ValueError naming the file, element and value for bad input.)doc")
         for (const Body& b : self.bodies()) names.push_back(b.link_name);
         return names;
       }, "the link moved by each joint")
+      .def_property_readonly("joint_types", [](const RobotModel& self) {
+        std::vector<std::string> types;
+        for (const Body& b : self.bodies()) types.push_back(b.type == JointType::revolute ? "revolute" : "prismatic");
+        return types;
+      }, "(dof,) 'revolute' (positions in rad, torques in N m) or 'prismatic' (m, N) per joint")
       .def_property_readonly("q_min", &RobotModel::q_min, "(dof,) lower position limits [rad or m]")
       .def_property_readonly("q_max", &RobotModel::q_max, "(dof,) upper position limits [rad or m]")
       .def_property_readonly("qd_max", &RobotModel::qd_max, "(dof,) speed limits [rad/s or m/s]")

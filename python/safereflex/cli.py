@@ -33,17 +33,23 @@ def _fmt(x, digits=3):
 
 
 def print_model(model, out=None):
-    """A table of the chain: joint, link, mass, limits, and drive parameters when present."""
+    """A table of the chain: joint, type, link, mass, limits, and drive parameters when present.
+    Revolute joints in deg, deg/s and N m; prismatic joints in m, m/s and N (the unit column says which)."""
     out = out or sys.stdout
-    head = f"{'joint':<16}{'link':<16}{'mass kg':>9}{'q_min deg':>11}{'q_max deg':>11}{'qd_max deg/s':>14}{'tau_max':>9}"
+    head = (f"{'joint':<16}{'type':<11}{'link':<16}{'mass kg':>9}{'q_min':>10}{'q_max':>10}{'qd_max':>10}"
+            f"{'tau_max':>9}  {'units':<14}")
     if model.has_drive:
         head += f"{'gear':>7}{'B kgm2':>9}{'K Nm/rad':>10}{'D':>7}"
     print(f"model '{model.name}': {model.dof} joints, gravity {np.array2string(model.gravity)} m/s^2", file=out)
     print(head, file=out)
     for i in range(model.dof):
-        row = (f"{model.joint_names[i]:<16}{model.link_names[i]:<16}{model.masses[i]:>9.3f}"
-               f"{_fmt(math.degrees(model.q_min[i]), 1):>11}{_fmt(math.degrees(model.q_max[i]), 1):>11}"
-               f"{_fmt(math.degrees(model.qd_max[i]), 1):>14}{_fmt(model.tau_max[i], 1):>9}")
+        revolute = model.joint_types[i] == "revolute"
+        scale = math.degrees if revolute else (lambda x: x)
+        digits = 1 if revolute else 3
+        units = "deg, deg/s, N m" if revolute else "m, m/s, N"
+        row = (f"{model.joint_names[i]:<16}{model.joint_types[i]:<11}{model.link_names[i]:<16}{model.masses[i]:>9.3f}"
+               f"{_fmt(scale(model.q_min[i]), digits):>10}{_fmt(scale(model.q_max[i]), digits):>10}"
+               f"{_fmt(scale(model.qd_max[i]), digits):>10}{_fmt(model.tau_max[i], 1):>9}  {units:<14}")
         if model.has_drive:
             row += f"{model.gear_ratio[i]:>7.0f}{model.B[i]:>9.3f}{model.K[i]:>10.0f}{model.D[i]:>7.2f}"
         print(row, file=out)

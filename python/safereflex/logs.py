@@ -24,9 +24,14 @@ one. `columns` maps a quantity to other names: a pattern with {j} (1-based) or {
 e.g. {"q": "field.position{i}"}; a bare name (a prefix for `<name>_<j>` columns, or an (N, n)
 NPZ array).
 
+Units: t in seconds and angles in radians unless told otherwise: time_unit ("s", "ms", "us",
+"ns"; CSV, NPZ and the Panda text) scales t, angle_unit ("rad", "deg") scales q, qd, theta and
+theta_dot of every joint (so not for a model with prismatic joints, whose columns are metres).
+
 Checks (every loader): a missing or ragged column, a non-finite value (an error naming row and
 column; nan="drop" drops those rows instead, with a warning), time running backwards (an error
-naming the row). Repeated stamps are dropped (the first row kept), gaps (steps over gap_factor
+naming the row), units (check_units: qd against the differences of q over t, and the sampling
+period; check_against_model: positions against the joint limits). Repeated stamps are dropped (the first row kept), gaps (steps over gap_factor
 times the median) and irregular sampling are kept: each is a `LogWarning` with a count and the
 first few times. The observers integrate over the actual stamps.
 """
@@ -46,6 +51,10 @@ QUANTITIES = ("q", "qd", "tau", "theta", "theta_dot", "tau_J")
 RIGID = ("q", "qd", "tau")
 ELASTIC = ("theta", "tau_J")
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+ANGLE_UNITS = {"rad": 1.0, "deg": np.pi / 180.0}
+ANGULAR = ("q", "qd", "theta", "theta_dot")  # the channels angle_unit scales
+# What a log's sampling period may plausibly be [s]: robot joint logs run at 10 Hz to 100 kHz.
+PLAUSIBLE_STEP_S = (1e-5, 0.1)
 PANDA_FILES = {"t": "time", "q": "positions", "qd": "velocity", "tau": "torques"}
 JOINT_STATE = "sensor_msgs/msg/JointState"
 ROSBAGS_HINT = "pip install 'safereflex[rosbags]'"
@@ -70,6 +79,7 @@ class JointLog:
     (N, n): motor positions through the gear (link side) [rad], their velocities [rad/s] and the
     joint (spring) torques [N m], for the elastic residual r_EJ. Channels not in the log are None.
     names: the joint names when the log carries them. t_origin: absolute time of t = 0 (bags).
+    time_unit, angle_unit: the units the file had (the arrays here are in s and rad).
     """
 
     t: np.ndarray
@@ -83,6 +93,8 @@ class JointLog:
     source: str = ""
     format: str = ""
     t_origin: float = 0.0
+    time_unit: str = "s"
+    angle_unit: str = "rad"
 
     @property
     def samples(self) -> int:
@@ -135,7 +147,7 @@ def _warn(msg):
 
 def check_log(raw: dict, *, source: str, labels: dict | None = None, row_label=None, names=None, fmt="",
               nan: str = "error", gap_factor: float = 5.0, irregular_tolerance: float = 0.5,
-              t_origin: float = 0.0) -> JointLog:
+              t_origin: float = 0.0, time_unit: str = "s", angle_unit: str = "rad") -> JointLog:
     """Validate and clean raw channels into a JointLog.
 
     raw: {"t": (N,), quantity: (N, n) or None}. labels: {quantity: [column name per joint]} for
@@ -144,14 +156,20 @@ def check_log(raw: dict, *, source: str, labels: dict | None = None, row_label=N
     gap_factor: a step over gap_factor x the median step is a gap (warned). irregular_tolerance:
     steps off the median by more than this fraction count as irregular (warned). A first stamp
     beyond 1e6 s is taken as absolute (epoch) time: t then counts from it, and t_origin holds it.
+    time_unit / angle_unit: the units of raw t and of the angular channels (TIME_UNITS,
+    ANGLE_UNITS); the JointLog is in s and rad. Then check_units() judges the result.
     """
     if nan not in ("error", "drop"):
         raise ValueError(f"nan: expected 'error' or 'drop', got {nan!r}")
+    if time_unit not in TIME_UNITS:
+        raise ValueError(f"time_unit: expected one of {', '.join(TIME_UNITS)}, got {time_unit!r}")
+    if angle_unit not in ANGLE_UNITS:
+        raise ValueError(f"angle_unit: expected one of {', '.join(ANGLE_UNITS)}, got {angle_unit!r}")
     row_label = row_label or (lambda k: f"sample {k}")
     labels = dict(labels or {})
     if raw.get("t") is None:
         raise ValueError(f"{source}: missing time column 't' [s] (map another column with columns={{'t': NAME}})")
-    t = np.asarray(raw["t"], dtype=float).reshape(-1)
+    t = np.asarray(raw["t"], dtype=float).reshape(-1) * TIME_UNITS[time_unit]
     N = len(t)
     chans = {}
     for k in QUANTITIES:
@@ -164,7 +182,7 @@ def check_log(raw: dict, *, source: str, labels: dict | None = None, row_label=N
             raise ValueError(f"{source}: {k}: expected an (N, n) array, got shape {a.shape}")
         if a.shape[0] != N:
             raise ValueError(f"{source}: {k} has {a.shape[0]} rows but t has {N}: every channel needs one row per time stamp")
-        chans[k] = a
+        chans[k] = a * ANGLE_UNITS[angle_unit] if k in ANGULAR else a
         labels.setdefault(k, [f"{k}_{j + 1}" for j in range(a.shape[1])])
     dofs = {k: a.shape[1] for k, a in chans.items()}
     if len(set(dofs.values())) > 1:
@@ -250,8 +268,114 @@ def check_log(raw: dict, *, source: str, labels: dict | None = None, row_label=N
               f"(median {1e3 * med:.3g} ms), {int(off.sum())} of {len(h)} steps off the median by more than "
               f"{100 * irregular_tolerance:g} %, first at {_times(t, np.nonzero(off)[0])}; the observers use the "
               f"actual stamps")
-    return JointLog(t=t, names=None if names is None else list(names), source=source, format=fmt,
-                    t_origin=t_origin, **chans)
+    log = JointLog(t=t, names=None if names is None else list(names), source=source, format=fmt,
+                   t_origin=t_origin, time_unit=time_unit, angle_unit=angle_unit, **chans)
+    check_units(log)
+    return log
+
+
+# ---- units -------------------------------------------------------------------------------------
+
+# Wrong units betray themselves as a ratio qd / (dq/dt) far from 1: (ratio, likely cause, fix).
+_UNIT_RATIOS = (
+    (1e3, "t is in ms", "time_unit='ms' (--time-unit ms)"),
+    (1e6, "t is in us", "time_unit='us' (--time-unit us)"),
+    (1e9, "t is in ns", "time_unit='ns' (--time-unit ns)"),
+    (1e-3, "t is in s, not in the time unit given", "time_unit='s' (--time-unit s), or the unit t is in"),
+    (np.pi / 180.0, "q (theta) is in degrees and qd (theta_dot) in rad/s",
+     "convert qd to deg/s and load with angle_unit='deg' (--angle-unit deg), or convert q to rad"),
+    (180.0 / np.pi, "qd (theta_dot) is in deg/s and q (theta) in rad",
+     "convert q to degrees and load with angle_unit='deg' (--angle-unit deg), or convert qd to rad/s"),
+)
+_FIT = 0.9         # R^2 of qd against dq/dt above which the ratio is trusted
+_RATIO_TOL = 0.25  # a ratio within 25 % of a known factor is that factor
+
+
+def velocity_ratio(t, q, qd):
+    """(ratio, joints): the least-squares factor s in qd ~ s dq/dt, the median over the joints that
+    move and whose fit explains over 90 % of qd (R^2 > 0.9); (None, []) when no joint qualifies.
+    1 for a log in consistent units."""
+    d = np.gradient(q, t, axis=0)
+    ratios, joints = [], []
+    for j in range(q.shape[1]):
+        dd, vv = float(d[:, j] @ d[:, j]), float(qd[:, j] @ qd[:, j])
+        if not (dd > 0.0 and vv > 0.0):
+            continue
+        s = float(qd[:, j] @ d[:, j]) / dd
+        if 1.0 - float(np.sum((qd[:, j] - s * d[:, j]) ** 2)) / vv > _FIT:
+            ratios.append(s)
+            joints.append(j)
+    return (float(np.median(ratios)) if ratios else None), joints
+
+
+def check_units(log: JointLog):
+    """Judge the units of a loaded log from what it holds (check_log calls it).
+
+    - qd against the differences of q over t (theta_dot against theta): a ratio near 1e3, 1e6,
+      1e9, 1e-3 (time unit) or 180/pi, pi/180 (degrees against radians) is a ValueError naming
+      the likely cause and the flag that fixes it; another ratio off 1 by more than 2x is a
+      LogWarning.
+    - the median sampling period outside PLAUSIBLE_STEP_S (10 Hz .. 100 kHz): a LogWarning
+      naming the time unit that would make it plausible."""
+    src = log.source
+    for pos, vel in (("q", "qd"), ("theta", "theta_dot")):
+        q, qd = getattr(log, pos), getattr(log, vel)
+        if q is None or qd is None or log.samples < 3:
+            continue
+        ratio, joints = velocity_ratio(log.t, q, qd)
+        if ratio is None or (ratio > 0.0 and abs(np.log(ratio)) < np.log(2.0)):
+            continue
+        seen = (f"{vel} is {ratio:.4g} x the differences of {pos} over t on joint(s) "
+                f"{', '.join(str(j + 1) for j in joints)} (expected 1; loaded with time_unit='{log.time_unit}', "
+                f"angle_unit='{log.angle_unit}')")
+        for factor, cause, fix in _UNIT_RATIOS:
+            if abs(ratio / factor - 1.0) < _RATIO_TOL:
+                raise ValueError(f"{src}: units: {seen}: most likely {cause}; fix: {fix}")
+        _warn(f"{src}: units: {seen}; check the units of t, {pos} and {vel}")
+    h = float(np.median(np.diff(log.t)))
+    lo, hi = PLAUSIBLE_STEP_S
+    if not lo <= h <= hi:
+        unit = next((u for u, f in TIME_UNITS.items() if lo <= h / TIME_UNITS[log.time_unit] * f <= hi), None)
+        hint = f"; if t is in {unit}, load with time_unit='{unit}' (--time-unit {unit})" if unit else ""
+        _warn(f"{src}: units: the median sampling period is {h:.4g} s ({1.0 / h:.4g} Hz), outside the "
+              f"{lo:g} .. {hi:g} s a joint log plausibly has{hint}")
+
+
+def check_against_model(log: JointLog, model, revolute=None):
+    """Positions against the model's joint limits (replay calls it once the columns are in the
+    model's order). q (or theta) beyond a limit by more than 10 % of the range: a ValueError
+    when a joint goes beyond a full turn (2 pi) and the same samples read as degrees fit every
+    joint's limits (naming angle_unit='deg'), otherwise a LogWarning naming the joints. revolute: (n,) bool, the joint
+    types (model.joint_types == 'revolute' when not given). angle_unit='deg' on a model with
+    prismatic joints is a ValueError: those columns are metres."""
+    rev = np.asarray([k == "revolute" for k in model.joint_types] if revolute is None else revolute, bool)
+    if log.angle_unit != "rad" and not rev.all():
+        raise ValueError(f"{log.source}: angle_unit='{log.angle_unit}' scales every joint's column, but model "
+                         f"'{model.name}' has prismatic joint(s) {[model.joint_names[j] for j in np.nonzero(~rev)[0]]} "
+                         f"(in m, m/s): convert the revolute columns to rad yourself and load with angle_unit='rad'")
+    lo, hi = np.asarray(model.q_min, float), np.asarray(model.q_max, float)
+    margin = np.where(np.isfinite(hi - lo), 0.1 * (hi - lo), 0.0)
+    for pos in ("q", "theta"):
+        q = getattr(log, pos)
+        if q is None:
+            continue
+        qmin, qmax = q.min(axis=0), q.max(axis=0)
+        out = np.nonzero((qmin < lo - margin) | (qmax > hi + margin))[0]
+        if not out.size:
+            continue
+        j = int(out[0])
+        seen = (f"{pos} leaves the limits of joint(s) {', '.join(str(k + 1) for k in out)} of model "
+                f"'{model.name}': joint {j + 1} ({model.joint_names[j]}) spans [{qmin[j]:.4g}, {qmax[j]:.4g}] against "
+                f"[{lo[j]:.4g}, {hi[j]:.4g}] {'rad' if rev[j] else 'm'}")
+        as_rad = np.where(rev, np.pi / 180.0, 1.0)
+        # degrees: beyond a full turn somewhere (no bounded joint reaches 2 pi rad), and within every limit as degrees
+        turn = np.max(np.maximum(-qmin[out], qmax[out])) > 2.0 * np.pi
+        if log.angle_unit == "rad" and rev[out].all() and turn and \
+                np.all((qmin * as_rad >= lo - margin) & (qmax * as_rad <= hi + margin)):
+            raise ValueError(f"{log.source}: units: {seen}; read as degrees every joint is within its limits: "
+                             f"{pos} is most likely in degrees; fix: angle_unit='deg' (--angle-unit deg), which "
+                             f"scales the velocities too")
+        _warn(f"{log.source}: {seen}: wrong model, joint order or units?")
 
 
 # ---- columns -----------------------------------------------------------------------------------
@@ -332,7 +456,7 @@ def _split(line, delim):
     return [c.strip().strip('"').strip("'") for c in (line.split(delim) if delim else line.split())]
 
 
-def load_csv(path, columns: dict | None = None, time_unit: str = "s", **check) -> JointLog:
+def load_csv(path, columns: dict | None = None, time_unit: str = "s", angle_unit: str = "rad", **check) -> JointLog:
     """A CSV log (header line of column names, one row per sample). check: options of check_log."""
     path = Path(path)
     text = path.read_text(encoding="utf-8-sig")
@@ -360,13 +484,9 @@ def load_csv(path, columns: dict | None = None, time_unit: str = "s", **check) -
     if data is None or data.shape[1] != len(names):
         _raise_bad_row(path, body, names, delim)
     table = {n: data[:, j] for j, n in enumerate(names)}
-    if time_unit not in TIME_UNITS:
-        raise ValueError(f"time_unit: expected one of {', '.join(TIME_UNITS)}, got {time_unit!r}")
     raw, labels = _gather(table, str(path), columns or {})
-    if "t" in raw:
-        raw["t"] = raw["t"] * TIME_UNITS[time_unit]
     lines_of = [i for i, _ in body]
-    return check_log(raw, source=str(path), labels=labels, fmt="csv",
+    return check_log(raw, source=str(path), labels=labels, fmt="csv", time_unit=time_unit, angle_unit=angle_unit,
                      row_label=lambda k: f"row {k + 1} (line {lines_of[k]})", **check)
 
 
@@ -393,7 +513,7 @@ def _raise_bad_row(path, body, names, delim):
 
 # ---- NPZ ---------------------------------------------------------------------------------------
 
-def load_npz(path, columns: dict | None = None, time_unit: str = "s", **check) -> JointLog:
+def load_npz(path, columns: dict | None = None, time_unit: str = "s", angle_unit: str = "rad", **check) -> JointLog:
     """An NPZ log: (N, n) arrays q, qd, tau, ... or (N,) columns q_1, ...; t (N,); optional names (n,)."""
     path = Path(path)
     try:
@@ -406,17 +526,14 @@ def load_npz(path, columns: dict | None = None, time_unit: str = "s", **check) -
     names = table.pop("names", None)
     if names is not None:
         names = [str(n) for n in np.asarray(names).reshape(-1)]
-    if time_unit not in TIME_UNITS:
-        raise ValueError(f"time_unit: expected one of {', '.join(TIME_UNITS)}, got {time_unit!r}")
     raw, labels = _gather(table, str(path), columns or {})
-    if "t" in raw:
-        raw["t"] = raw["t"] * TIME_UNITS[time_unit]
-    return check_log(raw, source=str(path), labels=labels, names=names, fmt="npz", **check)
+    return check_log(raw, source=str(path), labels=labels, names=names, fmt="npz", time_unit=time_unit,
+                     angle_unit=angle_unit, **check)
 
 
 # ---- the real Panda text layout ------------------------------------------------------------------
 
-def load_panda_text(folder, prefix: str = "exciting_traj_", dof: int = 7, **check) -> JointLog:
+def load_panda_text(folder, prefix: str = "exciting_traj_", dof: int = 7, time_unit: str = "s", **check) -> JointLog:
     """The Panda log layout of Gaz et al. (RA-L 2019), as in ../shared/data/panda-exciting-trajectory:
     four text files <prefix>{time,positions,velocity,torques}.txt, one value a line; time has N
     lines [s], the others N x dof lines in joint order 1..dof (sample by sample): q [rad], qd
@@ -444,7 +561,7 @@ def load_panda_text(folder, prefix: str = "exciting_traj_", dof: int = 7, **chec
     labels = {k: [f"{prefix}{PANDA_FILES[k]}.txt joint {j + 1}" for j in range(dof)] for k in RIGID}
     return check_log(raw, source=str(folder), labels=labels, names=[f"panda_joint{j + 1}" for j in range(dof)],
                      fmt="panda-text", row_label=lambda k: f"sample {k + 1} (line {k + 1} of {prefix}time.txt)",
-                     **check)
+                     time_unit=time_unit, **check)
 
 
 # ---- ROS bags ----------------------------------------------------------------------------------
@@ -569,8 +686,9 @@ def log_format(path) -> str:
 
 def load_log(path, *, columns: dict | None = None, time_unit: str = "s", topic: str | None = None,
              time_source: str = "header", **check) -> JointLog:
-    """Load a joint log, the format from log_format(path). columns / time_unit: CSV and NPZ;
-    topic / time_source: bags and MCAP; check: nan, gap_factor, irregular_tolerance (check_log)."""
+    """Load a joint log, the format from log_format(path). columns: CSV and NPZ; time_unit: CSV,
+    NPZ and the Panda text (bags carry their own stamps); topic / time_source: bags and MCAP;
+    check: angle_unit, nan, gap_factor, irregular_tolerance (check_log)."""
     fmt = log_format(path)
     if fmt in ("csv", "npz"):
         if topic is not None:
@@ -580,7 +698,10 @@ def load_log(path, *, columns: dict | None = None, time_unit: str = "s", topic: 
         raise ValueError(f"columns: only for CSV and NPZ logs, not a {fmt} log")
     if fmt == "panda-text":
         prefix = next(Path(path).glob(f"*{PANDA_FILES['t']}.txt")).name[:-len(PANDA_FILES["t"] + ".txt")]
-        return load_panda_text(path, prefix=prefix, **check)
+        return load_panda_text(path, prefix=prefix, time_unit=time_unit, **check)
+    if time_unit != "s":
+        raise ValueError(f"time_unit: a {fmt} log carries its own time stamps (ns); time_unit={time_unit!r} "
+                         f"is only for CSV, NPZ and the Panda text")
     return load_rosbag(path, topic=topic, time_source=time_source, **check)
 
 

@@ -5,9 +5,16 @@
 - lwr3():      a DLR-III-like 7-DoF arm from KUKA LWR 4 data (docs/models.md)
 
 Each comes with drive parameters (gear ratio, B, K, D) from its <name>.drive.toml.
+
+Units of what a person reads and writes (tables, configuration postures): revolute joints in
+degrees, prismatic joints in metres (posture_units, posture_to_si, posture_from_si); the
+programming interfaces are SI (rad, m) throughout.
 """
 
+import math
 from pathlib import Path
+
+import numpy as np
 
 from . import _core
 
@@ -34,3 +41,20 @@ def elbow_3r() -> "_core.RobotModel":
 
 def lwr3() -> "_core.RobotModel":
     return builtin("lwr3")
+
+
+def posture_units(model) -> list:
+    """Per joint, the unit of a posture a person reads or writes: 'deg' (revolute) or 'm' (prismatic)."""
+    return ["deg" if k == "revolute" else "m" for k in model.joint_types]
+
+
+def posture_to_si(model, values) -> np.ndarray:
+    """A posture in posture_units (deg for revolute joints, m for prismatic ones) -> (n,) [rad or m]."""
+    scale = np.array([math.pi / 180.0 if u == "deg" else 1.0 for u in posture_units(model)])
+    return np.asarray(values, float) * scale
+
+
+def posture_from_si(model, q) -> np.ndarray:
+    """(n,) [rad or m] -> posture_units (deg for revolute joints, m for prismatic ones)."""
+    scale = np.array([180.0 / math.pi if u == "deg" else 1.0 for u in posture_units(model)])
+    return np.asarray(q, float) * scale

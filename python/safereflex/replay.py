@@ -138,7 +138,14 @@ def _per_joint(text, n, what, unit):
 # ---- residuals ---------------------------------------------------------------------------------
 
 def match_joints(log, model):
-    """The log with its columns in the model's joint order (by name when the log has names)."""
+    """The log with its columns in the model's joint order (by name when the log has names),
+    its positions checked against the model's limits (logs.check_against_model)."""
+    log = _match_joints(log, model)
+    _logs.check_against_model(log, model)
+    return log
+
+
+def _match_joints(log, model):
     if log.names is not None and log.names != list(model.joint_names):
         if set(model.joint_names) <= set(log.names):
             return log.select(list(model.joint_names))
@@ -332,6 +339,8 @@ def add_arguments(p):
     i.add_argument("--columns", help="map quantities to your column names: QUANTITY=NAME,... with {j} (1-based) "
                                      "or {i} (0-based), e.g. 't=time,q=pos{i},qd=vel{i},tau=eff{i}'")
     i.add_argument("--time-unit", default="s", choices=sorted(_logs.TIME_UNITS), help="unit of t (default s)")
+    i.add_argument("--angle-unit", default="rad", choices=sorted(_logs.ANGLE_UNITS),
+                   help="unit of q, qd, theta, theta_dot (default rad, rad/s; deg scales every joint's column)")
     i.add_argument("--topic", help="the sensor_msgs/JointState topic of a bag (when it has several)")
     i.add_argument("--time-source", default="header", choices=("header", "receive"),
                    help="bags: header.stamp (default) or the record time")
@@ -391,8 +400,15 @@ def run(args) -> int:
         warnings.simplefilter("always")
         # a MissingExtra (rosbags not installed) is a ValueError: exit code 2 with the pip hint
         log = _logs.load_log(args.log, columns=columns or None, time_unit=args.time_unit, topic=args.topic,
-                             time_source=args.time_source, nan=args.nan, gap_factor=args.gap_factor)
-        log = match_joints(log, model)
+                             time_source=args.time_source, nan=args.nan, gap_factor=args.gap_factor,
+                             angle_unit=args.angle_unit)
+        t0 = time.monotonic()
+        print(f"computing the residual and sigma over {log.samples} samples ...", file=sys.stderr, flush=True)
+        # replay() matches the columns to the model and checks the positions against its limits
+        res = replay(log, model, thresholds=args.thresholds, kind=args.residual, K_I=K_I, k_D=args.k_D,
+                     torque=args.torque, min_samples=args.min_samples, release_fraction=args.release)
+        print(f"  done in {time.monotonic() - t0:.2f} s", file=sys.stderr)
+    log = res.log
     notes = [str(w.message) for w in caught]
     for msg in notes:
         print(f"safereflex: warning: {msg}", file=sys.stderr)
@@ -401,11 +417,6 @@ def run(args) -> int:
           f"(step {1e3 * steps['dt_min_s']:.3g} / {1e3 * steps['dt_median_s']:.3g} / {1e3 * steps['dt_max_s']:.3g} ms "
           f"min / median / max), channels {', '.join(log.channels)}")
     print(f"model: '{model.name}', {model.dof} joints" + (f", drive file {args.drive}" if args.drive else ""))
-    t0 = time.monotonic()
-    print(f"computing the residual and sigma over {log.samples} samples ...", file=sys.stderr, flush=True)
-    res = replay(log, model, thresholds=args.thresholds, kind=args.residual, K_I=K_I, k_D=args.k_D,
-                 torque=args.torque, min_samples=args.min_samples, release_fraction=args.release)
-    print(f"  done in {time.monotonic() - t0:.2f} s", file=sys.stderr)
     kind_text = ("rigid momentum residual r (13)" if res.kind == "rigid" else "elastic-joint residual r_EJ (22)")
     print(f"residual: {kind_text}, K_I = {np.array2string(K_I, precision=3)} 1/s, torque {args.torque}; "
           f"thresholds {args.thresholds} = {np.array2string(res.detections.thresholds, precision=3)} N m")

@@ -25,7 +25,8 @@ from the C++ field path the check reports, see _cpp_key) and the joint as .index
 A failing load raises and returns nothing; a successful one returns a new, read-only Config (its
 values are tuples in read-only mappings; every binding object it hands out is a fresh copy).
 
-Units as in the rest of the package (SI) except the trajectory, which is in degrees. Paths in
+Units as in the rest of the package (SI) except the trajectory postures, in degrees (metres for a
+prismatic joint's entries) and its speed and acceleration in deg/s, deg/s^2. Paths in
 the file (robot.urdf, robot.drive) are relative to the file's folder; output.dir is relative to
 the current directory.
 

@@ -55,8 +55,9 @@ Rules:
 - Defaults in parentheses are derived; the effective configuration shows the values they took.
 - The same file drives `safereflex tune CONFIG` (Monte Carlo threshold tuning, its `[tune]`
   table; [docs/tuning.md](tuning.md)).
-- Units are SI except the trajectory (degrees). Body indices are 0-based: body *i* is the link
-  moved by joint *i + 1* (`model.link_names[i]`).
+- Units are SI except the trajectory: postures in degrees (a prismatic joint's entries in
+  metres, `safereflex.models.posture_units`), speed and acceleration in deg/s, deg/s^2. Body
+  indices are 0-based: body *i* is the link moved by joint *i + 1* (`model.link_names[i]`).
 
 This page is generated from the schema in `python/safereflex/config/schema.py`
 (`python -m safereflex.config docs/configuration.md`); a test checks that it matches.

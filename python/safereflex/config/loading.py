@@ -90,9 +90,10 @@ class Config:
         return [_contact_spec(self.model, c) for c in self.contacts]
 
     def trajectory(self):
-        """(start [rad], end [rad], cruise speed [rad/s], acceleration [rad/s^2], t_start [s])."""
+        """(start [rad or m], end [rad or m], cruise speed [rad/s], acceleration [rad/s^2], t_start [s])."""
         v = self.values
-        return (np.radians(v["trajectory.start_deg"]), np.radians(v["trajectory.end_deg"]),
+        return (_models.posture_to_si(self.model, v["trajectory.start_deg"]),
+                _models.posture_to_si(self.model, v["trajectory.end_deg"]),
                 math.radians(v["trajectory.speed_deg_s"]), math.radians(v["trajectory.acceleration_deg_s2"]),
                 v["trajectory.t_start"])
 
@@ -431,20 +432,22 @@ class _Loader:
         if not v["supervisor.r_stop"] < below:
             raise self.error("supervisor.r_stop", v["supervisor.r_stop"], f"a number below every detection threshold "
                              f"(the smallest of thresholds.r_low and thresholds.r_norm: {below:g}) [N m]")
+        # postures: deg for revolute joints, m for prismatic ones (models.posture_units)
+        units, q_lo, q_hi = _models.posture_units(m), _models.posture_from_si(m, m.q_min), _models.posture_from_si(m, m.q_max)
         for key in ("trajectory.start_deg", "trajectory.end_deg"):
             for i, x in enumerate(v[key]):
-                lo, hi = math.degrees(m.q_min[i]), math.degrees(m.q_max[i])
+                lo, hi = q_lo[i], q_hi[i]
                 if not lo <= x <= hi:
                     raise self.error(f"{key}[{i}]", x, f"within the limits of joint '{m.joint_names[i]}', "
-                                                       f"[{lo:g}, {hi:g}] deg")
+                                                       f"[{lo:g}, {hi:g}] {units[i]}")
         for i, off in enumerate(v["tune.trajectory_offset_deg"]):
-            lo, hi = math.degrees(m.q_min[i]), math.degrees(m.q_max[i])
+            lo, hi = q_lo[i], q_hi[i]
             a, b = sorted((v["trajectory.start_deg"][i], v["trajectory.end_deg"][i]))
             room = min(a - lo, hi - b)
             if off > room:
-                raise self.error(f"tune.trajectory_offset_deg[{i}]", off, f"a number <= {room:g} [deg] (the "
-                                 f"trajectory of joint '{m.joint_names[i]}' spans [{a:g}, {b:g}] deg within its "
-                                 f"limits [{lo:g}, {hi:g}] deg)")
+                raise self.error(f"tune.trajectory_offset_deg[{i}]", off, f"a number <= {room:g} [{units[i]}] (the "
+                                 f"trajectory of joint '{m.joint_names[i]}' spans [{a:g}, {b:g}] {units[i]} within its "
+                                 f"limits [{lo:g}, {hi:g}] {units[i]})")
 
     def contact(self, i, raw: dict, values) -> dict:
         where = f"contacts[{i}]"
@@ -480,7 +483,8 @@ class _Loader:
     def place(self, c, values, where):
         """The obstacle centre straight ahead of the probe where it is at path_fraction of the
         trajectory, just touching (distance radius + probe_radius)."""
-        q0, q1 = np.radians(values["trajectory.start_deg"]), np.radians(values["trajectory.end_deg"])
+        q0 = _models.posture_to_si(self.model, values["trajectory.start_deg"])
+        q1 = _models.posture_to_si(self.model, values["trajectory.end_deg"])
         if not np.any(q1 != q0):
             raise ConfigError(f"{self.source}: {where}.path_fraction: the trajectory does not move "
                               "(trajectory.end_deg = start_deg); give contacts[].centre instead")

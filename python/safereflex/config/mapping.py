@@ -9,6 +9,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import _core
+from .. import models as _models
 from .schema import ConfigError, _tuple
 
 
@@ -116,8 +117,8 @@ def _elastic_config(model, v, specs):
     p.gains = gains
     c = _core.SimulationConfig()
     c.pipeline = p
-    c.theta_in = np.radians(v["trajectory.start_deg"])
-    c.theta_fin = np.radians(v["trajectory.end_deg"])
+    c.theta_in = _models.posture_to_si(model, v["trajectory.start_deg"])
+    c.theta_fin = _models.posture_to_si(model, v["trajectory.end_deg"])
     c.cruise_speed = math.radians(v["trajectory.speed_deg_s"])
     c.acceleration = math.radians(v["trajectory.acceleration_deg_s2"])
     c.t_start = v["trajectory.t_start"]
@@ -169,8 +170,8 @@ def _rigid_config(model, v):
 def _rigid_simulation_config(model, v, specs):
     c = _core.RigidSimulationConfig()
     c.pipeline = _rigid_config(model, v)
-    c.q_in = np.radians(v["trajectory.start_deg"])
-    c.q_fin = np.radians(v["trajectory.end_deg"])
+    c.q_in = _models.posture_to_si(model, v["trajectory.start_deg"])
+    c.q_fin = _models.posture_to_si(model, v["trajectory.end_deg"])
     c.cruise_speed = math.radians(v["trajectory.speed_deg_s"])
     c.acceleration = math.radians(v["trajectory.acceleration_deg_s2"])
     c.t_start = v["trajectory.t_start"]

@@ -201,8 +201,8 @@ FIELDS: tuple[Field, ...] = (
     # ---- trajectory
     F("trajectory.kind", "str", "", "trapezoid", "a synchronised trapezoidal velocity profile from start_deg to "
       "end_deg (a straight line in joint space)", choices=("trapezoid",)),
-    F("trajectory.start_deg", "posture", "deg", REQUIRED, "start posture, within the joint limits"),
-    F("trajectory.end_deg", "posture", "deg", DERIVED, "end posture, within the joint limits",
+    F("trajectory.start_deg", "posture", "deg", REQUIRED, "start posture, within the joint limits (a prismatic joint's entry in m)"),
+    F("trajectory.end_deg", "posture", "deg", DERIVED, "end posture, within the joint limits (a prismatic joint's entry in m)",
       derived="trajectory.start_deg (hold still)"),
     F("trajectory.speed_deg_s", "float", "deg/s", 10.0, "cruise speed of the joint with the longest path", POSITIVE),
     F("trajectory.move_time", "float", "s", OPTIONAL, "instead of speed_deg_s: the time from start to end (the "
