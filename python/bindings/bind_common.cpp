@@ -18,19 +18,101 @@ std::string shape_string(const py::array& a) {
 
 namespace {
 
-py::array_t<double> as_float_array(const py::handle& obj, const char* name, const std::string& wanted) {
-  py::array_t<double, py::array::c_style | py::array::forcecast> a;
-  if (obj.is_none())
-    throw py::value_error(std::string(name) + ": expected a float array of shape " + wanted + ", got None");
+// numpy.ma.MaskedArray, looked up once
+const py::object& masked_array_type() {
+  PYBIND11_CONSTINIT static py::gil_safe_call_once_and_store<py::object> storage;
+  return storage.call_once_and_store_result([] { return py::module_::import("numpy.ma").attr("MaskedArray"); }).get_stored();
+}
+
+std::string type_name(const py::handle& obj) { return py::str(py::type::handle_of(obj).attr("__name__")); }
+
+}  // namespace
+
+namespace {
+
+// The checks float_array and int_arg share: `expected` starts the message ("q: expected a float
+// array of shape (7,), got "); returns numpy's own array for the input (no cast yet).
+py::array numeric_array(const py::handle& obj, const char* name, const std::string& expected) {
+  if (obj.is_none()) throw py::value_error(expected + "None");
+  if (py::isinstance<py::str>(obj) || py::isinstance<py::bytes>(obj)) throw py::value_error(expected + type_name(obj));
+  py::object src = py::reinterpret_borrow<py::object>(obj);
+  if (py::isinstance(src, masked_array_type())) {
+    py::array mask = py::array::ensure(py::module_::import("numpy.ma").attr("getmaskarray")(src));
+    const auto* m = static_cast<const bool*>(mask.data());
+    py::ssize_t count = 0, first = -1;
+    for (py::ssize_t i = 0; i < mask.size(); ++i)
+      if (m[i]) count += 1, first = first < 0 ? i : first;
+    if (count)
+      throw py::value_error(std::string(name) + ": a masked array with " + std::to_string(count) +
+                            " masked entr" + (count == 1 ? "y" : "ies") + " (the first at flat index " +
+                            std::to_string(first) + "): fill them (a.filled(value)) or drop those samples first");
+    src = src.attr("data");  // nothing masked: the values
+  }
+  py::array raw;
   try {
-    a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+    raw = py::array::ensure(src);  // numpy's own dtype for the input: no cast yet
   } catch (const py::error_already_set&) {
   }
-  if (!a || py::isinstance<py::str>(obj) || py::isinstance<py::bytes>(obj))
-    throw py::value_error(std::string(name) + ": expected a float array of shape " + wanted + ", got " +
-                          std::string(py::str(py::type::handle_of(obj).attr("__name__"))));
-  return a;
+  if (!raw) throw py::value_error(expected + type_name(obj));
+  const char kind = raw.dtype().kind();
+  if (kind == 'c')  // complex: refuse rather than keep the real part (numpy would, with a ComplexWarning)
+    throw py::value_error(std::string(name) + ": expected real numbers, got a complex " +
+                          (raw.ndim() ? "array" : "number") + " (" + std::string(py::str(raw.dtype())) +
+                          "): pass its real part (.real) or its magnitude (abs) explicitly");
+  if (kind != 'b' && kind != 'i' && kind != 'u' && kind != 'f') {
+    const char* what = kind == 'O' ? "an object array (Python objects, e.g. None, Decimal, str or mixed types)"
+                     : kind == 'U' || kind == 'S' ? "strings"
+                     : kind == 'M' ? "datetimes" : kind == 'm' ? "time differences (timedelta)" : "structured records";
+    throw py::value_error(expected + what + " (dtype " + std::string(py::str(raw.dtype())) + "), not numbers");
+  }
+  return raw;
 }
+
+}  // namespace
+
+// The one conversion of every array argument and array field: refuse what is not a real number
+// before numpy would cast it (strings to floats, complex to its real part, a mask dropped).
+py::array_t<double> float_array(const py::handle& obj, const char* name, const std::string& wanted) {
+  const py::array raw = numeric_array(obj, name, std::string(name) + ": expected a float array of shape " + wanted + ", got ");
+  return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(raw);
+}
+
+double real_arg(const py::handle& obj, const char* name) {
+  py::array_t<double> a = float_array(obj, name, "() (a number)");
+  if (a.ndim() != 0 && a.size() != 1)
+    throw py::value_error(std::string(name) + ": expected a number, got an array of shape " + shape_string(a));
+  return *a.data();
+}
+
+long long int_arg(const py::handle& obj, const char* name) {
+  const std::string expected = std::string(name) + ": expected an integer, got ";
+  py::object value = py::reinterpret_borrow<py::object>(obj);
+  if (py::isinstance<py::array>(obj)) {  // an integer array of one element (numpy's checks first)
+    const py::array raw = numeric_array(obj, name, expected);
+    const char kind = raw.dtype().kind();
+    if ((kind != 'i' && kind != 'u') || raw.size() != 1)
+      throw py::type_error(expected + "an array of dtype " + std::string(py::str(raw.dtype())) + " and shape " +
+                           shape_string(raw));
+    value = raw.attr("item")(0);
+  }
+  if (py::isinstance<py::str>(value) || py::isinstance<py::bytes>(value) || py::isinstance<py::bool_>(value) ||
+      !py::hasattr(value, "__index__"))
+    throw py::type_error(expected + type_name(value) + (value.is_none() ? "" : " " + std::string(py::repr(value))));
+  py::int_ i;
+  try {
+    i = value.attr("__index__")();
+  } catch (const py::error_already_set&) {
+    throw py::type_error(expected + type_name(value));
+  }
+  const long long v = PyLong_AsLongLong(i.ptr());
+  if (v == -1 && PyErr_Occurred()) {
+    PyErr_Clear();
+    throw py::value_error(std::string(name) + " = " + std::string(py::str(i)) + ": expected an integer of magnitude below 2^63");
+  }
+  return v;
+}
+
+namespace {
 
 void check_finite(const double* data, py::ssize_t size, const char* name) {
   for (py::ssize_t i = 0; i < size; ++i)
@@ -43,7 +125,7 @@ void check_finite(const double* data, py::ssize_t size, const char* name) {
 
 Eigen::VectorXd vector_arg(const py::handle& obj, const char* name, Eigen::Index n) {
   const std::string wanted = n < 0 ? "(n,)" : "(" + std::to_string(n) + ",)";
-  py::array_t<double> a = as_float_array(obj, name, wanted);
+  py::array_t<double> a = float_array(obj, name, wanted);
   if (a.ndim() != 1 || (n >= 0 && a.shape(0) != n))
     throw py::value_error(std::string(name) + ": expected shape " + wanted + ", got " + shape_string(a));
   check_finite(a.data(), a.size(), name);
@@ -52,7 +134,7 @@ Eigen::VectorXd vector_arg(const py::handle& obj, const char* name, Eigen::Index
 
 Eigen::MatrixXd matrix_arg(const py::handle& obj, const char* name, Eigen::Index rows, Eigen::Index cols) {
   const std::string wanted = "(" + (rows < 0 ? std::string("N") : std::to_string(rows)) + ", " + std::to_string(cols) + ")";
-  py::array_t<double> a = as_float_array(obj, name, wanted);
+  py::array_t<double> a = float_array(obj, name, wanted);
   if (a.ndim() != 2 || (rows >= 0 && a.shape(0) != rows) || a.shape(1) != cols)
     throw py::value_error(std::string(name) + ": expected shape " + wanted + ", got " + shape_string(a));
   check_finite(a.data(), a.size(), name);
@@ -94,7 +176,7 @@ void bind_config_error(py::module_& m) {
 Eigen::VectorXd gains_arg(const py::object& K, const char* name, int n) {
   Eigen::VectorXd g;
   if (py::isinstance<py::float_>(K) || py::isinstance<py::int_>(K))
-    g = Eigen::VectorXd::Constant(n, K.cast<double>());
+    g = Eigen::VectorXd::Constant(n, real_arg(K, name));
   else
     g = vector_arg(K, name, n);
   for (int i = 0; i < n; ++i)
@@ -109,7 +191,7 @@ Eigen::VectorXd intervals_arg(const py::object& dt, const py::object& t, Eigen::
   if (dt.is_none() == t.is_none()) throw py::value_error("give exactly one of dt (uniform step) and t (time stamps)");
   Eigen::VectorXd h(std::max<Eigen::Index>(N - 1, 0));
   if (!dt.is_none()) {
-    const double step = dt.cast<double>();
+    const double step = real_arg(dt, "dt");
     if (!(step > 0.0) || !std::isfinite(step)) throw py::value_error("dt: expected a finite step > 0 s, got " + std::to_string(step));
     h.setConstant(step);
     return h;

@@ -46,7 +46,7 @@ void bind_defaults(py::module_& m) {
   d.attr("BALLOON_SLOW_SPEED_DEG") = defaults::kBalloonSlowSpeedDeg;
   d.attr("BALLOON_FAST_SPEED_DEG") = defaults::kBalloonFastSpeedDeg;
   d.def_static(
-      "r_stop", [](const Eigen::VectorXd& r_low) { return defaults::r_stop(r_low); }, py::arg("r_low"),
+      "r_stop", [](const py::object& r_low) { return defaults::r_stop(vector_arg(r_low, "r_low", -1)); }, py::arg("r_low"),
       "r_stop below which REFLEX ends: R_STOP_FRACTION * min(r_low) [N m]");
   d.def_static(
       "reflex_gain", [](Strategy s) { return defaults::reflex_gain(s); }, py::arg("strategy"),

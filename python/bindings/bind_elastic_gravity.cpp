@@ -20,7 +20,9 @@ std::string num(double x) {
 
 void bind_elastic_gravity(py::module_& m) {
   m.def("elastic_gravity",
-        [](const ModelPtr& model, const py::object& theta, int max_iterations, double tolerance) {
+        [](const ModelPtr& model, const py::object& theta, const py::object& max_iterations_, const py::object& tolerance_) {
+          const int max_iterations = int_value(max_iterations_, "max_iterations");
+          const double tolerance = real_arg(tolerance_, "tolerance");
           if (!model) throw py::value_error("model: expected a RobotModel, got None");
           if (!model->has_drive())
             throw py::value_error("model '" + model->name() +

@@ -46,7 +46,7 @@ ContactModel contact_arg(const std::string& s) {
 IdentificationOptions options_arg(const py::object& damping, double max_condition) {
   IdentificationOptions opt;
   if (!damping.is_none()) {
-    const double lambda = damping.cast<double>();
+    const double lambda = real_arg(damping, "damping");
     if (!(std::isfinite(lambda) && lambda >= 0.0))
       throw py::value_error("damping: expected a finite lambda >= 0 or None, got " + std::to_string(lambda));
     opt.damping = lambda;
@@ -63,7 +63,8 @@ IdentificationOptions options_arg(const py::object& damping, double max_conditio
 void bind_identification(py::module_& m) {
   m.def("identify_contact",
         [](const ModelPtr& model, const py::object& q, const py::object& r, const py::object& link,
-           const py::object& point, const std::string& contact, const py::object& damping, double max_condition) {
+           const py::object& point, const std::string& contact, const py::object& damping, const py::object& max_condition_) {
+          const double max_condition = real_arg(max_condition_, "max_condition");
           const int n = model->dof();
           const Eigen::VectorXd qv = vector_arg(q, "q", n), rv = vector_arg(r, "r", n);
           const Eigen::Vector3d p = vector_arg(point, "point", 3);

@@ -92,33 +92,35 @@ void bind_rt(py::module_& m) {
 
   py::class_<DetectionConfig>(m, "DetectionConfig", "Thresholds of the collision detector (detection/collision_detector.hpp)")
       .def(py::init<>())
-      .def_static("from_torque_limits", &DetectionConfig::from_torque_limits, py::arg("model"), py::arg("fraction") = defaults::kThresholdFraction,
+      .def_static("from_torque_limits", [](const RobotModel& model, const py::object& fraction) {
+                    return DetectionConfig::from_torque_limits(model, real_arg(fraction, "fraction"));
+                  }, py::arg("model"), py::arg("fraction") = defaults::kThresholdFraction,
                   "r_low = fraction * tau_max per joint (the paper: 10 %); ValueError for a joint without a finite limit")
-      .def_readwrite("r_low", &DetectionConfig::r_low, "(n,) static thresholds [N m]")
-      .def_readwrite("r_norm_low", &DetectionConfig::r_norm_low, "threshold on ||r|| [N m] (inf: off)")
-      .def_readwrite("min_samples", &DetectionConfig::min_samples, "samples in a row over threshold before the flag rises")
-      .def_readwrite("release_fraction", &DetectionConfig::release_fraction, "the flag drops below this fraction of the thresholds")
-      .def_readwrite("model_uncertainty", &DetectionConfig::model_uncertainty, "relative inertial-parameter error eps in [0, 1)")
-      .def_readwrite("k_qd", &DetectionConfig::k_qd, "(n,) dynamic threshold per |qd| [N m s/rad] (empty: none)")
-      .def_readwrite("k_qdd", &DetectionConfig::k_qdd, "(n,) dynamic threshold per |qdd_d| [N m s^2/rad] (empty: none)");
+      .def_property(SAFEREFLEX_FIELD(DetectionConfig, r_low), "(n,) static thresholds [N m]")
+      .def_property(SAFEREFLEX_FIELD(DetectionConfig, r_norm_low), "threshold on ||r|| [N m] (inf: off)")
+      .def_property(SAFEREFLEX_FIELD(DetectionConfig, min_samples), "samples in a row over threshold before the flag rises")
+      .def_property(SAFEREFLEX_FIELD(DetectionConfig, release_fraction), "the flag drops below this fraction of the thresholds")
+      .def_property(SAFEREFLEX_FIELD(DetectionConfig, model_uncertainty), "relative inertial-parameter error eps in [0, 1)")
+      .def_property(SAFEREFLEX_FIELD(DetectionConfig, k_qd), "(n,) dynamic threshold per |qd| [N m s/rad] (empty: none)")
+      .def_property(SAFEREFLEX_FIELD(DetectionConfig, k_qdd), "(n,) dynamic threshold per |qdd_d| [N m s^2/rad] (empty: none)");
 
   py::class_<SupervisorConfig>(m, "SupervisorConfig", "When the Fig. 1 supervisor leaves REFLEX and counts the arm as stopped (supervisor/supervisor.hpp)")
       .def(py::init<>())
-      .def_readwrite("r_stop", &SupervisorConfig::r_stop, "||r|| at which the reflex ends [N m], > 0 and below every r_low")
-      .def_readwrite("qd_stop", &SupervisorConfig::qd_stop, "every |qd_i| below it counts as stopped [rad/s]")
-      .def_readwrite("event_capacity", &SupervisorConfig::event_capacity,
+      .def_property(SAFEREFLEX_FIELD(SupervisorConfig, r_stop), "||r|| at which the reflex ends [N m], > 0 and below every r_low")
+      .def_property(SAFEREFLEX_FIELD(SupervisorConfig, qd_stop), "every |qd_i| below it counts as stopped [rad/s]")
+      .def_property(SAFEREFLEX_FIELD(SupervisorConfig, event_capacity),
                      "events the log holds between two events() calls; more are counted in events_dropped");
 
   py::class_<InputMonitorConfig>(m, "InputMonitorConfig",
                                  "Plausibility and timing checks of each tick (supervisor/input_monitor.hpp)")
       .def(py::init<>())
-      .def_readwrite("max_sample_gap", &InputMonitorConfig::max_sample_gap,
+      .def_property(SAFEREFLEX_FIELD(InputMonitorConfig, max_sample_gap),
                      "sequence advance a tick may span (elastic pipeline: 1)")
-      .def_readwrite("max_speed_factor", &InputMonitorConfig::max_speed_factor,
+      .def_property(SAFEREFLEX_FIELD(InputMonitorConfig, max_speed_factor),
                      "encoder jump: a step faster than this factor times qd_max (inf: off)")
-      .def_readwrite("max_torque_factor", &InputMonitorConfig::max_torque_factor,
+      .def_property(SAFEREFLEX_FIELD(InputMonitorConfig, max_torque_factor),
                      "measured joint torque beyond this factor times tau_max (inf: off)")
-      .def_readwrite("max_deadline_misses", &InputMonitorConfig::max_deadline_misses,
+      .def_property(SAFEREFLEX_FIELD(InputMonitorConfig, max_deadline_misses),
                      "overruns in a row that send the arm to FAULT (0: never)");
 
   py::class_<SafetyFrameConfig>(m, "SafetyFrameConfig",
@@ -127,12 +129,12 @@ void bind_rt(py::module_& m) {
       .def(py::init<>())
       .def_static("defaults", &SafetyFrameConfig::defaults, py::arg("model"),
                   "K_I = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, no torque-rate limit")
-      .def_readwrite("K_I", &SafetyFrameConfig::K_I, "(n,) residual gains [1/s] (rigid r (13), elastic r_EJ (22))")
-      .def_readwrite("detection", &SafetyFrameConfig::detection, "DetectionConfig: thresholds")
-      .def_readwrite("supervisor", &SafetyFrameConfig::supervisor, "SupervisorConfig")
-      .def_readwrite("tau_rate_max", &SafetyFrameConfig::tau_rate_max,
+      .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, K_I), "(n,) residual gains [1/s] (rigid r (13), elastic r_EJ (22))")
+      .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, detection), "DetectionConfig: thresholds")
+      .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, supervisor), "SupervisorConfig")
+      .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, tau_rate_max),
                      "(n,) torque-rate limit [N m/s] (inf: none; elastic: of the motor torque)")
-      .def_readwrite("input", &SafetyFrameConfig::input,
+      .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, input),
                      "InputMonitorConfig: plausibility and timing checks (elastic: max_sample_gap must be 1)")
       .def("validate", &SafetyFrameConfig::validate, py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
@@ -145,18 +147,18 @@ void bind_rt(py::module_& m) {
       .def_static("defaults", &RigidPipelineConfig::defaults, py::arg("model"),
                   "SafetyFrameConfig.defaults, dt 1 ms, k_D = 25, K_R = 1, D_reflex = K_D, braking at tau_max, PD gains "
                   "from the joint inertia at mid-range (a starting point: set K_P, K_D for your postures)")
-      .def_readwrite("dt", &RigidPipelineConfig::dt, "period [s]")
-      .def_readwrite("k_D", &RigidPipelineConfig::k_D, "energy-signal gain [1/s]")
-      .def_readwrite("K_P", &RigidPipelineConfig::K_P, "(n,) PD stiffness of (17) [N m/rad]")
-      .def_readwrite("K_D", &RigidPipelineConfig::K_D, "(n,) PD damping of (17) [N m s/rad]")
-      .def_readwrite("K_R", &RigidPipelineConfig::K_R, "(n,) reflex gains of (18), tau' = K_R r [-]")
-      .def_readwrite("D_reflex", &RigidPipelineConfig::D_reflex,
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, dt), "period [s]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, k_D), "energy-signal gain [1/s]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, K_P), "(n,) PD stiffness of (17) [N m/rad]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, K_D), "(n,) PD damping of (17) [N m s/rad]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, K_R), "(n,) reflex gains of (18), tau' = K_R r [-]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, D_reflex),
                      "(n,) damping added to the reflex (18) [N m s/rad]; default K_D (the damped reflex); 0: the paper's law")
-      .def_readwrite("tau_dissipation", &RigidPipelineConfig::tau_dissipation, "(n,) braking bound [N m]")
-      .def_readwrite("eps_dissipation", &RigidPipelineConfig::eps_dissipation, "(n,) linear zone of the braking law [rad/s]")
-      .def_readwrite("K_P_hold", &RigidPipelineConfig::K_P_hold, "(n,) position hold in STOPPED [N m/rad]")
-      .def_readwrite("K_D_hold", &RigidPipelineConfig::K_D_hold, "(n,) damping of the hold in STOPPED [N m s/rad]")
-      .def_readwrite("D_fault", &RigidPipelineConfig::D_fault, "(n,) damping in FAULT [N m s/rad]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, tau_dissipation), "(n,) braking bound [N m]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, eps_dissipation), "(n,) linear zone of the braking law [rad/s]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, K_P_hold), "(n,) position hold in STOPPED [N m/rad]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, K_D_hold), "(n,) damping of the hold in STOPPED [N m s/rad]")
+      .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, D_fault), "(n,) damping in FAULT [N m s/rad]")
       .def("validate", &RigidPipelineConfig::validate, py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
            ".index the joint or None");
@@ -169,7 +171,7 @@ void bind_rt(py::module_& m) {
                             R"doc(The rigid arm's per-cycle pipeline: observers, detection, the Fig. 1 supervisor and the
 control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc");
   rigid.def(py::init([](const ModelPtr& model, const py::object& config) {
-             RigidPipelineConfig c = config.is_none() ? RigidPipelineConfig::defaults(*model) : config.cast<RigidPipelineConfig>();
+             RigidPipelineConfig c = config.is_none() ? RigidPipelineConfig::defaults(*model) : object_arg<RigidPipelineConfig>(config, "config");
              return std::make_unique<RigidPipeline>(model, std::move(c));
            }),
            py::arg("model"), py::arg("config") = py::none())
@@ -177,7 +179,9 @@ control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc");
           "tick",
           [](RigidPipeline& p, const py::object& q, const py::object& qd, const py::object& tau_applied,
              const py::object& q_d, const py::object& qd_d, const py::object& qdd_d, const std::string& request,
-             std::int64_t sequence, bool deadline_missed) {
+             const py::object& sequence_, const py::object& deadline_missed_) {
+            const std::int64_t sequence = field_value<std::int64_t>(sequence_, "sequence");
+            const bool deadline_missed = field_value<bool>(deadline_missed_, "deadline_missed");
             const int n = p.dof();
             RigidInput in;
             in.sequence = sequence;
@@ -208,14 +212,19 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
 
   py::class_<ElasticGains>(m, "ElasticGains", "Gains of the DLR-III controller (23)-(24) (control/elastic_control.hpp)")
       .def(py::init<>())
-      .def_static("defaults", &ElasticGains::defaults, py::arg("model"), py::arg("bandwidth_hz") = 5.0,
+      .def_static("defaults", [](const RobotModel& model, const py::object& bandwidth_hz, const py::object& inertia_ratio,
+                                 const py::object& zeta, const py::object& passivity_margin) {
+                    return ElasticGains::defaults(model, real_arg(bandwidth_hz, "bandwidth_hz"),
+                                                  real_arg(inertia_ratio, "inertia_ratio"), real_arg(zeta, "zeta"),
+                                                  real_arg(passivity_margin, "passivity_margin"));
+                  }, py::arg("model"), py::arg("bandwidth_hz") = 5.0,
                   py::arg("inertia_ratio") = 0.3, py::arg("zeta") = 0.7, py::arg("passivity_margin") = 4.0,
                   "B_theta = inertia_ratio B; the slow mode of each joint at bandwidth_hz [Hz] with damping ratio zeta; "
                   "D_s passive with passivity_margin (docs/elastic-control.md). ValueError without drive parameters")
-      .def_readwrite("B_theta", &ElasticGains::B_theta, "(n,) desired motor inertia, 0 < B_theta < B [kg m^2]")
-      .def_readwrite("D_s", &ElasticGains::D_s, "(n,) torque damping [N m s/rad]")
-      .def_readwrite("K_theta", &ElasticGains::K_theta, "(n,) motor-side stiffness [N m/rad]")
-      .def_readwrite("D_theta", &ElasticGains::D_theta, "(n,) motor-side damping [N m s/rad]")
+      .def_property(SAFEREFLEX_FIELD(ElasticGains, B_theta), "(n,) desired motor inertia, 0 < B_theta < B [kg m^2]")
+      .def_property(SAFEREFLEX_FIELD(ElasticGains, D_s), "(n,) torque damping [N m s/rad]")
+      .def_property(SAFEREFLEX_FIELD(ElasticGains, K_theta), "(n,) motor-side stiffness [N m/rad]")
+      .def_property(SAFEREFLEX_FIELD(ElasticGains, D_theta), "(n,) motor-side damping [N m s/rad]")
       .def("validate", &ElasticGains::validate, py::arg("model"),
            "raise ConfigError (a ValueError) naming the joint and values; .field \"B_theta\" ..., .index the joint");
 
@@ -229,17 +238,17 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_static("defaults", &ElasticPipelineConfig::defaults, py::arg("model"), py::arg("strategy") = Strategy::reflex_torque,
                   "K_I = 25, thresholds 10 % tau_max, the strategy with the paper's K_R (1.4 for 3, 0.05 for 4, else 0), "
                   "ElasticGains.defaults, hold gains at 4x the bandwidth; ValueError without drive parameters")
-      .def_readwrite("joint_rate_hz", &ElasticPipelineConfig::joint_rate_hz, "joint-level rate [Hz] (3000: 333 us)")
-      .def_readwrite("divider", &ElasticPipelineConfig::divider, "high level every divider-th joint tick")
-      .def_readwrite("differentiator_window", &ElasticPipelineConfig::differentiator_window,
+      .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, joint_rate_hz), "joint-level rate [Hz] (3000: 333 us)")
+      .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, divider), "high level every divider-th joint tick")
+      .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, differentiator_window),
                      "samples of r_EJ's centred differentiator of q and tau_J")
-      .def_readwrite("strategy", &ElasticPipelineConfig::strategy, "Strategy (an int 0-4 converts)")
-      .def_readwrite("reference", &ElasticPipelineConfig::reference, "ReferenceKind.link (default) or .motor")
-      .def_readwrite("reaction_delay_ticks", &ElasticPipelineConfig::reaction_delay_ticks,
+      .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, strategy), "Strategy (an int 0-4 converts)")
+      .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, reference), "ReferenceKind.link (default) or .motor")
+      .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, reaction_delay_ticks),
                      "high level -> joint level delay [joint ticks] (the paper's 4-6 ms bus delay)")
-      .def_readwrite("K_R", &ElasticPipelineConfig::K_R, "(n,) strategy 3: reflex gain [-]; strategy 4: [rad/s per N m]")
-      .def_readwrite("gains", &ElasticPipelineConfig::gains, "ElasticGains of NORMAL tracking and strategy 4")
-      .def_readwrite("hold_gains", &ElasticPipelineConfig::hold_gains, "ElasticGains of strategy 1 and STOPPED (high-gain hold)")
+      .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, K_R), "(n,) strategy 3: reflex gain [-]; strategy 4: [rad/s per N m]")
+      .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, gains), "ElasticGains of NORMAL tracking and strategy 4")
+      .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, hold_gains), "ElasticGains of strategy 1 and STOPPED (high-gain hold)")
       .def("validate", &ElasticPipelineConfig::validate, py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
            ".index the joint or None");
@@ -264,7 +273,7 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
 r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc");
   elastic.def(py::init([](const ModelPtr& model, const py::object& config) {
              ElasticPipelineConfig c =
-                 config.is_none() ? ElasticPipelineConfig::defaults(*model) : config.cast<ElasticPipelineConfig>();
+                 config.is_none() ? ElasticPipelineConfig::defaults(*model) : object_arg<ElasticPipelineConfig>(config, "config");
              return std::make_unique<ElasticPipeline>(model, std::move(c));
            }),
            py::arg("model"), py::arg("config") = py::none())
@@ -272,7 +281,9 @@ r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc");
           "tick",
           [](ElasticPipeline& p, const py::object& theta, const py::object& tau_J, const py::object& q_d,
              const py::object& qd_d, const py::object& qdd_d, const py::object& qddd_d, const py::object& theta_dot,
-             const std::string& request, std::int64_t sequence, bool deadline_missed) {
+             const std::string& request, const py::object& sequence_, const py::object& deadline_missed_) {
+            const std::int64_t sequence = field_value<std::int64_t>(sequence_, "sequence");
+            const bool deadline_missed = field_value<bool>(deadline_missed_, "deadline_missed");
             const int n = p.dof();
             ElasticInput in;
             in.sequence = sequence;

@@ -137,61 +137,84 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
       .def(py::init<>())
       .def_static(
           "balloon",
-          [](const Eigen::Vector3d& centre, double radius, double stiffness, double exponent, double damping, int body,
-             const Eigen::Vector3d& point, double probe_radius, const std::string& label) {
-            ContactSpec s = ContactSpec::balloon(centre, radius, stiffness, exponent, damping, body, point, probe_radius);
+          [](const py::object& centre, const py::object& radius_, const py::object& stiffness_,
+             const py::object& exponent_, const py::object& damping_, const py::object& body_,
+             const py::object& point, const py::object& probe_radius_, const std::string& label) {
+            const double radius = real_arg(radius_, "radius");
+            const double stiffness = real_arg(stiffness_, "stiffness");
+            const double exponent = real_arg(exponent_, "exponent");
+            const double damping = real_arg(damping_, "damping");
+            const int body = int_value(body_, "body");
+            const double probe_radius = real_arg(probe_radius_, "probe_radius");
+            ContactSpec s = ContactSpec::balloon(vector_arg(centre, "centre", 3), radius, stiffness, exponent, damping, body,
+                                                 vector_arg(point, "point", 3), probe_radius);
             s.label = label;
             return s;
           },
           py::arg("centre"), py::kw_only(), py::arg("radius") = 0.15, py::arg("stiffness") = 1.0e4,
           py::arg("exponent") = 1.5, py::arg("damping") = 0.5, py::arg("body") = 6,
-          py::arg("point") = Eigen::Vector3d::Zero().eval(), py::arg("probe_radius") = 0.05, py::arg("label") = "balloon",
+          py::arg("point") = py::make_tuple(0.0, 0.0, 0.0), py::arg("probe_radius") = 0.05, py::arg("label") = "balloon",
           "A clamped balloon: a sphere at centre [m] (world) of radius [m]; stiffness [N/m^p], exponent, damping [s/m].")
       .def_static(
           "human_arm",
-          [](const Eigen::Vector3d& centre, double radius, double mass, double anchor_stiffness, double anchor_damping,
-             double stiffness, double exponent, double damping, int body, const Eigen::Vector3d& point,
-             double probe_radius, const std::string& label) {
-            ContactSpec s = ContactSpec::human_arm(centre, radius, mass, anchor_stiffness, anchor_damping, stiffness,
-                                                   exponent, damping, body, point, probe_radius);
+          [](const py::object& centre, const py::object& radius_, const py::object& mass_,
+             const py::object& anchor_stiffness_, const py::object& anchor_damping_, const py::object& stiffness_,
+             const py::object& exponent_, const py::object& damping_, const py::object& body_, const py::object& point,
+             const py::object& probe_radius_, const std::string& label) {
+            const double radius = real_arg(radius_, "radius");
+            const double mass = real_arg(mass_, "mass");
+            const double anchor_stiffness = real_arg(anchor_stiffness_, "anchor_stiffness");
+            const double anchor_damping = real_arg(anchor_damping_, "anchor_damping");
+            const double stiffness = real_arg(stiffness_, "stiffness");
+            const double exponent = real_arg(exponent_, "exponent");
+            const double damping = real_arg(damping_, "damping");
+            const int body = int_value(body_, "body");
+            const double probe_radius = real_arg(probe_radius_, "probe_radius");
+            ContactSpec s = ContactSpec::human_arm(vector_arg(centre, "centre", 3), radius, mass, anchor_stiffness,
+                                                   anchor_damping, stiffness, exponent, damping, body,
+                                                   vector_arg(point, "point", 3), probe_radius);
             s.label = label;
             return s;
           },
           py::arg("centre"), py::kw_only(), py::arg("radius") = 0.04, py::arg("mass") = 2.0,
           py::arg("anchor_stiffness") = 300.0, py::arg("anchor_damping") = 30.0, py::arg("stiffness") = 4.0e4,
           py::arg("exponent") = 1.0, py::arg("damping") = 0.2, py::arg("body") = 4,
-          py::arg("point") = Eigen::Vector3d::Zero().eval(), py::arg("probe_radius") = 0.05,
+          py::arg("point") = py::make_tuple(0.0, 0.0, 0.0), py::arg("probe_radius") = 0.05,
           py::arg("label") = "human_arm",
           "A human arm resting at centre [m]: sphere radius [m], mass [kg], anchor spring [N/m] and damper [N s/m], "
           "contact stiffness [N/m^p], exponent, damping [s/m].")
       .def_static(
           "push",
-          [](const Eigen::Vector3d& force, double t0, double t1, double ramp, int body, const Eigen::Vector3d& point,
-             const std::string& label) {
-            ContactSpec s = ContactSpec::push(force, t0, t1, ramp, body, point);
+          [](const py::object& force, const py::object& t0_, const py::object& t1_, const py::object& ramp_,
+             const py::object& body_, const py::object& point, const std::string& label) {
+            const double t0 = real_arg(t0_, "t0");
+            const double t1 = real_arg(t1_, "t1");
+            const double ramp = real_arg(ramp_, "ramp");
+            const int body = int_value(body_, "body");
+            ContactSpec s = ContactSpec::push(vector_arg(force, "force", 3), t0, t1, ramp, body, vector_arg(point, "point", 3));
             s.label = label;
             return s;
           },
           py::arg("force"), py::arg("t0"), py::arg("t1"), py::kw_only(), py::arg("ramp") = 0.05, py::arg("body") = 6,
-          py::arg("point") = Eigen::Vector3d::Zero().eval(), py::arg("label") = "push",
+          py::arg("point") = py::make_tuple(0.0, 0.0, 0.0), py::arg("label") = "push",
           "A scripted push: world force [N] on the point of body over [t0, t1] [s], raised-cosine ramps of ramp [s].")
-      .def_readwrite("kind", &ContactSpec::kind, "ContactKind")
-      .def_readwrite("label", &ContactSpec::label, "name in traces and summaries")
-      .def_readwrite("body", &ContactSpec::body, "probe body index, 0 .. dof-1")
-      .def_readwrite("point", &ContactSpec::point, "probe centre in the body frame [m]")
-      .def_readwrite("probe_radius", &ContactSpec::probe_radius, "[m]")
-      .def_readwrite("centre", &ContactSpec::centre, "balloon centre / human arm rest position, world [m]")
-      .def_readwrite("radius", &ContactSpec::radius, "[m]")
-      .def_readwrite("stiffness", &ContactSpec::stiffness, "Hunt-Crossley k [N/m^p]")
-      .def_readwrite("exponent", &ContactSpec::exponent, "Hunt-Crossley p [-], >= 1")
-      .def_readwrite("damping", &ContactSpec::damping, "Hunt-Crossley c [s/m]")
-      .def_readwrite("mass", &ContactSpec::mass, "human arm mass [kg]")
-      .def_readwrite("anchor_stiffness", &ContactSpec::anchor_stiffness, "human arm anchor spring [N/m]")
-      .def_readwrite("anchor_damping", &ContactSpec::anchor_damping, "human arm anchor damper [N s/m]")
-      .def_readwrite("force", &ContactSpec::force, "push force, world [N]")
-      .def_readwrite("t0", &ContactSpec::t0, "push start [s]")
-      .def_readwrite("t1", &ContactSpec::t1, "push end [s]")
-      .def_readwrite("ramp", &ContactSpec::ramp, "push ramp time [s]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, kind), "ContactKind")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, label), "name in traces and summaries")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, body), "probe body index, 0 .. dof-1")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, point), "probe centre in the body frame [m]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, probe_radius), "[m]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, centre), "balloon centre / human arm rest position, world [m]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, radius), "[m]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, stiffness), "Hunt-Crossley k [N/m^p]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, exponent), "Hunt-Crossley p [-], >= 1")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, damping), "Hunt-Crossley c [s/m]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, mass), "human arm mass [kg]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, anchor_stiffness), "human arm anchor spring [N/m]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, anchor_damping), "human arm anchor damper [N s/m]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, force), "push force, world [N]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, t0), "push start [s]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, t1), "push end [s]")
+      .def_property(SAFEREFLEX_FIELD(ContactSpec, ramp), "push ramp time [s]")
       .def("validate", [](const ContactSpec& s, const ModelPtr& model, const std::string& where) { s.validate(*model, where); },
            py::arg("model"), py::arg("where") = "contact",
            "raise ConfigError (a ValueError) for a bad field; .field is where + '.' + the field (\"contacts[1].radius\")")
@@ -207,12 +230,12 @@ plus bias, a measurement delay in joint ticks, and the plant-side clamp of the m
       .def(py::init<>())
       .def_static("typical", &SensorConfig::typical, py::arg("model"),
                   "4096 counts per motor revolution, 0.1 N m torque noise, no bias, no delay (our choice)")
-      .def_readwrite("encoder_counts", &SensorConfig::encoder_counts, "counts per motor revolution (0: ideal)")
-      .def_readwrite("torque_noise", &SensorConfig::torque_noise, "(n,) standard deviation [N m] (empty: none)")
-      .def_readwrite("torque_bias", &SensorConfig::torque_bias, "(n,) [N m] (empty: none)")
-      .def_readwrite("delay_ticks", &SensorConfig::delay_ticks, "measurement delay [joint ticks]")
-      .def_readwrite("seed", &SensorConfig::seed, "seed of the torque noise")
-      .def_readwrite("saturate", &SensorConfig::saturate, "clamp the applied motor torque to +-tau_max")
+      .def_property(SAFEREFLEX_FIELD(SensorConfig, encoder_counts), "counts per motor revolution (0: ideal)")
+      .def_property(SAFEREFLEX_FIELD(SensorConfig, torque_noise), "(n,) standard deviation [N m] (empty: none)")
+      .def_property(SAFEREFLEX_FIELD(SensorConfig, torque_bias), "(n,) [N m] (empty: none)")
+      .def_property(SAFEREFLEX_FIELD(SensorConfig, delay_ticks), "measurement delay [joint ticks]")
+      .def_property(SAFEREFLEX_FIELD(SensorConfig, seed), "seed of the torque noise")
+      .def_property(SAFEREFLEX_FIELD(SensorConfig, saturate), "clamp the applied motor torque to +-tau_max")
       .def("validate", [](const SensorConfig& c, const ModelPtr& model) { c.validate(*model); }, py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field \"sensors.torque_noise\", .index the joint");
 }
@@ -231,17 +254,17 @@ Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes 
                   "The paper's balloon motion: theta_in -> theta_fin at 10 deg/s, 10 rad/s^2, from 0.1 s, 3 s long, "
                   "ElasticPipelineConfig.defaults(model, strategy) with reference = motor, ideal sensors, no contact "
                   "(a 7-joint model)")
-      .def_readwrite("pipeline", &SimulationConfig::pipeline, "ElasticPipelineConfig (reference = motor for the paper)")
-      .def_readwrite("theta_in", &SimulationConfig::theta_in, "(n,) start of the reference [rad]")
-      .def_readwrite("theta_fin", &SimulationConfig::theta_fin, "(n,) end of the reference [rad]")
-      .def_readwrite("cruise_speed", &SimulationConfig::cruise_speed, "[rad/s] of the longest-path joint")
-      .def_readwrite("acceleration", &SimulationConfig::acceleration, "[rad/s^2]")
-      .def_readwrite("t_start", &SimulationConfig::t_start, "when the motion begins [s]")
-      .def_readwrite("sensors", &SimulationConfig::sensors, "SensorConfig")
-      .def_readwrite("contacts", &SimulationConfig::contacts, "list of ContactSpec")
-      .def_readwrite("duration", &SimulationConfig::duration, "simulated time [s]")
-      .def_readwrite("record_every", &SimulationConfig::record_every, "record every k-th joint tick")
-      .def_readwrite("substeps", &SimulationConfig::substeps, "RK4 sub-steps per joint tick (0: automatic)")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, pipeline), "ElasticPipelineConfig (reference = motor for the paper)")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, theta_in), "(n,) start of the reference [rad]")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, theta_fin), "(n,) end of the reference [rad]")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, cruise_speed), "[rad/s] of the longest-path joint")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, acceleration), "[rad/s^2]")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, t_start), "when the motion begins [s]")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, sensors), "SensorConfig")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, contacts), "list of ContactSpec")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, duration), "simulated time [s]")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, record_every), "record every k-th joint tick")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, substeps), "RK4 sub-steps per joint tick (0: automatic)")
       .def("validate", [](const SimulationConfig& c, const ModelPtr& model) { c.validate(*model); }, py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"theta_fin\", "
            "\"pipeline.detection.r_low\", \"contacts[0].radius\"), .index the joint or None");
@@ -253,33 +276,33 @@ Assign whole values (cfg.contacts = [...], cfg.q_fin = ...): element writes act 
       .def_static("defaults", &RigidSimulationConfig::defaults, py::arg("model"),
                   "The paper's balloon motion as a link trajectory: q_in -> q_fin at 10 deg/s, 10 rad/s^2, from "
                   "0.1 s, 3 s long, RigidPipelineConfig.defaults(model), no noise, no friction, no contact (7 joints)")
-      .def_readwrite("pipeline", &RigidSimulationConfig::pipeline, "RigidPipelineConfig (dt: the period)")
-      .def_readwrite("q_in", &RigidSimulationConfig::q_in, "(n,) start of the link trajectory [rad]")
-      .def_readwrite("q_fin", &RigidSimulationConfig::q_fin, "(n,) end of the link trajectory [rad]")
-      .def_readwrite("cruise_speed", &RigidSimulationConfig::cruise_speed, "[rad/s] of the longest-path joint")
-      .def_readwrite("acceleration", &RigidSimulationConfig::acceleration, "[rad/s^2]")
-      .def_readwrite("t_start", &RigidSimulationConfig::t_start, "when the motion begins [s]")
-      .def_readwrite("position_noise", &RigidSimulationConfig::position_noise,
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, pipeline), "RigidPipelineConfig (dt: the period)")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, q_in), "(n,) start of the link trajectory [rad]")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, q_fin), "(n,) end of the link trajectory [rad]")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, cruise_speed), "[rad/s] of the longest-path joint")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, acceleration), "[rad/s^2]")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, t_start), "when the motion begins [s]")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, position_noise),
                      "(n,) standard deviation of the measured q [rad] (empty: none)")
-      .def_readwrite("velocity_noise", &RigidSimulationConfig::velocity_noise,
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, velocity_noise),
                      "(n,) standard deviation of the measured qd [rad/s] (empty: none)")
-      .def_readwrite("seed", &RigidSimulationConfig::seed, "seed of the measurement noise")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, seed), "seed of the measurement noise")
       .def_property(
           "friction_viscous", [](const RigidSimulationConfig& c) { return c.friction.viscous; },
-          [](RigidSimulationConfig& c, const Eigen::VectorXd& v) { c.friction.viscous = v; },
+          [](RigidSimulationConfig& c, const py::object& v) { c.friction.viscous = field_value<Eigen::VectorXd>(v, "RigidSimulationConfig.friction_viscous"); },
           "(n,) unmodelled plant friction: viscous coefficient [N m s/rad] (empty: none)")
       .def_property(
           "friction_coulomb", [](const RigidSimulationConfig& c) { return c.friction.coulomb; },
-          [](RigidSimulationConfig& c, const Eigen::VectorXd& v) { c.friction.coulomb = v; },
+          [](RigidSimulationConfig& c, const py::object& v) { c.friction.coulomb = field_value<Eigen::VectorXd>(v, "RigidSimulationConfig.friction_coulomb"); },
           "(n,) unmodelled plant friction: Coulomb level of coulomb * tanh(qd / velocity_scale) [N m] (empty: none)")
       .def_property(
           "friction_velocity_scale", [](const RigidSimulationConfig& c) { return c.friction.velocity_scale; },
-          [](RigidSimulationConfig& c, const Eigen::VectorXd& v) { c.friction.velocity_scale = v; },
+          [](RigidSimulationConfig& c, const py::object& v) { c.friction.velocity_scale = field_value<Eigen::VectorXd>(v, "RigidSimulationConfig.friction_velocity_scale"); },
           "(n,) tanh smoothing velocity of the unmodelled Coulomb term [rad/s] (required with friction_coulomb)")
-      .def_readwrite("contacts", &RigidSimulationConfig::contacts, "list of ContactSpec")
-      .def_readwrite("duration", &RigidSimulationConfig::duration, "simulated time [s]")
-      .def_readwrite("record_every", &RigidSimulationConfig::record_every, "record every k-th tick")
-      .def_readwrite("substeps", &RigidSimulationConfig::substeps, "RK4 sub-steps per period (0: 8)")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, contacts), "list of ContactSpec")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, duration), "simulated time [s]")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, record_every), "record every k-th tick")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, substeps), "RK4 sub-steps per period (0: 8)")
       .def("validate", [](const RigidSimulationConfig& c, const ModelPtr& model) { c.validate(*model); },
            py::arg("model"), "raise ValueError naming a bad field");
 
