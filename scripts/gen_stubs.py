@@ -28,7 +28,7 @@ _ARRAY = "numpy.typing.ArrayLike"
 # argument name -> the type the binding accepts (None defaults add "| None")
 ARG_TYPES = {name: _ARRAY for name in (
     "q", "qd", "qdd", "tau", "tau_J", "tau_K", "tau_applied", "theta", "theta_dot", "q_d", "qd_d", "qdd_d",
-    "qddd_d", "r", "point", "gravity", "t")}
+    "qddd_d", "r", "point", "gravity", "t", "centre", "force", "r_low")}
 ARG_TYPES.update({
     "K_I": f"float | {_ARRAY}",   # one gain for every joint or one per joint [1/s]
     "dt": "float",                # a uniform step [s]

@@ -1,5 +1,9 @@
 // Helpers shared by the bind_<module>.cpp files: argument conversion with the errors the
-// Python API promises (ValueError naming the argument, the shape it got and the shape wanted).
+// Python API promises (ValueError naming the argument, the shape it got and the shape wanted;
+// TypeError naming it for a number of the wrong kind). Arrays go through float_array, numbers
+// through real_arg / int_value (parameters typed Real / Int / Bool), fields of the bound structs
+// through SAFEREFLEX_FIELD: nothing reaches pybind11's own conversion, which would cast strings
+// and complex values silently or answer "incompatible function arguments".
 #pragma once
 
 #include <pybind11/eigen.h>
@@ -94,6 +98,22 @@ M field_value(const py::handle& v, const char* name) {
 // An int argument by the same rules (int_arg, then int's range).
 inline int int_value(const py::handle& obj, const char* name) { return field_value<int>(obj, name); }
 
+// Argument types for numbers a bound function checks itself: they take any Python object (so
+// pybind11 never answers a bad value with "incompatible function arguments") and show in
+// signatures and stubs as pybind11's own double / int / bool do. Read them with real_arg(x, name),
+// int_value(x, name), field_value<M>(x.value, name).
+struct Real {
+  py::object value;
+};
+struct Int {
+  py::object value;
+};
+struct Bool {
+  py::object value;
+};
+inline double real_arg(const Real& x, const char* name) { return real_arg(x.value, name); }
+inline int int_value(const Int& x, const char* name) { return int_value(x.value, name); }
+
 // def_readwrite with the checked setter: .def_property(SAFEREFLEX_FIELD(C, x), doc) is
 // .def_property("x", getter(&C::x), setter(&C::x, "C.x"), doc); every field of a bound struct is
 // set through field_value, so a bad value raises naming "C.x". The getter is def_readwrite's (a
@@ -127,3 +147,22 @@ void throw_on_error(Status s, const char* what);
 py::dict event_dict(const Event& e);
 
 }  // namespace safereflex::python
+
+namespace pybind11::detail {
+// Real, Int, Bool: any object loads (the binding checks it, naming the argument); the name is
+// that of double, int, bool.
+#define SAFEREFLEX_ANY_NUMBER_CASTER(T, Like)                                                        \
+  template <>                                                                                      \
+  struct type_caster<safereflex::python::T> {                                                      \
+    PYBIND11_TYPE_CASTER(safereflex::python::T, make_caster<Like>::name);                          \
+    bool load(handle src, bool) {                                                                  \
+      value.value = reinterpret_borrow<object>(src);                                               \
+      return true;                                                                                 \
+    }                                                                                              \
+    static handle cast(const safereflex::python::T& v, return_value_policy, handle) { return v.value.inc_ref(); } \
+  };
+SAFEREFLEX_ANY_NUMBER_CASTER(Real, double)
+SAFEREFLEX_ANY_NUMBER_CASTER(Int, int)
+SAFEREFLEX_ANY_NUMBER_CASTER(Bool, bool)
+#undef SAFEREFLEX_ANY_NUMBER_CASTER
+}  // namespace pybind11::detail

@@ -172,7 +172,7 @@ drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a w
            "The first sample of a record: reset(), then the verdict on r (n,) [N m] against r_low alone "
            "(no time step: the dynamic part is zero). Returns the Detection.")
       .def("update",
-           [](CollisionDetector& det, const py::object& h_, const py::object& r, const py::object& qd, const py::object& qdd_d,
+           [](CollisionDetector& det, const Real& h_, const py::object& r, const py::object& qd, const py::object& qdd_d,
               const py::object& tau) {
              const double h = real_arg(h_, "h");
              const Eigen::Index n = det.threshold().size();

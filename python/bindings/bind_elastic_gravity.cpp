@@ -20,7 +20,7 @@ std::string num(double x) {
 
 void bind_elastic_gravity(py::module_& m) {
   m.def("elastic_gravity",
-        [](const ModelPtr& model, const py::object& theta, const py::object& max_iterations_, const py::object& tolerance_) {
+        [](const ModelPtr& model, const py::object& theta, const Int& max_iterations_, const Real& tolerance_) {
           const int max_iterations = int_value(max_iterations_, "max_iterations");
           const double tolerance = real_arg(tolerance_, "tolerance");
           if (!model) throw py::value_error("model: expected a RobotModel, got None");

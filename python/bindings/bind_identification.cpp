@@ -63,7 +63,7 @@ IdentificationOptions options_arg(const py::object& damping, double max_conditio
 void bind_identification(py::module_& m) {
   m.def("identify_contact",
         [](const ModelPtr& model, const py::object& q, const py::object& r, const py::object& link,
-           const py::object& point, const std::string& contact, const py::object& damping, const py::object& max_condition_) {
+           const py::object& point, const std::string& contact, const py::object& damping, const Real& max_condition_) {
           const double max_condition = real_arg(max_condition_, "max_condition");
           const int n = model->dof();
           const Eigen::VectorXd qv = vector_arg(q, "q", n), rv = vector_arg(r, "r", n);

@@ -122,7 +122,7 @@ The discretisation is exact for a piecewise-constant tau_K (observers/momentum_r
 
   m.def("energy_signal",
         [](const ModelPtr& model, const py::object& q, const py::object& qd, const py::object& tau,
-           const py::object& dt, const py::object& t, const py::object& k_D_, const std::string& torque) {
+           const py::object& dt, const py::object& t, const Real& k_D_, const std::string& torque) {
           const double k_D = real_arg(k_D_, "k_D");
           const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
           if (!(k_D > 0.0)) throw py::value_error("k_D: expected a gain > 0 [1/s], got " + std::to_string(k_D));

@@ -92,7 +92,7 @@ void bind_rt(py::module_& m) {
 
   py::class_<DetectionConfig>(m, "DetectionConfig", "Thresholds of the collision detector (detection/collision_detector.hpp)")
       .def(py::init<>())
-      .def_static("from_torque_limits", [](const RobotModel& model, const py::object& fraction) {
+      .def_static("from_torque_limits", [](const RobotModel& model, const Real& fraction) {
                     return DetectionConfig::from_torque_limits(model, real_arg(fraction, "fraction"));
                   }, py::arg("model"), py::arg("fraction") = defaults::kThresholdFraction,
                   "r_low = fraction * tau_max per joint (the paper: 10 %); ValueError for a joint without a finite limit")
@@ -179,9 +179,9 @@ control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc");
           "tick",
           [](RigidPipeline& p, const py::object& q, const py::object& qd, const py::object& tau_applied,
              const py::object& q_d, const py::object& qd_d, const py::object& qdd_d, const std::string& request,
-             const py::object& sequence_, const py::object& deadline_missed_) {
-            const std::int64_t sequence = field_value<std::int64_t>(sequence_, "sequence");
-            const bool deadline_missed = field_value<bool>(deadline_missed_, "deadline_missed");
+             const Int& sequence_, const Bool& deadline_missed_) {
+            const std::int64_t sequence = field_value<std::int64_t>(sequence_.value, "sequence");
+            const bool deadline_missed = field_value<bool>(deadline_missed_.value, "deadline_missed");
             const int n = p.dof();
             RigidInput in;
             in.sequence = sequence;
@@ -212,8 +212,8 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
 
   py::class_<ElasticGains>(m, "ElasticGains", "Gains of the DLR-III controller (23)-(24) (control/elastic_control.hpp)")
       .def(py::init<>())
-      .def_static("defaults", [](const RobotModel& model, const py::object& bandwidth_hz, const py::object& inertia_ratio,
-                                 const py::object& zeta, const py::object& passivity_margin) {
+      .def_static("defaults", [](const RobotModel& model, const Real& bandwidth_hz, const Real& inertia_ratio, const Real& zeta,
+                                 const Real& passivity_margin) {
                     return ElasticGains::defaults(model, real_arg(bandwidth_hz, "bandwidth_hz"),
                                                   real_arg(inertia_ratio, "inertia_ratio"), real_arg(zeta, "zeta"),
                                                   real_arg(passivity_margin, "passivity_margin"));
@@ -281,9 +281,9 @@ r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc");
           "tick",
           [](ElasticPipeline& p, const py::object& theta, const py::object& tau_J, const py::object& q_d,
              const py::object& qd_d, const py::object& qdd_d, const py::object& qddd_d, const py::object& theta_dot,
-             const std::string& request, const py::object& sequence_, const py::object& deadline_missed_) {
-            const std::int64_t sequence = field_value<std::int64_t>(sequence_, "sequence");
-            const bool deadline_missed = field_value<bool>(deadline_missed_, "deadline_missed");
+             const std::string& request, const Int& sequence_, const Bool& deadline_missed_) {
+            const std::int64_t sequence = field_value<std::int64_t>(sequence_.value, "sequence");
+            const bool deadline_missed = field_value<bool>(deadline_missed_.value, "deadline_missed");
             const int n = p.dof();
             ElasticInput in;
             in.sequence = sequence;

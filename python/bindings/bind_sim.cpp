@@ -20,7 +20,7 @@ void check_step(double h) {
 
 // plant.step(h, tau) with an optional external joint torque tau_K held over the step
 template <class Plant>
-void step_held(Plant& p, const py::object& h_, const py::object& tau, const py::object& tau_K) {
+void step_held(Plant& p, const Real& h_, const py::object& tau, const py::object& tau_K) {
   const double h = real_arg(h_, "h");
   const int n = p.dynamics().dof();
   check_step(h);
@@ -33,13 +33,13 @@ void step_held(Plant& p, const py::object& h_, const py::object& tau, const py::
 void bind_rigid_plant(py::module_& m) {
   py::class_<RigidPlant>(m, "RigidPlant",
                          "RK4 rigid-arm plant: M qdd + C qd + g = tau - tau_f + tau_K, tau held per step (sim/rigid_plant.hpp)")
-      .def(py::init([](const ModelPtr& model, const py::object& substeps) {
+      .def(py::init([](const ModelPtr& model, const Int& substeps) {
              return std::make_unique<RigidPlant>(model, int_value(substeps, "substeps"));
            }),
            py::arg("model"), py::arg("substeps") = 8)
       .def(
           "set_state",
-          [](RigidPlant& p, const py::object& q, const py::object& qd, const py::object& t_) {
+          [](RigidPlant& p, const py::object& q, const py::object& qd, const Real& t_) {
             const double t = real_arg(t_, "t");
             const int n = p.dynamics().dof();
             p.set_state(vector_arg(q, "q", n), vector_arg(qd, "qd", n), t);
@@ -62,7 +62,7 @@ void bind_elastic_plant(py::module_& m) {
 theta, thetad are motor positions through the gear (link side). The model needs drive
 parameters (a drive file). Pick substeps with ElasticPlant.substeps_for(model, h) so that the
 sub-step resolves the fastest two-mass mode (lwr3: 8 at h = 333 us, 24 at h = 1 ms).)doc")
-      .def(py::init([](const ModelPtr& model, const py::object& substeps) {
+      .def(py::init([](const ModelPtr& model, const Int& substeps) {
              return std::make_unique<ElasticPlant>(model, int_value(substeps, "substeps"));
            }),
            py::arg("model"), py::arg("substeps"))
@@ -74,7 +74,7 @@ sub-step resolves the fastest two-mass mode (lwr3: 8 at h = 333 us, 24 at h = 1 
           py::arg("model"), py::arg("q"),
           "Highest natural frequency [rad/s] of the undamped chain linearised at posture q")
       .def_static(
-          "substeps_for", [](const ModelPtr& model, const py::object& h_, const py::object& omega_dt_) {
+          "substeps_for", [](const ModelPtr& model, const Real& h_, const Real& omega_dt_) {
             const double h = real_arg(h_, "h");
             const double omega_dt = real_arg(omega_dt_, "omega_dt");
             return ElasticPlant::substeps_for(*model, h, omega_dt);
@@ -84,7 +84,7 @@ sub-step resolves the fastest two-mass mode (lwr3: 8 at h = 333 us, 24 at h = 1 
       .def(
           "set_state",
           [](ElasticPlant& p, const py::object& q, const py::object& qd, const py::object& theta,
-             const py::object& theta_dot, const py::object& t_) {
+             const py::object& theta_dot, const Real& t_) {
             const double t = real_arg(t_, "t");
             const int n = p.dynamics().dof();
             p.set_state(vector_arg(q, "q", n), vector_arg(qd, "qd", n), vector_arg(theta, "theta", n),
@@ -94,7 +94,7 @@ sub-step resolves the fastest two-mass mode (lwr3: 8 at h = 333 us, 24 at h = 1 
           "Set link q [rad], qd [rad/s], motor theta [rad], theta_dot [rad/s] and time t [s].")
       .def(
           "set_static",
-          [](ElasticPlant& p, const py::object& q, const py::object& t_) {
+          [](ElasticPlant& p, const py::object& q, const Real& t_) {
             const double t = real_arg(t_, "t");
             p.set_static(vector_arg(q, "q", p.dynamics().dof()), t);
           },
@@ -121,8 +121,8 @@ void bind_trapezoid(py::module_& m) {
                                R"doc(The synchronised trapezoidal velocity profile of trajectory/trapezoid.hpp: the
 longest-path joint accelerates at a_max to v_cruise, cruises and decelerates; every joint follows the same
 normalised s(t), a straight line in joint space. Holds q_start before t_start and q_end after arrival.)doc")
-      .def(py::init([](const py::object& q_start, const py::object& q_end, const py::object& v_cruise_, const py::object& a_max_,
-                       const py::object& t_start_) {
+      .def(py::init([](const py::object& q_start, const py::object& q_end, const Real& v_cruise_, const Real& a_max_,
+                       const Real& t_start_) {
              const double v_cruise = real_arg(v_cruise_, "v_cruise");
              const double a_max = real_arg(a_max_, "a_max");
              const double t_start = real_arg(t_start_, "t_start");
@@ -134,7 +134,7 @@ normalised s(t), a straight line in joint space. Holds q_start before t_start an
            "q_start, q_end (n,) [rad]; v_cruise [rad/s] and a_max [rad/s^2] of the longest-path joint; t_start [s]")
       .def(
           "sample",
-          [](const TrapezoidProfile& p, const py::object& t_) {
+          [](const TrapezoidProfile& p, const Real& t_) {
             const double t = real_arg(t_, "t");
             const Eigen::Index n = p.start().size();
             Eigen::VectorXd q(n), qd(n), qdd(n);

@@ -137,9 +137,9 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
       .def(py::init<>())
       .def_static(
           "balloon",
-          [](const py::object& centre, const py::object& radius_, const py::object& stiffness_,
-             const py::object& exponent_, const py::object& damping_, const py::object& body_,
-             const py::object& point, const py::object& probe_radius_, const std::string& label) {
+          [](const py::object& centre, const Real& radius_, const Real& stiffness_,
+             const Real& exponent_, const Real& damping_, const Int& body_,
+             const py::object& point, const Real& probe_radius_, const std::string& label) {
             const double radius = real_arg(radius_, "radius");
             const double stiffness = real_arg(stiffness_, "stiffness");
             const double exponent = real_arg(exponent_, "exponent");
@@ -157,10 +157,10 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
           "A clamped balloon: a sphere at centre [m] (world) of radius [m]; stiffness [N/m^p], exponent, damping [s/m].")
       .def_static(
           "human_arm",
-          [](const py::object& centre, const py::object& radius_, const py::object& mass_,
-             const py::object& anchor_stiffness_, const py::object& anchor_damping_, const py::object& stiffness_,
-             const py::object& exponent_, const py::object& damping_, const py::object& body_, const py::object& point,
-             const py::object& probe_radius_, const std::string& label) {
+          [](const py::object& centre, const Real& radius_, const Real& mass_,
+             const Real& anchor_stiffness_, const Real& anchor_damping_, const Real& stiffness_,
+             const Real& exponent_, const Real& damping_, const Int& body_, const py::object& point,
+             const Real& probe_radius_, const std::string& label) {
             const double radius = real_arg(radius_, "radius");
             const double mass = real_arg(mass_, "mass");
             const double anchor_stiffness = real_arg(anchor_stiffness_, "anchor_stiffness");
@@ -185,8 +185,8 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
           "contact stiffness [N/m^p], exponent, damping [s/m].")
       .def_static(
           "push",
-          [](const py::object& force, const py::object& t0_, const py::object& t1_, const py::object& ramp_,
-             const py::object& body_, const py::object& point, const std::string& label) {
+          [](const py::object& force, const Real& t0_, const Real& t1_, const Real& ramp_,
+             const Int& body_, const py::object& point, const std::string& label) {
             const double t0 = real_arg(t0_, "t0");
             const double t1 = real_arg(t1_, "t1");
             const double ramp = real_arg(ramp_, "ramp");
