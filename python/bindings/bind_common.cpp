@@ -78,7 +78,8 @@ py::array_t<double> float_array(const py::handle& obj, const char* name, const s
 }
 
 double real_arg(const py::handle& obj, const char* name) {
-  py::array_t<double> a = float_array(obj, name, "() (a number)");
+  const py::array raw = numeric_array(obj, name, std::string(name) + ": expected a number, got ");
+  const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(raw);
   if (a.ndim() != 0 && a.size() != 1)
     throw py::value_error(std::string(name) + ": expected a number, got an array of shape " + shape_string(a));
   return *a.data();

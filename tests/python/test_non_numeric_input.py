@@ -331,6 +331,10 @@ def test_the_messages_say_what_was_wrong():
         dyn.gravity(np.full(7, np.datetime64("2020-01-01")))
     with pytest.raises(ValueError, match=r"q: expected a float array of shape \(7,\), got an object array"):
         dyn.gravity(np.array([0.0] * 6 + [None]))
+    with pytest.raises(ValueError, match=r"^h: expected a number, got str$"):
+        safereflex.RigidPlant(lwr3()).step("1e-3", np.zeros(7))
+    with pytest.raises(ValueError, match=r"^h: expected real numbers, got a complex number"):
+        safereflex.RigidPlant(lwr3()).step(1e-3 + 0j, np.zeros(7))
     with pytest.raises(TypeError, match=r"substeps: expected an integer, got float 2.5"):
         safereflex.RigidPlant(lwr3(), 2.5)
     with pytest.raises(TypeError, match=r"config: expected .*RigidPipelineConfig, got str"):
