@@ -36,22 +36,27 @@ def _fmt(x, digits=3):
 
 
 def print_model(model, out=None):
-    """A table of the chain: joint (1-based, as in the paper), its name, the link it moves, mass,
-    limits, and drive parameters when present; each column as wide as its content."""
+    """A table of the chain: joint (1-based, as in the paper), its name and type, the link it moves,
+    mass, limits, and drive parameters when present; each column as wide as its content. Revolute
+    joints in deg, deg/s and N m; prismatic joints in m, m/s and N (the units column says which)."""
     out = out or sys.stdout
-    head = ["joint", "name", "link", "mass [kg]", "q_min [deg]", "q_max [deg]", "qd_max [deg/s]", "tau_max [N m]"]
+    head = ["joint", "name", "type", "link", "mass [kg]", "q_min", "q_max", "qd_max", "tau_max", "units"]
     if model.has_drive:
         head += ["gear", "B [kg m^2]", "K [N m/rad]", "D [N m s/rad]"]
     rows = []
     for i in range(model.dof):
-        row = [text.joint_number(i), model.joint_names[i], model.link_names[i], f"{model.masses[i]:.3f}",
-               _fmt(math.degrees(model.q_min[i]), 1), _fmt(math.degrees(model.q_max[i]), 1),
-               _fmt(math.degrees(model.qd_max[i]), 1), _fmt(model.tau_max[i], 1)]
+        revolute = model.joint_types[i] == "revolute"
+        scale = math.degrees if revolute else (lambda x: x)
+        digits = 1 if revolute else 3
+        row = [text.joint_number(i), model.joint_names[i], model.joint_types[i], model.link_names[i],
+               f"{model.masses[i]:.3f}", _fmt(scale(model.q_min[i]), digits), _fmt(scale(model.q_max[i]), digits),
+               _fmt(scale(model.qd_max[i]), digits), _fmt(model.tau_max[i], 1),
+               "deg, deg/s, N m" if revolute else "m, m/s, N"]
         if model.has_drive:
             row += [f"{model.gear_ratio[i]:.0f}", f"{model.B[i]:.3f}", f"{model.K[i]:.0f}", f"{model.D[i]:.2f}"]
         rows.append(row)
     print(f"model '{model.name}': {model.dof} joints, gravity {np.array2string(model.gravity)} m/s^2", file=out)
-    print(text.table(head, rows, align="<<<" + ">" * (len(head) - 3), indent=""), file=out)
+    print(text.table(head, rows, align="<<<<" + ">" * 5 + "<" + ">" * (len(head) - 10), indent=""), file=out)
     print(f"moving mass {model.masses.sum():.3f} kg", file=out)
 
 

@@ -57,10 +57,12 @@ Rules:
 - Defaults in parentheses are derived; the effective configuration shows the values they took.
 - The same file drives `safereflex tune CONFIG` (Monte Carlo threshold tuning, its `[tune]`
   table; [docs/tuning.md](tuning.md)).
-- Units are SI except the trajectory (degrees). Body indices and list positions are 0-based (the
-  file is a programming interface): body *i* is the link moved by joint *i + 1*
-  (`model.link_names[i]`), and `thresholds.r_low[3]` in a message is joint 4. What the commands
-  print numbers the joints from 1 ([notation.md](notation.md#joint-numbering)).
+- Units are SI except the trajectory: postures in degrees (a prismatic joint's entries in
+  metres, `safereflex.models.posture_units`), speed and acceleration in deg/s, deg/s^2. Body
+  indices and list positions are 0-based (the file is a programming interface): body *i* is the
+  link moved by joint *i + 1* (`model.link_names[i]`), and `thresholds.r_low[3]` in a message is
+  joint 4. What the commands print numbers the joints from 1
+  ([notation.md](notation.md#joint-numbering)).
 - A file valid key by key but meaningless as a whole is refused too, naming the key: a run that
   records fewer than 2 samples (`simulation.rate_hz`, `simulation.record_every`), a
   `thresholds.min_samples` longer than the run, what would start after the end of the run (a
