@@ -4,7 +4,6 @@
 safereflex C++ core: robot models, dynamics, observers (see the safereflex package)
 """
 from __future__ import annotations
-import collections.abc
 import numpy
 import numpy.typing
 import os
@@ -112,7 +111,7 @@ class defaults:
     R_STOP_FRACTION: typing.ClassVar[float] = 0.25
     THRESHOLD_FRACTION: typing.ClassVar[float] = 0.1
     @staticmethod
-    def r_stop(r_low: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> float:
+    def r_stop(r_low: numpy.typing.ArrayLike) -> float:
         """
         r_stop below which REFLEX ends: R_STOP_FRACTION * min(r_low) [N m]
         """
@@ -205,6 +204,11 @@ class RobotModel:
     def joint_names(self) -> list[str]:
         """
         (dof,) names of the moving joints, base to tip
+        """
+    @property
+    def joint_types(self) -> list[str]:
+        """
+        (dof,) 'revolute' (positions in rad, torques in N m) or 'prismatic' (m, N) per joint
         """
     @property
     def link_names(self) -> list[str]:
@@ -415,7 +419,7 @@ class DetectionConfig:
         (n,) dynamic threshold per |qd| [N m s/rad] (empty: none)
         """
     @k_qd.setter
-    def k_qd(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def k_qd(self, arg1: typing.Any) -> None:
         ...
     @property
     def k_qdd(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -423,7 +427,7 @@ class DetectionConfig:
         (n,) dynamic threshold per |qdd_d| [N m s^2/rad] (empty: none)
         """
     @k_qdd.setter
-    def k_qdd(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def k_qdd(self, arg1: typing.Any) -> None:
         ...
     @property
     def min_samples(self) -> int:
@@ -431,7 +435,7 @@ class DetectionConfig:
         samples in a row over threshold before the flag rises
         """
     @min_samples.setter
-    def min_samples(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def min_samples(self, arg1: typing.Any) -> None:
         ...
     @property
     def model_uncertainty(self) -> float:
@@ -439,7 +443,7 @@ class DetectionConfig:
         relative inertial-parameter error eps in [0, 1)
         """
     @model_uncertainty.setter
-    def model_uncertainty(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def model_uncertainty(self, arg1: typing.Any) -> None:
         ...
     @property
     def r_low(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -447,7 +451,7 @@ class DetectionConfig:
         (n,) static thresholds [N m]
         """
     @r_low.setter
-    def r_low(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def r_low(self, arg1: typing.Any) -> None:
         ...
     @property
     def r_norm_low(self) -> float:
@@ -455,7 +459,7 @@ class DetectionConfig:
         threshold on ||r|| [N m] (inf: off)
         """
     @r_norm_low.setter
-    def r_norm_low(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def r_norm_low(self, arg1: typing.Any) -> None:
         ...
     @property
     def release_fraction(self) -> float:
@@ -463,7 +467,7 @@ class DetectionConfig:
         the flag drops below this fraction of the thresholds
         """
     @release_fraction.setter
-    def release_fraction(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def release_fraction(self, arg1: typing.Any) -> None:
         ...
 class SupervisorConfig:
     """
@@ -477,7 +481,7 @@ class SupervisorConfig:
         events the log holds between two events() calls; more are counted in events_dropped
         """
     @event_capacity.setter
-    def event_capacity(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def event_capacity(self, arg1: typing.Any) -> None:
         ...
     @property
     def qd_stop(self) -> float:
@@ -485,7 +489,7 @@ class SupervisorConfig:
         every |qd_i| below it counts as stopped [rad/s]
         """
     @qd_stop.setter
-    def qd_stop(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def qd_stop(self, arg1: typing.Any) -> None:
         ...
     @property
     def r_stop(self) -> float:
@@ -493,7 +497,7 @@ class SupervisorConfig:
         ||r|| at which the reflex ends [N m], > 0 and below every r_low
         """
     @r_stop.setter
-    def r_stop(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def r_stop(self, arg1: typing.Any) -> None:
         ...
 class InputMonitorConfig:
     """
@@ -507,7 +511,7 @@ class InputMonitorConfig:
         overruns in a row that send the arm to FAULT (0: never)
         """
     @max_deadline_misses.setter
-    def max_deadline_misses(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def max_deadline_misses(self, arg1: typing.Any) -> None:
         ...
     @property
     def max_sample_gap(self) -> int:
@@ -515,7 +519,7 @@ class InputMonitorConfig:
         sequence advance a tick may span (elastic pipeline: 1)
         """
     @max_sample_gap.setter
-    def max_sample_gap(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def max_sample_gap(self, arg1: typing.Any) -> None:
         ...
     @property
     def max_speed_factor(self) -> float:
@@ -523,7 +527,7 @@ class InputMonitorConfig:
         encoder jump: a step faster than this factor times qd_max (inf: off)
         """
     @max_speed_factor.setter
-    def max_speed_factor(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def max_speed_factor(self, arg1: typing.Any) -> None:
         ...
     @property
     def max_torque_factor(self) -> float:
@@ -531,7 +535,7 @@ class InputMonitorConfig:
         measured joint torque beyond this factor times tau_max (inf: off)
         """
     @max_torque_factor.setter
-    def max_torque_factor(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def max_torque_factor(self, arg1: typing.Any) -> None:
         ...
 class SafetyFrameConfig:
     """
@@ -554,7 +558,7 @@ class SafetyFrameConfig:
         (n,) residual gains [1/s] (rigid r (13), elastic r_EJ (22))
         """
     @K_I.setter
-    def K_I(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def K_I(self, arg1: typing.Any) -> None:
         ...
     @property
     def detection(self) -> DetectionConfig:
@@ -562,7 +566,7 @@ class SafetyFrameConfig:
         DetectionConfig: thresholds
         """
     @detection.setter
-    def detection(self, arg0: DetectionConfig) -> None:
+    def detection(self, arg1: typing.Any) -> None:
         ...
     @property
     def input(self) -> InputMonitorConfig:
@@ -570,7 +574,7 @@ class SafetyFrameConfig:
         InputMonitorConfig: plausibility and timing checks (elastic: max_sample_gap must be 1)
         """
     @input.setter
-    def input(self, arg0: InputMonitorConfig) -> None:
+    def input(self, arg1: typing.Any) -> None:
         ...
     @property
     def supervisor(self) -> SupervisorConfig:
@@ -578,7 +582,7 @@ class SafetyFrameConfig:
         SupervisorConfig
         """
     @supervisor.setter
-    def supervisor(self, arg0: SupervisorConfig) -> None:
+    def supervisor(self, arg1: typing.Any) -> None:
         ...
     @property
     def tau_rate_max(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -586,7 +590,7 @@ class SafetyFrameConfig:
         (n,) torque-rate limit [N m/s] (inf: none; elastic: of the motor torque)
         """
     @tau_rate_max.setter
-    def tau_rate_max(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def tau_rate_max(self, arg1: typing.Any) -> None:
         ...
 class RigidPipelineConfig(SafetyFrameConfig):
     """
@@ -609,7 +613,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         (n,) damping in FAULT [N m s/rad]
         """
     @D_fault.setter
-    def D_fault(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def D_fault(self, arg1: typing.Any) -> None:
         ...
     @property
     def D_reflex(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -617,7 +621,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         (n,) damping added to the reflex (18) [N m s/rad]; default K_D (the damped reflex); 0: the paper's law
         """
     @D_reflex.setter
-    def D_reflex(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def D_reflex(self, arg1: typing.Any) -> None:
         ...
     @property
     def K_D(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -625,7 +629,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         (n,) PD damping of (17) [N m s/rad]
         """
     @K_D.setter
-    def K_D(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def K_D(self, arg1: typing.Any) -> None:
         ...
     @property
     def K_D_hold(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -633,7 +637,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         (n,) damping of the hold in STOPPED [N m s/rad]
         """
     @K_D_hold.setter
-    def K_D_hold(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def K_D_hold(self, arg1: typing.Any) -> None:
         ...
     @property
     def K_P(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -641,7 +645,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         (n,) PD stiffness of (17) [N m/rad]
         """
     @K_P.setter
-    def K_P(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def K_P(self, arg1: typing.Any) -> None:
         ...
     @property
     def K_P_hold(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -649,7 +653,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         (n,) position hold in STOPPED [N m/rad]
         """
     @K_P_hold.setter
-    def K_P_hold(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def K_P_hold(self, arg1: typing.Any) -> None:
         ...
     @property
     def K_R(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -657,7 +661,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         (n,) reflex gains of (18), tau' = K_R r [-]
         """
     @K_R.setter
-    def K_R(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def K_R(self, arg1: typing.Any) -> None:
         ...
     @property
     def dt(self) -> float:
@@ -665,7 +669,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         period [s]
         """
     @dt.setter
-    def dt(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def dt(self, arg1: typing.Any) -> None:
         ...
     @property
     def eps_dissipation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -673,7 +677,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         (n,) linear zone of the braking law [rad/s]
         """
     @eps_dissipation.setter
-    def eps_dissipation(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def eps_dissipation(self, arg1: typing.Any) -> None:
         ...
     @property
     def k_D(self) -> float:
@@ -681,7 +685,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         energy-signal gain [1/s]
         """
     @k_D.setter
-    def k_D(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def k_D(self, arg1: typing.Any) -> None:
         ...
     @property
     def tau_dissipation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -689,7 +693,7 @@ class RigidPipelineConfig(SafetyFrameConfig):
         (n,) braking bound [N m]
         """
     @tau_dissipation.setter
-    def tau_dissipation(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def tau_dissipation(self, arg1: typing.Any) -> None:
         ...
 class TickOutput:
     """
@@ -835,7 +839,7 @@ class ElasticGains:
         (n,) desired motor inertia, 0 < B_theta < B [kg m^2]
         """
     @B_theta.setter
-    def B_theta(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def B_theta(self, arg1: typing.Any) -> None:
         ...
     @property
     def D_s(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -843,7 +847,7 @@ class ElasticGains:
         (n,) torque damping [N m s/rad]
         """
     @D_s.setter
-    def D_s(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def D_s(self, arg1: typing.Any) -> None:
         ...
     @property
     def D_theta(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -851,7 +855,7 @@ class ElasticGains:
         (n,) motor-side damping [N m s/rad]
         """
     @D_theta.setter
-    def D_theta(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def D_theta(self, arg1: typing.Any) -> None:
         ...
     @property
     def K_theta(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -859,7 +863,7 @@ class ElasticGains:
         (n,) motor-side stiffness [N m/rad]
         """
     @K_theta.setter
-    def K_theta(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def K_theta(self, arg1: typing.Any) -> None:
         ...
 class ReferenceKind:
     """
@@ -929,7 +933,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         (n,) strategy 3: reflex gain [-]; strategy 4: [rad/s per N m]
         """
     @K_R.setter
-    def K_R(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def K_R(self, arg1: typing.Any) -> None:
         ...
     @property
     def differentiator_window(self) -> int:
@@ -937,7 +941,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         samples of r_EJ's centred differentiator of q and tau_J
         """
     @differentiator_window.setter
-    def differentiator_window(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def differentiator_window(self, arg1: typing.Any) -> None:
         ...
     @property
     def divider(self) -> int:
@@ -945,7 +949,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         high level every divider-th joint tick
         """
     @divider.setter
-    def divider(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def divider(self, arg1: typing.Any) -> None:
         ...
     @property
     def gains(self) -> ElasticGains:
@@ -953,7 +957,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         ElasticGains of NORMAL tracking and strategy 4
         """
     @gains.setter
-    def gains(self, arg0: ElasticGains) -> None:
+    def gains(self, arg1: typing.Any) -> None:
         ...
     @property
     def hold_gains(self) -> ElasticGains:
@@ -961,7 +965,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         ElasticGains of strategy 1 and STOPPED (high-gain hold)
         """
     @hold_gains.setter
-    def hold_gains(self, arg0: ElasticGains) -> None:
+    def hold_gains(self, arg1: typing.Any) -> None:
         ...
     @property
     def joint_rate_hz(self) -> int:
@@ -969,7 +973,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         joint-level rate [Hz] (3000: 333 us)
         """
     @joint_rate_hz.setter
-    def joint_rate_hz(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def joint_rate_hz(self, arg1: typing.Any) -> None:
         ...
     @property
     def reaction_delay_ticks(self) -> int:
@@ -977,7 +981,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         high level -> joint level delay [joint ticks] (the paper's 4-6 ms bus delay)
         """
     @reaction_delay_ticks.setter
-    def reaction_delay_ticks(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def reaction_delay_ticks(self, arg1: typing.Any) -> None:
         ...
     @property
     def reference(self) -> ReferenceKind:
@@ -985,7 +989,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         ReferenceKind.link (default) or .motor
         """
     @reference.setter
-    def reference(self, arg0: ReferenceKind) -> None:
+    def reference(self, arg1: typing.Any) -> None:
         ...
     @property
     def strategy(self) -> Strategy:
@@ -993,7 +997,7 @@ class ElasticPipelineConfig(SafetyFrameConfig):
         Strategy (an int 0-4 converts)
         """
     @strategy.setter
-    def strategy(self, arg0: Strategy) -> None:
+    def strategy(self, arg1: typing.Any) -> None:
         ...
 class ElasticTickOutput:
     """
@@ -1197,7 +1201,7 @@ class CollisionDetector:
         """
         flag down, dynamic part zero
         """
-    def set_r_low(self, r_low: typing.Any) -> None:
+    def set_r_low(self, r_low: numpy.typing.ArrayLike) -> None:
         """
         replace the static thresholds (n,) [N m], each > 0 (between or during samples)
         """
@@ -1418,17 +1422,17 @@ class ContactSpec:
     Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).
     """
     @staticmethod
-    def balloon(centre: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], *, radius: typing.SupportsFloat | typing.SupportsIndex = 0.15, stiffness: typing.SupportsFloat | typing.SupportsIndex = 10000.0, exponent: typing.SupportsFloat | typing.SupportsIndex = 1.5, damping: typing.SupportsFloat | typing.SupportsIndex = 0.5, body: typing.SupportsInt | typing.SupportsIndex = 6, point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., probe_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, label: str = 'balloon') -> ContactSpec:
+    def balloon(centre: numpy.typing.ArrayLike, *, radius: typing.SupportsFloat | typing.SupportsIndex = 0.15, stiffness: typing.SupportsFloat | typing.SupportsIndex = 10000.0, exponent: typing.SupportsFloat | typing.SupportsIndex = 1.5, damping: typing.SupportsFloat | typing.SupportsIndex = 0.5, body: typing.SupportsInt | typing.SupportsIndex = 6, point: numpy.typing.ArrayLike = (0.0, 0.0, 0.0), probe_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, label: str = 'balloon') -> ContactSpec:
         """
         A clamped balloon: a sphere at centre [m] (world) of radius [m]; stiffness [N/m^p], exponent, damping [s/m].
         """
     @staticmethod
-    def human_arm(centre: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], *, radius: typing.SupportsFloat | typing.SupportsIndex = 0.04, mass: typing.SupportsFloat | typing.SupportsIndex = 2.0, anchor_stiffness: typing.SupportsFloat | typing.SupportsIndex = 300.0, anchor_damping: typing.SupportsFloat | typing.SupportsIndex = 30.0, stiffness: typing.SupportsFloat | typing.SupportsIndex = 40000.0, exponent: typing.SupportsFloat | typing.SupportsIndex = 1.0, damping: typing.SupportsFloat | typing.SupportsIndex = 0.2, body: typing.SupportsInt | typing.SupportsIndex = 4, point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., probe_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, label: str = 'human_arm') -> ContactSpec:
+    def human_arm(centre: numpy.typing.ArrayLike, *, radius: typing.SupportsFloat | typing.SupportsIndex = 0.04, mass: typing.SupportsFloat | typing.SupportsIndex = 2.0, anchor_stiffness: typing.SupportsFloat | typing.SupportsIndex = 300.0, anchor_damping: typing.SupportsFloat | typing.SupportsIndex = 30.0, stiffness: typing.SupportsFloat | typing.SupportsIndex = 40000.0, exponent: typing.SupportsFloat | typing.SupportsIndex = 1.0, damping: typing.SupportsFloat | typing.SupportsIndex = 0.2, body: typing.SupportsInt | typing.SupportsIndex = 4, point: numpy.typing.ArrayLike = (0.0, 0.0, 0.0), probe_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, label: str = 'human_arm') -> ContactSpec:
         """
         A human arm resting at centre [m]: sphere radius [m], mass [kg], anchor spring [N/m] and damper [N s/m], contact stiffness [N/m^p], exponent, damping [s/m].
         """
     @staticmethod
-    def push(force: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, t1: typing.SupportsFloat | typing.SupportsIndex, *, ramp: typing.SupportsFloat | typing.SupportsIndex = 0.05, body: typing.SupportsInt | typing.SupportsIndex = 6, point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., label: str = 'push') -> ContactSpec:
+    def push(force: numpy.typing.ArrayLike, t0: typing.SupportsFloat | typing.SupportsIndex, t1: typing.SupportsFloat | typing.SupportsIndex, *, ramp: typing.SupportsFloat | typing.SupportsIndex = 0.05, body: typing.SupportsInt | typing.SupportsIndex = 6, point: numpy.typing.ArrayLike = (0.0, 0.0, 0.0), label: str = 'push') -> ContactSpec:
         """
         A scripted push: world force [N] on the point of body over [t0, t1] [s], raised-cosine ramps of ramp [s].
         """
@@ -1446,7 +1450,7 @@ class ContactSpec:
         human arm anchor damper [N s/m]
         """
     @anchor_damping.setter
-    def anchor_damping(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def anchor_damping(self, arg1: typing.Any) -> None:
         ...
     @property
     def anchor_stiffness(self) -> float:
@@ -1454,7 +1458,7 @@ class ContactSpec:
         human arm anchor spring [N/m]
         """
     @anchor_stiffness.setter
-    def anchor_stiffness(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def anchor_stiffness(self, arg1: typing.Any) -> None:
         ...
     @property
     def body(self) -> int:
@@ -1462,7 +1466,7 @@ class ContactSpec:
         probe body index, 0 .. dof-1
         """
     @body.setter
-    def body(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def body(self, arg1: typing.Any) -> None:
         ...
     @property
     def centre(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
@@ -1470,7 +1474,7 @@ class ContactSpec:
         balloon centre / human arm rest position, world [m]
         """
     @centre.setter
-    def centre(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+    def centre(self, arg1: typing.Any) -> None:
         ...
     @property
     def damping(self) -> float:
@@ -1478,7 +1482,7 @@ class ContactSpec:
         Hunt-Crossley c [s/m]
         """
     @damping.setter
-    def damping(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def damping(self, arg1: typing.Any) -> None:
         ...
     @property
     def exponent(self) -> float:
@@ -1486,7 +1490,7 @@ class ContactSpec:
         Hunt-Crossley p [-], >= 1
         """
     @exponent.setter
-    def exponent(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def exponent(self, arg1: typing.Any) -> None:
         ...
     @property
     def force(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
@@ -1494,7 +1498,7 @@ class ContactSpec:
         push force, world [N]
         """
     @force.setter
-    def force(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+    def force(self, arg1: typing.Any) -> None:
         ...
     @property
     def kind(self) -> ContactKind:
@@ -1502,7 +1506,7 @@ class ContactSpec:
         ContactKind
         """
     @kind.setter
-    def kind(self, arg0: ContactKind) -> None:
+    def kind(self, arg1: typing.Any) -> None:
         ...
     @property
     def label(self) -> str:
@@ -1510,7 +1514,7 @@ class ContactSpec:
         name in traces and summaries
         """
     @label.setter
-    def label(self, arg0: str) -> None:
+    def label(self, arg1: typing.Any) -> None:
         ...
     @property
     def mass(self) -> float:
@@ -1518,7 +1522,7 @@ class ContactSpec:
         human arm mass [kg]
         """
     @mass.setter
-    def mass(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def mass(self, arg1: typing.Any) -> None:
         ...
     @property
     def point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
@@ -1526,7 +1530,7 @@ class ContactSpec:
         probe centre in the body frame [m]
         """
     @point.setter
-    def point(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+    def point(self, arg1: typing.Any) -> None:
         ...
     @property
     def probe_radius(self) -> float:
@@ -1534,7 +1538,7 @@ class ContactSpec:
         [m]
         """
     @probe_radius.setter
-    def probe_radius(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def probe_radius(self, arg1: typing.Any) -> None:
         ...
     @property
     def radius(self) -> float:
@@ -1542,7 +1546,7 @@ class ContactSpec:
         [m]
         """
     @radius.setter
-    def radius(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def radius(self, arg1: typing.Any) -> None:
         ...
     @property
     def ramp(self) -> float:
@@ -1550,7 +1554,7 @@ class ContactSpec:
         push ramp time [s]
         """
     @ramp.setter
-    def ramp(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def ramp(self, arg1: typing.Any) -> None:
         ...
     @property
     def stiffness(self) -> float:
@@ -1558,7 +1562,7 @@ class ContactSpec:
         Hunt-Crossley k [N/m^p]
         """
     @stiffness.setter
-    def stiffness(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def stiffness(self, arg1: typing.Any) -> None:
         ...
     @property
     def t0(self) -> float:
@@ -1566,7 +1570,7 @@ class ContactSpec:
         push start [s]
         """
     @t0.setter
-    def t0(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def t0(self, arg1: typing.Any) -> None:
         ...
     @property
     def t1(self) -> float:
@@ -1574,7 +1578,7 @@ class ContactSpec:
         push end [s]
         """
     @t1.setter
-    def t1(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def t1(self, arg1: typing.Any) -> None:
         ...
 class SensorConfig:
     """
@@ -1599,7 +1603,7 @@ class SensorConfig:
         measurement delay [joint ticks]
         """
     @delay_ticks.setter
-    def delay_ticks(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def delay_ticks(self, arg1: typing.Any) -> None:
         ...
     @property
     def encoder_counts(self) -> float:
@@ -1607,7 +1611,7 @@ class SensorConfig:
         counts per motor revolution (0: ideal)
         """
     @encoder_counts.setter
-    def encoder_counts(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def encoder_counts(self, arg1: typing.Any) -> None:
         ...
     @property
     def saturate(self) -> bool:
@@ -1615,7 +1619,7 @@ class SensorConfig:
         clamp the applied motor torque to +-tau_max
         """
     @saturate.setter
-    def saturate(self, arg0: bool) -> None:
+    def saturate(self, arg1: typing.Any) -> None:
         ...
     @property
     def seed(self) -> int:
@@ -1623,7 +1627,7 @@ class SensorConfig:
         seed of the torque noise
         """
     @seed.setter
-    def seed(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def seed(self, arg1: typing.Any) -> None:
         ...
     @property
     def torque_bias(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1631,7 +1635,7 @@ class SensorConfig:
         (n,) [N m] (empty: none)
         """
     @torque_bias.setter
-    def torque_bias(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def torque_bias(self, arg1: typing.Any) -> None:
         ...
     @property
     def torque_noise(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1639,7 +1643,7 @@ class SensorConfig:
         (n,) standard deviation [N m] (empty: none)
         """
     @torque_noise.setter
-    def torque_noise(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def torque_noise(self, arg1: typing.Any) -> None:
         ...
 class SimulationProgress:
     """
@@ -1687,7 +1691,7 @@ class SimulationConfig:
         [rad/s^2]
         """
     @acceleration.setter
-    def acceleration(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def acceleration(self, arg1: typing.Any) -> None:
         ...
     @property
     def contacts(self) -> list[ContactSpec]:
@@ -1695,7 +1699,7 @@ class SimulationConfig:
         list of ContactSpec
         """
     @contacts.setter
-    def contacts(self, arg0: collections.abc.Sequence[ContactSpec]) -> None:
+    def contacts(self, arg1: typing.Any) -> None:
         ...
     @property
     def cruise_speed(self) -> float:
@@ -1703,7 +1707,7 @@ class SimulationConfig:
         [rad/s] of the longest-path joint
         """
     @cruise_speed.setter
-    def cruise_speed(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def cruise_speed(self, arg1: typing.Any) -> None:
         ...
     @property
     def duration(self) -> float:
@@ -1711,7 +1715,7 @@ class SimulationConfig:
         simulated time [s]
         """
     @duration.setter
-    def duration(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def duration(self, arg1: typing.Any) -> None:
         ...
     @property
     def pipeline(self) -> ElasticPipelineConfig:
@@ -1719,7 +1723,7 @@ class SimulationConfig:
         ElasticPipelineConfig (reference = motor for the paper)
         """
     @pipeline.setter
-    def pipeline(self, arg0: ElasticPipelineConfig) -> None:
+    def pipeline(self, arg1: typing.Any) -> None:
         ...
     @property
     def record_every(self) -> int:
@@ -1727,7 +1731,7 @@ class SimulationConfig:
         record every k-th joint tick
         """
     @record_every.setter
-    def record_every(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def record_every(self, arg1: typing.Any) -> None:
         ...
     @property
     def sensors(self) -> SensorConfig:
@@ -1735,7 +1739,7 @@ class SimulationConfig:
         SensorConfig
         """
     @sensors.setter
-    def sensors(self, arg0: SensorConfig) -> None:
+    def sensors(self, arg1: typing.Any) -> None:
         ...
     @property
     def substeps(self) -> int:
@@ -1743,7 +1747,7 @@ class SimulationConfig:
         RK4 sub-steps per joint tick (0: automatic)
         """
     @substeps.setter
-    def substeps(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def substeps(self, arg1: typing.Any) -> None:
         ...
     @property
     def t_start(self) -> float:
@@ -1751,7 +1755,7 @@ class SimulationConfig:
         when the motion begins [s]
         """
     @t_start.setter
-    def t_start(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def t_start(self, arg1: typing.Any) -> None:
         ...
     @property
     def theta_fin(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1759,7 +1763,7 @@ class SimulationConfig:
         (n,) end of the reference [rad]
         """
     @theta_fin.setter
-    def theta_fin(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def theta_fin(self, arg1: typing.Any) -> None:
         ...
     @property
     def theta_in(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1767,7 +1771,7 @@ class SimulationConfig:
         (n,) start of the reference [rad]
         """
     @theta_in.setter
-    def theta_in(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def theta_in(self, arg1: typing.Any) -> None:
         ...
 class RigidSimulationConfig:
     """
@@ -1792,7 +1796,7 @@ class RigidSimulationConfig:
         [rad/s^2]
         """
     @acceleration.setter
-    def acceleration(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def acceleration(self, arg1: typing.Any) -> None:
         ...
     @property
     def contacts(self) -> list[ContactSpec]:
@@ -1800,7 +1804,7 @@ class RigidSimulationConfig:
         list of ContactSpec
         """
     @contacts.setter
-    def contacts(self, arg0: collections.abc.Sequence[ContactSpec]) -> None:
+    def contacts(self, arg1: typing.Any) -> None:
         ...
     @property
     def cruise_speed(self) -> float:
@@ -1808,7 +1812,7 @@ class RigidSimulationConfig:
         [rad/s] of the longest-path joint
         """
     @cruise_speed.setter
-    def cruise_speed(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def cruise_speed(self, arg1: typing.Any) -> None:
         ...
     @property
     def duration(self) -> float:
@@ -1816,7 +1820,7 @@ class RigidSimulationConfig:
         simulated time [s]
         """
     @duration.setter
-    def duration(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def duration(self, arg1: typing.Any) -> None:
         ...
     @property
     def friction_coulomb(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1824,7 +1828,7 @@ class RigidSimulationConfig:
         (n,) unmodelled plant friction: Coulomb level of coulomb * tanh(qd / velocity_scale) [N m] (empty: none)
         """
     @friction_coulomb.setter
-    def friction_coulomb(self, arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def friction_coulomb(self, arg1: typing.Any) -> None:
         ...
     @property
     def friction_velocity_scale(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1832,7 +1836,7 @@ class RigidSimulationConfig:
         (n,) tanh smoothing velocity of the unmodelled Coulomb term [rad/s] (required with friction_coulomb)
         """
     @friction_velocity_scale.setter
-    def friction_velocity_scale(self, arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def friction_velocity_scale(self, arg1: typing.Any) -> None:
         ...
     @property
     def friction_viscous(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1840,7 +1844,7 @@ class RigidSimulationConfig:
         (n,) unmodelled plant friction: viscous coefficient [N m s/rad] (empty: none)
         """
     @friction_viscous.setter
-    def friction_viscous(self, arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def friction_viscous(self, arg1: typing.Any) -> None:
         ...
     @property
     def pipeline(self) -> RigidPipelineConfig:
@@ -1848,7 +1852,7 @@ class RigidSimulationConfig:
         RigidPipelineConfig (dt: the period)
         """
     @pipeline.setter
-    def pipeline(self, arg0: RigidPipelineConfig) -> None:
+    def pipeline(self, arg1: typing.Any) -> None:
         ...
     @property
     def position_noise(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1856,7 +1860,7 @@ class RigidSimulationConfig:
         (n,) standard deviation of the measured q [rad] (empty: none)
         """
     @position_noise.setter
-    def position_noise(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def position_noise(self, arg1: typing.Any) -> None:
         ...
     @property
     def q_fin(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1864,7 +1868,7 @@ class RigidSimulationConfig:
         (n,) end of the link trajectory [rad]
         """
     @q_fin.setter
-    def q_fin(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def q_fin(self, arg1: typing.Any) -> None:
         ...
     @property
     def q_in(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1872,7 +1876,7 @@ class RigidSimulationConfig:
         (n,) start of the link trajectory [rad]
         """
     @q_in.setter
-    def q_in(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def q_in(self, arg1: typing.Any) -> None:
         ...
     @property
     def record_every(self) -> int:
@@ -1880,7 +1884,7 @@ class RigidSimulationConfig:
         record every k-th tick
         """
     @record_every.setter
-    def record_every(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def record_every(self, arg1: typing.Any) -> None:
         ...
     @property
     def seed(self) -> int:
@@ -1888,7 +1892,7 @@ class RigidSimulationConfig:
         seed of the measurement noise
         """
     @seed.setter
-    def seed(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def seed(self, arg1: typing.Any) -> None:
         ...
     @property
     def substeps(self) -> int:
@@ -1896,7 +1900,7 @@ class RigidSimulationConfig:
         RK4 sub-steps per period (0: 8)
         """
     @substeps.setter
-    def substeps(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def substeps(self, arg1: typing.Any) -> None:
         ...
     @property
     def t_start(self) -> float:
@@ -1904,7 +1908,7 @@ class RigidSimulationConfig:
         when the motion begins [s]
         """
     @t_start.setter
-    def t_start(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def t_start(self, arg1: typing.Any) -> None:
         ...
     @property
     def velocity_noise(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -1912,7 +1916,7 @@ class RigidSimulationConfig:
         (n,) standard deviation of the measured qd [rad/s] (empty: none)
         """
     @velocity_noise.setter
-    def velocity_noise(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+    def velocity_noise(self, arg1: typing.Any) -> None:
         ...
 def builtin_model(name: str, model_dir: os.PathLike | str | bytes) -> RobotModel:
     """
@@ -1922,7 +1926,7 @@ def builtin_model_names() -> list[str]:
     """
     Names of the built-in models (safereflex.models.names()).
     """
-def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: DetectionConfig, K_I: float | numpy.typing.ArrayLike = 25.0, *, qd: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, tau: numpy.typing.ArrayLike | None = None, r_low: typing.Any = None) -> dict:
+def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: DetectionConfig, K_I: float | numpy.typing.ArrayLike = 25.0, *, qd: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, tau: numpy.typing.ArrayLike | None = None, r_low: numpy.typing.ArrayLike | None = None) -> dict:
     """
     The CollisionDetector over a whole log, in C++ (GIL released): start() on sample 0 (judged
     against r_low; the dynamic part starts at zero), update() with h = t_k - t_k-1 after it.
