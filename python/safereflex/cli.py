@@ -56,7 +56,7 @@ def print_model(model, out=None):
             row += [f"{model.gear_ratio[i]:.0f}", f"{model.B[i]:.3f}", f"{model.K[i]:.0f}", f"{model.D[i]:.2f}"]
         rows.append(row)
     print(f"model '{model.name}': {model.dof} joints, gravity {np.array2string(model.gravity)} m/s^2", file=out)
-    print(text.table(head, rows, align="<<<<" + ">" * 5 + "<" + ">" * (len(head) - 10), indent=""), file=out)
+    print(text.table(head, rows, align="<<<<" + ">" * (len(head) - 4), indent=""), file=out)
     print(f"moving mass {model.masses.sum():.3f} kg", file=out)
 
 

@@ -179,6 +179,7 @@ CALLS = {
 # Bound callables whose arguments are no numbers (models, configurations, names, paths), or none.
 NO_NUMBERS = {
     "Detection.__init__", "Detection.__repr__", "CollisionDetector.reset", "Dynamics.__init__", "RobotModel.__repr__",
+    "SimulationProgress.__init__",
     "RobotModel.with_drive_file", "builtin_model", "builtin_model_names", "RigidPipeline.__init__",
     "RigidPipeline.events", "ElasticPipeline.__init__", "ElasticPipeline.events", "ContactSpec.__init__",
     "ContactSpec.validate", "ContactSpec.__repr__", "SensorConfig.__init__", "SensorConfig.typical",

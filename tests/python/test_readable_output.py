@@ -151,12 +151,16 @@ def test_model_table_columns_fit_long_names_and_carry_units(tmp_path, capsys):
     head = rows[0]
     assert all(len(r) == len(head) for r in rows), rows
     assert rows[1][1] == "a_very_long_name_for_the_joint_1_of_this_arm" and rows[1][0] == "1"
-    for h in head[3:]:  # every numeric column has its unit
+    # every numeric column has its unit: in its header, or (the limits, deg or m by joint type) in
+    # the units column
+    assert head[:5] == ["joint", "name", "type", "link", "mass [kg]"] and head[9] == "units", head
+    for h in head[10:]:
         assert re.search(r"\[.+\]", h), h
+    assert all(r[9] == "deg, deg/s, N m" for r in rows[1:]), rows
     # the columns line up: each cell ends (right-aligned numbers) where its header ends
     lines = [x for x in out.splitlines() if x.strip()][1:4]
     ends = lambda line: [m.end() for m in re.finditer(r"\S+(?: \S+)*", line)]
-    assert ends(lines[0])[3:] == ends(lines[1])[3:] == ends(lines[2])[3:]
+    assert ends(lines[0])[4:] == ends(lines[1])[4:] == ends(lines[2])[4:]  # after joint, name, type, link
 
 
 def test_simulate_contact_table_keeps_a_long_label_whole(tmp_path, capsys):

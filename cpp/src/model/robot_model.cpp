@@ -1,5 +1,6 @@
 #include "safereflex/model/robot_model.hpp"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -9,7 +10,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "safereflex/dynamics/dynamics.hpp"  // kMassMatrixFloor
+#include "safereflex/dynamics/dynamics.hpp"  // factor_mass_matrix, kMassMatrixFloor
 #include "safereflex/model/drive_parameters.hpp"
 
 namespace safereflex {
@@ -127,30 +128,37 @@ std::vector<Eigen::VectorXd> probe_configurations(const std::vector<Body>& bodie
   return out;
 }
 
-// "'a', 'b'" for a list of names
-std::string quoted(const std::vector<std::string>& names) {
+// "'a', 'b'" for a list of names; past `most` names, "... and N more"
+std::string quoted(const std::vector<std::string>& names, std::size_t most = 8) {
   std::string s;
-  for (const std::string& x : names) s += (s.empty() ? "'" : ", '") + x + "'";
+  for (std::size_t i = 0; i < names.size() && i < most; ++i) s += (s.empty() ? "'" : ", '") + names[i] + "'";
+  if (names.size() > most) s += " and " + std::to_string(names.size() - most) + " more";
   return s;
 }
 
 // A model that cannot be simulated: M(q) (KDL's ChainDynParam, independent of our own pass) must
-// be positive definite at every probe configuration, its smallest eigenvalue at least
-// kMassMatrixFloor x its largest. Otherwise throw, naming the joints whose columns are dependent
-// (the large entries of the eigenvector of the smallest eigenvalue) and the massless links that
-// make them so.
+// pass factor_mass_matrix at every probe configuration, the same test every M^-1 takes at run
+// time (each Cholesky pivot at least kMassMatrixFloor x the largest diagonal entry). A pivot is
+// what joint i moves that no motion of the joints before it reproduces, so the test does not
+// tighten with the length of the chain as a ratio of eigenvalues would (a 1500-joint chain of unit
+// masses has lambda_min / lambda_max ~ 1e-12 and its smallest pivot ~ 6e-10 x the largest
+// diagonal entry); coaxial joints with a massless link between them give a pivot of rounding
+// size. Otherwise throw, naming the joints whose columns are dependent (the large entries of the
+// eigenvector of the smallest eigenvalue, computed on this failing path only) and the massless
+// links that make them so.
 void check_mass_matrix(const RobotModel& m) {
   const int n = m.dof();
   KDL::ChainDynParam solver(m.kdl_chain(), KDL::Vector::Zero());
   KDL::JntArray q(n);
   KDL::JntSpaceInertiaMatrix M(n);
+  Eigen::LLT<Eigen::MatrixXd> llt(n);
   for (const Eigen::VectorXd& qk : probe_configurations(m.bodies(), m.limits())) {
     q.data = qk;
     if (solver.JntToMass(q, M) != 0) throw std::invalid_argument("model '" + m.name() + "': KDL could not compute M(q)");
+    if (factor_mass_matrix(M.data, llt) == Status::ok) continue;
+    // the joints of the null direction, and the massless bodies they span
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(M.data);
     const double lmin = eig.eigenvalues()[0], lmax = eig.eigenvalues()[n - 1];
-    if (eig.info() == Eigen::Success && lmin >= kMassMatrixFloor * lmax && lmax > 0.0) continue;
-    // the joints of the null direction, and the massless bodies they span
     const Eigen::VectorXd v = eig.eigenvectors().col(0).cwiseAbs();
     std::vector<std::string> joints, links;
     int first = n, last = -1;
@@ -161,9 +169,16 @@ void check_mass_matrix(const RobotModel& m) {
       if (m.bodies()[i].mass == 0.0) links.push_back(m.bodies()[i].link_name);
     std::ostringstream s;
     s << "model '" << m.name() << "' cannot be simulated: M(q) is singular (smallest eigenvalue " << fmt(lmin)
-      << " against the largest " << fmt(lmax) << " kg m^2, expected a ratio >= " << kMassMatrixFloor << ") at q = (";
-    for (int i = 0; i < n; ++i) s << (i ? ", " : "") << fmt(qk[i]);
-    s << "): ";
+      << " against the largest " << fmt(lmax) << " kg m^2; a Cholesky pivot below " << kMassMatrixFloor
+      << " x the largest diagonal entry) at ";
+    if (n <= 12) {
+      s << "q = (";
+      for (int i = 0; i < n; ++i) s << (i ? ", " : "") << fmt(qk[i]);
+      s << ")";
+    } else {
+      s << "a probe posture";
+    }
+    s << ": ";
     if (joints.size() == 1)
       s << "joint '" << joints[0] << "' moves no inertia";
     else

@@ -11,8 +11,8 @@
 //
 // Building a model allocates and may throw std::invalid_argument with a message naming the
 // offending link, joint or value. A model that cannot be simulated is refused too: M(q)
-// (KDL's ChainDynParam) must be positive definite, its smallest eigenvalue at least
-// kMassMatrixFloor (dynamics.hpp) x its largest, at four probe configurations (the middle of
+// (KDL's ChainDynParam) must pass factor_mass_matrix (dynamics.hpp: each Cholesky pivot at least
+// kMassMatrixFloor x the largest diagonal entry), at four probe configurations (the middle of
 // the joint ranges, then three spread over them); the message names the joints whose columns
 // are dependent and the massless links between them. A link may be massless (a URDF link
 // without <inertial> has mass 0) as long as M stays positive definite. A built model never changes: share it across threads
