@@ -30,10 +30,14 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
 # Sanitizer build of the library and its tests, e.g. -DSAFEREFLEX_SANITIZE=address,undefined
-# (the CI runs the C++ tests so) or =thread. Any sanitizer error aborts the test.
+# (the CI runs the C++ tests so) or =thread. Any sanitizer error aborts the test. Whatever the
+# build type, such a build has line tables only (-g1: reports still name file:line) and compiles
+# the tests at -O1 (the Eigen-heavy test files compile in a quarter of the time -O2 -g takes) but
+# the library at -O2 (its loops are what the long tests spend their time in); the CI compiles it
+# with clang.
 set(SAFEREFLEX_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for a sanitizer build (empty: none)")
 if(SAFEREFLEX_SANITIZE)
-  add_compile_options(-fsanitize=${SAFEREFLEX_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all -g)
+  add_compile_options(-fsanitize=${SAFEREFLEX_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all -O1 -g1)
   add_link_options(-fsanitize=${SAFEREFLEX_SANITIZE})
 endif()
 
@@ -60,6 +64,9 @@ target_link_libraries(safereflex
 target_compile_definitions(safereflex PRIVATE
   SAFEREFLEX_MODEL_INSTALL_DIR="${SAFEREFLEX_MODEL_INSTALL_DIR}")
 target_compile_options(safereflex PRIVATE -Wall -Wextra -Wpedantic)
+if(SAFEREFLEX_SANITIZE)
+  target_compile_options(safereflex PRIVATE -O2)  # after the -O1 above: the library's loops at -O2
+endif()
 
 # --- install + package config (not for the Python wheel, which links the library statically) --
 if(NOT SAFEREFLEX_IN_WHEEL)

@@ -56,13 +56,15 @@ run_tests() {
   ctest --test-dir build/cpp --output-on-failure
   step "the soak: 10^7 ticks of noisy free motion in closed loop (tests/cpp/soak.cpp)"
   build/cpp/tests/cpp/safereflex_soak 10000000
-  step "C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (build/asan)"
-  cmake -S . -B build/asan -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DSAFEREFLEX_SANITIZE=address,undefined \
+  # The sanitizer builds use clang (a second compiler over the same code; it compiles the
+  # Eigen-heavy tests at -O1 about four times faster than g++ -O2 -g).
+  step "C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (build/asan, clang)"
+  CC=clang CXX=clang++ cmake -S . -B build/asan -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DSAFEREFLEX_SANITIZE=address,undefined \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
   cmake --build build/asan
   ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir build/asan -j"$(nproc)" --output-on-failure
-  step "the threading test under ThreadSanitizer (build/tsan)"
-  cmake -S . -B build/tsan -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DSAFEREFLEX_SANITIZE=thread \
+  step "the threading test under ThreadSanitizer (build/tsan, clang)"
+  CC=clang CXX=clang++ cmake -S . -B build/tsan -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DSAFEREFLEX_SANITIZE=thread \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
   cmake --build build/tsan --target safereflex_thread_tests
   TSAN_OPTIONS=halt_on_error=1 build/tsan/tests/cpp/safereflex_thread_tests

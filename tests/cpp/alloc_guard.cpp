@@ -18,8 +18,12 @@ thread_local std::size_t g_count = 0;
 }
 }  // namespace
 
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)  // g++
 #define SAFEREFLEX_SANITIZER_HEAP 1
+#elif defined(__has_feature)  // clang says it so
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define SAFEREFLEX_SANITIZER_HEAP 1
+#endif
 #endif
 
 #if !defined(SAFEREFLEX_SANITIZER_HEAP)
