@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from . import outputs
+from .text import joint_label, joint_number
 from .progress import Progress
 
 QUANTITIES = ("q", "qd", "tau", "theta", "theta_dot", "tau_J")
@@ -347,7 +348,7 @@ def check_units(log: JointLog):
         if ratio is None or (ratio > 0.0 and abs(np.log(ratio)) < np.log(2.0)):
             continue
         seen = (f"{vel} is {ratio:.4g} x the differences of {pos} over t on joint(s) "
-                f"{', '.join(str(j + 1) for j in joints)} (expected 1; loaded with time_unit='{log.time_unit}', "
+                f"{', '.join(str(joint_number(j)) for j in joints)} (expected 1; loaded with time_unit='{log.time_unit}', "
                 f"angle_unit='{log.angle_unit}')")
         for factor, cause, fix in _UNIT_RATIOS:
             if abs(ratio / factor - 1.0) < _RATIO_TOL:
@@ -385,8 +386,8 @@ def check_against_model(log: JointLog, model, revolute=None):
         if not out.size:
             continue
         j = int(out[0])
-        seen = (f"{pos} leaves the limits of joint(s) {', '.join(str(k + 1) for k in out)} of model "
-                f"'{model.name}': joint {j + 1} ({model.joint_names[j]}) spans [{qmin[j]:.4g}, {qmax[j]:.4g}] against "
+        seen = (f"{pos} leaves the limits of joint(s) {', '.join(str(joint_number(k)) for k in out)} of model "
+                f"'{model.name}': {joint_label(j, model.joint_names)} spans [{qmin[j]:.4g}, {qmax[j]:.4g}] against "
                 f"[{lo[j]:.4g}, {hi[j]:.4g}] {'rad' if rev[j] else 'm'}")
         as_rad = np.where(rev, np.pi / 180.0, 1.0)
         # degrees: beyond a full turn somewhere (no bounded joint reaches 2 pi rad), and within every limit as degrees
