@@ -16,6 +16,8 @@ std::string shape_string(const py::array& a) {
   return s + (a.ndim() == 1 ? ",)" : ")");
 }
 
+std::string type_name(const py::handle& obj) { return py::str(py::type::handle_of(obj).attr("__name__")); }
+
 namespace {
 
 // numpy.ma.MaskedArray, looked up once
@@ -23,12 +25,6 @@ const py::object& masked_array_type() {
   PYBIND11_CONSTINIT static py::gil_safe_call_once_and_store<py::object> storage;
   return storage.call_once_and_store_result([] { return py::module_::import("numpy.ma").attr("MaskedArray"); }).get_stored();
 }
-
-std::string type_name(const py::handle& obj) { return py::str(py::type::handle_of(obj).attr("__name__")); }
-
-}  // namespace
-
-namespace {
 
 // The checks float_array and int_arg share: `expected` starts the message ("q: expected a float
 // array of shape (7,), got "); returns numpy's own array for the input (no cast yet).

@@ -24,6 +24,8 @@ namespace py = pybind11;
 
 // Shape of a numpy array as "(a, b)".
 std::string shape_string(const py::array& a);
+// The Python type name of obj ("str", "RobotModel"), for error messages.
+std::string type_name(const py::handle& obj);
 
 // The one place array input is converted, for every bound function and every array field:
 // `obj` as a float64 array (any shape), after refusing what is not a real number with a
@@ -55,7 +57,7 @@ T object_arg(const py::handle& obj, const char* name) {
     std::string want = std::is_same_v<T, std::string> ? "str" : py::type_id<T>();
     if (const auto* info = py::detail::get_type_info(typeid(T))) want = info->type->tp_name;
     throw py::type_error(std::string(name) + ": expected " + want + ", got " +
-                         std::string(py::str(py::type::handle_of(obj).attr("__name__"))));
+                         type_name(obj));
   }
 }
 
@@ -78,7 +80,7 @@ M field_value(const py::handle& v, const char* name) {
                             std::string(py::str(v.attr("dtype").attr("kind"))) == "b";  // numpy.bool_
     if (!py::isinstance<py::bool_>(v) && !numpy_bool)
       throw py::type_error(std::string(name) + ": expected True or False, got " +
-                           std::string(py::str(py::type::handle_of(v).attr("__name__"))));
+                           type_name(v));
     return py::cast<bool>(v);
   } else if constexpr (std::is_floating_point_v<M>) {
     return static_cast<M>(real_arg(v, name));

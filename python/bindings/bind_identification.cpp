@@ -25,7 +25,7 @@ int link_arg(const RobotModel& m, const py::object& link) {
   }
   if (!py::isinstance<py::str>(link))
     throw py::value_error("link: expected a body index (int) or a link or joint name (str), got " +
-                          std::string(py::str(py::type::handle_of(link).attr("__name__"))));
+                          type_name(link));
   const std::string name = link.cast<std::string>();
   std::string links, joints;
   for (int i = 0; i < m.dof(); ++i) {
