@@ -6,9 +6,15 @@
 //   embed_in_controller MODEL_DIR [SECONDS=5] [PERIOD_US=1000] [PUSH_AT_S=-1]
 //
 // MODEL_DIR: the installed models (<prefix>/share/safereflex/models). PUSH_AT_S >= 0 pushes
-// link 4 for 0.2 s from then, so the run goes through a reflex. Exit code 0 when the loop ran
-// with no more misses than 1 in 100 cycles and the pipeline never faulted, else 1; 2 for bad
-// arguments.
+// link 4 for 0.2 s from then, so the run goes through a reflex. Exit code
+//   0  the loop kept its period (at most 1 miss in 100 cycles, no release skipped) and the
+//      pipeline never faulted;
+//   3  this machine did not keep the period (a release skipped, or more than 1 miss in 100), and
+//      the pipeline faulted only as it must on that: sample_gap (the drives' counter jumped) or
+//      deadline_missed. Not a real-time result, but a correct pipeline: run it on an RT kernel;
+//   1  the pipeline faulted for any other reason, or on a timing fault the runner did not see, or
+//      a push ran without a reflex;
+//   2  bad arguments.
 //
 // What belongs where (docs/realtime.md):
 //   before the loop (may allocate, may throw): the model, the pipeline, the plant, runner.prepare()
@@ -114,6 +120,20 @@ int main(int argc, char** argv) {
   std::printf("pipeline: %lld reflex episode(s), %lld fault(s)%s%s, final state %s\n", static_cast<long long>(reflexes),
               static_cast<long long>(faults), faults ? ", the first: " : "", faults ? sr::to_string(fault_cause) : "",
               sr::to_string(out.state));
-  const bool ok = faults == 0 && report.deadline_misses * 100 <= report.cycles;
-  return ok ? 0 : 1;
+  if (push_at >= 0 && push_at + 0.2 <= seconds && faults == 0 && reflexes == 0) {
+    std::printf("the push on link 4 at %.2f s was not detected: no reflex\n", push_at);
+    return 1;
+  }
+  const bool kept_period = report.skipped_releases == 0 && report.deadline_misses * 100 <= report.cycles;
+  if (faults == 0 && kept_period) return 0;
+  const bool timing_fault = fault_cause == sr::Status::sample_gap || fault_cause == sr::Status::deadline_missed;
+  const bool runner_saw_it = fault_cause == sr::Status::sample_gap ? report.skipped_releases > 0
+                                                                   : report.max_misses_in_row > 0;
+  if (faults == 0 || (timing_fault && runner_saw_it)) {
+    std::printf("this machine did not keep the %.0f us period; the pipeline reacted as it must (exit 3: not a "
+                "real-time result; docs/realtime.md says how to get one)\n",
+                period * 1e6);
+    return 3;
+  }
+  return 1;
 }

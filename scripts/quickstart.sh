@@ -76,7 +76,11 @@ run_tests() {
   step "examples/embed_in_controller.cpp against the install tree: the pipeline against the simulator in real time"
   cmake -S examples -B build/embed -G Ninja -DCMAKE_PREFIX_PATH="$prefix" >/dev/null
   cmake --build build/embed
-  build/embed/embed_in_controller "$prefix/share/safereflex/models" 3 1000 1.0
+  # Exit 3 is a machine that did not keep the period (a shared CI runner is not real-time): the
+  # pipeline faulted on the gap as it must. Any other non-zero exit fails the run.
+  rc=0
+  build/embed/embed_in_controller "$prefix/share/safereflex/models" 3 1000 1.0 || rc=$?
+  [ "$rc" -eq 0 ] || [ "$rc" -eq 3 ] || { echo "embed_in_controller failed (exit $rc)" >&2; exit "$rc"; }
   step "Python tests"
   .venv/bin/python -m pytest -q tests/python
   step "fuzzing: every libFuzzer and atheris target for 10 s (scripts/fuzz.sh; seeds in tests/fuzz/corpus)"
