@@ -41,7 +41,7 @@ setup_venv() {
     python3 -m venv .venv
   fi
   local want=("scikit-build-core>=0.8" "pybind11>=2.10" "numpy>=1.21" "tomli-w>=1.0" "scipy>=1.7" "cmake>=3.18" ninja "matplotlib>=3.5")
-  [ "$job" = test ] && want+=("pytest>=7" "pin>=2.7" "mujoco>=3.14" "rosbags>=0.11" "pybind11-stubgen==3.0.0" "atheris>=3.0")
+  [ "$job" = test ] && want+=("pytest>=7" "pin>=2.7" "mujoco>=3.14" "rosbags>=0.11" "pybind11-stubgen==3.0.0" "atheris>=3.0" "pytest-xdist>=3.0")
   step "Python packages: ${want[*]}"
   .venv/bin/python -m pip install -q --disable-pip-version-check "${want[@]}"
   step "building and installing safereflex into .venv"
@@ -62,7 +62,17 @@ run_tests() {
   CC=clang CXX=clang++ cmake -S . -B build/asan -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DSAFEREFLEX_SANITIZE=address,undefined \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
   cmake --build build/asan
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir build/asan -j"$(nproc)" --output-on-failure
+  # The eleven longest tests (595 of the 1074 CPU-s under ASan, 30 to 157 s each) run in full in
+  # build/cpp above; under the sanitizers their code runs in the shorter tests of the same suites
+  # (the plants, both pipelines and the simulation each keep tests of their own here).
+  local asan_long=(ElasticPlant.EnergyIsConservedAtFourthOrder ElasticPlant.ApproachesTheRigidLimitAsKGrows
+    Simulation.HumanArmIsPushedAwayAndAScriptedPushMovesTheReactingArm Simulation.FreeMotionAlongTheBalloonPathRaisesNoAlarm
+    Simulation.BalloonInTheWayIsDetectedAndTauKIsJTransposeF Simulation.SameConfigGivesABitwiseIdenticalTrace
+    ElasticPipeline.StrategyTwoDoesNotPullBackStrategyOneDoes ElasticPipeline.NoAllocationOver10kTicksThroughTheReaction
+    ElasticPipeline.StrategyZeroNeverRequestsTheBrake RigidPipeline.ReactsAlongFigureOneAndResumesOnlyOnRequest
+    ElasticControl.Lwr3SettlesAtThetaFinWithTheTorqueHeldOverAThirdOfAMillisecond)
+  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir build/asan -j"$(nproc)" --output-on-failure \
+    -E "^($(IFS='|'; echo "${asan_long[*]}"))\$"
   step "the threading test under ThreadSanitizer (build/tsan, clang)"
   CC=clang CXX=clang++ cmake -S . -B build/tsan -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DSAFEREFLEX_SANITIZE=thread \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
@@ -82,7 +92,7 @@ run_tests() {
   build/embed/embed_in_controller "$prefix/share/safereflex/models" 3 1000 1.0 || rc=$?
   [ "$rc" -eq 0 ] || [ "$rc" -eq 3 ] || { echo "embed_in_controller failed (exit $rc)" >&2; exit "$rc"; }
   step "Python tests"
-  .venv/bin/python -m pytest -q tests/python
+  .venv/bin/python -m pytest -q -n "$(nproc)" tests/python   # pytest-xdist: one worker per core
   step "fuzzing: every libFuzzer and atheris target for 10 s (scripts/fuzz.sh; seeds in tests/fuzz/corpus)"
   bash scripts/fuzz.sh 10
 }
