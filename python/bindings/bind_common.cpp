@@ -220,6 +220,7 @@ py::dict event_dict(const Event& e) {
   d["joint"] = e.joint;
   d["isolated_link"] = e.isolated_link;
   d["peak_residual"] = e.peak_residual;
+  d["kind"] = std::string(to_string(e.kind));
   return d;
 }
 

@@ -145,7 +145,7 @@ Eigen::VectorXd intervals_arg(const py::object& dt, const py::object& t, Eigen::
 void throw_on_error(Status s, const char* what);
 
 // A supervisor event as a dict: tick, from, to (OperationState), cause, status (str), joint,
-// isolated_link, peak_residual.
+// isolated_link, peak_residual, kind (the class decided, for cause "classified"; else "none").
 py::dict event_dict(const Event& e);
 
 }  // namespace safereflex::python

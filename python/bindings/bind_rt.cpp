@@ -56,6 +56,14 @@ void def_report(py::class_<R>& c, const char* residual, const char* command) {
                              "0-based colliding link of the episode by (15), -1 when none")
       .def_property_readonly("peak", [](const R& t) { return t.out.peak; }, "peak |r_j| of the episode [N m]")
       .def_property_readonly("r_norm", [](const R& t) { return t.out.r_norm; }, "||r|| [N m]")
+      .def_property_readonly("kind", [](const R& t) { return std::string(to_string(t.out.kind)); },
+                             "the contact's class: \"none\" (no contact), \"undecided\", \"collision\" or \"intended\" "
+                             "(detection/contact_classifier.hpp)")
+      .def_property_readonly("kind_rule", [](const R& t) { return std::string(to_string(t.out.kind_rule)); },
+                             "why the class was decided: \"impact\", \"active_work\", \"passive_drop\", \"force_holds\", \"ended\", "
+                             "\"window\" (\"none\" before)")
+      .def_property_readonly("decided_tick", [](const R& t) { return t.out.decided_tick; },
+                             "tick at which the current contact's class was decided, -1 before")
       .def_property_readonly("tau_cmd", [](const R& t) { return head(t.out.tau_cmd, t.n); }, command)
       .def_property_readonly("r", [](const R& t) { return head(t.out.r, t.n); }, residual)
       .def_property_readonly("threshold", [](const R& t) { return head(t.out.threshold, t.n); },
@@ -123,6 +131,23 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(InputMonitorConfig, max_deadline_misses),
                      "overruns in a row that send the arm to FAULT (0: never)");
 
+  py::class_<ClassifierConfig>(m, "ClassifierConfig",
+                               "Collision or intended contact (detection/contact_classifier.hpp): who does the work, "
+                               "and whether the force falls when the arm retreats")
+      .def(py::init<>())
+      .def_property(SAFEREFLEX_FIELD(ClassifierConfig, onset_fraction),
+                     "the contact starts when an external-torque estimate passes this fraction of its threshold, (0, 1)")
+      .def_property(SAFEREFLEX_FIELD(ClassifierConfig, window), "the class is decided at the latest this long after the flag [s]")
+      .def_property(SAFEREFLEX_FIELD(ClassifierConfig, impact_rise),
+                     "onset to flag within this time is an impact [s] (0: off)")
+      .def_property(SAFEREFLEX_FIELD(ClassifierConfig, work_margin), "net work on the arm that counts as an active source [J]")
+      .def_property(SAFEREFLEX_FIELD(ClassifierConfig, decide_drop),
+                     "the retreat decides once a passive contact would have lost this fraction of its torque, (0, 1]")
+      .def_property(SAFEREFLEX_FIELD(ClassifierConfig, passive_fraction),
+                     "the share of that passive drop that must be seen for a collision, (0, 1]")
+      .def_property(SAFEREFLEX_FIELD(ClassifierConfig, derivative_samples),
+                     "samples of the residual filter's inversion, [1, 64]");
+
   py::class_<SafetyFrameConfig>(m, "SafetyFrameConfig",
                                 "What both pipelines' configurations share (rt/safety_frame.hpp): the residual gains, "
                                 "thresholds, supervisor, torque-rate limit and input checks")
@@ -136,6 +161,7 @@ void bind_rt(py::module_& m) {
                      "(n,) torque-rate limit [N m/s] (inf: none; elastic: of the motor torque)")
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, input),
                      "InputMonitorConfig: plausibility and timing checks (elastic: max_sample_gap must be 1)")
+      .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, classification), "ClassifierConfig: collision or intended contact")
       .def("validate", &SafetyFrameConfig::validate, py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
            ".index the joint or None");

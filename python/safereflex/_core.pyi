@@ -8,7 +8,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -537,6 +537,68 @@ class InputMonitorConfig:
     @max_torque_factor.setter
     def max_torque_factor(self, arg1: typing.Any) -> None:
         ...
+class ClassifierConfig:
+    """
+    Collision or intended contact (detection/contact_classifier.hpp): who does the work, and whether the force falls when the arm retreats
+    """
+    def __init__(self) -> None:
+        ...
+    @property
+    def decide_drop(self) -> float:
+        """
+        the retreat decides once a passive contact would have lost this fraction of its torque, (0, 1]
+        """
+    @decide_drop.setter
+    def decide_drop(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def derivative_samples(self) -> int:
+        """
+        samples of the residual filter's inversion, [1, 64]
+        """
+    @derivative_samples.setter
+    def derivative_samples(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def impact_rise(self) -> float:
+        """
+        onset to flag within this time is an impact [s] (0: off)
+        """
+    @impact_rise.setter
+    def impact_rise(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def onset_fraction(self) -> float:
+        """
+        the contact starts when an external-torque estimate passes this fraction of its threshold, (0, 1)
+        """
+    @onset_fraction.setter
+    def onset_fraction(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def passive_fraction(self) -> float:
+        """
+        the share of that passive drop that must be seen for a collision, (0, 1]
+        """
+    @passive_fraction.setter
+    def passive_fraction(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def window(self) -> float:
+        """
+        the class is decided at the latest this long after the flag [s]
+        """
+    @window.setter
+    def window(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def work_margin(self) -> float:
+        """
+        net work on the arm that counts as an active source [J]
+        """
+    @work_margin.setter
+    def work_margin(self, arg1: typing.Any) -> None:
+        ...
 class SafetyFrameConfig:
     """
     What both pipelines' configurations share (rt/safety_frame.hpp): the residual gains, thresholds, supervisor, torque-rate limit and input checks
@@ -559,6 +621,14 @@ class SafetyFrameConfig:
         """
     @K_I.setter
     def K_I(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def classification(self) -> ClassifierConfig:
+        """
+        ClassifierConfig: collision or intended contact
+        """
+    @classification.setter
+    def classification(self, arg1: typing.Any) -> None:
         ...
     @property
     def detection(self) -> DetectionConfig:
@@ -710,6 +780,11 @@ class TickOutput:
         the collision flag
         """
     @property
+    def decided_tick(self) -> int:
+        """
+        tick at which the current contact's class was decided, -1 before
+        """
+    @property
     def isolated_link(self) -> int:
         """
         0-based colliding link of the episode by (15), -1 when none
@@ -718,6 +793,16 @@ class TickOutput:
     def joint(self) -> int:
         """
         0-based joint most over its threshold, -1 when none
+        """
+    @property
+    def kind(self) -> str:
+        """
+        the contact's class: "none" (no contact), "undecided", "collision" or "intended" (detection/contact_classifier.hpp)
+        """
+    @property
+    def kind_rule(self) -> str:
+        """
+        why the class was decided: "impact", "active_work", "passive_drop", "force_holds", "ended", "window" ("none" before)
         """
     @property
     def over(self) -> bool:
@@ -1014,6 +1099,11 @@ class ElasticTickOutput:
         the collision flag
         """
     @property
+    def decided_tick(self) -> int:
+        """
+        tick at which the current contact's class was decided, -1 before
+        """
+    @property
     def gravity_iterations(self) -> int:
         """
         g_bar(theta) passes at this tick (0 when not needed)
@@ -1032,6 +1122,16 @@ class ElasticTickOutput:
     def joint(self) -> int:
         """
         0-based joint most over its threshold, -1 when none
+        """
+    @property
+    def kind(self) -> str:
+        """
+        the contact's class: "none" (no contact), "undecided", "collision" or "intended" (detection/contact_classifier.hpp)
+        """
+    @property
+    def kind_rule(self) -> str:
+        """
+        why the class was decided: "impact", "active_work", "passive_drop", "force_holds", "ended", "window" ("none" before)
         """
     @property
     def over(self) -> bool:

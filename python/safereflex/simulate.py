@@ -218,6 +218,8 @@ def summarize(cfg, trace, wall_s=None) -> dict:
     touches = [c["first_touch_s"] for c in contacts if c["first_touch_s"] is not None]
     first_touch = min(touches) if touches else None
     det = detections[0] if detections else None
+    # the first contact's class (detection/contact_classifier.hpp), from its `classified` event
+    cls = next((e for e in events if e["cause"] == "classified"), None)
     # a detection before the first contact is a false alarm, not a negative delay (delays.py); the
     # touch is known to a record interval: it counts from the earliest tick it could have been
     earliest = None
@@ -245,6 +247,9 @@ def summarize(cfg, trace, wall_s=None) -> dict:
         "isolated_link": None if det is None else link(det["isolated_link"]),
         "isolated_link_episode": link(episode_link),
         "detections": len(detections),
+        "contact_class": None if cls is None else {
+            "kind": cls["kind"], "decided_s": float(cls["t_s"]),
+            "after_detection_s": None if det is None else float(cls["t_s"] - det["t_s"])},
         "first_contact_s": first_touch,
         "peak_abs_r_Nm": float(np.abs(r).max()), "peak_r_joint": joint(jr),
         "contacts": contacts,
@@ -294,6 +299,10 @@ def print_summary(s, out=None):
         ("isolated link", f"{who(s['isolated_link'], 'link')} at detection, {who(s['isolated_link_episode'], 'link')} "
                           "over the episode" if s["detected"] else "–"),
         ("detections", str(s["detections"])),
+        ("class", "–" if s.get("contact_class") is None else
+                  f"{s['contact_class']['kind']}, decided at {s['contact_class']['decided_s']:.3f} s"
+                  + ("" if s["contact_class"]["after_detection_s"] is None else
+                     f" ({1e3 * s['contact_class']['after_detection_s']:.0f} ms after the detection)")),
         ("peak |r|", f"{s['peak_abs_r_Nm']:.2f} N m on {who(s['peak_r_joint'])}"),
         ("final state", f"{s['final_state']} (visited: {', '.join(s['states_visited'])})"),
     ]

@@ -52,7 +52,8 @@ struct Sensors {
 
 struct ElasticRun {
   std::vector<ElasticOutput> out;
-  std::vector<Event> events;
+  std::vector<Event> events;      // the state transitions and refusals
+  std::vector<Event> classified;  // the contact classes decided (EventCause::classified)
   std::vector<VectorXd> q;
   std::size_t allocations = 0;
 };
@@ -92,7 +93,7 @@ ElasticRun run(ElasticPipelineConfig config, const Pulse& pulse, double seconds,
     r.out.push_back(out);
     r.q.push_back(plant.q());
     Event e;
-    while (pipe.events().pop(e)) r.events.push_back(e);
+    while (pipe.events().pop(e)) (e.cause == EventCause::classified ? r.classified : r.events).push_back(e);
     tau = Eigen::Map<const VectorXd>(out.tau_cmd, n);
     const double t0 = plant.t();
     plant.step(dt, tau, [&](double t, const VectorXd&, const VectorXd&, VectorXd& tau_K) {
@@ -223,6 +224,11 @@ TEST(ElasticPipeline, NoAllocationOver10kTicksThroughTheReaction) {
   EXPECT_EQ(causes[1], EventCause::residual_low);
   EXPECT_EQ(causes[2], EventCause::motion_stopped);
   EXPECT_EQ(r.out.back().state, OperationState::stopped);
+  // the scripted pulse, an active source, is classified intended once, during the reflex
+  ASSERT_EQ(r.classified.size(), 1u);
+  EXPECT_EQ(r.classified[0].kind, ContactClass::intended);
+  EXPECT_GE(r.classified[0].tick, r.events[0].tick);
+  EXPECT_LE(r.classified[0].tick, r.events[1].tick);
 }
 
 // With a motor reference the arm settles where theta = theta_d: the link rests at the static

@@ -48,7 +48,8 @@ VectorXd ideal_lowpass(const Pulse& p, double K, double t_end, double fine = 1e-
 struct ScenarioRun {
   std::vector<RigidOutput> out;
   std::vector<VectorXd> qd, tau_K;  // the plant's velocity and external torque at each tick
-  std::vector<Event> events;
+  std::vector<Event> events;      // the state transitions and refusals
+  std::vector<Event> classified;  // the contact classes decided (EventCause::classified)
   std::size_t allocations = 0;
 };
 
@@ -95,7 +96,7 @@ ScenarioRun run_scenario(const Pulse& pulse, int ticks, std::vector<std::pair<in
     }
     run.out.push_back(out);
     Event e;
-    while (pipe.events().pop(e)) run.events.push_back(e);
+    while (pipe.events().pop(e)) (e.cause == EventCause::classified ? run.classified : run.events).push_back(e);
     tau = Eigen::Map<const VectorXd>(out.tau_cmd, n);
     plant.step(kDt, tau, [&](double t, const VectorXd&, const VectorXd&, VectorXd& tau_K) { tau_K = pulse.at(t); });
   }
@@ -155,6 +156,17 @@ TEST(RigidPipeline, ReactsAlongFigureOneAndResumesOnlyOnRequest) {
   EXPECT_EQ(causes[2], EventCause::motion_stopped);
   EXPECT_EQ(causes[3], EventCause::resume);
   EXPECT_EQ(run.events[3].tick, 2500);
+  // the pulse is a scripted torque, an active source: the contact is classified intended, once,
+  // after the flag rose and before the reflex ended (detection/contact_classifier.hpp)
+  ASSERT_EQ(run.classified.size(), 1u);
+  EXPECT_EQ(run.classified[0].kind, ContactClass::intended);
+  EXPECT_GE(run.classified[0].tick, run.events[0].tick);
+  EXPECT_LE(run.classified[0].tick, run.events[1].tick);
+  EXPECT_EQ(run.out[run.classified[0].tick].decided_tick, run.classified[0].tick);
+  EXPECT_EQ(run.out[run.classified[0].tick].kind, ContactClass::intended);
+  std::printf("classified %s at tick %lld (%s), %lld ticks after the flag\n", to_string(run.classified[0].kind),
+              (long long)run.classified[0].tick, to_string(run.out[run.classified[0].tick].kind_rule),
+              (long long)(run.classified[0].tick - run.events[0].tick));
   // during the reflex the arm yields: it moves along the contact torque (sigma = qd^T tau_K > 0)
   const int hit = static_cast<int>(run.events[0].tick), low = static_cast<int>(run.events[1].tick);
   double max_sigma = 0.0;

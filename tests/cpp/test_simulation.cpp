@@ -439,6 +439,13 @@ const Event* first_collision(const SimulationTrace& tr) {
   return nullptr;
 }
 
+// The first decided contact class (detection/contact_classifier.hpp), or nullptr.
+const Event* first_class(const SimulationTrace& tr) {
+  for (const Event& e : tr.events)
+    if (e.cause == EventCause::classified) return &e;
+  return nullptr;
+}
+
 TEST(RigidSimulation, BalloonExperimentDetectsWhereThePythonLoopDid) {
   // The balloon experiment run rigid: lwr3, the paper's slow motion as a link trajectory
   // (RigidSimulationConfig::defaults: SimulationConfig::defaults' profile, 4 s to let the arm
@@ -478,6 +485,13 @@ TEST(RigidSimulation, BalloonExperimentDetectsWhereThePythonLoopDid) {
   EXPECT_GE(e->tick, tr.tick[r.ideal] - 1);
   EXPECT_LE(e->tick, tr.tick[r.ideal] + 2);
   for (int s = 0; s < r.touch; ++s) ASSERT_FALSE(tr.collision[s]);
+  // the arm pressing the clamped balloon at 10 deg/s is a slow collision: a passive body the
+  // arm advanced into, whose force falls when the reflex backs the arm off
+  const Event* k = first_class(tr);
+  ASSERT_NE(k, nullptr);
+  std::printf("  classified %s %lld ticks after the flag\n", to_string(k->kind), static_cast<long long>(k->tick - e->tick));
+  EXPECT_EQ(k->kind, ContactClass::collision);
+  EXPECT_GE(k->tick, e->tick);
 }
 
 TEST(RigidSimulation, HumanArmIsTouchedDetectedIsolatedAndComesBack) {
@@ -520,6 +534,11 @@ TEST(RigidSimulation, HumanArmIsTouchedDetectedIsolatedAndComesBack) {
               1e3 * max_disp, 1e3 * back, to_string(tr.state[last]));
   EXPECT_GT(e->tick, tr.tick[r.touch]);
   EXPECT_LT((e->tick - tr.tick[r.touch]) * tr.joint_dt, 0.05);
+  // an impact on a passive (spring-held) human arm at 60 deg/s: a collision
+  const Event* k = first_class(tr);
+  ASSERT_NE(k, nullptr);
+  std::printf("  classified %s %lld ticks after the flag\n", to_string(k->kind), static_cast<long long>(k->tick - e->tick));
+  EXPECT_EQ(k->kind, ContactClass::collision);
   ASSERT_GE(loaded, 0);
   EXPECT_LE(loaded, 4);
   EXPECT_EQ(episode, loaded);

@@ -90,6 +90,9 @@ def test_rigid_push_is_detected_after_onset_on_the_pushed_link(tmp_path):
     assert 0 < delay < 0.05
     assert s["isolated_link_episode"]["index"] == loaded.max() and s["isolated_link"]["index"] <= loaded.max()
     assert s["detections"] == 1 and s["final_state"] == "stopped"
+    # the push rises to 60 N in 20 ms, as fast as an impact: classified a collision at the flag
+    # (docs/classification.md, the rule "impact"); a hand's push rises over hundreds of ms
+    assert s["contact_class"] == {"kind": "collision", "decided_s": s["detection_time_s"], "after_detection_s": 0.0}
     # the residual recovers the push's joint torque: while it is held, r -> tau_K (first-order, K_I = 25)
     t = np.asarray(trace["t"])
     held = (t > push.t0 + 0.1) & (t < push.t1 - push.ramp)

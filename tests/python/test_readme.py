@@ -106,9 +106,10 @@ def test_readme_python_snippets_run_and_their_comments_hold(tmp_path, monkeypatc
     assert "0.035 {'index': 4, 'name': 'panda_link5'}" in printed
     # the elastic run: reflex on the push, then dissipation and a stop; r_EJ tracks tau_K
     steps = [(e["to"], e["cause"]) for e in ns["trace"]["events"]]
-    assert [s for s, _ in steps] == [_core.OperationState.reflex, _core.OperationState.dissipation,
-                                     _core.OperationState.stopped]
-    assert steps[0][1] == "collision"
+    assert [s for s, _ in steps] == [_core.OperationState.reflex, _core.OperationState.reflex,
+                                     _core.OperationState.dissipation, _core.OperationState.stopped]
+    assert [c for _, c in steps[:2]] == ["collision", "classified"]
+    assert "['intended']" in printed
     trace, r_EJ = ns["trace"], ns["r_EJ"]
     assert r_EJ.shape == (3000, 7)
     k = int(np.searchsorted(trace["t"], 0.55))

@@ -117,8 +117,11 @@ def test_states_events_and_requests_through_the_bindings():
         out = pipe.tick(q, np.zeros(7), g + np.array([0, 0, 0, -30.0, 0, 0, 0]))
         states.append(out.state)
     assert safereflex.OperationState.reflex in states
-    (event,) = pipe.events()
+    event, kind = pipe.events()
     assert event["cause"] == "collision" and event["isolated_link"] == 3 and event["joint"] == 3
+    # a torque step is a fast, broadband rise: the classifier calls it an impact at the flag
+    assert (kind["cause"], kind["kind"], kind["tick"]) == ("classified", "collision", event["tick"])
+    assert (out.kind, out.kind_rule) == ("collision", "impact")
     assert pipe.ticks == 201 and pipe.events_dropped == 0
 
 

@@ -33,6 +33,7 @@ void SafetyFrameConfig::validate(const RobotModel& model) const {
   detail::nested("supervisor", [&] { supervisor.validate(detection.r_low, detection.r_norm_low); });
   detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
   detail::nested("input", [&] { input.validate(); });
+  detail::nested("classification", [&] { classification.validate(); });
 }
 
 SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& config, double dt)
@@ -41,6 +42,7 @@ SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& confi
       monitor_(detail::validated(config, model).input, model),
       detector_(config.detection, config.K_I),
       supervisor_(config.supervisor, config.detection.r_low, config.detection.r_norm_low),
+      classifier_(config.classification, config.K_I),
       tau_max_(model.tau_max()),
       rate_step_(config.tau_rate_max * dt) {}
 
@@ -63,6 +65,35 @@ Status SafetyFrame::admit(Status shape, const Sample& x, bool deadline_missed) n
   return plausible != Status::ok ? plausible : timing;
 }
 
+void SafetyFrame::reset_detector() noexcept {
+  detector_.reset();
+  classifier_.reset();
+  class_ = Classification{};
+  class_event_ = false;
+}
+
+Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec r, ConstVec qd, ConstVec qdd_d, ConstVec tau,
+                           Detection& d) noexcept {
+  const Status s = detector_.update(h, r, qd, qdd_d, tau, d);
+  if (s != Status::ok) return s;
+  const std::int64_t decided_before = class_.decided_tick;
+  classifier_.update(tick, h, r, qd, d, detector_.threshold(), class_);
+  if (class_.decided_tick >= 0 && class_.decided_tick != decided_before) class_event_ = true;
+  return s;
+}
+
+OperationState SafetyFrame::step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max,
+                                 Request request) noexcept {
+  const OperationState state = supervisor_.step(tick, input, d, qd_abs_max, request);
+  if (class_event_) {
+    Event e{tick, state, state, EventCause::classified, Status::ok, d.joint, d.isolated_link, d.peak};
+    e.kind = class_.kind;
+    supervisor_.events().push(e);
+    class_event_ = false;
+  }
+  return state;
+}
+
 bool SafetyFrame::limit(const double* rate_reference, OutVec tau) const noexcept {
   bool clamped = false;
   if (rate_reference != nullptr) clamped |= limit_rate(ConstVectorMap(rate_reference, n_), rate_step_, tau);
@@ -81,6 +112,9 @@ void SafetyFrame::report(Status status, OperationState state, const Detection& d
   out.isolated_link = d.isolated_link;
   out.peak = d.peak;
   out.r_norm = r.norm();
+  out.kind = class_.kind;
+  out.kind_rule = class_.rule;
+  out.decided_tick = class_.decided_tick;
   const Eigen::VectorXd& th = detector_.threshold();
   for (int j = 0; j < n_; ++j) {
     out.tau_cmd[j] = tau[j];

@@ -28,6 +28,7 @@ const char* to_string(EventCause c) noexcept {
     case EventCause::fault: return "fault";
     case EventCause::reset: return "reset";
     case EventCause::reset_refused: return "reset_refused";
+    case EventCause::classified: return "classified";
   }
   return "unknown";
 }

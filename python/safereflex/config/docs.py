@@ -87,6 +87,9 @@ SECTION_DOCS = {
     "supervisor": "The operation states of the paper's Fig. 1.",
     "input": "Plausibility and timing checks of every tick (supervisor/input_monitor.hpp): a failed one is a FAULT in "
              "the same tick; docs/faults.md says what each fault does.",
+    "classification": "Collision or intended contact (detection/contact_classifier.hpp): who does the work, and whether "
+                      "the force falls when the reflex backs the arm off; reported, not yet used by the reaction "
+                      "(docs/classification.md).",
     "reaction": "What the arm does after a detection (elastic: strategies 0-4; rigid: the reflex (18), then braking).",
     "control": "Gains of the control law in normal operation (elastic: (23)-(24); rigid: PD (17)).",
     "trajectory": "The commanded motion.",

@@ -13,6 +13,9 @@ from .. import models as _models
 from .schema import ConfigError, _tuple
 
 
+# ClassifierConfig's fields: each is the key classification.<field>.
+_CLASSIFIER_KEYS = ("onset_fraction", "window", "impact_rise", "work_margin", "decide_drop", "passive_fraction", "derivative_samples")
+
 # C++ field paths (safereflex.ConfigError.field: relative to the pipeline configuration, or to the
 # SimulationConfig for its own members) -> the key they come from. The sensors' and the contacts'
 # paths ("sensors.delay_ticks", "contacts[0].radius") are their keys already.
@@ -31,6 +34,7 @@ _CPP_KEYS = {
     "gains.D_theta": "control.D_theta",
     **{f"input.{k}": f"input.{k}" for k in ("max_sample_gap", "max_speed_factor", "max_torque_factor",
                                             "max_deadline_misses")},
+    **{f"classification.{k}": f"classification.{k}" for k in _CLASSIFIER_KEYS},
     "joint_rate_hz": "simulation.joint_rate_hz", "divider": "simulation.divider", "dt": "simulation.rate_hz",
     "duration": "simulation.duration", "record_every": "simulation.record_every", "substeps": "simulation.substeps",
     "cruise_speed": "trajectory.speed_deg_s", "acceleration": "trajectory.acceleration_deg_s2",
@@ -93,6 +97,13 @@ def _input(base, v):
     return m
 
 
+def _classification(base, v):
+    c = base
+    for attr in _CLASSIFIER_KEYS:
+        setattr(c, attr, v[f"classification.{attr}"])
+    return c
+
+
 def _set_if(obj, attr, v, key, convert=_arr):
     if key in v:
         setattr(obj, attr, convert(v[key]))
@@ -109,6 +120,7 @@ def _elastic_config(model, v, specs):
     p.reference = getattr(_core.ReferenceKind, v["trajectory.reference"])
     p.reaction_delay_ticks = v["reaction.delay_ticks"]
     p.input = _input(p.input, v)
+    p.classification = _classification(p.classification, v)
     p.tau_rate_max = _arr(v["control.tau_rate_max"])
     _set_if(p, "K_R", v, "reaction.K_R")
     gains = p.gains
@@ -158,6 +170,7 @@ def _rigid_config(model, v):
     c.supervisor = _supervisor(c.supervisor, v)
     _set_if(c, "K_R", v, "reaction.K_R")
     c.input = _input(c.input, v)
+    c.classification = _classification(c.classification, v)
     c.tau_rate_max = _arr(v["control.tau_rate_max"])
     _set_if(c, "tau_dissipation", v, "reaction.tau_dissipation")
     c.eps_dissipation = _arr(v["reaction.eps_dissipation"])

@@ -105,6 +105,7 @@ F = Field
 _DETECTION = _core.DetectionConfig()
 _SUPERVISOR = _core.SupervisorConfig()
 _INPUT = _core.InputMonitorConfig()
+_CLASSIFIER = _core.ClassifierConfig()
 _ELASTIC = _core.ElasticPipelineConfig()
 _RIGID = _core.RigidPipelineConfig()
 
@@ -186,6 +187,21 @@ FIELDS: tuple[Field, ...] = (
     F("input.max_torque_factor", "float", "", _INPUT.max_torque_factor, "measured joint torque beyond this factor times tau_max (inf: off)",
       AT_LEAST_1, allow_inf=True),
     F("input.max_deadline_misses", "int", "", _INPUT.max_deadline_misses, "overruns in a row that send the arm to FAULT (0: never)", NONNEGATIVE),
+    # ---- collision or intended contact (detection/contact_classifier.hpp, docs/classification.md)
+    F("classification.onset_fraction", "float", "", _CLASSIFIER.onset_fraction, "the contact starts when the external-torque "
+      "estimate passes this fraction of a threshold", Check(0.0, 1.0, lo_open=True, hi_open=True)),
+    F("classification.window", "float", "s", _CLASSIFIER.window, "the class is decided at the latest this long after the flag",
+      POSITIVE),
+    F("classification.impact_rise", "float", "s", _CLASSIFIER.impact_rise, "a rise from the onset over the threshold within "
+      "this time is an impact (0: off)", NONNEGATIVE),
+    F("classification.work_margin", "float", "J", _CLASSIFIER.work_margin, "net work done on the arm that counts as an "
+      "active source (a hand)", POSITIVE),
+    F("classification.decide_drop", "float", "", _CLASSIFIER.decide_drop, "the retreat decides once a passive contact would "
+      "have lost this fraction of its torque", FRACTION),
+    F("classification.passive_fraction", "float", "", _CLASSIFIER.passive_fraction, "the share of that drop that must be "
+      "seen for a collision", FRACTION),
+    F("classification.derivative_samples", "int", "", _CLASSIFIER.derivative_samples, "samples of the residual filter's "
+      "inversion", Check(1.0, 64.0)),
     # ---- control
     F("control.tau_rate_max", "joints", "N m/s", math.inf, "torque-rate limit of every command (inf: none)", POSITIVE,
       allow_inf=True),
@@ -298,7 +314,7 @@ del F
 
 BY_PATH: dict[str, Field] = {f.path: f for f in FIELDS}
 CONTACT_PREFIX = "contacts[]."
-SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "input", "reaction", "control", "trajectory",
+SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "input", "classification", "reaction", "control", "trajectory",
             "sensors", "contacts", "output", "tune")
 # Tables that hold keys (a dotted prefix of some field), and every known name for suggestions.
 TABLES = sorted({f.path.rsplit(".", 1)[0] for f in FIELDS} | {"robot.friction"})

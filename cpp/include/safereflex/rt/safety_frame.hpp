@@ -6,8 +6,10 @@
 //                and the loop's timing (supervisor/input_monitor.hpp) -> the tick's input status
 //   accept()     the sample was used: the next plausibility check compares with it
 //   detect()     the collision detector on the residual (detection/collision_detector.hpp),
-//                when the pipeline's observers ran (reset() on a restart)
+//                when the pipeline's observers ran (reset() on a restart), then the contact's
+//                class (detection/contact_classifier.hpp: collision or intended)
 //   step()       the supervisor (supervisor/supervisor.hpp): Fig. 1's states and the event log
+//                (plus a `classified` event when the class was decided at this tick)
 //   act()        the command of the state; a law that fails sends the supervisor to FAULT in
 //                the same tick and the pipeline's safe command replaces it; then limit():
 //                the torque-rate limit around a reference (when there is one), then the torque
@@ -27,6 +29,7 @@
 
 #include "safereflex/common.hpp"
 #include "safereflex/detection/collision_detector.hpp"
+#include "safereflex/detection/contact_classifier.hpp"
 #include "safereflex/model/robot_model.hpp"
 #include "safereflex/status.hpp"
 #include "safereflex/supervisor/input_monitor.hpp"
@@ -47,6 +50,9 @@ struct TickReport {
   int isolated_link = -1;            // (15) colliding link of the episode, or -1
   double peak = 0.0;                 // peak |r_j| of the episode [N m]
   double r_norm = 0.0;               // ||r|| [N m]
+  ContactClass kind = ContactClass::none;  // the contact's class (none outside a contact, undecided until decided)
+  ClassRule kind_rule = ClassRule::none; // why it was decided so
+  std::int64_t decided_tick = -1;    // tick of the decision of the current contact, or -1
   double tau_cmd[kMaxDof] = {};      // torque command for the next period [N m] (elastic: motor torque)
   double r[kMaxDof] = {};            // the residual (rigid r (13), elastic r_EJ (22)) [N m]
   double threshold[kMaxDof] = {};    // detection thresholds in force [N m]
@@ -60,6 +66,7 @@ struct SafetyFrameConfig {
   SupervisorConfig supervisor;       // r_stop, qd_stop, the event log
   Eigen::VectorXd tau_rate_max;      // torque-rate limit (N,) [N m/s] (+inf: none)
   InputMonitorConfig input;          // plausibility and timing checks of each tick
+  ClassifierConfig classification;   // collision or intended contact
 
   // The library's defaults (defaults.hpp): K_I = 25, thresholds 10 % tau_max, r_stop a quarter
   // of the smallest, no torque-rate limit, the InputMonitorConfig defaults. Throws
@@ -99,16 +106,14 @@ class SafetyFrame {
   void accept(const Sample& sample) noexcept { monitor_.accept(sample.sequence, sample.q, sample.qd); }
   std::int64_t sequence_advance() const noexcept { return monitor_.advance(); }  // 0 without a sequence
 
-  // The detector on this sample's residual over the interval h [s] (collision_detector.hpp).
-  void reset_detector() noexcept { detector_.reset(); }
-  Status detect(double h, ConstVec r, ConstVec qd, ConstVec qdd_d, ConstVec tau, Detection& d) noexcept {
-    return detector_.update(h, r, qd, qdd_d, tau, d);
-  }
+  // The detector on this sample's residual over the interval h [s] (collision_detector.hpp), then
+  // the classifier (contact_classifier.hpp) on the same sample.
+  void reset_detector() noexcept;
+  Status detect(std::int64_t tick, double h, ConstVec r, ConstVec qd, ConstVec qdd_d, ConstVec tau, Detection& d) noexcept;
 
-  // The supervisor's transition for this tick (supervisor.hpp).
-  OperationState step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max, Request request) noexcept {
-    return supervisor_.step(tick, input, d, qd_abs_max, request);
-  }
+  // The supervisor's transition for this tick (supervisor.hpp), and the `classified` event of a
+  // class decided since the last step.
+  OperationState step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max, Request request) noexcept;
 
   // The command of `acting` (not FAULT): law(acting) writes the command and returns its status;
   // a law that fails is a fault too: the supervisor steps to FAULT now, `status` takes the law's
@@ -135,6 +140,7 @@ class SafetyFrame {
   EventLog& events() noexcept { return supervisor_.events(); }
   OperationState state() const noexcept { return supervisor_.state(); }
   const Eigen::VectorXd& threshold() const noexcept { return detector_.threshold(); }
+  const Classification& classification() const noexcept { return class_; }
 
  private:
   int n_;
@@ -142,8 +148,11 @@ class SafetyFrame {
   InputMonitor monitor_;
   CollisionDetector detector_;
   Supervisor supervisor_;
+  ContactClassifier classifier_;
+  Classification class_;
   Eigen::VectorXd tau_max_, rate_step_;
   bool usable_ = false;
+  bool class_event_ = false;  // a class decided, its event not yet logged
 };
 
 }  // namespace safereflex

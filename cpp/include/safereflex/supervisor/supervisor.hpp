@@ -33,6 +33,7 @@
 
 #include "safereflex/config_error.hpp"
 #include "safereflex/detection/collision_detector.hpp"
+#include "safereflex/detection/contact_classifier.hpp"
 #include "safereflex/status.hpp"
 
 namespace safereflex {
@@ -49,6 +50,7 @@ enum class EventCause : std::uint8_t {
   fault,           // bad input; status says which
   reset,           // reset granted (FAULT -> NORMAL)
   reset_refused,   // reset asked outside FAULT, or with bad input
+  classified,      // the contact's class was decided (Event::kind; rt/safety_frame.hpp logs it)
 };
 
 const char* to_string(OperationState s) noexcept;
@@ -62,6 +64,7 @@ struct Event {
   int joint = -1;              // joint with the largest |r_j| / r_th,j, or -1
   int isolated_link = -1;      // (15), or -1
   double peak_residual = 0.0;  // largest |r_j| of the collision episode [N m]
+  ContactClass kind = ContactClass::none;  // for `classified`: the class decided
 };
 
 class EventLog {
