@@ -32,7 +32,7 @@
 // Yardstick and breakdown: per-call timing, same clock, over 64 fixed random states
 // (bench_common.hpp): pinocchio::rnea, its gravity and the two Pinocchio routes to the observer
 // bundle (with SAFEREFLEX_HAVE_PINOCCHIO), our Dynamics calls, the controllers' laws, the
-// observers' updates, ElasticGravity::solve.
+// observers' updates, ContactClassifier::update, ElasticGravity::solve.
 //
 //   floor/spin            not a tick: a chain of multiply-adds as long as the rigid tick, timed
 //                         the same way; its tail is the machine's (interrupts, hypervisor, other
@@ -65,6 +65,7 @@
 #include "safereflex/control/elastic_control.hpp"
 #include "safereflex/control/elastic_gravity.hpp"
 #include "safereflex/control/rigid_control.hpp"
+#include "safereflex/detection/contact_classifier.hpp"
 #include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
 #include "safereflex/rt/elastic_pipeline.hpp"
@@ -560,6 +561,16 @@ int main(int argc, char** argv) {
     MomentumResidual res(lwr3, rc.K_I);
     check(res.reset(st.q[0], st.qd[0], zero));
     part("part/MomentumResidual::update", [&](int i) { check(res.update(1e-3, st.q[i], st.qd[i], st.qdd[i])); });
+    // the classifier every tick runs after the detector: a contact episode every S samples (the
+    // flag up for the second half), so the onset, deciding and decided branches all run
+    ContactClassifier classifier(rc.classification, rc.K_I);
+    Classification cls;
+    const VectorXd r_th = rc.detection.r_low;
+    part("part/ContactClassifier::update", [&](int i) {
+      Detection det;
+      det.collision = det.over = i % S >= S / 2;
+      classifier.update(i, 1e-3, det.collision ? st.qdd[i] : zero, st.qd[i], det, r_th, cls);
+    });
     ElasticController ectrl(lwr3);
     VectorXd a(n7), b(n7), c(n7), d(n7);
     part("part/elastic feedforward (3 RNEA)", [&](int i) {
