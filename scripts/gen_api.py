@@ -58,7 +58,11 @@ hand. Regenerate with `{regenerate}` (after a rebuild when the bindings changed)
 **Conventions.** SI units everywhere (rad, rad/s, N m, s, kg, m); degrees only where a key or
 a plot says `deg`. Arrays are float64 numpy arrays; any array-like of numbers is accepted and
 checked: a wrong shape, a non-finite value or a non-numeric input raises `ValueError` naming the
-argument, the shape it got and the one it wanted. `n` (or `dof`) is the number of joints, `N`
+argument, the shape it got and the one it wanted. An object of the wrong type where a model, a
+configuration, another `safereflex` object, an enum, a `str` or a path is expected (an argument
+or a field) raises `TypeError` naming the argument, what it got and the type wanted
+(`model = 'lwr3': expected a safereflex.RobotModel, got str`); an int that is no member of an
+enum raises `ValueError` listing the members. `n` (or `dof`) is the number of joints, `N`
 the number of samples of a log or trace; a log is `(N, n)`, one sample `(n,)`. Joints, links
 and bodies are 0-based in Python and C++ (body `i` is the link moved by joint `i`); printed
 tables, CSV columns (`q_1 ... q_n`) and summary files number joints from 1, as the paper does.

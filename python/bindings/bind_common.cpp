@@ -18,6 +18,47 @@ std::string shape_string(const py::array& a) {
 
 std::string type_name(const py::handle& obj) { return py::str(py::type::handle_of(obj).attr("__name__")); }
 
+std::string short_repr(const py::handle& obj) {
+  if (obj.is_none()) return "";
+  std::string r;
+  try {
+    r = py::repr(obj);
+  } catch (const py::error_already_set&) {
+    return "";
+  }
+  return r.size() <= 60 && r.find(" object at 0x") == std::string::npos ? " = " + r : "";
+}
+
+void wrong_object(const py::handle& obj, const char* name, const std::string& expected) {
+  throw py::type_error(std::string(name) + short_repr(obj) + ": expected " + expected + ", got " +
+                       (obj.is_none() ? std::string("None") : type_name(obj)));
+}
+
+namespace {
+
+// "none = 0, hold = 1, ..." of an enum type, in the order of its values
+std::string enum_members(const py::handle& type) {
+  std::string s;
+  for (const auto& item : py::reinterpret_borrow<py::dict>(type.attr("__members__")))
+    s += (s.empty() ? "" : ", ") + std::string(py::str(item.first)) + " = " + std::string(py::str(py::int_(py::reinterpret_borrow<py::object>(item.second))));
+  return s;
+}
+
+}  // namespace
+
+std::string bound_type_name(const py::handle& type) {
+  std::string s = "a safereflex." + std::string(py::str(type.attr("__name__")));
+  if (py::hasattr(type, "__members__")) s += " (" + enum_members(type) + ")";
+  return s;
+}
+
+void check_enum_value(long long value, const py::handle& obj, const char* name, const py::handle& type) {
+  for (const auto& item : py::reinterpret_borrow<py::dict>(type.attr("__members__")))
+    if (py::int_(py::reinterpret_borrow<py::object>(item.second)).cast<long long>() == value) return;
+  throw py::value_error(std::string(name) + short_repr(obj) + ": expected " + bound_type_name(type) + ", got " +
+                        type_name(obj));
+}
+
 namespace {
 
 // numpy.ma.MaskedArray, looked up once

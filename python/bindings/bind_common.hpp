@@ -1,9 +1,11 @@
 // Helpers shared by the bind_<module>.cpp files: argument conversion with the errors the
 // Python API promises (ValueError naming the argument, the shape it got and the shape wanted;
-// TypeError naming it for a number of the wrong kind). Arrays go through float_array, numbers
-// through real_arg / int_value (parameters typed Real / Int / Bool), fields of the bound structs
-// through SAFEREFLEX_FIELD: nothing reaches pybind11's own conversion, which would cast strings
-// and complex values silently or answer "incompatible function arguments".
+// TypeError naming it for a number of the wrong kind or an object of the wrong type). Arrays go
+// through float_array, numbers through real_arg / int_value (parameters typed Real / Int / Bool),
+// objects of a bound type through object_arg (parameters typed Arg<T>), fields of the bound
+// structs through SAFEREFLEX_FIELD: nothing reaches pybind11's own conversion, which would cast
+// strings and complex values silently, load None as a null model, or answer "incompatible
+// function arguments".
 #pragma once
 
 #include <pybind11/eigen.h>
@@ -11,12 +13,20 @@
 #include <pybind11/pybind11.h>
 
 #include <Eigen/Core>
+#include <filesystem>
 #include <limits>
+#include <memory>
+#include <optional>
 #include <string>
 #include <type_traits>
+#include <vector>
 
 #include "safereflex/status.hpp"
 #include "safereflex/supervisor/supervisor.hpp"
+
+namespace safereflex {
+class RobotModel;
+}
 
 namespace safereflex::python {
 
@@ -47,18 +57,131 @@ Eigen::VectorXd vector_arg(const py::handle& obj, const char* name, Eigen::Index
 // Same for a (rows, cols) matrix; rows < 0 means any number of rows.
 Eigen::MatrixXd matrix_arg(const py::handle& obj, const char* name, Eigen::Index rows, Eigen::Index cols);
 
-// `obj` as a T (a bound class, an enum, str, a list of a bound class); TypeError naming `name`
-// and the type expected instead of pybind11's "Unable to cast".
+// What a wrong object was, for the messages: " = 'lwr3'" (its repr, when at most 60 characters and
+// not the default "<... object at 0x...>"), else nothing.
+std::string short_repr(const py::handle& obj);
+// Raise the error for `obj` where `name` expects `expected` ("a safereflex.RobotModel"): TypeError
+// "name = 'lwr3': expected a safereflex.RobotModel, got str" ("name: expected ..., got None").
+[[noreturn]] void wrong_object(const py::handle& obj, const char* name, const std::string& expected);
+// The Python type bound for a C++ type (a class or enum), or a null handle.
+inline py::handle bound_type(const std::type_info& t) {
+  const auto* info = py::detail::get_type_info(t);
+  return info ? py::handle(reinterpret_cast<PyObject*>(info->type)) : py::handle();
+}
+// "a safereflex.X" for the bound class or enum `type`; an enum adds its members and values,
+// "a safereflex.Strategy (none = 0, hold = 1, ...)".
+std::string bound_type_name(const py::handle& type);
+// ValueError naming `name` unless `value` is one of the enum `type`'s members (an int converted
+// to an enum by py::implicitly_convertible is not checked by pybind11).
+void check_enum_value(long long value, const py::handle& obj, const char* name, const py::handle& type);
+
+namespace detail {
+// The bound class behind a parameter type: T for T, const T&, T*, std::shared_ptr<T> and
+// std::optional<T>.
+template <class T>
+struct bound {
+  using type = std::remove_cv_t<std::remove_reference_t<T>>;
+};
+template <class T>
+struct bound<T*> {
+  using type = std::remove_cv_t<T>;
+};
+template <class T>
+struct bound<std::shared_ptr<T>> {
+  using type = std::remove_cv_t<T>;
+};
+template <class T>
+struct bound<std::optional<T>> {
+  using type = std::remove_cv_t<T>;
+};
+template <class T>
+struct is_vector : std::false_type {};
+template <class T, class A>
+struct is_vector<std::vector<T, A>> : std::true_type {};
+}  // namespace detail
+
+// What object_arg<T> says it expected: "str", "a path (str or os.PathLike)", "a list of
+// safereflex.ContactSpec", bound_type_name.
+template <class T>
+std::string expected_name() {
+  using U = typename detail::bound<T>::type;
+  if constexpr (std::is_same_v<U, std::string>) {
+    return "str";
+  } else if constexpr (std::is_same_v<U, std::filesystem::path>) {
+    return "a path (str or os.PathLike)";
+  } else if constexpr (detail::is_vector<U>::value) {
+    const std::string element = expected_name<typename U::value_type>();  // "a safereflex.X": "safereflex.X"
+    return "a list of " + (element.rfind("a ", 0) == 0 ? element.substr(2) : element);
+  } else {
+    const py::handle type = bound_type(typeid(U));
+    return type ? bound_type_name(type) : py::type_id<U>();
+  }
+}
+
+// The one conversion of an object to a bound C++ type T (a bound class by value, reference,
+// pointer or shared_ptr; an enum; str; a path; a list of a bound class, element by element as
+// "name[i]"): TypeError naming `name`, the object and the type expected (wrong_object) instead of
+// pybind11's "Unable to cast"; None is refused (a shared_ptr or pointer would load it as null:
+// pass an optional one through object_or_none); an enum value that is no member is a ValueError.
 template <class T>
 T object_arg(const py::handle& obj, const char* name) {
-  try {
-    return obj.cast<T>();
-  } catch (const py::cast_error&) {
-    std::string want = std::is_same_v<T, std::string> ? "str" : py::type_id<T>();
-    if (const auto* info = py::detail::get_type_info(typeid(T))) want = info->type->tp_name;
-    throw py::type_error(std::string(name) + ": expected " + want + ", got " +
-                         type_name(obj));
+  using U = typename detail::bound<T>::type;
+  if constexpr (detail::is_vector<U>::value) {
+    if (!py::isinstance<py::sequence>(obj) || py::isinstance<py::str>(obj) || py::isinstance<py::bytes>(obj))
+      wrong_object(obj, name, expected_name<U>());
+    const py::sequence seq = py::reinterpret_borrow<py::sequence>(obj);
+    U out;
+    out.reserve(seq.size());
+    for (std::size_t i = 0; i < seq.size(); ++i)
+      out.push_back(object_arg<typename U::value_type>(seq[i], (std::string(name) + "[" + std::to_string(i) + "]").c_str()));
+    return out;
+  } else {
+    if (obj.is_none()) wrong_object(obj, name, expected_name<T>());
+    try {
+      if constexpr (std::is_enum_v<U>) {
+        const U v = obj.cast<U>();
+        check_enum_value(static_cast<long long>(v), obj, name, bound_type(typeid(U)));
+        return v;
+      } else {
+        return obj.cast<T>();
+      }
+    } catch (const py::cast_error&) {
+      wrong_object(obj, name, expected_name<T>());
+    }
   }
+}
+
+// A parameter of a bound type T that the binding converts itself, by object_arg(x, name) (or
+// object_or_none for an optional one): any object loads, so pybind11 never answers a wrong one
+// with "incompatible function arguments" (or a None model with a null pointer); signatures and
+// stubs show T as pybind11 would.
+template <class T>
+struct Arg {
+  py::object value;
+};
+template <class T>
+T object_arg(const Arg<T>& x, const char* name) {
+  return object_arg<T>(x.value, name);
+}
+// The same for a parameter that may be None: T{} (a null shared_ptr or pointer) then.
+template <class T>
+T object_or_none(const Arg<T>& x, const char* name) {
+  return x.value.is_none() ? T{} : object_arg<T>(x.value, name);
+}
+
+// The model argument of the bound API: a RobotModel (never None) by object_arg.
+using ModelPtr = std::shared_ptr<RobotModel>;
+using ModelArg = Arg<ModelPtr>;
+inline ModelPtr model_arg(const ModelArg& m) { return object_arg(m, "model"); }
+// A C++ function f(const RobotModel& model, a...) (a static defaults(), typical()) or const
+// member c.f(model) (validate()) as a binding whose model argument goes through model_arg.
+template <class R, class... A>
+auto with_model(R (*f)(const RobotModel&, A...)) {
+  return [f](const ModelArg& model, A... a) { return f(*model_arg(model), a...); };
+}
+template <class C>
+auto with_model(void (C::*f)(const RobotModel&) const) {
+  return [f](const C& c, const ModelArg& model) { (c.*f)(*model_arg(model)); };
 }
 
 // The value of a field of type M set from Python, by the conversions above: a VectorXd through
@@ -167,4 +290,14 @@ SAFEREFLEX_ANY_NUMBER_CASTER(Real, double)
 SAFEREFLEX_ANY_NUMBER_CASTER(Int, int)
 SAFEREFLEX_ANY_NUMBER_CASTER(Bool, bool)
 #undef SAFEREFLEX_ANY_NUMBER_CASTER
+// Arg<T>: any object loads (object_arg checks it, naming the argument); the name is T's.
+template <class T>
+struct type_caster<safereflex::python::Arg<T>> {
+  PYBIND11_TYPE_CASTER(safereflex::python::Arg<T>, make_caster<T>::name);
+  bool load(handle src, bool) {
+    value.value = reinterpret_borrow<object>(src);
+    return true;
+  }
+  static handle cast(const safereflex::python::Arg<T>& v, return_value_policy, handle) { return v.value.inc_ref(); }
+};
 }  // namespace pybind11::detail

@@ -49,7 +49,7 @@ void bind_defaults(py::module_& m) {
       "r_stop", [](const py::object& r_low) { return defaults::r_stop(vector_arg(r_low, "r_low", -1)); }, py::arg("r_low"),
       "r_stop below which REFLEX ends: R_STOP_FRACTION * min(r_low) [N m]");
   d.def_static(
-      "reflex_gain", [](Strategy s) { return defaults::reflex_gain(s); }, py::arg("strategy"),
+      "reflex_gain", [](const Arg<Strategy>& s) { return defaults::reflex_gain(object_arg(s, "strategy")); }, py::arg("strategy"),
       "the paper's K_R of a strategy: 1.4 (3) [-], 0.05 (4) [rad/s per N m], else 0");
 }
 

@@ -155,7 +155,8 @@ one sample at a time. Thresholds r_th,j = r_low,j + y_j, y the low-passed model-
 eps/(1-eps)|tau_j| + k_qd,j |qd_j| + k_qdd,j |qdd_d,j| through K_I,j/(s + K_I,j); over when some
 |r_j| > r_th,j (or ||r|| > r_norm_low); the flag rises after min_samples over samples in a row and
 drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a whole log: detect().)doc")
-      .def(py::init([](const DetectionConfig& config, const py::object& K_I) {
+      .def(py::init([](const Arg<DetectionConfig>& config_, const py::object& K_I) {
+             const DetectionConfig config = object_arg(config_, "config");
              return CollisionDetector(config, gains_arg(K_I, "K_I", static_cast<int>(config.r_low.size())));
            }),
            py::arg("config"), py::arg("K_I") = defaults::kResidualGain,
@@ -200,8 +201,9 @@ drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a w
 
   m.def(
       "detect",
-      [](const py::object& t, const py::object& r, const DetectionConfig& config, const py::object& K_I,
+      [](const py::object& t, const py::object& r, const Arg<DetectionConfig>& config_, const py::object& K_I,
          const py::object& qd, const py::object& qdd_d, const py::object& tau, const py::object& r_low) {
+        const DetectionConfig config = object_arg(config_, "config");
         const RowMatrix rm = matrix_arg(r, "r", -1, static_cast<Eigen::Index>(config.r_low.size()));
         const Eigen::Index N = rm.rows(), n = rm.cols();
         if (N < 1) throw py::value_error("r: need at least one sample, got shape (0, " + std::to_string(n) + ")");

@@ -56,7 +56,7 @@ Rigid-body dynamics of a RobotModel; owns its workspace (one per thread).
 
 All methods take float64 arrays of shape (dof,): q [rad], qd [rad/s], qdd [rad/s^2],
 tau [N m], and return new arrays. Bad shapes or non-finite values raise ValueError.)doc")
-      .def(py::init([](std::shared_ptr<RobotModel> model) { return std::make_unique<Dynamics>(std::move(model)); }),
+      .def(py::init([](const ModelArg& model) { return std::make_unique<Dynamics>(model_arg(model)); }),
            py::arg("model"))
       .def_property_readonly("dof", &Dynamics::dof, "number of joints n")
       .def("mass_matrix", [](Dynamics& d, const py::object& q) {
@@ -121,7 +121,7 @@ tau [N m], and return new arrays. Bad shapes or non-finite values raise ValueErr
            "ct_qd = C^T qd (n,) [N m], g (n,) [N m], T [J], U [J].");
 
   m.def("friction_torque",
-        [](const std::shared_ptr<RobotModel>& model, const py::object& qd) { return friction_of(model->friction(), qd); },
+        [](const ModelArg& model, const py::object& qd) { return friction_of(model_arg(model)->friction(), qd); },
         py::arg("model"), py::arg("qd"),
         "Joint friction of the model's parameters (dynamics/friction.hpp): tau_f = viscous qd + coulomb "
         "tanh(qd / velocity_scale) [N m], opposing motion (M qdd + C qd + g = tau - tau_f + tau_K). "

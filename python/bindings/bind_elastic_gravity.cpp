@@ -8,7 +8,6 @@
 namespace safereflex::python {
 namespace {
 
-using ModelPtr = std::shared_ptr<RobotModel>;
 
 std::string num(double x) {
   std::ostringstream s;
@@ -20,10 +19,10 @@ std::string num(double x) {
 
 void bind_elastic_gravity(py::module_& m) {
   m.def("elastic_gravity",
-        [](const ModelPtr& model, const py::object& theta, const Int& max_iterations_, const Real& tolerance_) {
+        [](const ModelArg& model_, const py::object& theta, const Int& max_iterations_, const Real& tolerance_) {
+          const ModelPtr model = model_arg(model_);
           const int max_iterations = int_value(max_iterations_, "max_iterations");
           const double tolerance = real_arg(tolerance_, "tolerance");
-          if (!model) throw py::value_error("model: expected a RobotModel, got None");
           if (!model->has_drive())
             throw py::value_error("model '" + model->name() +
                                   "' has no drive parameters (joint stiffness K): load it with drive_file=... "

@@ -12,7 +12,6 @@
 namespace safereflex::python {
 namespace {
 
-using ModelPtr = std::shared_ptr<RobotModel>;
 
 // A link as a 0-based body index or a name: Body::link_name or the joint that moves it.
 int link_arg(const RobotModel& m, const py::object& link) {
@@ -62,8 +61,10 @@ IdentificationOptions options_arg(const py::object& damping, double max_conditio
 
 void bind_identification(py::module_& m) {
   m.def("identify_contact",
-        [](const ModelPtr& model, const py::object& q, const py::object& r, const py::object& link,
-           const py::object& point, const std::string& contact, const py::object& damping, const Real& max_condition_) {
+        [](const ModelArg& model_, const py::object& q, const py::object& r, const py::object& link,
+           const py::object& point, const Arg<std::string>& contact_, const py::object& damping, const Real& max_condition_) {
+          const ModelPtr model = model_arg(model_);
+          const std::string contact = object_arg(contact_, "contact");
           const double max_condition = real_arg(max_condition_, "max_condition");
           const int n = model->dof();
           const Eigen::VectorXd qv = vector_arg(q, "q", n), rv = vector_arg(r, "r", n);
@@ -100,7 +101,8 @@ the link than unknowns), condition (inf when sigma_min = 0), ill_conditioned, fi
 = |J_K^T F - r| over all joints [N m] (large for a wrong link or point), damping.)doc");
 
   m.def("point_jacobian",
-        [](const ModelPtr& model, const py::object& q, const py::object& link, const py::object& point) {
+        [](const ModelArg& model_, const py::object& q, const py::object& link, const py::object& point) {
+          const ModelPtr model = model_arg(model_);
           const Eigen::VectorXd qv = vector_arg(q, "q", model->dof());
           const Eigen::Vector3d p = vector_arg(point, "point", 3);
           const int i = link_arg(*model, link);
@@ -117,7 +119,8 @@ q (n,) [rad]; link: body index, link name or joint name; point (3,): in the link
 unit joint velocity; columns after the link are zero.)doc");
 
   m.def("point_position",
-        [](const ModelPtr& model, const py::object& q, const py::object& link, const py::object& point) {
+        [](const ModelArg& model_, const py::object& q, const py::object& link, const py::object& point) {
+          const ModelPtr model = model_arg(model_);
           const Eigen::VectorXd qv = vector_arg(q, "q", model->dof());
           const Eigen::Vector3d p = vector_arg(point, "point", 3);
           Dynamics dyn(model);

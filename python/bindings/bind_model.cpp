@@ -12,7 +12,6 @@ namespace safereflex::python {
 
 namespace {
 
-using ModelPtr = std::shared_ptr<RobotModel>;
 
 ModelPtr share(RobotModel m) { return std::make_shared<RobotModel>(std::move(m)); }
 
@@ -35,8 +34,11 @@ Build it with RobotModel.from_urdf(...) or safereflex.models.lwr3() / planar_2r(
 Vectors are float64 numpy arrays in model joint order (base to tip), SI units.)doc")
       .def_static(
           "from_urdf",
-          [](const std::filesystem::path& path, const std::string& base_link, const std::string& tip_link,
-             const py::object& gravity, const std::optional<std::filesystem::path>& drive_file) {
+          [](const Arg<std::filesystem::path>& path_, const Arg<std::string>& base_link_, const Arg<std::string>& tip_link_,
+             const py::object& gravity, const Arg<std::optional<std::filesystem::path>>& drive_file_) {
+            const std::filesystem::path path = object_arg(path_, "path");
+            const std::string base_link = object_arg(base_link_, "base_link"), tip_link = object_arg(tip_link_, "tip_link");
+            const std::optional<std::filesystem::path> drive_file = object_or_none(drive_file_, "drive_file");
             const Eigen::Vector3d g = gravity_arg(gravity);
             const std::string drive = drive_file ? drive_file->string() : "";
             py::gil_scoped_release release;  // a large URDF takes a while: other threads (a progress display) run
@@ -50,16 +52,18 @@ gravity: (3,) base-frame gravity [m/s^2]. drive_file: optional drive-parameter T
 Raises ValueError naming the file, element and value for bad input.)doc")
       .def_static(
           "from_urdf_string",
-          [](const std::string& xml, const std::string& base_link, const std::string& tip_link,
+          [](const Arg<std::string>& xml_, const Arg<std::string>& base_link_, const Arg<std::string>& tip_link_,
              const py::object& gravity) {
+            const std::string xml = object_arg(xml_, "xml");
+            const std::string base_link = object_arg(base_link_, "base_link"), tip_link = object_arg(tip_link_, "tip_link");
             const Eigen::Vector3d g = gravity_arg(gravity);
             py::gil_scoped_release release;
             return share(RobotModel::from_urdf_string(xml, base_link, tip_link, g));
           },
           py::arg("xml"), py::kw_only(), py::arg("base_link"), py::arg("tip_link"),
           py::arg("gravity") = py::make_tuple(0.0, 0.0, -9.81), "Same as from_urdf, from URDF text.")
-      .def("with_drive_file", [](const RobotModel& self, const std::filesystem::path& p) {
-             return share(self.with_drive_file(p.string()));
+      .def("with_drive_file", [](const RobotModel& self, const Arg<std::filesystem::path>& p) {
+             return share(self.with_drive_file(object_arg(p, "path").string()));
            }, py::arg("path"), "A copy with drive and friction parameters from a drive TOML file.")
       .def("with_gravity", [](const RobotModel& self, const py::object& g) { return share(self.with_gravity(gravity_arg(g))); },
            py::arg("gravity"), "A copy with another gravity vector (3,) [m/s^2].")
@@ -100,8 +104,8 @@ Raises ValueError naming the file, element and value for bad input.)doc")
                (self.has_drive() ? " with drive parameters>" : ">");
       });
 
-  m.def("builtin_model", [](const std::string& name, const std::filesystem::path& dir) {
-          return share(builtin_model(name, dir.string()));
+  m.def("builtin_model", [](const Arg<std::string>& name, const Arg<std::filesystem::path>& dir) {
+          return share(builtin_model(object_arg(name, "name"), object_arg(dir, "model_dir").string()));
         }, py::arg("name"), py::arg("model_dir"), "Load a built-in model by name from the folder of its data files (safereflex.models.builtin(name) passes the package's).");
   m.def("builtin_model_names", &builtin_model_names, "Names of the built-in models (safereflex.models.names()).");
 }

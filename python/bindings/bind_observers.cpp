@@ -9,7 +9,6 @@
 namespace safereflex::python {
 namespace {
 
-using ModelPtr = std::shared_ptr<RobotModel>;
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 TorqueMode torque_mode_arg(const std::string& s) {
@@ -55,8 +54,9 @@ void run_batch(Observer& obs, const Trajectory& tr, Store store) {
 
 void bind_observers(py::module_& m) {
   m.def("elastic_residual",
-        [](const ModelPtr& model, const py::object& theta, const py::object& tau_J, const py::object& dt,
+        [](const ModelArg& model_, const py::object& theta, const py::object& tau_J, const py::object& dt,
            const py::object& t, const py::object& K_I, const py::object& theta_dot) {
+          const ModelPtr model = model_arg(model_);
           if (!model->has_drive())
             throw py::value_error("model '" + model->name() +
                                   "' has no drive parameters (K, D): load them with drive_file=... (docs/drive-parameters.md)");
@@ -103,10 +103,11 @@ Returns r of shape (N, n) [N m] ~ K_I/(s + K_I) tau_K (observers/elastic_residua
       .value("sampled", TorqueMode::sampled, "tau with sample k+1 was measured at t_k+1");
 
   m.def("momentum_residual",
-        [](const ModelPtr& model, const py::object& q, const py::object& qd, const py::object& tau,
-           const py::object& dt, const py::object& t, const py::object& K_I, const std::string& torque) {
+        [](const ModelArg& model_, const py::object& q, const py::object& qd, const py::object& tau,
+           const py::object& dt, const py::object& t, const py::object& K_I, const Arg<std::string>& torque) {
+          const ModelPtr model = model_arg(model_);
           const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
-          MomentumResidual obs(model, gains_arg(K_I, "K_I", model->dof()), torque_mode_arg(torque));
+          MomentumResidual obs(model, gains_arg(K_I, "K_I", model->dof()), torque_mode_arg(object_arg(torque, "torque")));
           RowMatrix r(tr.q.rows(), model->dof());
           run_batch(obs, tr, [&](Eigen::Index k) { r.row(k) = obs.r().transpose(); });
           return r;
@@ -122,12 +123,13 @@ was measured at t_k (a torque sensor, a motor current: what a log records at its
 The discretisation is exact for a piecewise-constant tau_K (observers/momentum_residual.hpp).)doc");
 
   m.def("energy_signal",
-        [](const ModelPtr& model, const py::object& q, const py::object& qd, const py::object& tau,
-           const py::object& dt, const py::object& t, const Real& k_D_, const std::string& torque) {
+        [](const ModelArg& model_, const py::object& q, const py::object& qd, const py::object& tau,
+           const py::object& dt, const py::object& t, const Real& k_D_, const Arg<std::string>& torque) {
+          const ModelPtr model = model_arg(model_);
           const double k_D = real_arg(k_D_, "k_D");
           const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
           if (!(k_D > 0.0)) throw py::value_error("k_D: expected a gain > 0 [1/s], got " + std::to_string(k_D));
-          EnergySignal obs(model, k_D, torque_mode_arg(torque));
+          EnergySignal obs(model, k_D, torque_mode_arg(object_arg(torque, "torque")));
           Eigen::VectorXd sigma(tr.q.rows());
           run_batch(obs, tr, [&](Eigen::Index k) { sigma[k] = obs.sigma(); });
           return sigma;

@@ -13,7 +13,6 @@
 namespace safereflex::python {
 namespace {
 
-using ModelPtr = std::shared_ptr<RobotModel>;
 
 Request request_arg(const std::string& s) {
   if (s == "none") return Request::none;
@@ -92,8 +91,8 @@ void bind_rt(py::module_& m) {
 
   py::class_<DetectionConfig>(m, "DetectionConfig", "Thresholds of the collision detector (detection/collision_detector.hpp)")
       .def(py::init<>())
-      .def_static("from_torque_limits", [](const RobotModel& model, const Real& fraction) {
-                    return DetectionConfig::from_torque_limits(model, real_arg(fraction, "fraction"));
+      .def_static("from_torque_limits", [](const ModelArg& model, const Real& fraction) {
+                    return DetectionConfig::from_torque_limits(*model_arg(model), real_arg(fraction, "fraction"));
                   }, py::arg("model"), py::arg("fraction") = defaults::kThresholdFraction,
                   "r_low = fraction * tau_max per joint (the paper: 10 %); ValueError for a joint without a finite limit")
       .def_property(SAFEREFLEX_FIELD(DetectionConfig, r_low), "(n,) static thresholds [N m]")
@@ -127,7 +126,7 @@ void bind_rt(py::module_& m) {
                                 "What both pipelines' configurations share (rt/safety_frame.hpp): the residual gains, "
                                 "thresholds, supervisor, torque-rate limit and input checks")
       .def(py::init<>())
-      .def_static("defaults", &SafetyFrameConfig::defaults, py::arg("model"),
+      .def_static("defaults", with_model(&SafetyFrameConfig::defaults), py::arg("model"),
                   "K_I = 25, thresholds 10 % tau_max, r_stop a quarter of the smallest, no torque-rate limit")
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, K_I), "(n,) residual gains [1/s] (rigid r (13), elastic r_EJ (22))")
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, detection), "DetectionConfig: thresholds")
@@ -136,7 +135,7 @@ void bind_rt(py::module_& m) {
                      "(n,) torque-rate limit [N m/s] (inf: none; elastic: of the motor torque)")
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, input),
                      "InputMonitorConfig: plausibility and timing checks (elastic: max_sample_gap must be 1)")
-      .def("validate", &SafetyFrameConfig::validate, py::arg("model"),
+      .def("validate", with_model(&SafetyFrameConfig::validate), py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
            ".index the joint or None");
 
@@ -144,7 +143,7 @@ void bind_rt(py::module_& m) {
                                   "Configuration of RigidPipeline; start from RigidPipelineConfig.defaults(model). "
                                   "Assign whole arrays (cfg.K_R = ...): element writes act on a copy.")
       .def(py::init<>())
-      .def_static("defaults", &RigidPipelineConfig::defaults, py::arg("model"),
+      .def_static("defaults", with_model(&RigidPipelineConfig::defaults), py::arg("model"),
                   "SafetyFrameConfig.defaults, dt 1 ms, k_D = 25, K_R = 1, D_reflex = K_D, braking at tau_max, PD gains "
                   "from the joint inertia at mid-range (a starting point: set K_P, K_D for your postures)")
       .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, dt), "period [s]")
@@ -159,7 +158,7 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, K_P_hold), "(n,) position hold in STOPPED [N m/rad]")
       .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, K_D_hold), "(n,) damping of the hold in STOPPED [N m s/rad]")
       .def_property(SAFEREFLEX_FIELD(RigidPipelineConfig, D_fault), "(n,) damping in FAULT [N m s/rad]")
-      .def("validate", &RigidPipelineConfig::validate, py::arg("model"),
+      .def("validate", with_model(&RigidPipelineConfig::validate), py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
            ".index the joint or None");
 
@@ -170,7 +169,8 @@ void bind_rt(py::module_& m) {
   py::class_<RigidPipeline> rigid(m, "RigidPipeline",
                             R"doc(The rigid arm's per-cycle pipeline: observers, detection, the Fig. 1 supervisor and the
 control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc");
-  rigid.def(py::init([](const ModelPtr& model, const py::object& config) {
+  rigid.def(py::init([](const ModelArg& model_, const py::object& config) {
+             const ModelPtr model = model_arg(model_);
              RigidPipelineConfig c = config.is_none() ? RigidPipelineConfig::defaults(*model) : object_arg<RigidPipelineConfig>(config, "config");
              return std::make_unique<RigidPipeline>(model, std::move(c));
            }),
@@ -178,7 +178,7 @@ control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc");
       .def(
           "tick",
           [](RigidPipeline& p, const py::object& q, const py::object& qd, const py::object& tau_applied,
-             const py::object& q_d, const py::object& qd_d, const py::object& qdd_d, const std::string& request,
+             const py::object& q_d, const py::object& qd_d, const py::object& qdd_d, const Arg<std::string>& request,
              const Int& sequence_, const Bool& deadline_missed_) {
             const std::int64_t sequence = field_value<std::int64_t>(sequence_.value, "sequence");
             const bool deadline_missed = field_value<bool>(deadline_missed_.value, "deadline_missed");
@@ -193,7 +193,7 @@ control law of each state, one tick() per period (rt/rigid_pipeline.hpp).)doc");
             fill(in.q_d, q_d.is_none() ? q : q_d, "q_d", n);
             if (!qd_d.is_none()) fill(in.qd_d, qd_d, "qd_d", n);
             if (!qdd_d.is_none()) fill(in.qdd_d, qdd_d, "qdd_d", n);
-            in.request = request_arg(request);
+            in.request = request_arg(object_arg(request, "request"));
             TickResult r{RigidOutput{}, n};
             p.tick(in, r.out);
             return r;
@@ -212,9 +212,9 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
 
   py::class_<ElasticGains>(m, "ElasticGains", "Gains of the DLR-III controller (23)-(24) (control/elastic_control.hpp)")
       .def(py::init<>())
-      .def_static("defaults", [](const RobotModel& model, const Real& bandwidth_hz, const Real& inertia_ratio, const Real& zeta,
+      .def_static("defaults", [](const ModelArg& model, const Real& bandwidth_hz, const Real& inertia_ratio, const Real& zeta,
                                  const Real& passivity_margin) {
-                    return ElasticGains::defaults(model, real_arg(bandwidth_hz, "bandwidth_hz"),
+                    return ElasticGains::defaults(*model_arg(model), real_arg(bandwidth_hz, "bandwidth_hz"),
                                                   real_arg(inertia_ratio, "inertia_ratio"), real_arg(zeta, "zeta"),
                                                   real_arg(passivity_margin, "passivity_margin"));
                   }, py::arg("model"), py::arg("bandwidth_hz") = 5.0,
@@ -225,7 +225,7 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_property(SAFEREFLEX_FIELD(ElasticGains, D_s), "(n,) torque damping [N m s/rad]")
       .def_property(SAFEREFLEX_FIELD(ElasticGains, K_theta), "(n,) motor-side stiffness [N m/rad]")
       .def_property(SAFEREFLEX_FIELD(ElasticGains, D_theta), "(n,) motor-side damping [N m s/rad]")
-      .def("validate", &ElasticGains::validate, py::arg("model"),
+      .def("validate", with_model(&ElasticGains::validate), py::arg("model"),
            "raise ConfigError (a ValueError) naming the joint and values; .field \"B_theta\" ..., .index the joint");
 
   py::enum_<ReferenceKind>(m, "ReferenceKind", "What ElasticPipeline.tick's q_d is")
@@ -235,7 +235,9 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
   py::class_<ElasticPipelineConfig, SafetyFrameConfig>(m, "ElasticPipelineConfig",
                                     "Configuration of ElasticPipeline; start from ElasticPipelineConfig.defaults(model, strategy).")
       .def(py::init<>())
-      .def_static("defaults", &ElasticPipelineConfig::defaults, py::arg("model"), py::arg("strategy") = Strategy::reflex_torque,
+      .def_static("defaults", [](const ModelArg& model, const Arg<Strategy>& strategy) {
+                    return ElasticPipelineConfig::defaults(*model_arg(model), object_arg(strategy, "strategy"));
+                  }, py::arg("model"), py::arg("strategy") = Strategy::reflex_torque,
                   "K_I = 25, thresholds 10 % tau_max, the strategy with the paper's K_R (1.4 for 3, 0.05 for 4, else 0), "
                   "ElasticGains.defaults, hold gains at 4x the bandwidth; ValueError without drive parameters")
       .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, joint_rate_hz), "joint-level rate [Hz] (3000: 333 us)")
@@ -249,7 +251,7 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
       .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, K_R), "(n,) strategy 3: reflex gain [-]; strategy 4: [rad/s per N m]")
       .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, gains), "ElasticGains of NORMAL tracking and strategy 4")
       .def_property(SAFEREFLEX_FIELD(ElasticPipelineConfig, hold_gains), "ElasticGains of strategy 1 and STOPPED (high-gain hold)")
-      .def("validate", &ElasticPipelineConfig::validate, py::arg("model"),
+      .def("validate", with_model(&ElasticPipelineConfig::validate), py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
            ".index the joint or None");
 
@@ -271,7 +273,8 @@ Returns a TickOutput; non-finite inputs raise ValueError here (the C++ tick woul
   py::class_<ElasticPipeline> elastic(m, "ElasticPipeline",
                               R"doc(The elastic-joint pipeline (rt/elastic_pipeline.hpp): the controller (25) every joint tick,
 r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc");
-  elastic.def(py::init([](const ModelPtr& model, const py::object& config) {
+  elastic.def(py::init([](const ModelArg& model_, const py::object& config) {
+             const ModelPtr model = model_arg(model_);
              ElasticPipelineConfig c =
                  config.is_none() ? ElasticPipelineConfig::defaults(*model) : object_arg<ElasticPipelineConfig>(config, "config");
              return std::make_unique<ElasticPipeline>(model, std::move(c));
@@ -281,7 +284,7 @@ r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc");
           "tick",
           [](ElasticPipeline& p, const py::object& theta, const py::object& tau_J, const py::object& q_d,
              const py::object& qd_d, const py::object& qdd_d, const py::object& qddd_d, const py::object& theta_dot,
-             const std::string& request, const Int& sequence_, const Bool& deadline_missed_) {
+             const Arg<std::string>& request, const Int& sequence_, const Bool& deadline_missed_) {
             const std::int64_t sequence = field_value<std::int64_t>(sequence_.value, "sequence");
             const bool deadline_missed = field_value<bool>(deadline_missed_.value, "deadline_missed");
             const int n = p.dof();
@@ -297,7 +300,7 @@ r_EJ, detection and the supervisor every divider-th tick, strategies 0-4.)doc");
             if (!qddd_d.is_none()) fill(in.qddd_d, qddd_d, "qddd_d", n);
             in.has_theta_dot = !theta_dot.is_none();
             if (in.has_theta_dot) fill(in.theta_dot, theta_dot, "theta_dot", n);
-            in.request = request_arg(request);
+            in.request = request_arg(object_arg(request, "request"));
             ElasticTickResult r{ElasticOutput{}, n};
             p.tick(in, r.out);
             return r;

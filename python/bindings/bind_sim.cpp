@@ -12,7 +12,6 @@
 namespace safereflex::python {
 namespace {
 
-using ModelPtr = std::shared_ptr<RobotModel>;
 
 void check_step(double h) {
   if (!(h > 0.0) || !std::isfinite(h)) throw py::value_error("h: expected a step > 0 s, got " + std::to_string(h));
@@ -33,8 +32,8 @@ void step_held(Plant& p, const Real& h_, const py::object& tau, const py::object
 void bind_rigid_plant(py::module_& m) {
   py::class_<RigidPlant>(m, "RigidPlant",
                          "RK4 rigid-arm plant: M qdd + C qd + g = tau - tau_f + tau_K, tau held per step (sim/rigid_plant.hpp)")
-      .def(py::init([](const ModelPtr& model, const Int& substeps) {
-             return std::make_unique<RigidPlant>(model, int_value(substeps, "substeps"));
+      .def(py::init([](const ModelArg& model, const Int& substeps) {
+             return std::make_unique<RigidPlant>(model_arg(model), int_value(substeps, "substeps"));
            }),
            py::arg("model"), py::arg("substeps") = 8)
       .def(
@@ -62,19 +61,21 @@ void bind_elastic_plant(py::module_& m) {
 theta, thetad are motor positions through the gear (link side). The model needs drive
 parameters (a drive file). Pick substeps with ElasticPlant.substeps_for(model, h) so that the
 sub-step resolves the fastest two-mass mode (lwr3: 8 at h = 333 us, 24 at h = 1 ms).)doc")
-      .def(py::init([](const ModelPtr& model, const Int& substeps) {
-             return std::make_unique<ElasticPlant>(model, int_value(substeps, "substeps"));
+      .def(py::init([](const ModelArg& model, const Int& substeps) {
+             return std::make_unique<ElasticPlant>(model_arg(model), int_value(substeps, "substeps"));
            }),
            py::arg("model"), py::arg("substeps"))
       .def_static(
           "omega_max",
-          [](const ModelPtr& model, const py::object& q) {
+          [](const ModelArg& model_, const py::object& q) {
+            const ModelPtr model = model_arg(model_);
             return ElasticPlant::omega_max(*model, vector_arg(q, "q", model->dof()));
           },
           py::arg("model"), py::arg("q"),
           "Highest natural frequency [rad/s] of the undamped chain linearised at posture q")
       .def_static(
-          "substeps_for", [](const ModelPtr& model, const Real& h_, const Real& omega_dt_) {
+          "substeps_for", [](const ModelArg& model_, const Real& h_, const Real& omega_dt_) {
+            const ModelPtr model = model_arg(model_);
             const double h = real_arg(h_, "h");
             const double omega_dt = real_arg(omega_dt_, "omega_dt");
             return ElasticPlant::substeps_for(*model, h, omega_dt);

@@ -14,7 +14,6 @@
 namespace safereflex::python {
 namespace {
 
-using ModelPtr = std::shared_ptr<RobotModel>;
 
 // A samples x cols row-major matrix as a new (samples, cols) float64 array.
 py::array_t<double> to_array(const RowMatrix& m) {
@@ -96,9 +95,11 @@ py::dict trace_dict(const SimulationTrace& tr) {
 
 // Run one of the simulators with the GIL released; the trace as a dict.
 template <class Config, class Run>
-py::dict run_released(const ModelPtr& model, const Config& config, const ModelPtr& plant_model,
-                      SimulationProgress* progress, Run run) {
-  if (!model) throw py::value_error("model: expected a RobotModel, got None");
+py::dict run_released(const ModelArg& model_, const Arg<Config>& config_, const ModelArg& plant_model_,
+                      const Arg<SimulationProgress*>& progress_, Run run) {
+  const ModelPtr model = model_arg(model_), plant_model = object_or_none(plant_model_, "plant_model");
+  const Config config = object_arg(config_, "config");
+  SimulationProgress* progress = object_or_none(progress_, "progress");
   SimulationTrace trace;
   {
     py::gil_scoped_release release;
@@ -140,7 +141,7 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
           "balloon",
           [](const py::object& centre, const Real& radius_, const Real& stiffness_,
              const Real& exponent_, const Real& damping_, const Int& body_,
-             const py::object& point, const Real& probe_radius_, const std::string& label) {
+             const py::object& point, const Real& probe_radius_, const Arg<std::string>& label) {
             const double radius = real_arg(radius_, "radius");
             const double stiffness = real_arg(stiffness_, "stiffness");
             const double exponent = real_arg(exponent_, "exponent");
@@ -149,7 +150,7 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
             const double probe_radius = real_arg(probe_radius_, "probe_radius");
             ContactSpec s = ContactSpec::balloon(vector_arg(centre, "centre", 3), radius, stiffness, exponent, damping, body,
                                                  vector_arg(point, "point", 3), probe_radius);
-            s.label = label;
+            s.label = object_arg(label, "label");
             return s;
           },
           py::arg("centre"), py::kw_only(), py::arg("radius") = 0.15, py::arg("stiffness") = 1.0e4,
@@ -161,7 +162,7 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
           [](const py::object& centre, const Real& radius_, const Real& mass_,
              const Real& anchor_stiffness_, const Real& anchor_damping_, const Real& stiffness_,
              const Real& exponent_, const Real& damping_, const Int& body_, const py::object& point,
-             const Real& probe_radius_, const std::string& label) {
+             const Real& probe_radius_, const Arg<std::string>& label) {
             const double radius = real_arg(radius_, "radius");
             const double mass = real_arg(mass_, "mass");
             const double anchor_stiffness = real_arg(anchor_stiffness_, "anchor_stiffness");
@@ -174,7 +175,7 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
             ContactSpec s = ContactSpec::human_arm(vector_arg(centre, "centre", 3), radius, mass, anchor_stiffness,
                                                    anchor_damping, stiffness, exponent, damping, body,
                                                    vector_arg(point, "point", 3), probe_radius);
-            s.label = label;
+            s.label = object_arg(label, "label");
             return s;
           },
           py::arg("centre"), py::kw_only(), py::arg("radius") = 0.04, py::arg("mass") = 2.0,
@@ -187,13 +188,13 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
       .def_static(
           "push",
           [](const py::object& force, const Real& t0_, const Real& t1_, const Real& ramp_,
-             const Int& body_, const py::object& point, const std::string& label) {
+             const Int& body_, const py::object& point, const Arg<std::string>& label) {
             const double t0 = real_arg(t0_, "t0");
             const double t1 = real_arg(t1_, "t1");
             const double ramp = real_arg(ramp_, "ramp");
             const int body = int_value(body_, "body");
             ContactSpec s = ContactSpec::push(vector_arg(force, "force", 3), t0, t1, ramp, body, vector_arg(point, "point", 3));
-            s.label = label;
+            s.label = object_arg(label, "label");
             return s;
           },
           py::arg("force"), py::arg("t0"), py::arg("t1"), py::kw_only(), py::arg("ramp") = 0.05, py::arg("body") = 6,
@@ -216,7 +217,9 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
       .def_property(SAFEREFLEX_FIELD(ContactSpec, t0), "push start [s]")
       .def_property(SAFEREFLEX_FIELD(ContactSpec, t1), "push end [s]")
       .def_property(SAFEREFLEX_FIELD(ContactSpec, ramp), "push ramp time [s]")
-      .def("validate", [](const ContactSpec& s, const ModelPtr& model, const std::string& where) { s.validate(*model, where); },
+      .def("validate", [](const ContactSpec& s, const ModelArg& model, const Arg<std::string>& where) {
+             s.validate(*model_arg(model), object_arg(where, "where"));
+           },
            py::arg("model"), py::arg("where") = "contact",
            "raise ConfigError (a ValueError) for a bad field; .field is where + '.' + the field (\"contacts[1].radius\")")
       .def("__repr__", [](const ContactSpec& s) {
@@ -229,7 +232,7 @@ void bind_sensors(py::module_& m) {
 encoder quantization theta_meas = round(theta*G*c/(2 pi)) * 2 pi/(c G), torque noise N(0, sigma^2)
 plus bias, a measurement delay in joint ticks, and the plant-side clamp of the motor torque.)doc")
       .def(py::init<>())
-      .def_static("typical", &SensorConfig::typical, py::arg("model"),
+      .def_static("typical", with_model(&SensorConfig::typical), py::arg("model"),
                   "4096 counts per motor revolution, 0.1 N m torque noise, no bias, no delay (our choice)")
       .def_property(SAFEREFLEX_FIELD(SensorConfig, encoder_counts), "counts per motor revolution (0: ideal)")
       .def_property(SAFEREFLEX_FIELD(SensorConfig, torque_noise), "(n,) standard deviation [N m] (empty: none)")
@@ -237,7 +240,7 @@ plus bias, a measurement delay in joint ticks, and the plant-side clamp of the m
       .def_property(SAFEREFLEX_FIELD(SensorConfig, delay_ticks), "measurement delay [joint ticks]")
       .def_property(SAFEREFLEX_FIELD(SensorConfig, seed), "seed of the torque noise")
       .def_property(SAFEREFLEX_FIELD(SensorConfig, saturate), "clamp the applied motor torque to +-tau_max")
-      .def("validate", [](const SensorConfig& c, const ModelPtr& model) { c.validate(*model); }, py::arg("model"),
+      .def("validate", [](const SensorConfig& c, const ModelArg& model) { c.validate(*model_arg(model)); }, py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field \"sensors.torque_noise\", .index the joint");
 }
 
@@ -266,7 +269,9 @@ the simulator runs). done and total are joint ticks (total is 0 until the run st
 Start from SimulationConfig.defaults(model, strategy): the paper's balloon motion on the motor reference.
 Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes act on a copy.)doc")
       .def(py::init<>())
-      .def_static("defaults", &SimulationConfig::defaults, py::arg("model"), py::arg("strategy") = Strategy::reflex_torque,
+      .def_static("defaults", [](const ModelArg& model, const Arg<Strategy>& strategy) {
+                    return SimulationConfig::defaults(*model_arg(model), object_arg(strategy, "strategy"));
+                  }, py::arg("model"), py::arg("strategy") = Strategy::reflex_torque,
                   "The paper's balloon motion: theta_in -> theta_fin at 10 deg/s, 10 rad/s^2, from 0.1 s, 3 s long, "
                   "ElasticPipelineConfig.defaults(model, strategy) with reference = motor, ideal sensors, no contact "
                   "(a 7-joint model)")
@@ -281,7 +286,7 @@ Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes 
       .def_property(SAFEREFLEX_FIELD(SimulationConfig, duration), "simulated time [s]")
       .def_property(SAFEREFLEX_FIELD(SimulationConfig, record_every), "record every k-th joint tick")
       .def_property(SAFEREFLEX_FIELD(SimulationConfig, substeps), "RK4 sub-steps per joint tick (0: automatic)")
-      .def("validate", [](const SimulationConfig& c, const ModelPtr& model) { c.validate(*model); }, py::arg("model"),
+      .def("validate", with_model(&SimulationConfig::validate), py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"theta_fin\", "
            "\"pipeline.detection.r_low\", \"contacts[0].radius\"), .index the joint or None");
 
@@ -289,7 +294,7 @@ Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes 
 Start from RigidSimulationConfig.defaults(model): the paper's balloon motion as a link trajectory.
 Assign whole values (cfg.contacts = [...], cfg.q_fin = ...): element writes act on a copy.)doc")
       .def(py::init<>())
-      .def_static("defaults", &RigidSimulationConfig::defaults, py::arg("model"),
+      .def_static("defaults", with_model(&RigidSimulationConfig::defaults), py::arg("model"),
                   "The paper's balloon motion as a link trajectory: q_in -> q_fin at 10 deg/s, 10 rad/s^2, from "
                   "0.1 s, 3 s long, RigidPipelineConfig.defaults(model), no noise, no friction, no contact (7 joints)")
       .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, pipeline), "RigidPipelineConfig (dt: the period)")
@@ -319,12 +324,13 @@ Assign whole values (cfg.contacts = [...], cfg.q_fin = ...): element writes act 
       .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, duration), "simulated time [s]")
       .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, record_every), "record every k-th tick")
       .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, substeps), "RK4 sub-steps per period (0: 8)")
-      .def("validate", [](const RigidSimulationConfig& c, const ModelPtr& model) { c.validate(*model); },
+      .def("validate", with_model(&RigidSimulationConfig::validate),
            py::arg("model"), "raise ValueError naming a bad field");
 
   m.def(
       "simulate_elastic",
-      [](const ModelPtr& model, const SimulationConfig& config, const ModelPtr& plant_model, SimulationProgress* progress) {
+      [](const ModelArg& model, const Arg<SimulationConfig>& config, const ModelArg& plant_model,
+         const Arg<SimulationProgress*>& progress) {
         return run_released(model, config, plant_model, progress,
                             [](const ModelPtr& a, const SimulationConfig& c, const ModelPtr& p, SimulationProgress* g) {
                               return simulate(a, c, p, g);
@@ -339,7 +345,8 @@ progress: a SimulationProgress that another thread may read while this one runs 
 
   m.def(
       "simulate_rigid",
-      [](const ModelPtr& model, const RigidSimulationConfig& config, const ModelPtr& plant_model, SimulationProgress* progress) {
+      [](const ModelArg& model, const Arg<RigidSimulationConfig>& config, const ModelArg& plant_model,
+         const Arg<SimulationProgress*>& progress) {
         return run_released(model, config, plant_model, progress,
                             [](const ModelPtr& a, const RigidSimulationConfig& c, const ModelPtr& p, SimulationProgress* g) {
                               return simulate_rigid(a, c, p, g);

@@ -106,9 +106,9 @@ def test_elastic_residual_approaches_the_rigid_one_as_joints_stiffen(tmp_path):
 def test_configuration_errors_name_the_field():
     model = safereflex.models.lwr3()
     cfg = safereflex.ElasticPipelineConfig.defaults(model, 3)
-    cfg.strategy = 7
-    with pytest.raises(ValueError, match="strategy = 7: expected 0, 1, 2, 3 or 4"):
-        safereflex.ElasticPipeline(model, cfg)
+    with pytest.raises(ValueError, match=r"ElasticPipelineConfig\.strategy = 7: expected a safereflex\.Strategy "
+                                         r"\(none = 0, hold = 1, floating = 2, reflex_torque = 3, admittance = 4\)"):
+        cfg.strategy = 7  # refused when set (the C++ validate() names it too: tests/cpp)
     cfg = safereflex.ElasticPipelineConfig.defaults(model, 3)
     gains = cfg.gains
     gains.B_theta = 2 * model.B

@@ -80,6 +80,7 @@ CALLS = {
     "friction_torque": lambda: (safereflex.friction_torque, {"qd": q7(), "viscous": np.ones(7), "coulomb": np.ones(7),
                                                              "velocity_scale": np.ones(7)},
                                 ["qd", "viscous", "coulomb", "velocity_scale"]),
+    "friction_torque(model)": lambda: (safereflex.friction_torque, {"model": lwr3(), "qd": q7()}, ["qd"]),
     "momentum_residual": lambda: (safereflex.momentum_residual, {"model": lwr3(), "q": np.zeros((N, 7)),
                                                                  "qd": np.zeros((N, 7)), "tau": np.zeros((N, 7)),
                                                                  "t": T, "K_I": 25.0},
@@ -173,6 +174,10 @@ CALLS = {
     "ContactSpec.push": lambda: (safereflex.ContactSpec.push, {"force": np.ones(3), "t0": 0.1, "t1": 0.2, "ramp": 0.05,
                                                                "body": 6, "point": np.zeros(3)},
                                  ["force", "t0", "t1", "ramp", "body", "point"]),
+    "builtin_model": lambda: (_core.builtin_model, {"name": "planar_2r", "model_dir": safereflex.models.MODEL_DIR},
+                              []),
+    "RobotModel.with_drive_file": lambda: (lwr3().with_drive_file,
+                                           {"path": safereflex.models.MODEL_DIR / "lwr3.drive.toml"}, []),
     "defaults.r_stop": lambda: (safereflex.defaults.r_stop, {"r_low": np.ones(7)}, ["r_low"]),
 }
 
@@ -338,7 +343,7 @@ def test_the_messages_say_what_was_wrong():
         safereflex.RigidPlant(lwr3()).step(1e-3 + 0j, np.zeros(7))
     with pytest.raises(TypeError, match=r"substeps: expected an integer, got float 2.5"):
         safereflex.RigidPlant(lwr3(), 2.5)
-    with pytest.raises(TypeError, match=r"config: expected .*RigidPipelineConfig, got str"):
+    with pytest.raises(TypeError, match=r"^config = 'defaults': expected a safereflex\.RigidPipelineConfig, got str$"):
         safereflex.RigidPipeline(lwr3(), "defaults")
     c = safereflex.DetectionConfig()
     with pytest.raises(ValueError, match=r"DetectionConfig.min_samples = 4294967296: expected an integer in"):
