@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "safereflex/config_error.hpp"
+#include "safereflex/progress.hpp"
 
 namespace safereflex::python {
 
@@ -209,6 +210,25 @@ void bind_config_error(py::module_& m) {
       PyErr_SetObject(type.ptr(), error.ptr());
     }
   });
+}
+
+void bind_progress(py::module_& m) {
+  py::class_<SimulationProgress>(m, "SimulationProgress", R"doc(How far a long C++ loop is (safereflex/progress.hpp):
+simulate_elastic / simulate_rigid (in joint ticks) or a batch function over a log (detect,
+momentum_residual, energy_signal, elastic_residual: in samples). Pass one as progress= and read it
+from another thread (the GIL is released while the loop runs); total is 0 until the run starts,
+and a run given a used counter starts it again from 0.)doc")
+      .def(py::init<>())
+      .def_property_readonly("done", [](const SimulationProgress& p) { return p.done.load(std::memory_order_relaxed); },
+                             "steps (ticks or samples) done so far")
+      .def_property_readonly("total", [](const SimulationProgress& p) { return p.total.load(std::memory_order_relaxed); },
+                             "steps of the whole run (0 before it starts)")
+      .def_property_readonly("fraction",
+                             [](const SimulationProgress& p) {
+                               const auto total = p.total.load(std::memory_order_relaxed);
+                               return total > 0 ? static_cast<double>(p.done.load(std::memory_order_relaxed)) / total : 0.0;
+                             },
+                             "done / total in [0, 1] (0 before the run starts)");
 }
 
 Eigen::VectorXd gains_arg(const py::object& K, const char* name, int n) {

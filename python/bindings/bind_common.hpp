@@ -258,6 +258,10 @@ auto setter(M C::*pm, const char* name) {
 // None). Registered first, so every binding that lets a validate() error through raises it.
 void bind_config_error(py::module_& m);
 
+// safereflex.SimulationProgress, the counter of every long C++ loop (safereflex/progress.hpp):
+// bound before the functions that take one, so that their signatures name it.
+void bind_progress(py::module_& m);
+
 // Gains K (scalar or (n,)), each > 0 [1/s]; ValueError naming `name` otherwise.
 Eigen::VectorXd gains_arg(const py::object& K, const char* name, int n);
 // The N-1 sample intervals [s] from exactly one of dt (uniform step) and t (N time stamps,

@@ -13,6 +13,7 @@
 #include "bind_common.hpp"
 #include "safereflex/defaults.hpp"
 #include "safereflex/detection/collision_detector.hpp"
+#include "safereflex/progress.hpp"
 
 namespace safereflex::python {
 namespace {
@@ -49,8 +50,9 @@ struct Batch {
 // The detector over the log: start() on sample 0, update() with h_k = t_k - t_k-1 after it;
 // r_low (N, n) when given replaces the static thresholds before each sample (set_r_low).
 // margin: min over the last m = min_samples samples of |r_j| - r_th,j (-inf for k < m - 1).
+// progress (optional): advanced after each sample.
 Batch run(CollisionDetector& det, const Eigen::VectorXd& h, const RowMatrix& r, const RowMatrix& qd,
-          const RowMatrix& qdd_d, const RowMatrix& tau, const RowMatrix& r_low) {
+          const RowMatrix& qdd_d, const RowMatrix& tau, const RowMatrix& r_low, SimulationProgress* progress) {
   const Eigen::Index N = r.rows(), n = r.cols();
   const int m = det.config().min_samples;
   Batch b;
@@ -61,6 +63,7 @@ Batch run(CollisionDetector& det, const Eigen::VectorXd& h, const RowMatrix& r, 
   Eigen::VectorXd rk(n), qdk(n), qddk(n), tauk(n);
   Detection d;
   Episode* open = nullptr;
+  if (progress) progress->start(N);
   for (Eigen::Index k = 0; k < N; ++k) {
     rk = r.row(k).transpose();
     if (r_low.size()) throw_on_error(det.set_r_low(r_low.row(k).transpose()), "set_r_low");
@@ -83,6 +86,7 @@ Batch run(CollisionDetector& det, const Eigen::VectorXd& h, const RowMatrix& r, 
       open->isolated_link = d.isolated_link;  // the detector keeps the highest since the rise
     }
     if (open && !d.collision) open->end = k, open = nullptr;
+    if (progress) progress->step_done(k);
   }
   // margin: joint j alone is over for m samples in a row ending at k iff margin[k, j] > 0
   b.margin.topRows(std::min<Eigen::Index>(m - 1, N)).setConstant(-std::numeric_limits<double>::infinity());
@@ -202,8 +206,10 @@ drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a w
   m.def(
       "detect",
       [](const py::object& t, const py::object& r, const Arg<DetectionConfig>& config_, const py::object& K_I,
-         const py::object& qd, const py::object& qdd_d, const py::object& tau, const py::object& r_low) {
+         const py::object& qd, const py::object& qdd_d, const py::object& tau, const py::object& r_low,
+         const Arg<SimulationProgress*>& progress_) {
         const DetectionConfig config = object_arg(config_, "config");
+        SimulationProgress* progress = object_or_none(progress_, "progress");
         const RowMatrix rm = matrix_arg(r, "r", -1, static_cast<Eigen::Index>(config.r_low.size()));
         const Eigen::Index N = rm.rows(), n = rm.cols();
         if (N < 1) throw py::value_error("r: need at least one sample, got shape (0, " + std::to_string(n) + ")");
@@ -228,12 +234,13 @@ drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a w
         Batch batch;
         {
           py::gil_scoped_release release;
-          batch = run(det, h, rm, a, b, c, lows);
+          batch = run(det, h, rm, a, b, c, lows, progress);
         }
         return detection_dict(batch, ts);
       },
       py::arg("t"), py::arg("r"), py::arg("config"), py::arg("K_I") = defaults::kResidualGain, py::kw_only(), py::arg("qd") = py::none(),
       py::arg("qdd_d") = py::none(), py::arg("tau") = py::none(), py::arg("r_low") = py::none(),
+      py::arg("progress") = py::none(),
       R"doc(The CollisionDetector over a whole log, in C++ (GIL released): start() on sample 0 (judged
 against r_low; the dynamic part starts at zero), update() with h = t_k - t_k-1 after it.
 
@@ -242,7 +249,8 @@ K_I: scalar or (n,) [1/s], the residual's gains (filter of the dynamic threshold
 threshold, per sample as the pipelines pass them: qd (N, n) [rad/s] (needed when k_qd > 0), qdd_d
 (N, n) [rad/s^2] (k_qdd > 0), tau (N, n) applied torque [N m] (model_uncertainty > 0); None: zeros.
 r_low (N, n) [N m], > 0: static thresholds per sample (set_r_low before each), e.g. the thresholds
-a pipeline recorded; default config.r_low.
+a pipeline recorded; default config.r_low. progress: a SimulationProgress that another thread may
+read while this one runs (samples done of N, its fraction), or None.
 Returns a dict, per sample: over, collision, rising (N,) bool; joint, isolated_link (N,) int
 (-1: none; isolated_link by (15), the highest joint over threshold since the rise); peak (N,) [N m];
 threshold (N, n) r_th [N m]; margin (N, n) [N m], the least |r_j| - r_th,j over the last min_samples

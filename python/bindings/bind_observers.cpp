@@ -5,6 +5,7 @@
 #include "bind_common.hpp"
 #include "safereflex/observers/elastic_residual.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
+#include "safereflex/progress.hpp"
 
 namespace safereflex::python {
 namespace {
@@ -32,13 +33,16 @@ Trajectory trajectory_arg(const RobotModel& m, const py::object& q, const py::ob
   return tr;
 }
 
-// Run a streaming observer over a trajectory; out_row(k) stores its output after sample k.
+// Run a streaming observer over a trajectory; store(k) stores its output after sample k, and
+// progress (optional) counts the samples done.
 template <class Observer, class Store>
-void run_batch(Observer& obs, const Trajectory& tr, Store store) {
+void run_batch(Observer& obs, const Trajectory& tr, SimulationProgress* progress, Store store) {
   py::gil_scoped_release release;
+  if (progress) progress->start(tr.q.rows());
   const auto row = [&](const RowMatrix& M, Eigen::Index k) { return Eigen::VectorXd(M.row(k).transpose()); };
   throw_on_error(obs.reset(row(tr.q, 0), row(tr.qd, 0), row(tr.tau, 0)), "reset");
   store(0);
+  if (progress) progress->step_done(0);
   Eigen::VectorXd q(tr.q.cols()), qd(tr.q.cols()), tau(tr.q.cols());
   for (Eigen::Index k = 1; k < tr.q.rows(); ++k) {
     q = tr.q.row(k).transpose();
@@ -47,6 +51,7 @@ void run_batch(Observer& obs, const Trajectory& tr, Store store) {
     tau = tr.tau.row(obs.mode() == TorqueMode::held ? k - 1 : k).transpose();
     throw_on_error(obs.update(tr.h[k - 1], q, qd, tau), "update");
     store(k);
+    if (progress) progress->step_done(k);
   }
 }
 
@@ -55,8 +60,10 @@ void run_batch(Observer& obs, const Trajectory& tr, Store store) {
 void bind_observers(py::module_& m) {
   m.def("elastic_residual",
         [](const ModelArg& model_, const py::object& theta, const py::object& tau_J, const py::object& dt,
-           const py::object& t, const py::object& K_I, const py::object& theta_dot) {
+           const py::object& t, const py::object& K_I, const py::object& theta_dot,
+           const Arg<SimulationProgress*>& progress_) {
           const ModelPtr model = model_arg(model_);
+          SimulationProgress* progress = object_or_none(progress_, "progress");
           if (!model->has_drive())
             throw py::value_error("model '" + model->name() +
                                   "' has no drive parameters (K, D): load them with drive_file=... (docs/drive-parameters.md)");
@@ -71,6 +78,7 @@ void bind_observers(py::module_& m) {
           {
             py::gil_scoped_release release;
             Eigen::VectorXd a(n), b(n), c(n);
+            if (progress) progress->start(th.rows());
             for (Eigen::Index k = 0; k < th.rows(); ++k) {
               a = th.row(k).transpose();
               b = tj.row(k).transpose();
@@ -83,19 +91,21 @@ void bind_observers(py::module_& m) {
               }
               throw_on_error(s, "elastic residual");
               r.row(k) = obs.r().transpose();
+              if (progress) progress->step_done(k);
             }
           }
           return r;
         },
         py::arg("model"), py::arg("theta"), py::arg("tau_J"), py::kw_only(), py::arg("dt") = py::none(),
-        py::arg("t") = py::none(), py::arg("K_I") = 25.0, py::arg("theta_dot") = py::none(),
+        py::arg("t") = py::none(), py::arg("K_I") = 25.0, py::arg("theta_dot") = py::none(), py::arg("progress") = py::none(),
         R"doc(Elastic-joint momentum residual r_EJ (22) from motor positions and joint torques.
 
 theta: (N, n) motor positions through the gear [rad]; tau_J: (N, n) joint torques [N m], both
 measured at t_k; theta_dot: optional (N, n) [rad/s]. Give dt [s] or t (N,) [s]. K_I: scalar or (n,).
 The model needs drive parameters (model.K, model.D). q = theta - K^-1 tau_J and qd from a centred
 3-point differentiator, so r[k] is the residual at t_{k-1} (one sample of lag), started at t_1:
-r[0] = r[1] = r[2] = 0.
+r[0] = r[1] = r[2] = 0. progress: a SimulationProgress that another thread may read while this one
+runs (samples done of N, its fraction), or None.
 Returns r of shape (N, n) [N m] ~ K_I/(s + K_I) tau_K (observers/elastic_residual.hpp).)doc");
 
   py::enum_<TorqueMode>(m, "TorqueMode", "How a logged torque relates to its sample time (the torque= argument takes the names)")
@@ -104,41 +114,45 @@ Returns r of shape (N, n) [N m] ~ K_I/(s + K_I) tau_K (observers/elastic_residua
 
   m.def("momentum_residual",
         [](const ModelArg& model_, const py::object& q, const py::object& qd, const py::object& tau,
-           const py::object& dt, const py::object& t, const py::object& K_I, const Arg<std::string>& torque) {
+           const py::object& dt, const py::object& t, const py::object& K_I, const Arg<std::string>& torque,
+           const Arg<SimulationProgress*>& progress) {
           const ModelPtr model = model_arg(model_);
           const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
           MomentumResidual obs(model, gains_arg(K_I, "K_I", model->dof()), torque_mode_arg(object_arg(torque, "torque")));
           RowMatrix r(tr.q.rows(), model->dof());
-          run_batch(obs, tr, [&](Eigen::Index k) { r.row(k) = obs.r().transpose(); });
+          run_batch(obs, tr, object_or_none(progress, "progress"), [&](Eigen::Index k) { r.row(k) = obs.r().transpose(); });
           return r;
         },
         py::arg("model"), py::arg("q"), py::arg("qd"), py::arg("tau"), py::kw_only(), py::arg("dt") = py::none(),
-        py::arg("t") = py::none(), py::arg("K_I") = 25.0, py::arg("torque") = "sampled",
+        py::arg("t") = py::none(), py::arg("K_I") = 25.0, py::arg("torque") = "sampled", py::arg("progress") = py::none(),
         R"doc(Momentum residual r (13) over a trajectory: r ~ K_I/(s + K_I) tau_K.
 
 q, qd, tau: (N, n) [rad, rad/s, N m]; give dt [s] (uniform) or t (N,) [s] (strictly increasing).
 K_I: scalar or (n,) gains [1/s]. torque="sampled" (the default, as in `safereflex replay`): tau[k]
 was measured at t_k (a torque sensor, a motor current: what a log records at its stamps);
 "held": tau[k] is a command applied over [t_k, t_k+1). Returns r of shape (N, n) [N m], r[0] = 0.
-The discretisation is exact for a piecewise-constant tau_K (observers/momentum_residual.hpp).)doc");
+The discretisation is exact for a piecewise-constant tau_K (observers/momentum_residual.hpp).
+progress: a SimulationProgress that another thread may read while this one runs (samples done of N,
+its fraction), or None.)doc");
 
   m.def("energy_signal",
         [](const ModelArg& model_, const py::object& q, const py::object& qd, const py::object& tau,
-           const py::object& dt, const py::object& t, const Real& k_D_, const Arg<std::string>& torque) {
+           const py::object& dt, const py::object& t, const Real& k_D_, const Arg<std::string>& torque,
+           const Arg<SimulationProgress*>& progress) {
           const ModelPtr model = model_arg(model_);
           const double k_D = real_arg(k_D_, "k_D");
           const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
           if (!(k_D > 0.0)) throw py::value_error("k_D: expected a gain > 0 [1/s], got " + std::to_string(k_D));
           EnergySignal obs(model, k_D, torque_mode_arg(object_arg(torque, "torque")));
           Eigen::VectorXd sigma(tr.q.rows());
-          run_batch(obs, tr, [&](Eigen::Index k) { sigma[k] = obs.sigma(); });
+          run_batch(obs, tr, object_or_none(progress, "progress"), [&](Eigen::Index k) { sigma[k] = obs.sigma(); });
           return sigma;
         },
         py::arg("model"), py::arg("q"), py::arg("qd"), py::arg("tau"), py::kw_only(), py::arg("dt") = py::none(),
-        py::arg("t") = py::none(), py::arg("k_D") = 25.0, py::arg("torque") = "sampled",
+        py::arg("t") = py::none(), py::arg("k_D") = 25.0, py::arg("torque") = "sampled", py::arg("progress") = py::none(),
         R"doc(Energy-based detection signal sigma (11) over a trajectory: sigma ~ k_D/(s + k_D) qd^T tau_K.
 
-Arguments as momentum_residual; returns sigma of shape (N,) [W], sigma[0] = 0.
+Arguments as momentum_residual (progress too); returns sigma of shape (N,) [W], sigma[0] = 0.
 Blind spots: sigma sees nothing when qd = 0 or when the contact velocity is orthogonal to the force.)doc");
 }
 

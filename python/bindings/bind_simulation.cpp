@@ -250,21 +250,6 @@ void bind_simulation(py::module_& m) {
   bind_contacts(m);
   bind_sensors(m);
 
-  py::class_<SimulationProgress>(m, "SimulationProgress", R"doc(How far a running simulate_elastic / simulate_rigid is
-(sim/simulation.hpp): pass one as progress= and read it from another thread (the GIL is released while
-the simulator runs). done and total are joint ticks (total is 0 until the run starts).)doc")
-      .def(py::init<>())
-      .def_property_readonly("done", [](const SimulationProgress& p) { return p.done.load(std::memory_order_relaxed); },
-                             "ticks simulated so far")
-      .def_property_readonly("total", [](const SimulationProgress& p) { return p.total.load(std::memory_order_relaxed); },
-                             "ticks of the whole run (0 before it starts)")
-      .def_property_readonly("fraction",
-                             [](const SimulationProgress& p) {
-                               const auto total = p.total.load(std::memory_order_relaxed);
-                               return total > 0 ? static_cast<double>(p.done.load(std::memory_order_relaxed)) / total : 0.0;
-                             },
-                             "done / total in [0, 1] (0 before the run starts)");
-
   py::class_<SimulationConfig>(m, "SimulationConfig", R"doc(Configuration of simulate_elastic (sim/simulation.hpp).
 Start from SimulationConfig.defaults(model, strategy): the paper's balloon motion on the motor reference.
 Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes act on a copy.)doc")

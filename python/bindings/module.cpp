@@ -17,6 +17,7 @@ void bind_simulation(py::module_& m);
 PYBIND11_MODULE(_core, m) {
   m.doc() = "safereflex C++ core: robot models, dynamics, observers (see the safereflex package)";
   safereflex::python::bind_config_error(m);  // first: the translator covers every binding
+  safereflex::python::bind_progress(m);      // before the batch functions and simulators that take one
   safereflex::python::bind_defaults(m);
   safereflex::python::bind_model(m);
   safereflex::python::bind_dynamics(m);

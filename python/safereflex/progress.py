@@ -4,7 +4,11 @@ has run for `after` seconds and at most every `every` seconds, finished by done(
 print nothing.
 
 With the fraction done known, the line shows a bar, the percentage, the elapsed time and the
-time left (ETA, from the rate so far); without it, the elapsed time only. Nothing is drawn when
+time left (ETA, from the rate so far); without it, the elapsed time only. The C++ loops that run
+with the GIL released (the simulators, and the batch functions over a log: detect,
+momentum_residual, energy_signal, elastic_residual) report it through a SimulationProgress
+counter (done of total) that they advance and a helper thread reads; Stages joins the counters
+of several such calls made one after the other into one fraction. Nothing is drawn when
 the stream is not a terminal (a pipe, a file, CI logs) or when the display is switched off:
 `safereflex --quiet ...`, set_enabled(False), or the environment variable SAFEREFLEX_NO_PROGRESS=1.
 """
@@ -91,6 +95,29 @@ class Progress:
         if self.shown:
             print(f"\r{self.label}: done in {time.monotonic() - self.start:.1f} s" + " " * 40, file=self.stream,
                   flush=True)
+
+
+class Stages:
+    """One fraction done over `count` C++ calls made one after the other, each advancing its own
+    SimulationProgress (a replay: the residual, sigma, then the detection, each over the log):
+    counter() gives the next call's counter (pass it as progress=); fraction() is (calls finished
+    + the running call's fraction) / count, safe to read from another thread."""
+
+    def __init__(self, count: int):
+        self.count = count
+        self._state = (-1, None)  # (calls finished before the current one, its counter): one assignment
+
+    def counter(self):
+        from . import _core
+
+        finished, _ = self._state
+        c = _core.SimulationProgress()
+        self._state = (finished + 1, c)
+        return c
+
+    def fraction(self) -> float:
+        finished, c = self._state
+        return 0.0 if c is None else min(1.0, (finished + c.fraction) / self.count)
 
 
 @contextlib.contextmanager

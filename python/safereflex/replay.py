@@ -36,9 +36,10 @@ from . import logs as _logs
 from . import models as _models
 from . import outputs as _outputs
 from . import text as _text
-from .progress import while_running
+from .progress import Stages, while_running
 
 DEFAULT_THRESHOLDS = "10%"  # the paper's experiments: 10 % of tau_max per joint
+REPLAY_STAGES = 3  # the C++ calls of replay(): the residual, sigma, the detection
 FILES = ("traces.npz", "traces.csv", "events.csv", "summary.json", "residual.png")  # what run() writes
 
 
@@ -83,14 +84,15 @@ class Detections:
     events: list
 
 
-def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 0.5) -> Detections:
+def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 0.5, progress=None) -> Detections:
     """The collision detector of detection/collision_detector.hpp with static thresholds, over a log:
     safereflex.detect (the C++ detector, sample by sample, in C++) with these thresholds.
 
     t (N,) [s], strictly increasing; r (N, n) [N m]; thresholds: scalar or (n,) [N m], > 0. A
     sample is over when some |r_j| > threshold_j; the flag rises after min_samples over samples in
     a row and drops when every |r_j| < release_fraction threshold_j; sample 0 is judged like the
-    others. For the dynamic thresholds and the norm test call safereflex.detect directly."""
+    others. For the dynamic thresholds and the norm test call safereflex.detect directly.
+    progress: a SimulationProgress the C++ loop advances (samples done of total), or None."""
     r = np.atleast_2d(np.asarray(r, float))
     th = np.broadcast_to(np.asarray(thresholds, float), (r.shape[1],)).copy()
     if not np.all(np.isfinite(th) & (th > 0)):
@@ -99,7 +101,7 @@ def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 
         raise ValueError(f"min_samples: expected an integer >= 1, got {min_samples}")
     config = _core.DetectionConfig()
     config.r_low, config.min_samples, config.release_fraction = th, int(min_samples), float(release_fraction)
-    det = _core.detect(t, r, config)
+    det = _core.detect(t, r, config, progress=progress)
     return Detections(thresholds=th, over=det["over"], collision=det["collision"],
                       events=[Event(**e) for e in det["episodes"]])
 
@@ -179,27 +181,37 @@ def residual_kind(log, kind="auto"):
     return kind
 
 
-def residuals(log, model, *, kind="auto", K_I=_core.defaults.RESIDUAL_GAIN, k_D=_core.defaults.ENERGY_GAIN, torque="sampled"):
+def residuals(log, model, *, kind="auto", K_I=_core.defaults.RESIDUAL_GAIN, k_D=_core.defaults.ENERGY_GAIN,
+              torque="sampled", stages=None):
     """(kind, r (N, n) [N m], sigma (N,) [W]) of a log whose columns are in the model's order.
 
     rigid: r = momentum_residual(q, qd, tau), sigma = energy_signal(q, qd, tau) over the stamps.
     elastic: r = elastic_residual(theta, tau_J[, theta_dot]) (r_EJ, one sample of lag), and sigma
     on the link side, q = theta - K^-1 tau_J with qd from its derivative and
-    tau = tau_J + D K^-1 tau_J_dot (the torque (20) puts on the links)."""
+    tau = tau_J + D K^-1 tau_J_dot (the torque (20) puts on the links).
+    stages: a progress.Stages whose next two counters the two C++ calls advance, or None."""
     kind = residual_kind(log, kind)
+
+    def counter():
+        return None if stages is None else stages.counter()
+
     if kind == "rigid":
-        r = _core.momentum_residual(model, log.q, log.qd, log.tau, t=log.t, K_I=K_I, torque=torque)
-        sigma = _core.energy_signal(model, log.q, log.qd, log.tau, t=log.t, k_D=k_D, torque=torque)
+        r = _core.momentum_residual(model, log.q, log.qd, log.tau, t=log.t, K_I=K_I, torque=torque,
+                                    progress=counter())
+        sigma = _core.energy_signal(model, log.q, log.qd, log.tau, t=log.t, k_D=k_D, torque=torque,
+                                    progress=counter())
         return kind, r, sigma
     if not model.has_drive:
         raise ValueError(f"the elastic residual needs the joint stiffness K and damping D: model '{model.name}' "
                          f"has no drive parameters; give a drive file (--drive FILE, docs/drive-parameters.md)")
-    r = _core.elastic_residual(model, log.theta, log.tau_J, t=log.t, K_I=K_I, theta_dot=log.theta_dot)
+    r = _core.elastic_residual(model, log.theta, log.tau_J, t=log.t, K_I=K_I, theta_dot=log.theta_dot,
+                               progress=counter())
     K, D = np.asarray(model.K), np.asarray(model.D)
     tau_J_dot = np.gradient(log.tau_J, log.t, axis=0)
     q = log.theta - log.tau_J / K
     qd = (np.gradient(q, log.t, axis=0) if log.theta_dot is None else log.theta_dot - tau_J_dot / K)
-    sigma = _core.energy_signal(model, q, qd, log.tau_J + D / K * tau_J_dot, t=log.t, k_D=k_D, torque="sampled")
+    sigma = _core.energy_signal(model, q, qd, log.tau_J + D / K * tau_J_dot, t=log.t, k_D=k_D, torque="sampled",
+                                progress=counter())
     return kind, r, sigma
 
 
@@ -226,14 +238,16 @@ class Replay:
 
 
 def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=_core.defaults.RESIDUAL_GAIN, k_D=_core.defaults.ENERGY_GAIN, torque="sampled",
-           min_samples=1, release_fraction=0.5) -> Replay:
+           min_samples=1, release_fraction=0.5, stages=None) -> Replay:
     """Residual, sigma, detections and floor of a log. thresholds: "10%" (of tau_max), a number or
-    a list [N m] (parse_thresholds), or an (n,) array."""
+    a list [N m] (parse_thresholds), or an (n,) array. stages: a progress.Stages(REPLAY_STAGES) the
+    three C++ calls (residual, sigma, detection) advance, for a progress display; or None."""
     log = match_joints(log, model)
     th = (parse_thresholds(thresholds, model) if isinstance(thresholds, str)
           else np.broadcast_to(np.asarray(thresholds, float), (model.dof,)).copy())
-    kind, r, sigma = residuals(log, model, kind=kind, K_I=K_I, k_D=k_D, torque=torque)
-    det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction)
+    kind, r, sigma = residuals(log, model, kind=kind, K_I=K_I, k_D=k_D, torque=torque, stages=stages)
+    det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction,
+                 progress=None if stages is None else stages.counter())
     return Replay(log=log, kind=kind, r=r, sigma=sigma, detections=det, floor=floor_report(log.t, r, th))
 
 
@@ -404,9 +418,11 @@ def run(args) -> int:
                              time_source=args.time_source, nan=args.nan, gap_factor=args.gap_factor,
                              angle_unit=args.angle_unit)
         # replay() matches the columns to the model and checks the positions against its limits
-        with while_running(f"computing the residual and sigma over {log.samples} samples"):  # C++, GIL released
+        stages = Stages(REPLAY_STAGES)  # C++, GIL released: the fraction from its counters
+        with while_running(f"computing the residual and sigma over {log.samples} samples", fraction=stages.fraction):
             res = replay(log, model, thresholds=args.thresholds, kind=args.residual, K_I=K_I, k_D=args.k_D,
-                         torque=args.torque, min_samples=args.min_samples, release_fraction=args.release)
+                         torque=args.torque, min_samples=args.min_samples, release_fraction=args.release,
+                         stages=stages)
     log = res.log
     notes = [str(w.message) for w in caught]
     for msg in notes:

@@ -46,7 +46,7 @@ def test_signatures_show_shapes_and_the_stub_argument_types(generated):
     # the binding signature of momentum_residual, made readable: array-like inputs, a 2-D result
     assert ("momentum_residual(model: RobotModel, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, *, "
             "dt: float | None = None, t: ArrayLike | None = None, K_I: float | ArrayLike = 25.0, "
-            "torque: str = 'sampled') -> float64[:, :]") in generated
+            "torque: str = 'sampled', progress: SimulationProgress = None) -> float64[:, :]") in generated
     assert "| `gravity` | `float64[3]` | read-only |" in generated   # RobotModel.gravity, a fixed-size vector
     assert "safereflex._core." not in generated.replace("`safereflex._core.", "")  # no module prefixes in types
 

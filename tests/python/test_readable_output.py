@@ -11,7 +11,8 @@ work.
 - No help text refers to an issue.
 - matplotlib is a base dependency and no command skips its figure for want of it.
 - Progress: fraction and time left on a terminal, nothing on a pipe or with --quiet; the
-  simulators report their ticks through SimulationProgress.
+  simulators report their ticks, the batch functions over a log (detect, momentum_residual,
+  energy_signal, elastic_residual) their samples, through SimulationProgress.
 """
 
 import io
@@ -253,6 +254,75 @@ def test_the_simulators_report_their_ticks():
     trace = safereflex.simulate_rigid(cfg.model, cfg.rigid_simulation_config(), progress=counter)
     ticks = int(round(cfg["simulation.duration"] * cfg["simulation.rate_hz"]))
     assert counter.done == counter.total == ticks == len(trace["t"]) and counter.fraction == 1.0
+
+
+def _log(N, n=7, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.arange(N) * 1e-3, rng.normal(0, 0.1, (N, n)), rng.normal(0, 0.1, (N, n)), rng.normal(0, 1, (N, n))
+
+
+def _watched(run, counter):
+    """run() in a worker thread while this one reads counter.done: (result, the values read)."""
+    import threading
+
+    result, seen = {}, []
+    worker = threading.Thread(target=lambda: result.setdefault("out", run()))
+    worker.start()
+    while worker.is_alive():
+        seen.append((counter.done, counter.total))
+    worker.join()
+    seen.append((counter.done, counter.total))
+    return result["out"], seen
+
+
+def test_the_batch_functions_count_their_samples_for_another_thread():
+    model = safereflex.models.lwr3()
+    N = 20000
+    t, q, qd, tau = _log(N)
+    r_low = safereflex.DetectionConfig.from_torque_limits(model)
+    calls = {
+        "momentum_residual": lambda c: safereflex.momentum_residual(model, q, qd, tau, t=t, progress=c),
+        "energy_signal": lambda c: safereflex.energy_signal(model, q, qd, tau, t=t, progress=c),
+        "elastic_residual": lambda c: safereflex.elastic_residual(model, q, tau, t=t, progress=c),
+        "detect": lambda c: safereflex.detect(t, tau, r_low, progress=c),
+    }
+    for name, call in calls.items():
+        counter = safereflex.SimulationProgress()
+        out, seen = _watched(lambda: call(counter), counter)
+        done = [d for d, total in seen if total]
+        assert all(total in (0, N) for _, total in seen), (name, set(seen))
+        assert done == sorted(done) and done[-1] == N, (name, done[:5], done[-5:])  # monotone, to the end
+        assert counter.fraction == 1.0 and len(out["over"] if name == "detect" else out) == N
+        # a used counter starts again from 0: after the last run's N, monotone up to N again
+        _, again = _watched(lambda: call(counter), counter)
+        d = [x for x, _ in again]
+        k = next((i for i, x in enumerate(d) if x < N), len(d))
+        assert d[k:] == sorted(d[k:]) and again[-1] == (N, N), (name, d[:5], d[-5:])
+
+
+def test_replay_shows_the_fraction_done_of_its_three_calls(tmp_path):
+    model = safereflex.models.lwr3()
+    stages = progress.Stages(replay.REPLAY_STAGES)
+    assert stages.fraction() == 0.0
+    t, q, qd, tau = _log(500)
+    safereflex.momentum_residual(model, q, qd, tau, t=t, progress=stages.counter())
+    assert stages.fraction() == pytest.approx(1 / 3)
+    safereflex.energy_signal(model, q, qd, tau, t=t, progress=stages.counter())
+    assert stages.fraction() == pytest.approx(2 / 3)
+    p = progress.Progress("  computing the residual", stream=Terminal(), after=0.0, every=0.0)
+    p.update(stages.fraction())
+    assert " 67%" in p.stream.getvalue() and "left" in p.stream.getvalue()
+    # replay() through while_running, as the command line does: the line carries a fraction
+    N = 300_000
+    t, q, qd, tau = _log(N)
+    log = logs.JointLog(t=t, q=q, qd=qd, tau=tau, names=list(model.joint_names), source="synthetic")
+    stages = progress.Stages(replay.REPLAY_STAGES)
+    stream = Terminal()
+    with progress.while_running("  computing", fraction=stages.fraction, stream=stream, after=0.0, every=0.0):
+        res = replay.replay(log, model, stages=stages)
+    assert stages.fraction() == 1.0 and len(res.r) == N
+    shown = [int(x) for x in re.findall(r"(\d+)%", stream.getvalue())]
+    assert shown and shown == sorted(shown), stream.getvalue()
 
 
 def test_elastic_simulate_shows_the_fraction_done_unless_quiet(tmp_path, monkeypatch, capsys):

@@ -242,7 +242,7 @@ SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const Simulati
   Eigen::VectorXd theta_meas(n), tau_J_meas(n), tau(n), tau_K(n);
   Eigen::Map<Eigen::VectorXd> q_d(in.q_d, n), qd_d(in.qd_d, n), qdd_d(in.qdd_d, n);
   Event e;
-  if (progress) progress->total.store(ticks, std::memory_order_relaxed);
+  if (progress) progress->start(ticks);
   for (std::int64_t k = 0; k < ticks; ++k) {
     const double t = static_cast<double>(k) * dt;
     // 1. reference, 2. sensors
@@ -270,7 +270,7 @@ SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const Simulati
     }
     // 5. plant, with the contacts' tau_K at every RK4 stage
     plant.step(dt, tau);
-    if (progress) progress->done.store(k + 1, std::memory_order_relaxed);
+    if (progress) progress->step_done(k);
   }
   tr.events_dropped = pipe.events().dropped();
   return tr;
@@ -335,7 +335,7 @@ SimulationTrace simulate_rigid(std::shared_ptr<const RobotModel> model, const Ri
   Eigen::VectorXd tau(n), tau_K(n);
   Eigen::Map<Eigen::VectorXd> q_d(in.q_d, n), qd_d(in.qd_d, n), qdd_d(in.qdd_d, n);
   Event e;
-  if (progress) progress->total.store(ticks, std::memory_order_relaxed);
+  if (progress) progress->start(ticks);
   for (std::int64_t k = 0; k < ticks; ++k) {
     const double t = static_cast<double>(k) * dt;
     // 1. reference, 2. sensors
@@ -357,7 +357,7 @@ SimulationTrace simulate_rigid(std::shared_ptr<const RobotModel> model, const Ri
     }
     // 5. plant, with the contacts' tau_K and the unmodelled friction at every RK4 stage
     plant.step(dt, tau, has_friction ? unmodelled : none);
-    if (progress) progress->done.store(k + 1, std::memory_order_relaxed);
+    if (progress) progress->step_done(k);
   }
   tr.events_dropped = pipe.events().dropped();
   return tr;

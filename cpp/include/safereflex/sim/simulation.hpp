@@ -57,12 +57,12 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "safereflex/progress.hpp"
 #include "safereflex/rt/elastic_pipeline.hpp"
 #include "safereflex/rt/rigid_pipeline.hpp"
 #include "safereflex/sim/contact.hpp"
@@ -165,19 +165,12 @@ struct SimulationTrace {
   int samples() const { return static_cast<int>(t.size()); }
 };
 
-// How far a running simulation is, for another thread to read (a progress display): `total`
-// ticks are set before the first tick, `done` after each tick (relaxed atomic stores, one per
-// tick). Not real-time code: the simulators are offline tools.
-struct SimulationProgress {
-  std::atomic<std::int64_t> done{0};
-  std::atomic<std::int64_t> total{0};
-};
-
 // Run the configured simulation (see the header comment). Throws std::invalid_argument for a
 // bad model or config (naming the field), std::runtime_error if the plant's state diverges.
 // plant_model (optional): the arm the plant, sensors and contacts simulate, when it differs from
 // the model the pipeline uses (model error: other masses, a payload); same joints, with drive
-// parameters. Null: the plant is `model`. progress (optional): updated as the run goes.
+// parameters. Null: the plant is `model`. progress (optional): counts the joint ticks
+// (safereflex/progress.hpp: total set before the first, done after each).
 SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const SimulationConfig& config,
                          std::shared_ptr<const RobotModel> plant_model = nullptr,
                          SimulationProgress* progress = nullptr);
