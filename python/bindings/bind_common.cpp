@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "safereflex/config_error.hpp"
+#include "safereflex/dynamics/singular.hpp"
 #include "safereflex/progress.hpp"
 
 namespace safereflex::python {
@@ -265,9 +266,7 @@ Eigen::VectorXd intervals_arg(const py::object& dt, const py::object& t, Eigen::
 }
 
 void throw_on_error(Status s, const char* what) {
-  if (s == Status::singular)
-    throw std::runtime_error(std::string(what) + " failed: M(q) is singular at this q (a Cholesky pivot below "
-                             "kMassMatrixFloor = 1e-10 x its largest diagonal entry): no acceleration is defined");
+  if (s == Status::singular) throw std::runtime_error(std::string(what) + " failed: " + kSingularMassMatrix);
   if (s != Status::ok) throw std::runtime_error(std::string(what) + " failed: " + to_string(s));
 }
 

@@ -261,5 +261,10 @@ def test_a_singular_mass_matrix_at_run_time_is_an_error_not_1e17():
             dyn.forward_dynamics(np.array([0.0, q2, 0.0]), np.zeros(3), np.ones(3))
     plant = safereflex.RigidPlant(m)
     plant.set_state(np.zeros(3), np.full(3, 0.1))
-    with pytest.raises(RuntimeError, match="RigidPlant: forward dynamics failed at t = 0.* M\\(q\\) is singular"):
+    with pytest.raises(RuntimeError, match="RigidPlant: forward dynamics failed at t = 0.* M\\(q\\) is singular") as e:
         plant.step(1e-3, np.ones(3))
+    # one wording (dynamics.hpp: kSingularMassMatrix) in the plant and in the bindings
+    with pytest.raises(RuntimeError) as f:
+        dyn.forward_dynamics(np.array([0.0, 0.0, 0.0]), np.zeros(3), np.ones(3))
+    said = str(f.value).split("forward_dynamics failed: ", 1)[1]
+    assert str(e.value).endswith(": " + said), (str(e.value), said)

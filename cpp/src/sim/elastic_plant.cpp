@@ -7,6 +7,7 @@
 #include <string>
 
 #include "safereflex/dynamics/friction.hpp"
+#include "safereflex/dynamics/singular.hpp"
 
 namespace safereflex {
 namespace {
@@ -126,7 +127,7 @@ void ElasticPlant::derivative(double t, const Eigen::VectorXd& x, const Eigen::V
   tau_link_ = tau_spring_ + tau_ext_;
   if (const Status s = dyn_.forward_dynamics(q, qd, tau_link_, xdot.segment(n, n)); s != Status::ok)
     throw std::runtime_error("ElasticPlant: forward dynamics failed at t = " + std::to_string(t) + " s: " +
-                             (s == Status::singular ? "M(q) is singular (kMassMatrixFloor)" : "state or tau_K not finite"));
+                             (s == Status::singular ? kSingularMassMatrix : "state or tau_K not finite"));
   // motor side: B thetadd = tau - tau_f(thetad) - (tau_J + D K^-1 tau_J_dot)
   friction_torque(dyn_.model().friction(), theta_dot, tau_f_);
   xdot.segment(3 * n, n) = (tau - tau_f_ - tau_spring_).cwiseQuotient(d.B);

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "safereflex/dynamics/friction.hpp"
+#include "safereflex/dynamics/singular.hpp"
 
 namespace safereflex {
 
@@ -43,7 +44,7 @@ void RigidPlant::derivative(double t, const Eigen::VectorXd& x, const Eigen::Vec
   tau_net_ = tau - tau_f_ + tau_ext_;
   if (const Status s = dyn_.forward_dynamics(q, qd, tau_net_, xdot.segment(n, n)); s != Status::ok)
     throw std::runtime_error("RigidPlant: forward dynamics failed at t = " + std::to_string(t) + " s: " +
-                             (s == Status::singular ? "M(q) is singular (kMassMatrixFloor)" : "state not finite"));
+                             (s == Status::singular ? kSingularMassMatrix : "state not finite"));
   xdot.head(n) = qd;
 }
 
