@@ -7,6 +7,8 @@
 #include <stdexcept>
 
 #include "safereflex/config_error.hpp"
+#include "safereflex/dynamics/singular.hpp"
+#include "safereflex/progress.hpp"
 
 namespace safereflex::python {
 
@@ -17,6 +19,47 @@ std::string shape_string(const py::array& a) {
 }
 
 std::string type_name(const py::handle& obj) { return py::str(py::type::handle_of(obj).attr("__name__")); }
+
+std::string short_repr(const py::handle& obj) {
+  if (obj.is_none()) return "";
+  std::string r;
+  try {
+    r = py::repr(obj);
+  } catch (const py::error_already_set&) {
+    return "";
+  }
+  return r.size() <= 60 && r.find(" object at 0x") == std::string::npos ? " = " + r : "";
+}
+
+void wrong_object(const py::handle& obj, const char* name, const std::string& expected) {
+  throw py::type_error(std::string(name) + short_repr(obj) + ": expected " + expected + ", got " +
+                       (obj.is_none() ? std::string("None") : type_name(obj)));
+}
+
+namespace {
+
+// "none = 0, hold = 1, ..." of an enum type, in the order of its values
+std::string enum_members(const py::handle& type) {
+  std::string s;
+  for (const auto& item : py::reinterpret_borrow<py::dict>(type.attr("__members__")))
+    s += (s.empty() ? "" : ", ") + std::string(py::str(item.first)) + " = " + std::string(py::str(py::int_(py::reinterpret_borrow<py::object>(item.second))));
+  return s;
+}
+
+}  // namespace
+
+std::string bound_type_name(const py::handle& type) {
+  std::string s = "a safereflex." + std::string(py::str(type.attr("__name__")));
+  if (py::hasattr(type, "__members__")) s += " (" + enum_members(type) + ")";
+  return s;
+}
+
+void check_enum_value(long long value, const py::handle& obj, const char* name, const py::handle& type) {
+  for (const auto& item : py::reinterpret_borrow<py::dict>(type.attr("__members__")))
+    if (py::int_(py::reinterpret_borrow<py::object>(item.second)).cast<long long>() == value) return;
+  throw py::value_error(std::string(name) + short_repr(obj) + ": expected " + bound_type_name(type) + ", got " +
+                        type_name(obj));
+}
 
 namespace {
 
@@ -170,6 +213,25 @@ void bind_config_error(py::module_& m) {
   });
 }
 
+void bind_progress(py::module_& m) {
+  py::class_<SimulationProgress>(m, "SimulationProgress", R"doc(How far a long C++ loop is (safereflex/progress.hpp):
+simulate_elastic / simulate_rigid (in joint ticks) or a batch function over a log (detect,
+momentum_residual, energy_signal, elastic_residual: in samples). Pass one as progress= and read it
+from another thread (the GIL is released while the loop runs); total is 0 until the run starts,
+and a run given a used counter starts it again from 0.)doc")
+      .def(py::init<>())
+      .def_property_readonly("done", [](const SimulationProgress& p) { return p.done.load(std::memory_order_relaxed); },
+                             "steps (ticks or samples) done so far")
+      .def_property_readonly("total", [](const SimulationProgress& p) { return p.total.load(std::memory_order_relaxed); },
+                             "steps of the whole run (0 before it starts)")
+      .def_property_readonly("fraction",
+                             [](const SimulationProgress& p) {
+                               const auto total = p.total.load(std::memory_order_relaxed);
+                               return total > 0 ? static_cast<double>(p.done.load(std::memory_order_relaxed)) / total : 0.0;
+                             },
+                             "done / total in [0, 1] (0 before the run starts)");
+}
+
 Eigen::VectorXd gains_arg(const py::object& K, const char* name, int n) {
   Eigen::VectorXd g;
   if (py::isinstance<py::float_>(K) || py::isinstance<py::int_>(K))
@@ -204,9 +266,7 @@ Eigen::VectorXd intervals_arg(const py::object& dt, const py::object& t, Eigen::
 }
 
 void throw_on_error(Status s, const char* what) {
-  if (s == Status::singular)
-    throw std::runtime_error(std::string(what) + " failed: M(q) is singular at this q (a Cholesky pivot below "
-                             "kMassMatrixFloor = 1e-10 x its largest diagonal entry): no acceleration is defined");
+  if (s == Status::singular) throw std::runtime_error(std::string(what) + " failed: " + kSingularMassMatrix);
   if (s != Status::ok) throw std::runtime_error(std::string(what) + " failed: " + to_string(s));
 }
 
