@@ -13,6 +13,7 @@
 #include "bind_common.hpp"
 #include "safereflex/defaults.hpp"
 #include "safereflex/detection/collision_detector.hpp"
+#include "safereflex/detection/contact_classifier.hpp"
 #include "safereflex/progress.hpp"
 
 namespace safereflex::python {
@@ -37,10 +38,12 @@ struct Episode {
   Eigen::Index start = 0, end = -1, peak_sample = 0;
   int joint = -1, isolated_link = -1, peak_joint = 0;
   double peak = -1.0;
+  Classification cls;  // its class (contact_classifier.hpp); decided_tick the sample, -1: undecided
 };
 
 struct Batch {
   std::vector<char> over, collision, rising;
+  std::vector<ContactClass> kind;
   RowMatrixI joint, isolated_link;
   Eigen::VectorXd peak;
   RowMatrix threshold, margin;
@@ -50,13 +53,17 @@ struct Batch {
 // The detector over the log: start() on sample 0, update() with h_k = t_k - t_k-1 after it;
 // r_low (N, n) when given replaces the static thresholds before each sample (set_r_low).
 // margin: min over the last m = min_samples samples of |r_j| - r_th,j (-inf for k < m - 1).
-// progress (optional): advanced after each sample.
-Batch run(CollisionDetector& det, const Eigen::VectorXd& h, const RowMatrix& r, const RowMatrix& qd,
-          const RowMatrix& qdd_d, const RowMatrix& tau, const RowMatrix& r_low, SimulationProgress* progress) {
+// The classifier after the detector on every sample but the first, as the pipelines run it; a
+// class decided at sample k goes to the episode it belongs to (the open one, or the last one when
+// decided as it ended). progress (optional): advanced after each sample.
+Batch run(CollisionDetector& det, ContactClassifier& cls, const Eigen::VectorXd& h, const RowMatrix& r,
+          const RowMatrix& qd, const RowMatrix& qdd_d, const RowMatrix& tau, const RowMatrix& r_low,
+          SimulationProgress* progress) {
   const Eigen::Index N = r.rows(), n = r.cols();
   const int m = det.config().min_samples;
   Batch b;
-  b.over.resize(N), b.collision.resize(N), b.rising.resize(N);
+  b.over.resize(N), b.collision.resize(N), b.rising.resize(N), b.kind.resize(N);
+  Classification c;
   b.joint.resize(N), b.isolated_link.resize(N), b.peak.resize(N);
   b.threshold.resize(N, n), b.margin.resize(N, n);
   RowMatrix excess(N, n);  // |r| - r_th
@@ -72,7 +79,9 @@ Batch run(CollisionDetector& det, const Eigen::VectorXd& h, const RowMatrix& r, 
     } else {
       qdk = qd.row(k).transpose(), qddk = qdd_d.row(k).transpose(), tauk = tau.row(k).transpose();
       throw_on_error(det.update(h[k - 1], rk, qdk, qddk, tauk, d), "update");
+      cls.update(k, h[k - 1], rk, qdk, d, det.threshold(), c);
     }
+    b.kind[k] = c.kind;
     b.over[k] = d.over, b.collision[k] = d.collision, b.rising[k] = d.rising;
     b.joint[k] = d.joint, b.isolated_link[k] = d.isolated_link, b.peak[k] = d.peak;
     b.threshold.row(k) = det.threshold().transpose();
@@ -85,6 +94,7 @@ Batch run(CollisionDetector& det, const Eigen::VectorXd& h, const RowMatrix& r, 
       if (a > open->peak) open->peak = a, open->peak_sample = k, open->peak_joint = static_cast<int>(j);
       open->isolated_link = d.isolated_link;  // the detector keeps the highest since the rise
     }
+    if (c.decided_tick == k && !b.episodes.empty() && b.episodes.back().cls.decided_tick < 0) b.episodes.back().cls = c;
     if (open && !d.collision) open->end = k, open = nullptr;
     if (progress) progress->step_done(k);
   }
@@ -106,6 +116,9 @@ py::dict detection_dict(const Batch& b, const Eigen::VectorXd& t) {
   out["over"] = bool_array(b.over);
   out["collision"] = bool_array(b.collision);
   out["rising"] = bool_array(b.rising);
+  py::list kind;
+  for (ContactClass k : b.kind) kind.append(to_string(k));
+  out["kind"] = py::array(kind);
   out["joint"] = b.joint;
   out["isolated_link"] = b.isolated_link;
   out["peak"] = b.peak;
@@ -123,6 +136,11 @@ py::dict detection_dict(const Batch& b, const Eigen::VectorXd& t) {
     d["peak"] = e.peak;
     d["peak_joint"] = e.peak_joint;
     d["t_peak"] = t[e.peak_sample];
+    const bool decided = e.cls.decided_tick >= 0;
+    d["kind"] = decided ? to_string(e.cls.kind) : "undecided";
+    d["kind_rule"] = to_string(e.cls.rule);
+    d["decided"] = decided ? py::object(py::int_(e.cls.decided_tick)) : py::object(py::none());
+    d["t_decided"] = decided ? py::object(py::float_(t[e.cls.decided_tick])) : py::object(py::none());
     episodes.append(d);
   }
   out["episodes"] = episodes;
@@ -207,7 +225,7 @@ drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a w
       "detect",
       [](const py::object& t, const py::object& r, const Arg<DetectionConfig>& config_, const py::object& K_I,
          const py::object& qd, const py::object& qdd_d, const py::object& tau, const py::object& r_low,
-         const Arg<SimulationProgress*>& progress_) {
+         const Arg<SimulationProgress*>& progress_, const Arg<ClassifierConfig>& classification_) {
         const DetectionConfig config = object_arg(config_, "config");
         SimulationProgress* progress = object_or_none(progress_, "progress");
         const RowMatrix rm = matrix_arg(r, "r", -1, static_cast<Eigen::Index>(config.r_low.size()));
@@ -217,7 +235,10 @@ drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a w
         if (ta && ta.ndim() == 1 && ta.shape(0) != N)
           throw py::value_error("t has " + std::to_string(ta.shape(0)) + " samples, r has " + std::to_string(N));
         const Eigen::VectorXd ts = vector_arg(t, "t", N), h = intervals_arg(py::none(), t, N);
-        CollisionDetector det(config, gains_arg(K_I, "K_I", static_cast<int>(n)));
+        const Eigen::VectorXd gains = gains_arg(K_I, "K_I", static_cast<int>(n));
+        CollisionDetector det(config, gains);
+        ContactClassifier cls(classification_.value.is_none() ? ClassifierConfig{} : object_arg(classification_, "classification"),
+                              gains);
         const auto any = [](const Eigen::VectorXd& v) { return v.size() && (v.array() != 0.0).any(); };
         const RowMatrix a = dynamic_input(qd, "qd", N, n, any(config.k_qd), "k_qd > 0");
         const RowMatrix b = dynamic_input(qdd_d, "qdd_d", N, n, any(config.k_qdd), "k_qdd > 0");
@@ -234,13 +255,13 @@ drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a w
         Batch batch;
         {
           py::gil_scoped_release release;
-          batch = run(det, h, rm, a, b, c, lows, progress);
+          batch = run(det, cls, h, rm, a, b, c, lows, progress);
         }
         return detection_dict(batch, ts);
       },
       py::arg("t"), py::arg("r"), py::arg("config"), py::arg("K_I") = defaults::kResidualGain, py::kw_only(), py::arg("qd") = py::none(),
       py::arg("qdd_d") = py::none(), py::arg("tau") = py::none(), py::arg("r_low") = py::none(),
-      py::arg("progress") = py::none(),
+      py::arg("progress") = py::none(), py::arg("classification") = py::none(),
       R"doc(The CollisionDetector over a whole log, in C++ (GIL released): start() on sample 0 (judged
 against r_low; the dynamic part starts at zero), update() with h = t_k - t_k-1 after it.
 
@@ -258,7 +279,12 @@ samples (-inf before the first min_samples - 1): joint j alone keeps the detecto
 min_samples samples in a row ending at k iff margin[k, j] > 0, so a static threshold raised by c
 still trips iff margin > c. episodes: list of dicts {start, end (sample where the flag dropped, None:
 up at the end), t_start, t_end [s], joint (most over at the rise), isolated_link (15), peak [N m]
-(largest |r_j| over the episode), peak_joint, t_peak [s]}.)doc");
+(largest |r_j| over the episode), peak_joint, t_peak [s], kind ("collision", "intended" or
+"undecided": the log ended first), kind_rule, decided (sample), t_decided [s] (None: undecided)}.
+The contact classifier (ClassifierConfig classification, default ClassifierConfig()) runs after the
+detector on every sample as in the pipelines; it needs qd (docs/classification.md: without it the
+work and the retreat are zero and only the rise-time rule and the window decide); kind (N,) str:
+the class at each sample ("none", "undecided", "collision", "intended").)doc");
 }
 
 }  // namespace safereflex::python

@@ -52,7 +52,8 @@ class Event:
     joint: the joint with the largest |r_j| / threshold_j at the rise (0-based). isolated_link:
     the paper's rule (15), the highest joint over threshold at any sample of the episode
     (0-based: the body moved by that joint). peak: the largest |r_j| over the episode [N m], on
-    peak_joint at t_peak."""
+    peak_joint at t_peak. kind: "collision" or "intended" (docs/classification.md), "undecided"
+    when the log ended first; kind_rule: why; decided_at: when [s] (None: undecided)."""
 
     start: int
     end: int | None
@@ -63,6 +64,15 @@ class Event:
     peak: float
     peak_joint: int
     t_peak: float
+    kind: str = "undecided"
+    kind_rule: str = "none"
+    decided_at: float | None = None
+
+    @classmethod
+    def from_episode(cls, e: dict) -> "Event":
+        """From an episode dict of safereflex.detect."""
+        keep = {f.name for f in dataclasses.fields(cls)} - {"decided_at"}
+        return cls(**{k: v for k, v in e.items() if k in keep}, decided_at=e["t_decided"])
 
     def as_dict(self, names=None) -> dict:
         """JSON / CSV form for programs: 0-based indices (the *_index fields, as everywhere in the
@@ -71,7 +81,8 @@ class Event:
         return {"t_start_s": self.t_start, "t_end_s": self.t_end, "duration_s": None if self.t_end is None
                 else self.t_end - self.t_start, "joint_index": self.joint, "joint_name": name(self.joint),
                 "isolated_link_index": self.isolated_link, "isolated_joint_name": name(self.isolated_link),
-                "peak_Nm": self.peak, "peak_joint_index": self.peak_joint, "t_peak_s": self.t_peak}
+                "peak_Nm": self.peak, "peak_joint_index": self.peak_joint, "t_peak_s": self.t_peak,
+                "kind": self.kind, "kind_rule": self.kind_rule, "t_decided_s": self.decided_at}
 
 
 @dataclasses.dataclass
@@ -84,7 +95,8 @@ class Detections:
     events: list
 
 
-def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 0.5, progress=None) -> Detections:
+def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 0.5, qd=None, classification=None,
+           progress=None) -> Detections:
     """The collision detector of detection/collision_detector.hpp with static thresholds, over a log:
     safereflex.detect (the C++ detector, sample by sample, in C++) with these thresholds.
 
@@ -92,6 +104,9 @@ def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 
     sample is over when some |r_j| > threshold_j; the flag rises after min_samples over samples in
     a row and drops when every |r_j| < release_fraction threshold_j; sample 0 is judged like the
     others. For the dynamic thresholds and the norm test call safereflex.detect directly.
+    qd (N, n) [rad/s]: the link velocities, for the contact classifier (classification: a
+    ClassifierConfig, default ClassifierConfig()); without them only its rise-time rule and its
+    window decide (docs/classification.md).
     progress: a SimulationProgress the C++ loop advances (samples done of total), or None."""
     r = np.atleast_2d(np.asarray(r, float))
     th = np.broadcast_to(np.asarray(thresholds, float), (r.shape[1],)).copy()
@@ -101,9 +116,9 @@ def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 
         raise ValueError(f"min_samples: expected an integer >= 1, got {min_samples}")
     config = _core.DetectionConfig()
     config.r_low, config.min_samples, config.release_fraction = th, int(min_samples), float(release_fraction)
-    det = _core.detect(t, r, config, progress=progress)
+    det = _core.detect(t, r, config, qd=qd, classification=classification, progress=progress)
     return Detections(thresholds=th, over=det["over"], collision=det["collision"],
-                      events=[Event(**e) for e in det["episodes"]])
+                      events=[Event.from_episode(e) for e in det["episodes"]])
 
 
 def parse_thresholds(spec, model) -> np.ndarray:
@@ -206,13 +221,21 @@ def residuals(log, model, *, kind="auto", K_I=_core.defaults.RESIDUAL_GAIN, k_D=
                          f"has no drive parameters; give a drive file (--drive FILE, docs/drive-parameters.md)")
     r = _core.elastic_residual(model, log.theta, log.tau_J, t=log.t, K_I=K_I, theta_dot=log.theta_dot,
                                progress=counter())
-    K, D = np.asarray(model.K), np.asarray(model.D)
+    D = np.asarray(model.D)
+    q, qd, tau_J_dot = _link_side(log, model)
+    sigma = _core.energy_signal(model, q, qd, log.tau_J + D / np.asarray(model.K) * tau_J_dot, t=log.t, k_D=k_D,
+                                torque="sampled", progress=counter())
+    return kind, r, sigma
+
+
+def _link_side(log, model):
+    """An elastic log's link side: q = theta - K^-1 tau_J, qd (from theta_dot when logged, else
+    the derivative of q) and tau_J_dot, each (N, n)."""
+    K = np.asarray(model.K)
     tau_J_dot = np.gradient(log.tau_J, log.t, axis=0)
     q = log.theta - log.tau_J / K
     qd = (np.gradient(q, log.t, axis=0) if log.theta_dot is None else log.theta_dot - tau_J_dot / K)
-    sigma = _core.energy_signal(model, q, qd, log.tau_J + D / K * tau_J_dot, t=log.t, k_D=k_D, torque="sampled",
-                                progress=counter())
-    return kind, r, sigma
+    return q, qd, tau_J_dot
 
 
 def floor_report(t, r, thresholds) -> list:
@@ -246,7 +269,8 @@ def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=_core.
     th = (parse_thresholds(thresholds, model) if isinstance(thresholds, str)
           else np.broadcast_to(np.asarray(thresholds, float), (model.dof,)).copy())
     kind, r, sigma = residuals(log, model, kind=kind, K_I=K_I, k_D=k_D, torque=torque, stages=stages)
-    det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction,
+    qd = log.qd if kind == "rigid" else _link_side(log, model)[1]
+    det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction, qd=qd,
                  progress=None if stages is None else stages.counter())
     return Replay(log=log, kind=kind, r=r, sigma=sigma, detections=det, floor=floor_report(log.t, r, th))
 
@@ -265,7 +289,7 @@ def write_outputs(out: Path, res: Replay, model, plots=True, title="") -> dict:
                                                 "collision": det.collision.astype(float)})
     with _outputs.open_replacing(files["events_csv"], "w", newline="") as f:
         fields = ["t_start_s", "t_end_s", "duration_s", "joint_index", "joint_name", "isolated_link_index",
-                  "isolated_joint_name", "peak_Nm", "peak_joint_index", "t_peak_s"]
+                  "isolated_joint_name", "peak_Nm", "peak_joint_index", "t_peak_s", "kind", "kind_rule", "t_decided_s"]
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         for e in det.events:
@@ -330,10 +354,11 @@ def print_report(res: Replay, model, out=None):
         return
     print(f"\n{len(events)} collision event(s) (isolated link by (15): the highest joint over threshold):", file=out)
     rows = [(i, f"{e.t_start:.4f}", "-" if e.t_end is None else f"{e.t_end:.4f}", _text.joint_number(e.joint),
-             _text.joint_number(e.isolated_link), f"{e.peak:.3f}", _text.joint_number(e.peak_joint), f"{e.t_peak:.4f}")
+             _text.joint_number(e.isolated_link), f"{e.peak:.3f}", _text.joint_number(e.peak_joint), f"{e.t_peak:.4f}",
+             e.kind, "-" if e.decided_at is None else f"{e.decided_at:.4f}")
             for i, e in enumerate(events, 1)]
-    print(_text.table(("#", "start [s]", "end [s]", "joint", "isolated link", "peak [N m]", "on joint", "at t [s]"),
-                      rows), file=out)
+    print(_text.table(("#", "start [s]", "end [s]", "joint", "isolated link", "peak [N m]", "on joint", "at t [s]",
+                       "class", "decided [s]"), rows), file=out)
 
 
 # ---- the subcommand ----------------------------------------------------------------------------

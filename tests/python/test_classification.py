@@ -13,6 +13,7 @@ import pytest
 
 import safereflex
 from safereflex import config as C
+from safereflex import logs, replay
 
 Q0 = np.array([0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3])
 
@@ -24,7 +25,7 @@ def closed_loop(contact, ticks=1200, speed=0.0):
     plant = safereflex.RigidPlant(model)
     plant.set_state(Q0, np.zeros(7))
     tau = safereflex.Dynamics(model).gravity(Q0)
-    kinds, events = [], []
+    kinds, events, rows = [], [], []
     for k in range(ticks):
         t = k * 1e-3
         q_d, qd_d = Q0.copy(), np.zeros(7)
@@ -33,8 +34,11 @@ def closed_loop(contact, ticks=1200, speed=0.0):
         out = pipe.tick(plant.q, plant.qd, tau, q_d=q_d, qd_d=qd_d)
         kinds.append((out.kind, out.kind_rule, out.decided_tick))
         events += pipe.events()
+        rows.append((t, plant.q.copy(), plant.qd.copy(), tau.copy()))  # tau: what acted over the last period
         tau = out.tau_cmd
         plant.step(1e-3, tau, tau_K=contact(t, plant.q, plant.qd))
+    closed_loop.log = logs.JointLog(t=np.array([r[0] for r in rows]), q=np.array([r[1] for r in rows]),
+                                    qd=np.array([r[2] for r in rows]), tau=np.array([r[3] for r in rows]))
     return kinds, events
 
 
@@ -94,3 +98,20 @@ def test_the_classification_table_reaches_the_pipeline_and_bad_values_name_the_k
         C.loads_config(text.replace("window = 0.05", "onset_fraction = 1.5"), "c.toml")
     with pytest.raises(C.ConfigError, match=r"classification.derivative_samples = 100: expected"):
         C.loads_config(text.replace("derivative_samples = 8", "derivative_samples = 100"), "c.toml")
+
+
+@pytest.mark.parametrize("contact, speed, ticks", [(push_on_link4, 0.0, 1200), (stop_on_joint4(Q0[3] + 0.05), 0.5, 600)],
+                         ids=["push", "stop"])
+def test_replay_classifies_a_log_as_the_pipeline_did_in_the_loop(contact, speed, ticks):
+    """The same classifier over the recorded log (the residual recomputed from q, qd, tau with
+    torque="held", as the pipeline treats tau_applied): the same class, decided within 2 ms."""
+    _, events = closed_loop(contact, ticks=ticks, speed=speed)
+    (live,) = classified(events)
+    res = replay.replay(closed_loop.log, safereflex.models.lwr3(), torque="held")
+    first = res.detections.events[0]
+    print(f"pipeline: {live['kind']} at {live['tick'] * 1e-3:.3f} s; replay: {first.kind} ({first.kind_rule}) at "
+          f"{first.decided_at:.3f} s")
+    assert first.kind == live["kind"]
+    assert abs(first.decided_at - live["tick"] * 1e-3) <= 0.002 + 1e-9
+    row = first.as_dict()
+    assert row["kind"] == first.kind and row["t_decided_s"] == first.decided_at
