@@ -11,6 +11,8 @@ real controller sees: q and qd sampled every period and its own torque command.
     pipe = safereflex.RigidPipeline(robot, cfg)                     # robot from the same URDF
     trace = mp.run_pipeline(m, pipe, mp.quintic(q0, q1, 0.1, 1.0), q0, duration=2.0)
     mp.contact_metrics(trace)     # detection after first contact, peak force, time in contact ...
+    push = mp.PointForce("panda_link5", (0, 0.06, -0.1), lambda t: np.array([0.0, 20.0 * min(t, 1.0), 0.0]))
+    trace = mp.run_pipeline(m, pipe, mp.quintic(q0, q0, 0.0, 1.0), q0, 2.0, push=push, noise=(1e-5, 1e-3), seed=1)
 
 - mujoco_model(): the URDF as a MuJoCo model of the same rigid chain (no joint limits,
   damping, friction loss, armature or springs; inertia never from geoms; RK4). Checked to be
@@ -24,7 +26,9 @@ real controller sees: q and qd sampled every period and its own torque command.
   `substeps` RK4 steps of dt / substeps. Recorded: q, qd, the command, r, thresholds, the
   supervisor state, the collision flag, the isolated link, the external joint torque
   (qfrc_constraint), the contact force on the arm at every fine step, and the distance
-  between chosen geoms.
+  between chosen geoms. Optional: prescribed point forces on links (push=, PointForce:
+  a hand pushing, applied with mj_applyFT every fine step) and Gaussian sensor noise on what
+  the pipeline reads (noise=, seeded).
 
 MuJoCo versions before 3.14 diagonalise full inertia tensors only to ~1e-7 relative
 (docs/validation-mujoco.md); the extra asks for mujoco>=3.14. See docs/mujoco.md.
@@ -33,6 +37,7 @@ MuJoCo versions before 3.14 diagonalise full inertia tensors only to ~1e-7 relat
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -212,6 +217,78 @@ def quintic(q0, q1, t0, duration):
     return ref
 
 
+# ---- prescribed forces ---------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class PointForce:
+    """A prescribed force on a point of a link (a hand pushing, a test load).
+
+    body: the MuJoCo body = URDF link it acts on (a link on a fixed joint is fused into its
+    parent: give the parent); point (3,): in the body frame [m]; force(t) -> (3,) world-frame
+    force [N] at time t [s]. No torque about the point.
+    """
+
+    body: str
+    point: np.ndarray
+    force: object
+
+    def __post_init__(self):
+        self.point = np.asarray(self.point, float)
+
+
+def _point_force_bodies(m, forces):
+    """MuJoCo body ids of the PointForces; ValueError naming a body that is not in the model."""
+    mujoco = _mj()
+    ids = []
+    for f in forces:
+        if not isinstance(f, PointForce):
+            raise ValueError(f"push {f!r}: expected a mujoco_plant.PointForce(body, point, force)")
+        bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, str(f.body))
+        if bid < 1:
+            names = [m.body(i).name for i in range(1, m.nbody)]
+            raise ValueError(f"push body {f.body!r}: not a body of the MuJoCo model (bodies: {', '.join(names)})")
+        point = np.asarray(f.point, float)
+        if point.shape != (3,) or not np.all(np.isfinite(point)):
+            raise ValueError(f"push point {np.ravel(point).tolist()} on {f.body!r}: expected 3 finite values [m]")
+        ids.append(bid)
+    return ids
+
+
+def apply_point_forces(m, d, forces, t, bodies=None, out=None):
+    """The joint torque (nv,) of PointForces at time t, in MuJoCo's current state d.
+
+    Positions are updated first (mj_kinematics, mj_comPos: the point moves with the link), then
+    each force is mapped through the point's Jacobian by mj_applyFT (J^T F) and summed into out
+    (zeroed first). Returns (out, total world force (3,) [N]). bodies: the ids from
+    _point_force_bodies (looked up when None). The one place a point force enters a MuJoCo run
+    (run_pipeline and tests/python/mujoco_scenarios.py).
+    """
+    mujoco = _mj()
+    if bodies is None:
+        bodies = _point_force_bodies(m, forces)
+    out = np.zeros(m.nv) if out is None else out
+    out[:] = 0.0
+    total = np.zeros(3)
+    if not forces:
+        return out, total
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    xpos, xmat = d.xpos, d.xmat
+    for f, body in zip(forces, bodies):
+        F = f.force(t)
+        if type(F) is not np.ndarray or F.dtype != np.float64:
+            F = np.asarray(F, float)
+        if F.shape != (3,) or not math.isfinite(F[0] + F[1] + F[2]):
+            raise ValueError(f"push on {f.body!r} at t = {t:.4f} s: force {np.ravel(F).tolist()}, expected 3 finite values [N]")
+        point = xpos[body] + xmat[body].reshape(3, 3) @ f.point
+        mujoco.mj_applyFT(m, d, F, _ZERO3, point, body, out)
+        total += F
+    return out, total
+
+
+_ZERO3 = np.zeros(3)
+
+
 # ---- the closed loop ----------------------------------------------------------------------------
 
 @dataclasses.dataclass
@@ -229,6 +306,15 @@ class Trace:
     of each fine step (at a sample: with the new command); contact_fine bool: an arm/obstacle
     contact (geometric overlap) at that instant.
     events: the pipeline's event log (dicts), drained at the end; dt: the period [s].
+    tau_K includes the joint torque of the prescribed forces (push) at t_k; push_force (N, 3):
+    their total world-frame force at t_k [N] (zero without push). q_meas, qd_meas (N, n):
+    what the pipeline read (q, qd plus the sensor noise; equal to q, qd without noise).
+    first_touch: the first arm/obstacle contact on the fine grid, a dict (None: no contact):
+    t [s], arm_body and arm_geom (MuJoCo names; the body is the URDF link), obstacle_geom,
+    pos (3,) world contact point [m], speed: |velocity| of the arm's material point there
+    [m/s] with the velocities before the fine step in which the contact appeared (during it
+    the contact already acts), normal_speed: its component along the contact normal from the
+    arm into the obstacle (approach speed) [m/s].
     """
 
     t: np.ndarray
@@ -248,6 +334,10 @@ class Trace:
     substeps: int
     events: list
     dt: float  # the control period [s]
+    push_force: np.ndarray = None
+    q_meas: np.ndarray = None
+    qd_meas: np.ndarray = None
+    first_touch: dict = None
 
     @property
     def h(self):
@@ -261,6 +351,11 @@ class Trace:
     def force_norm(self):
         """|contact force| on the fine grid [N]."""
         return np.linalg.norm(self.force_fine, axis=1)
+
+    @property
+    def push_norm(self):
+        """|prescribed force| per sample [N] (zeros without push)."""
+        return np.linalg.norm(self.push_force, axis=1)
 
 
 def _arm_contact_force(mujoco, m, d, out6):
@@ -279,7 +374,36 @@ def _arm_contact_force(mujoco, m, d, out6):
     return total, any_contact
 
 
-def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, distance=None, progress=None):
+def _first_touch(mujoco, m, d, t, qvel_before):
+    """The first_touch dict of Trace: the deepest arm/world contact of d, at time t; the speed is
+    that of the arm's material point there with the velocities before the step in which the
+    contact appeared (qvel_before; during that step the contact already decelerates the arm)."""
+    best = None
+    for i in range(d.ncon):
+        c = d.contact[i]
+        b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+        if (b1 == 0) == (b2 == 0):
+            continue
+        if best is None or c.dist < best.dist:
+            best = c
+    if best is None:
+        return None
+    arm_geom, obstacle_geom = (best.geom2, best.geom1) if m.geom_bodyid[best.geom1] == 0 else (best.geom1, best.geom2)
+    body = int(m.geom_bodyid[arm_geom])
+    pos = best.pos.copy()
+    jacp = np.zeros((3, m.nv))
+    mujoco.mj_jac(m, d, jacp, None, pos, body)
+    v = jacp @ qvel_before
+    normal = best.frame[:3].copy()  # from geom1 to geom2
+    if arm_geom == best.geom2:
+        normal = -normal  # now from the arm into the obstacle
+    return {"t": float(t), "arm_body": m.body(body).name, "arm_geom": m.geom(arm_geom).name,
+            "obstacle_geom": m.geom(obstacle_geom).name, "pos": pos, "speed": float(np.linalg.norm(v)),
+            "normal_speed": float(v @ normal)}
+
+
+def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, distance=None, progress=None,
+                 push=None, noise=None, seed=0):
     """Run safereflex's RigidPipeline as the controller of the MuJoCo model m; returns a Trace.
 
     Every period dt = pipeline.config.dt: read q, qd from MuJoCo; tick the pipeline with the
@@ -289,6 +413,13 @@ def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, di
     (qd0 = 0 by default) and the torque taken as "applied before" is MuJoCo's qfrc_bias there.
     distance: optional (arm geom name, obstacle geom name) whose signed distance is recorded.
     progress: a label for a stderr progress bar, or None.
+    push: optional PointForce or list of them, prescribed forces on link points (a hand
+    pushing). Each fine step, J^T F at the step's start state (apply_point_forces, mj_applyFT)
+    is added to the held command in qfrc_applied and held over that step (RK4). The pipeline
+    does not see it, only its effect on q, qd; tau_K records it at each sample.
+    noise: optional (sigma_q [rad], sigma_qd [rad/s]): zero-mean Gaussian noise added to the
+    q, qd the pipeline reads (numpy default_rng(seed), per sample and joint); MuJoCo's state
+    is not touched. The noise of the other tests: (1e-5, 1e-3).
     The pipeline's DOF and joint order must be MuJoCo's (the same URDF and chain).
     """
     mujoco = _mj()
@@ -297,6 +428,15 @@ def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, di
                          "expected one revolute/prismatic joint per pipeline joint")
     if int(substeps) < 1:
         raise ValueError(f"substeps = {substeps}: expected an integer >= 1")
+    pushes = [] if push is None else ([push] if isinstance(push, PointForce) else list(push))
+    push_bodies = _point_force_bodies(m, pushes)
+    rng = None
+    if noise is not None:
+        sigma = np.asarray(noise, float)
+        if sigma.shape != (2,) or not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
+            raise ValueError(f"noise {np.ravel(sigma).tolist()}: expected (sigma_q [rad], sigma_qd [rad/s]), "
+                             "two finite values >= 0")
+        rng = np.random.default_rng(seed)
     dt = float(pipeline.config.dt)
     substeps = int(substeps)
     m.opt.timestep = dt / substeps
@@ -316,7 +456,11 @@ def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, di
             pair.append(gid)
 
     N = int(round(duration / dt)) + 1
-    rec = {k: np.zeros((N, n)) for k in ("q", "qd", "q_d", "tau", "r", "threshold", "tau_K")}
+    rec = {k: np.zeros((N, n)) for k in ("q", "qd", "q_d", "tau", "r", "threshold", "tau_K", "q_meas", "qd_meas")}
+    push_force = np.zeros((N, 3))
+    ext = np.zeros(n)
+    first_touch = None
+    qvel_before = d.qvel.copy()
     state = np.zeros(N, int)
     collision = np.zeros(N, bool)
     isolated = np.full(N, -1, int)
@@ -328,27 +472,42 @@ def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, di
     i = 0
     for k in range(N):
         q, qd = d.qpos.copy(), d.qvel.copy()
+        q_meas, qd_meas = q, qd
+        if rng is not None:
+            q_meas = q + rng.normal(0.0, sigma[0], n)
+            qd_meas = qd + rng.normal(0.0, sigma[1], n)
         q_d, qd_d, qdd_d = reference(k * dt)
-        out = pipeline.tick(q, qd, tau_prev, q_d=q_d, qd_d=qd_d, qdd_d=qdd_d)
+        out = pipeline.tick(q_meas, qd_meas, tau_prev, q_d=q_d, qd_d=qd_d, qdd_d=qdd_d)
         tau = out.tau_cmd
         rec["q"][k], rec["qd"][k], rec["q_d"][k], rec["tau"][k] = q, qd, q_d, tau
+        rec["q_meas"][k], rec["qd_meas"][k] = q_meas, qd_meas
         rec["r"][k], rec["threshold"][k] = out.r, out.threshold
         state[k], collision[k], isolated[k] = int(out.state), out.collision, out.isolated_link
         if pair is not None:
             dist[k] = mujoco.mj_geomDistance(m, d, pair[0], pair[1], 10.0, None)
-        d.qfrc_applied[:] = tau
+        if pushes:
+            _, push_force[k] = apply_point_forces(m, d, pushes, k * dt, push_bodies, ext)
+        d.qfrc_applied[:] = tau + ext
         mujoco.mj_forward(m, d)  # the soft contact force responds to the new command at once
-        rec["tau_K"][k] = d.qfrc_constraint
+        rec["tau_K"][k] = d.qfrc_constraint + ext
         force_fine[i], contact_fine[i] = _arm_contact_force(mujoco, m, d, out6)
+        if contact_fine[i] and first_touch is None:
+            first_touch = _first_touch(mujoco, m, d, i * m.opt.timestep, qvel_before)
         if k + 1 == N:
             break
         for j in range(substeps):
+            if pushes and j > 0:
+                apply_point_forces(m, d, pushes, k * dt + j * m.opt.timestep, push_bodies, ext)
+                d.qfrc_applied[:] = tau + ext
+            qvel_before[:] = d.qvel
             mujoco.mj_step(m, d)
             # after an RK4 mj_step, contacts and constraint forces are those of the step's end
             # state with the same command: record them except at the interval's end, where the
             # next command takes over (recorded at the next sample)
             if j + 1 < substeps:
                 force_fine[i + j + 1], contact_fine[i + j + 1] = _arm_contact_force(mujoco, m, d, out6)
+                if contact_fine[i + j + 1] and first_touch is None:
+                    first_touch = _first_touch(mujoco, m, d, (i + j + 1) * m.opt.timestep, qvel_before)
         i += substeps
         tau_prev = tau
         if bar is not None:
@@ -357,7 +516,7 @@ def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, di
         bar.done()
     return Trace(np.arange(N) * dt, rec["q"], rec["qd"], rec["q_d"], rec["tau"], rec["r"], rec["threshold"],
                  state, collision, isolated, rec["tau_K"], dist, force_fine, contact_fine, substeps,
-                 pipeline.events(), dt)
+                 pipeline.events(), dt, push_force, rec["q_meas"], rec["qd_meas"], first_touch)
 
 
 def contact_metrics(trace, force_min=1.0):

@@ -9,8 +9,9 @@ steps it with its RK4 integrator at a finer step (DT / substeps). Recorded:
 - on every fine step i: the external joint torque tau_K that MuJoCo applied, at the start of
   the step (tau_K_start) and at its end (tau_K_end, the left limit with the same command)
 
-tau_K is either J_K^T F for a force F on a point of a link (mj_applyFT at the start of each
-fine step, added to qfrc_applied, so it is exactly constant over the fine step), or the
+tau_K is either J_K^T F for a force F on a point of a link (safereflex.mujoco_plant's PointForce
+and apply_point_forces, mj_applyFT at the start of each fine step, added to qfrc_applied, so it
+is exactly constant over the fine step; the same code as run_pipeline's push=), or the
 contact force qfrc_constraint of a compliant obstacle (no joint limits, so it is contact
 only). ideal_residual() is the exact continuous low-pass K_I/(s + K_I) of tau_K, tau_K linear
 over each fine step; for the force case start == end and it is exact.
@@ -23,6 +24,7 @@ import numpy as np
 
 import safereflex
 from safereflex.mujoco_plant import DT  # control and sample period [s]
+from safereflex.mujoco_plant import PointForce, apply_point_forces  # noqa: F401 (PointForce: for the tests)
 
 
 def pd_tracking(model, ref, omega=50.0, zeta=0.7):
@@ -49,13 +51,6 @@ def raised_cosine(t0, width, peak):
         s = (t - t0) / width
         return peak * (0.5 - 0.5 * np.cos(2 * np.pi * s)) if 0.0 <= s <= 1.0 else 0.0 * peak
     return force
-
-
-@dataclass
-class PointForce:
-    body: str  # the MuJoCo body (= URDF link) the force acts on
-    point: np.ndarray  # (3,) in the body frame [m]
-    force: object  # t -> (3,) world-frame force [N]
 
 
 @dataclass
@@ -95,9 +90,7 @@ def simulate(m, control, q0, duration, substeps=10, force=None, force_hold=1):
     N = int(round(duration / DT)) + 1
     q, qd, tau = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
     start, end = np.zeros(((N - 1) * substeps, n)), np.zeros(((N - 1) * substeps, n))
-    if force is not None:
-        body = m.body(force.body).id
-    ext, zero3, i, max_contacts = np.zeros(n), np.zeros(3), 0, 0
+    ext, i, max_contacts = np.zeros(n), 0, 0
     for k in range(N):
         q[k], qd[k] = d.qpos, d.qvel
         tau[k] = control(k * DT, q[k].copy(), qd[k].copy())
@@ -106,11 +99,7 @@ def simulate(m, control, q0, duration, substeps=10, force=None, force_hold=1):
         for j in range(substeps):
             if force is not None:
                 if j % force_hold == 0:
-                    mujoco.mj_kinematics(m, d)
-                    mujoco.mj_comPos(m, d)
-                    point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ force.point
-                    ext[:] = 0.0
-                    mujoco.mj_applyFT(m, d, force.force(k * DT + j * m.opt.timestep), zero3, point, body, ext)
+                    apply_point_forces(m, d, [force], k * DT + j * m.opt.timestep, out=ext)
                 start[i] = end[i] = ext
                 d.qfrc_applied[:] = tau[k] + ext
                 mujoco.mj_step(m, d)
