@@ -45,6 +45,11 @@ only if, along the planned motion, no other capsule comes within 5 mm of the obs
 the onset + 20 ms and link L does not touch before the onset (a kinematic sweep every 2 ms);
 pushes keep 5 cm from the table under the arm.
 
+The motions keep the joint speeds within 80 % of the limits and the reference's rigid-body
+torque within 80 % of tau_max up to the onset, and joints 2, 4, 6 at least 0.3 rad from the
+postures where two joint axes line up (where the PD loop goes unstable), so that the arm
+follows the plan and the contact happens where it was placed.
+
 The pipeline: RigidPipelineConfig.defaults with the PD gains of examples/mujoco_panda_obstacle.py
 (K_P = 30^2 M_ii(q0), K_D = 2 30 M_ii(q0), the same for the hold) and the defaults' reaction
 (damped reflex K_R = 1, then braking and hold). base_config(sc) is that config with the
@@ -360,6 +365,28 @@ def _clear_path(robot, ref, link, obstacle_center, radius, onset):
     return True
 
 
+COAXIAL_MIN = 0.3   # [rad]: |q2|, |q4|, |q6| at least this far from 0 (see _within_torque_limits)
+
+
+def _within_torque_limits(robot, ref, t_end, fraction=0.8):
+    """The reference's rigid-body torque (inverse dynamics, every 5 ms up to t_end) stays within
+    fraction * tau_max, and joints 2, 4, 6 stay COAXIAL_MIN from 0, where on both arms the
+    neighbouring joint axes (1 and 3, 3 and 5, 5 and 7) line up: there the PD's diagonal gains
+    from M_ii meet a much smaller inertia of the two joints turning against each other, and the
+    1 kHz loop goes unstable (seen: joints 1 and 3 of the Panda at q2 = -0.03 rad, saturating
+    within 5 ms). So the arm follows the planned motion."""
+    model = robot_model(robot)
+    dyn = safereflex.Dynamics(model)
+    limit = fraction * np.asarray(model.tau_max)
+    for t in np.arange(0.0, t_end + 1e-9, 5e-3):
+        q, qd, qdd = ref(t)
+        if (np.abs(q[[1, 3, 5]]) < COAXIAL_MIN).any():
+            return False
+        if (np.abs(dyn.inverse_dynamics(q, qd, qdd)) > limit).any():
+            return False
+    return True
+
+
 def _quat_matrix(q):
     w, x, y, z = q
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -497,7 +524,7 @@ def _impact(rng, robot, kind, link, speed, stiffness, idx):
         ref_t, t_c = _approach(robot, q_c, qd, t_pre)
         ref = move(*ref_t[1:])
         center = position(robot, q_c, link, p) + radius * n
-        if not _clear_path(robot, ref, link, center, radius, t_c):
+        if not _within_torque_limits(robot, ref, t_c) or not _clear_path(robot, ref, link, center, radius, t_c):
             continue
         obstacle = Obstacle("sphere", center, np.array([radius]), np.array([1.0, 0, 0, 0]), stiffness, "obstacle")
         return Scenario(f"{robot}-{kind}-L{link}-{idx:02d}", robot, "collision", kind, link,
@@ -523,7 +550,7 @@ def _clamp(rng, robot, link, speed, idx):
         quat = _quat_z_to(-n)  # the boxes' +z faces the arm
         hand = Obstacle("box", P + n * hand_half[2], hand_half, quat, "hand", "hand")
         plate = Obstacle("box", P + n * (2 * hand_half[2] + 0.02), np.array([0.07, 0.07, 0.02]), quat, "hard", "plate")
-        if not _clear_boxes(robot, ref, link, hand, [plate], t_c):
+        if not _within_torque_limits(robot, ref, t_c) or not _clear_boxes(robot, ref, link, hand, [plate], t_c):
             continue
         return Scenario(f"{robot}-clamp-L{link}-{idx:02d}", robot, "collision", "clamp", link,
                         model.link_names[link - 1], "soft", speed, None, None, t_c, t_c + 1.0,
@@ -576,6 +603,8 @@ def _push(rng, robot, kind, link, force, rise, idx):
             continue
         ref = reference(Scenario("probe", robot, "intended", kind, link, "", None, None, None, None,
                                  0.0, duration, q0, ref_t, p, direction, []))
+        if not _within_torque_limits(robot, ref, duration):
+            continue
         low = _lowest(robot, ref, np.arange(0.0, duration, 0.05))
         if low < 0.1:
             continue  # keep the arm well above the table
@@ -617,6 +646,8 @@ def _tool_press(rng, robot, speed, force, idx):
         t_stop = t_c + max(depth / speed - 0.5 * t_acc, 0.0)
         ref_t = ref_t[:5] + (max(t_stop, ref_t[3] + t_acc),)
         ref = move(*ref_t[1:])
+        if not _within_torque_limits(robot, ref, t_c):
+            continue
         P = position(robot, q_c, 7, tip)
         table = Obstacle("box", P + n * 0.02, np.array([0.3, 0.3, 0.02]), _quat_z_to(-n), "hard", "table")
         # nothing but the tool within 2 cm of the table before the onset

@@ -12,7 +12,8 @@ first scenario of each robot and kind, 14 runs) is simulated in MuJoCo at the co
   the nominal rise time; the arm touches nothing during the run; on a moving arm, the pushed
   point moves while the force rises; the push's joint torque is in tau_K;
 - tool presses: the tool touches the table first;
-- no scenario has contact or a collision flag before its onset, and every one is detected at
+- no scenario has contact or a collision flag before its onset, where the arm follows its
+  reference (within 1e-3 rad, unsaturated, within the speed limits); every one is detected at
   the contact level; the count detected at the defaults (10 % of tau_max) is printed;
 - runs are bitwise deterministic (with noise: for the same seed, and noise of the stated size);
 - MuJoCo's step is converged for a hard impact (20 instead of 10 steps per period).
@@ -145,8 +146,12 @@ def test_scenario_is_what_its_label_says(name):
     onset = f["onset"]
     print(f"\n{name}: onset {onset:.4f} s, detected after {cs._ms(f['delay'])} ms, peak force {f['peak_force']:.1f} N, "
           f"first-touch speed {f['impact_speed']} m/s (nominal {sc.speed}), link {f['touch_link']}")
-    # nothing before the onset: no contact, no flag
+    # nothing before the onset: no contact, no flag; the arm followed its planned motion there
     assert not trace.collision[trace.t < onset].any(), "collision flag before the onset"
+    model = cs.robot_model(sc.robot)
+    before = trace.t < onset
+    assert np.abs(trace.q[before] - trace.q_d[before]).max() < 1e-3, "the arm did not follow its reference"
+    assert (np.abs(trace.tau[before]) < model.tau_max).all() and (np.abs(trace.qd[before]) <= model.qd_max).all()
     touching = trace.contact_fine
     if _contact_kind(sc):
         touch = trace.first_touch
@@ -177,7 +182,6 @@ def test_scenario_is_what_its_label_says(name):
         k_half = int(np.argmax(push >= 0.5 * sc.force))
         assert trace.t[k_half] == pytest.approx(t0 + 0.5 * rise, abs=1.5e-3)  # the smoothstep's midpoint
         assert push[trace.t >= t0 + rise + hold + release].max() == 0.0  # released
-        model = cs.robot_model(sc.robot)
         if sc.kind == "push_moving":  # the pushed point moves while the force rises (the reference)
             q_d, qd_d, _ = cs.reference(sc)(trace.t[k_half])
             v = np.linalg.norm(cs.jacobian(sc.robot, q_d, sc.link, sc.point) @ qd_d)
