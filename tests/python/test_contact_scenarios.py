@@ -18,7 +18,7 @@ first scenario of each robot and kind, 14 runs) is simulated in MuJoCo at the co
 - runs are bitwise deterministic (with noise: for the same seed, and noise of the stated size);
 - MuJoCo's step is converged for a hard impact (20 instead of 10 steps per period).
 
-    .venv/bin/python -m pytest -s tests/python/test_contact_scenarios.py      # about a minute
+    .venv/bin/python -m pytest -s tests/python/test_contact_scenarios.py      # about 60 s of CPU
     .venv/bin/python tests/python/contact_scenarios.py --all                   # every scenario, a table
 """
 
