@@ -138,7 +138,9 @@ void bind_rt(py::module_& m) {
                      "the contact starts when an external-torque estimate passes this fraction of its threshold, (0, 1)")
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, window), "the class is decided at the latest this long after the flag [s]")
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, impact_rise),
-                     "onset to flag within this time is an impact [s] (0: off)")
+                     "a rise from the onset to impact_level times the threshold within this time is an impact [s] (0: off)")
+      .def_property(SAFEREFLEX_FIELD(ClassifierConfig, impact_level),
+                     "the multiple of the threshold an impact's rise must reach, >= 1")
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, work_margin), "net work on the arm that counts as an active source [J]")
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, decide_drop),
                      "the retreat decides once a passive contact would have lost this fraction of its torque, (0, 1]")

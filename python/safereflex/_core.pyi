@@ -17,6 +17,31 @@ class ConfigError(ValueError):
     """
     field = None
     index = None
+class SimulationProgress:
+    """
+    How far a long C++ loop is (safereflex/progress.hpp):
+    simulate_elastic / simulate_rigid (in joint ticks) or a batch function over a log (detect,
+    momentum_residual, energy_signal, elastic_residual: in samples). Pass one as progress= and read it
+    from another thread (the GIL is released while the loop runs); total is 0 until the run starts,
+    and a run given a used counter starts it again from 0.
+    """
+    def __init__(self) -> None:
+        ...
+    @property
+    def done(self) -> int:
+        """
+        steps (ticks or samples) done so far
+        """
+    @property
+    def fraction(self) -> float:
+        """
+        done / total in [0, 1] (0 before the run starts)
+        """
+    @property
+    def total(self) -> int:
+        """
+        steps of the whole run (0 before it starts)
+        """
 class Strategy:
     """
     The elastic pipeline's reaction strategies 0-4 (paper Sect. IV); an int 0-4 converts, and int(s) gives the paper's number
@@ -560,9 +585,17 @@ class ClassifierConfig:
     def derivative_samples(self, arg1: typing.Any) -> None:
         ...
     @property
+    def impact_level(self) -> float:
+        """
+        the multiple of the threshold an impact's rise must reach, >= 1
+        """
+    @impact_level.setter
+    def impact_level(self, arg1: typing.Any) -> None:
+        ...
+    @property
     def impact_rise(self) -> float:
         """
-        onset to flag within this time is an impact [s] (0: off)
+        a rise from the onset to impact_level times the threshold within this time is an impact [s] (0: off)
         """
     @impact_rise.setter
     def impact_rise(self, arg1: typing.Any) -> None:
@@ -1745,29 +1778,6 @@ class SensorConfig:
     @torque_noise.setter
     def torque_noise(self, arg1: typing.Any) -> None:
         ...
-class SimulationProgress:
-    """
-    How far a running simulate_elastic / simulate_rigid is
-    (sim/simulation.hpp): pass one as progress= and read it from another thread (the GIL is released while
-    the simulator runs). done and total are joint ticks (total is 0 until the run starts).
-    """
-    def __init__(self) -> None:
-        ...
-    @property
-    def done(self) -> int:
-        """
-        ticks simulated so far
-        """
-    @property
-    def fraction(self) -> float:
-        """
-        done / total in [0, 1] (0 before the run starts)
-        """
-    @property
-    def total(self) -> int:
-        """
-        ticks of the whole run (0 before it starts)
-        """
 class SimulationConfig:
     """
     Configuration of simulate_elastic (sim/simulation.hpp).
@@ -2026,7 +2036,7 @@ def builtin_model_names() -> list[str]:
     """
     Names of the built-in models (safereflex.models.names()).
     """
-def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: DetectionConfig, K_I: float | numpy.typing.ArrayLike = 25.0, *, qd: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, tau: numpy.typing.ArrayLike | None = None, r_low: numpy.typing.ArrayLike | None = None) -> dict:
+def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: DetectionConfig, K_I: float | numpy.typing.ArrayLike = 25.0, *, qd: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, tau: numpy.typing.ArrayLike | None = None, r_low: numpy.typing.ArrayLike | None = None, progress: SimulationProgress = None, classification: ClassifierConfig = None) -> dict:
     """
     The CollisionDetector over a whole log, in C++ (GIL released): start() on sample 0 (judged
     against r_low; the dynamic part starts at zero), update() with h = t_k - t_k-1 after it.
@@ -2036,7 +2046,8 @@ def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: Detecti
     threshold, per sample as the pipelines pass them: qd (N, n) [rad/s] (needed when k_qd > 0), qdd_d
     (N, n) [rad/s^2] (k_qdd > 0), tau (N, n) applied torque [N m] (model_uncertainty > 0); None: zeros.
     r_low (N, n) [N m], > 0: static thresholds per sample (set_r_low before each), e.g. the thresholds
-    a pipeline recorded; default config.r_low.
+    a pipeline recorded; default config.r_low. progress: a SimulationProgress that another thread may
+    read while this one runs (samples done of N, its fraction), or None.
     Returns a dict, per sample: over, collision, rising (N,) bool; joint, isolated_link (N,) int
     (-1: none; isolated_link by (15), the highest joint over threshold since the rise); peak (N,) [N m];
     threshold (N, n) r_th [N m]; margin (N, n) [N m], the least |r_j| - r_th,j over the last min_samples
@@ -2044,7 +2055,12 @@ def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: Detecti
     min_samples samples in a row ending at k iff margin[k, j] > 0, so a static threshold raised by c
     still trips iff margin > c. episodes: list of dicts {start, end (sample where the flag dropped, None:
     up at the end), t_start, t_end [s], joint (most over at the rise), isolated_link (15), peak [N m]
-    (largest |r_j| over the episode), peak_joint, t_peak [s]}.
+    (largest |r_j| over the episode), peak_joint, t_peak [s], kind ("collision", "intended" or
+    "undecided": the log ended first), kind_rule, decided (sample), t_decided [s] (None: undecided)}.
+    The contact classifier (ClassifierConfig classification, default ClassifierConfig()) runs after the
+    detector on every sample as in the pipelines; it needs qd (docs/classification.md: without it the
+    work and the retreat are zero and only the rise-time rule and the window decide); kind (N,) str:
+    the class at each sample ("none", "undecided", "collision", "intended").
     """
 def elastic_gravity(model: RobotModel, theta: numpy.typing.ArrayLike, *, max_iterations: typing.SupportsInt | typing.SupportsIndex = 16, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], int, float]:
     """
@@ -2058,7 +2074,7 @@ def elastic_gravity(model: RobotModel, theta: numpy.typing.ArrayLike, *, max_ite
     Raises ValueError for a model without drive parameters or bad arguments, RuntimeError when the
     tolerance is not met within max_iterations.
     """
-def elastic_residual(model: RobotModel, theta: numpy.typing.ArrayLike, tau_J: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, theta_dot: numpy.typing.ArrayLike | None = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+def elastic_residual(model: RobotModel, theta: numpy.typing.ArrayLike, tau_J: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, theta_dot: numpy.typing.ArrayLike | None = None, progress: SimulationProgress = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """
     Elastic-joint momentum residual r_EJ (22) from motor positions and joint torques.
     
@@ -2066,14 +2082,15 @@ def elastic_residual(model: RobotModel, theta: numpy.typing.ArrayLike, tau_J: nu
     measured at t_k; theta_dot: optional (N, n) [rad/s]. Give dt [s] or t (N,) [s]. K_I: scalar or (n,).
     The model needs drive parameters (model.K, model.D). q = theta - K^-1 tau_J and qd from a centred
     3-point differentiator, so r[k] is the residual at t_{k-1} (one sample of lag), started at t_1:
-    r[0] = r[1] = r[2] = 0.
+    r[0] = r[1] = r[2] = 0. progress: a SimulationProgress that another thread may read while this one
+    runs (samples done of N, its fraction), or None.
     Returns r of shape (N, n) [N m] ~ K_I/(s + K_I) tau_K (observers/elastic_residual.hpp).
     """
-def energy_signal(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, k_D: typing.SupportsFloat | typing.SupportsIndex = 25.0, torque: str = 'sampled') -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+def energy_signal(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, k_D: typing.SupportsFloat | typing.SupportsIndex = 25.0, torque: str = 'sampled', progress: SimulationProgress = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
     """
     Energy-based detection signal sigma (11) over a trajectory: sigma ~ k_D/(s + k_D) qd^T tau_K.
     
-    Arguments as momentum_residual; returns sigma of shape (N,) [W], sigma[0] = 0.
+    Arguments as momentum_residual (progress too); returns sigma of shape (N,) [W], sigma[0] = 0.
     Blind spots: sigma sees nothing when qd = 0 or when the contact velocity is orthogonal to the force.
     """
 @typing.overload
@@ -2101,7 +2118,7 @@ def identify_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typi
     the link than unknowns), condition (inf when sigma_min = 0), ill_conditioned, fit_residual
     = |J_K^T F - r| over all joints [N m] (large for a wrong link or point), damping.
     """
-def momentum_residual(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, torque: str = 'sampled') -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+def momentum_residual(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, torque: str = 'sampled', progress: SimulationProgress = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """
     Momentum residual r (13) over a trajectory: r ~ K_I/(s + K_I) tau_K.
     
@@ -2110,6 +2127,8 @@ def momentum_residual(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.ty
     was measured at t_k (a torque sensor, a motor current: what a log records at its stamps);
     "held": tau[k] is a command applied over [t_k, t_k+1). Returns r of shape (N, n) [N m], r[0] = 0.
     The discretisation is exact for a piecewise-constant tau_K (observers/momentum_residual.hpp).
+    progress: a SimulationProgress that another thread may read while this one runs (samples done of N,
+    its fraction), or None.
     """
 def point_jacobian(model: RobotModel, q: numpy.typing.ArrayLike, link: int | str, point: numpy.typing.ArrayLike) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """

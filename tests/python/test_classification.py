@@ -115,3 +115,24 @@ def test_replay_classifies_a_log_as_the_pipeline_did_in_the_loop(contact, speed,
     assert abs(first.decided_at - live["tick"] * 1e-3) <= 0.002 + 1e-9
     row = first.as_dict()
     assert row["kind"] == first.kind and row["t_decided_s"] == first.decided_at
+
+
+def test_the_labelled_scenarios_are_classified_by_their_physics():
+    """Every third scenario of the MuJoCo set (tests/python/contact_scenarios.py: impacts, creeps
+    and clamps against pushes on a static and a moving arm, lwr3 and Panda) at the 3 % contact
+    level, with the sensor noise: no collision called intended, no impact missed, at least 90 %
+    of the pushes intended. The full set, clean and noisy, with the confusion per link and
+    stiffness: .venv/bin/python tests/python/classification_eval.py (docs/classification.md)."""
+    pytest.importorskip("mujoco")
+    import classification_eval as ev
+
+    every = list(range(0, len(ev.cs.scenarios()), 3))
+    rows = ev.evaluate(noise=True, progress=False, indices=every)
+    scored = [r for r in rows if r["kind"] not in ev.DECLARED]
+    collisions = [r for r in scored if r["label"] == "collision"]
+    pushes = [r for r in scored if r["label"] == "intended"]
+    ev.print_report(rows, f"every third scenario, noisy ({len(rows)} runs)")
+    assert len(collisions) >= 12 and len(pushes) >= 8
+    assert all(r["detected"] for r in scored)
+    assert [r["name"] for r in collisions if r["predicted"] != "collision"] == []
+    assert sum(r["predicted"] == "intended" for r in pushes) >= 0.9 * len(pushes)

@@ -43,6 +43,8 @@ void ClassifierConfig::validate() const {
   check_fraction("onset_fraction", onset_fraction, false);
   detail::check_scalar("window", window, detail::Bound::positive, "[s]");
   detail::check_scalar("impact_rise", impact_rise, detail::Bound::nonnegative, "[s]");
+  if (!(impact_level >= 1.0 && std::isfinite(impact_level)))
+    throw ConfigError("impact_level", "impact_level = " + detail::number(impact_level) + ": expected finite and >= 1");
   detail::check_scalar("work_margin", work_margin, detail::Bound::positive, "[J]");
   check_fraction("decide_drop", decide_drop, true);
   check_fraction("passive_fraction", passive_fraction, true);
@@ -118,7 +120,7 @@ void ContactClassifier::update(std::int64_t tick, double h, ConstVec r, ConstVec
   if (phase_ != Phase::idle) {
     current_.work += h * qd_mean_.dot(tau_hat_);
     if (tick != onset_tick_) since_onset_ += h;  // the onset sample itself took no time
-    if (rise_ < 0.0 && level >= 1.0) rise_ = since_onset_;  // the estimate crossed the threshold
+    if (rise_ < 0.0 && level >= config_.impact_level) rise_ = since_onset_;  // the estimate rose to the impact level
   }
   switch (phase_) {
     case Phase::idle: break;

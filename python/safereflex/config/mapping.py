@@ -14,7 +14,7 @@ from .schema import ConfigError, _tuple
 
 
 # ClassifierConfig's fields: each is the key classification.<field>.
-_CLASSIFIER_KEYS = ("onset_fraction", "window", "impact_rise", "work_margin", "decide_drop", "passive_fraction", "derivative_samples")
+_CLASSIFIER_KEYS = ("onset_fraction", "window", "impact_rise", "impact_level", "work_margin", "decide_drop", "passive_fraction", "derivative_samples")
 
 # C++ field paths (safereflex.ConfigError.field: relative to the pipeline configuration, or to the
 # SimulationConfig for its own members) -> the key they come from. The sensors' and the contacts'

@@ -192,8 +192,10 @@ FIELDS: tuple[Field, ...] = (
       "estimate passes this fraction of a threshold", Check(0.0, 1.0, lo_open=True, hi_open=True)),
     F("classification.window", "float", "s", _CLASSIFIER.window, "the class is decided at the latest this long after the flag",
       POSITIVE),
-    F("classification.impact_rise", "float", "s", _CLASSIFIER.impact_rise, "a rise from the onset over the threshold within "
-      "this time is an impact (0: off)", NONNEGATIVE),
+    F("classification.impact_rise", "float", "s", _CLASSIFIER.impact_rise, "a rise from the onset to impact_level times "
+      "the threshold within this time is an impact (0: off)", NONNEGATIVE),
+    F("classification.impact_level", "float", "", _CLASSIFIER.impact_level, "the multiple of the threshold an impact's "
+      "rise must reach", AT_LEAST_1),
     F("classification.work_margin", "float", "J", _CLASSIFIER.work_margin, "net work done on the arm that counts as an "
       "active source (a hand)", POSITIVE),
     F("classification.decide_drop", "float", "", _CLASSIFIER.decide_drop, "the retreat decides once a passive contact would "

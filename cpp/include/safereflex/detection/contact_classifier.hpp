@@ -28,9 +28,11 @@
 //  from a push: here the slow collision's force falls when the arm retreats, the push's does not.
 //
 // ---- The decision, at each sample after the flag rose ---------------------------------------------
-//   impact        tau_hat went from the onset to over its threshold (max_j |tau_hat_j| / r_th,j
-//                 >= 1) within impact_rise: a fast, broadband rise (decided at the flag, which the
-//                 residual's lag brings later; 0 turns the rule off)
+//   impact        tau_hat went from the onset to impact_level times its threshold (max_j
+//                 |tau_hat_j| / r_th,j >= impact_level) within impact_rise: a fast, broadband rise
+//                 (decided at the flag, which the residual's lag brings later; 0 turns the rule
+//                 off). The level keeps sensor noise, which crosses the onset on its own at low
+//                 thresholds, from making a slow push look fast.
 //   active_work   W > work_margin: the contact did net work on the arm -> intended
 //   passive_drop  the retreat is informative and R fell as a passive contact's must -> collision
 //   force_holds   the retreat is informative and R did not fall so -> intended
@@ -68,11 +70,12 @@ const char* to_string(ClassRule r) noexcept;
 struct ClassifierConfig {
   double onset_fraction = 0.3;    // (0, 1): the episode starts when a |tau_hat_j| passes this fraction of r_th,j
   double window = 0.1;            // [s] > 0: the decision comes at the latest this long after the flag
-  double impact_rise = 0.01;      // [s] >= 0: onset to flag within it is an impact (0: off)
+  double impact_rise = 0.01;      // [s] >= 0: a rise from the onset to impact_level within it is an impact (0: off)
+  double impact_level = 2.0;      // >= 1: the multiple of the threshold the rise must reach (sensor noise alone does not)
   double work_margin = 0.01;      // [J] > 0: net work on the arm that counts as active
   double decide_drop = 0.3;       // (0, 1]: the retreat is informative once a passive contact loses this fraction
   double passive_fraction = 0.5;  // (0, 1]: the share of the passive drop that must be seen
-  int derivative_samples = 4;     // m in [1, 64]: the samples of the filter inversion
+  int derivative_samples = 8;     // m in [1, 64]: the samples of the filter inversion
 
   // Throws ConfigError naming the field and the value.
   void validate() const;

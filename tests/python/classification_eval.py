@@ -1,0 +1,170 @@
+"""The contact classifier (docs/classification.md) on the labelled MuJoCo scenario set.
+
+Every scenario of tests/python/contact_scenarios.py runs with the pipeline in the loop at the
+contact level (3 % of tau_max), clean or with the sensor noise; the class is the pipeline's own
+(its first `classified` event), the rule that decided it comes from safereflex.detect over the
+same run (the same C++ classifier on the recorded residual and velocities). Reported: accuracy
+per label with a Wilson 95 % interval, the confusion per kind, per link and per obstacle
+stiffness, and the decision delay after the flag. Tool presses are intended only inside a
+declared contact (not built yet): they are reported apart and not counted.
+
+    .venv/bin/python tests/python/classification_eval.py            # clean and noisy, both robots
+    .venv/bin/python tests/python/classification_eval.py --robot panda --clean
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import binomtest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import contact_scenarios as cs  # noqa: E402
+
+import safereflex  # noqa: E402
+
+DECLARED = ("tool_press",)  # intended only through a declared contact
+
+
+def classify_run(args):
+    """One scenario: its row (name, robot, kind, label, link, stiffness, detected, predicted,
+    rule, delay [s] from the flag to the decision)."""
+    index, noise, seed, settings = args
+    sc = cs.scenarios()[index]
+    cfg = cs.contact_config(sc)
+    for key, value in settings.items():
+        setattr(cfg.classification, key, value)
+    trace = cs.run(sc, cfg, noise=noise, seed=seed + index)
+    flag = next((e for e in trace.events if e["cause"] == "collision"), None)
+    got = next((e for e in trace.events if e["cause"] == "classified"), None)
+    cfg = trace.config
+    det = safereflex.detect(trace.t, trace.r, cfg.detection, cfg.K_I, qd=trace.qd_meas, classification=cfg.classification,
+                            r_low=trace.threshold * 0 + np.asarray(cfg.detection.r_low))
+    episode = det["episodes"][0] if det["episodes"] else None
+    dt = float(trace.t[1] - trace.t[0])
+    return {
+        "name": sc.name, "robot": sc.robot, "kind": sc.kind, "label": sc.label, "link": sc.link,
+        "stiffness": sc.stiffness or "-", "detected": flag is not None,
+        "predicted": got["kind"] if got else ("undecided" if flag else "none"),
+        "rule": episode["kind_rule"] if episode else "none",
+        "delay": None if (flag is None or got is None) else (got["tick"] - flag["tick"]) * dt,
+    }
+
+
+def evaluate(noise=False, seed=0, robot=None, processes=2, progress=True, settings=None, indices=None):
+    """Rows for every scenario (of `robot`, None: both; or those of `indices` into scenarios());
+    settings: ClassifierConfig fields to change."""
+    all_sc = cs.scenarios()
+    idx = [i for i, sc in enumerate(all_sc) if (robot is None or sc.robot == robot) and (indices is None or i in indices)]
+    jobs = [(i, noise, seed, dict(settings or {})) for i in idx]
+    rows, t0 = [], time.monotonic()
+    with multiprocessing.get_context("fork").Pool(processes) as pool:
+        for k, row in enumerate(pool.imap(classify_run, jobs), 1):
+            rows.append(row)
+            if progress and sys.stderr.isatty():
+                print(f"\r  {k}/{len(jobs)} scenarios, {time.monotonic() - t0:.0f} s", end="", file=sys.stderr)
+    if progress and sys.stderr.isatty():
+        print(file=sys.stderr)
+    return rows
+
+
+def wilson(k, n):
+    if n == 0:
+        return (float("nan"), float("nan"))
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return ci.low, ci.high
+
+
+def summary(rows):
+    """Accuracy over the classifiable runs (every label, tool presses apart), per group."""
+    scored = [r for r in rows if r["kind"] not in DECLARED]
+    ok = [r["predicted"] == r["label"] for r in scored]
+    delays = np.array([r["delay"] for r in scored if r["delay"] is not None])
+    out = {"runs": len(scored), "correct": int(sum(ok)), "accuracy": float(np.mean(ok)) if ok else float("nan"),
+           "ci95": wilson(int(sum(ok)), len(ok)),
+           "per_label": {}, "delay_p50": float(np.median(delays)) if delays.size else None,
+           "delay_p95": float(np.percentile(delays, 95)) if delays.size else None,
+           "within_20ms": float(np.mean(delays <= 0.020 + 1e-9)) if delays.size else None,
+           "impact_called_intended": [r["name"] for r in scored if r["kind"] in ("impact_hard", "impact_soft")
+                                      and r["predicted"] == "intended"]}
+    for label in ("collision", "intended"):
+        sub = [r for r in scored if r["label"] == label]
+        k = sum(r["predicted"] == label for r in sub)
+        out["per_label"][label] = (k, len(sub), wilson(k, len(sub)))
+    return out
+
+
+def confusion(rows, key):
+    """{group: {predicted: count}} for the classifiable runs."""
+    table = defaultdict(lambda: defaultdict(int))
+    for r in rows:
+        if r["kind"] in DECLARED:
+            continue
+        table[(r["label"], r[key])][r["predicted"]] += 1
+    return table
+
+
+def print_report(rows, title, out=sys.stdout):
+    s = summary(rows)
+    lo, hi = s["ci95"]
+    print(f"\n## {title}\n", file=out)
+    print(f"correct {s['correct']} / {s['runs']} = {100 * s['accuracy']:.1f} % (Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)",
+          file=out)
+    for label, (k, n, (a, b)) in s["per_label"].items():
+        print(f"  {label}: {k} / {n} ({100 * a:.0f}-{100 * b:.0f} %)", file=out)
+    if s["delay_p50"] is not None:
+        print(f"decision after the flag: median {1e3 * s['delay_p50']:.1f} ms, p95 {1e3 * s['delay_p95']:.1f} ms, "
+              f"{100 * s['within_20ms']:.0f} % within 20 ms", file=out)
+    print(f"impacts classified intended: {s['impact_called_intended'] or 'none'}", file=out)
+    for key in ("kind", "link", "stiffness"):
+        table = confusion(rows, key)
+        print(f"\n| label | {key} | collision | intended | other |\n|---|---|---|---|---|", file=out)
+        for (label, group) in sorted(table, key=lambda g: (g[0], str(g[1]))):
+            c = table[(label, group)]
+            other = sum(v for p, v in c.items() if p not in ("collision", "intended"))
+            print(f"| {label} | {group} | {c['collision']} | {c['intended']} | {other} |", file=out)
+    rules = defaultdict(lambda: defaultdict(int))
+    for r in rows:
+        rules[r["kind"]][r["rule"]] += 1
+    print("\nrules by kind: " + "; ".join(f"{k}: " + ", ".join(f"{rule} {n}" for rule, n in sorted(v.items()))
+                                          for k, v in sorted(rules.items())), file=out)
+    declared = [r for r in rows if r["kind"] in DECLARED]
+    if declared:
+        print(f"tool presses (need a declared contact): " + ", ".join(
+            f"{p} {sum(r['predicted'] == p for r in declared)}" for p in ("collision", "intended")), file=out)
+    wrong = [r for r in rows if r["kind"] not in DECLARED and r["predicted"] != r["label"]]
+    for r in wrong:
+        d = "-" if r["delay"] is None else f"{1e3 * r['delay']:.0f} ms"
+        print(f"  wrong: {r['name']} ({r['stiffness']}): {r['predicted']} by {r['rule']}, {d}", file=out)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--robot", choices=("lwr3", "panda"))
+    p.add_argument("--clean", action="store_true", help="clean runs only")
+    p.add_argument("--processes", type=int, default=2)
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="a ClassifierConfig field for every run, e.g. --set derivative_samples=8")
+    a = p.parse_args(argv)
+    settings = {}
+    for item in a.set:
+        key, _, value = item.partition("=")
+        if not hasattr(safereflex.ClassifierConfig(), key):
+            p.error(f"--set {item}: ClassifierConfig has no field {key!r}")
+        settings[key] = int(value) if key == "derivative_samples" else float(value)
+    for noise in (False,) if a.clean else (False, True):
+        rows = evaluate(noise=noise, robot=a.robot, processes=a.processes, settings=settings)
+        print_report(rows, f"{a.robot or 'both robots'}, {'noisy' if noise else 'clean'}"
+                     + (f", {settings}" if settings else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
