@@ -72,7 +72,7 @@ struct ClassifierConfig {
   double window = 0.1;            // [s] > 0: the decision comes at the latest this long after the flag
   double impact_rise = 0.01;      // [s] >= 0: a rise from the onset to impact_level within it is an impact (0: off)
   double impact_level = 2.0;      // >= 1: the multiple of the threshold the rise must reach (sensor noise alone does not)
-  double work_margin = 0.01;      // [J] > 0: net work on the arm that counts as active
+  double work_margin = 0.003;     // [J] > 0: net work on the arm that counts as active
   double decide_drop = 0.3;       // (0, 1]: the retreat is informative once a passive contact loses this fraction
   double passive_fraction = 0.5;  // (0, 1]: the share of the passive drop that must be seen
   int derivative_samples = 8;     // m in [1, 64]: the samples of the filter inversion
