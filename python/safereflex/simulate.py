@@ -299,7 +299,7 @@ def print_summary(s, out=None):
         ("isolated link", f"{who(s['isolated_link'], 'link')} at detection, {who(s['isolated_link_episode'], 'link')} "
                           "over the episode" if s["detected"] else "–"),
         ("detections", str(s["detections"])),
-        ("class", "–" if s.get("contact_class") is None else
+        ("class", "–" if s["contact_class"] is None else
                   f"{s['contact_class']['kind']}, decided at {s['contact_class']['decided_s']:.3f} s"
                   + ("" if s["contact_class"]["after_detection_s"] is None else
                      f" ({1e3 * s['contact_class']['after_detection_s']:.0f} ms after the detection)")),

@@ -45,8 +45,7 @@ def classify_run(args):
     flag = next((e for e in trace.events if e["cause"] == "collision"), None)
     got = next((e for e in trace.events if e["cause"] == "classified"), None)
     cfg = trace.config
-    det = safereflex.detect(trace.t, trace.r, cfg.detection, cfg.K_I, qd=trace.qd_meas, classification=cfg.classification,
-                            r_low=trace.threshold * 0 + np.asarray(cfg.detection.r_low))
+    det = safereflex.detect(trace.t, trace.r, cfg.detection, cfg.K_I, qd=trace.qd_meas, classification=cfg.classification)
     episode = det["episodes"][0] if det["episodes"] else None
     dt = float(trace.t[1] - trace.t[0])
     return {

@@ -44,7 +44,7 @@ from .schema import (  # noqa: F401
     KNOWN, _show, _applies, _contact_order, _tuple, _expected,
 )
 from .mapping import (  # noqa: F401
-    _CPP_KEYS, _cpp_key, _cpp_error, _arr, _detection, _supervisor, _input, _set_if, _elastic_config,
+    _CPP_KEYS, _cpp_key, _cpp_error, _arr, _detection, _supervisor, _section, _set_if, _elastic_config,
     _read_back_elastic, _rigid_config, _rigid_simulation_config, _read_back_rigid, _contact_spec,
 )
 from .loading import (  # noqa: F401

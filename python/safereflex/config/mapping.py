@@ -13,7 +13,9 @@ from .. import models as _models
 from .schema import ConfigError, _tuple
 
 
-# ClassifierConfig's fields: each is the key classification.<field>.
+# InputMonitorConfig's and ClassifierConfig's fields: each is the key input.<field> /
+# classification.<field>.
+_INPUT_KEYS = ("max_sample_gap", "max_speed_factor", "max_torque_factor", "max_deadline_misses")
 _CLASSIFIER_KEYS = ("onset_fraction", "window", "impact_rise", "impact_level", "work_margin", "decide_drop", "passive_fraction", "derivative_samples")
 
 # C++ field paths (safereflex.ConfigError.field: relative to the pipeline configuration, or to the
@@ -32,8 +34,7 @@ _CPP_KEYS = {
     "K_D_hold": "control.K_D_hold", "D_fault": "control.D_fault", "tau_rate_max": "control.tau_rate_max",
     "gains.B_theta": "control.B_theta", "gains.D_s": "control.D_s", "gains.K_theta": "control.K_theta",
     "gains.D_theta": "control.D_theta",
-    **{f"input.{k}": f"input.{k}" for k in ("max_sample_gap", "max_speed_factor", "max_torque_factor",
-                                            "max_deadline_misses")},
+    **{f"input.{k}": f"input.{k}" for k in _INPUT_KEYS},
     **{f"classification.{k}": f"classification.{k}" for k in _CLASSIFIER_KEYS},
     "joint_rate_hz": "simulation.joint_rate_hz", "divider": "simulation.divider", "dt": "simulation.rate_hz",
     "duration": "simulation.duration", "record_every": "simulation.record_every", "substeps": "simulation.substeps",
@@ -90,18 +91,11 @@ def _supervisor(base, v):
     return s
 
 
-def _input(base, v):
-    m = base
-    for attr in ("max_sample_gap", "max_speed_factor", "max_torque_factor", "max_deadline_misses"):
-        setattr(m, attr, v[f"input.{attr}"])
-    return m
-
-
-def _classification(base, v):
-    c = base
-    for attr in _CLASSIFIER_KEYS:
-        setattr(c, attr, v[f"classification.{attr}"])
-    return c
+def _section(obj, v, section, fields):
+    """obj with each field set from the key <section>.<field>."""
+    for attr in fields:
+        setattr(obj, attr, v[f"{section}.{attr}"])
+    return obj
 
 
 def _set_if(obj, attr, v, key, convert=_arr):
@@ -119,8 +113,8 @@ def _elastic_config(model, v, specs):
     p.supervisor = _supervisor(p.supervisor, v)
     p.reference = getattr(_core.ReferenceKind, v["trajectory.reference"])
     p.reaction_delay_ticks = v["reaction.delay_ticks"]
-    p.input = _input(p.input, v)
-    p.classification = _classification(p.classification, v)
+    p.input = _section(p.input, v, "input", _INPUT_KEYS)
+    p.classification = _section(p.classification, v, "classification", _CLASSIFIER_KEYS)
     p.tau_rate_max = _arr(v["control.tau_rate_max"])
     _set_if(p, "K_R", v, "reaction.K_R")
     gains = p.gains
@@ -169,8 +163,8 @@ def _rigid_config(model, v):
     c.detection = _detection(model, v)
     c.supervisor = _supervisor(c.supervisor, v)
     _set_if(c, "K_R", v, "reaction.K_R")
-    c.input = _input(c.input, v)
-    c.classification = _classification(c.classification, v)
+    c.input = _section(c.input, v, "input", _INPUT_KEYS)
+    c.classification = _section(c.classification, v, "classification", _CLASSIFIER_KEYS)
     c.tau_rate_max = _arr(v["control.tau_rate_max"])
     _set_if(c, "tau_dissipation", v, "reaction.tau_dissipation")
     c.eps_dissipation = _arr(v["reaction.eps_dissipation"])

@@ -140,7 +140,6 @@ class SafetyFrame {
   EventLog& events() noexcept { return supervisor_.events(); }
   OperationState state() const noexcept { return supervisor_.state(); }
   const Eigen::VectorXd& threshold() const noexcept { return detector_.threshold(); }
-  const Classification& classification() const noexcept { return class_; }
 
  private:
   int n_;
