@@ -104,8 +104,12 @@ ElasticRun run(ElasticPipelineConfig config, const Pulse& pulse, double seconds,
   return r;
 }
 
+// The paper's strategies: the scripted pulse is an active source, classified intended, so the
+// reaction of an intended contact (GUIDED) is off here (tests/cpp/test_guidance.cpp tests it).
 ElasticPipelineConfig config_for(int strategy) {
-  return ElasticPipelineConfig::defaults(*testing::builtin("lwr3"), static_cast<Strategy>(strategy));
+  ElasticPipelineConfig c = ElasticPipelineConfig::defaults(*testing::builtin("lwr3"), static_cast<Strategy>(strategy));
+  c.guidance.enabled = false;
+  return c;
 }
 
 // r_EJ against the ideal low-pass, at the high-level ticks, one high-level sample late.
@@ -233,6 +237,22 @@ TEST(ElasticPipeline, NoAllocationOver10kTicksThroughTheReaction) {
 
 // With a motor reference the arm settles where theta = theta_d: the link rests at the static
 // deflection q = theta_d - K^-1 g(q), i.e. theta_d's q_bar.
+// With guidance on (the default), the pulse (an active source) is guided and released, back to
+// NORMAL by itself; no tick of the way, the return to the task included, allocates.
+TEST(ElasticPipeline, NoAllocationThroughGuidedAndBack) {
+  ElasticPipelineConfig c = config_for(3);
+  c.guidance.enabled = true;
+  const ElasticRun r = run(c, Pulse{}, 3.4);
+  std::vector<EventCause> causes;
+  for (const Event& e : r.events) causes.push_back(e.cause);
+  EXPECT_EQ(causes, (std::vector<EventCause>{EventCause::collision, EventCause::guided, EventCause::released}));
+  int rejoining = 0;
+  for (const ElasticOutput& o : r.out) rejoining += o.rejoining;
+  EXPECT_GT(rejoining, 0) << "the return to the task never ran";
+  EXPECT_EQ(r.out.back().state, OperationState::normal);
+  EXPECT_EQ(r.allocations, 0u);
+}
+
 TEST(ElasticPipeline, MotorReferenceHoldsThetaD) {
   auto model = testing::builtin("lwr3");
   ElasticPipelineConfig c = config_for(0);

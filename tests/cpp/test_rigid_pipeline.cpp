@@ -75,6 +75,10 @@ ScenarioRun run_scenario(const Pulse& pulse, int ticks, std::vector<std::pair<in
   // 10 qd_max on joint 3 (22 rad/s; 58 rad/s at the peak): no real lwr3 can, so the input
   // monitor's velocity and encoder-jump checks are off in these scenarios
   c.input.max_speed_factor = std::numeric_limits<double>::infinity();
+  // the scripted pulse is an active source, classified intended: these scenarios test the paper's
+  // Fig. 1 machine, so the reaction of an intended contact (GUIDED) is off unless a config says
+  // otherwise (GUIDED in closed loop: tests/cpp/test_guidance.cpp)
+  if (!config) c.guidance.enabled = false;
   RigidPipeline pipe(model, c);
   RigidPlant plant(model, 8);
   const VectorXd q0 = (VectorXd(n) << 0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3).finished();
@@ -190,6 +194,23 @@ TEST(RigidPipeline, ReactsAlongFigureOneAndResumesOnlyOnRequest) {
               (long long)run.events[3].tick);
 }
 
+// With guidance on (the default), the same pulse (a scripted torque: an active source) is guided
+// and released, and the pipeline returns to NORMAL by itself; every tick of the way, the return to
+// the task included, allocates nothing.
+TEST(RigidPipeline, NoAllocationThroughGuidedAndBack) {
+  const RigidPipelineConfig guided = RigidPipelineConfig::defaults(*testing::builtin("lwr3"));
+  ASSERT_TRUE(guided.guidance.enabled);
+  const ScenarioRun run = run_scenario(link3_pulse(), 3000, {}, -1, &guided);
+  std::vector<EventCause> causes;
+  for (const Event& e : run.events) causes.push_back(e.cause);
+  EXPECT_EQ(causes, (std::vector<EventCause>{EventCause::collision, EventCause::guided, EventCause::released}));
+  int rejoining = 0;
+  for (const RigidOutput& o : run.out) rejoining += o.rejoining;
+  EXPECT_GT(rejoining, 0) << "the return to the task never ran";
+  EXPECT_EQ(run.out.back().state, OperationState::normal);
+  EXPECT_EQ(run.allocations, 0u);
+}
+
 // The paper's reflex (18) has no damping: the joints the contact does not load can whip while the
 // arm yields. D_reflex adds damping; the arm must still yield along the contact (sigma > 0).
 TEST(RigidPipeline, ReflexDampingLimitsTheWhipAndStillYields) {
@@ -199,7 +220,8 @@ TEST(RigidPipeline, ReflexDampingLimitsTheWhipAndStillYields) {
     for (int k = hit; k < low; ++k) qd = std::max(qd, run.qd[k].cwiseAbs().maxCoeff()), sigma = std::max(sigma, run.out[k].sigma);
     return std::make_pair(qd, sigma);
   };
-  const RigidPipelineConfig damped = RigidPipelineConfig::defaults(*testing::builtin("lwr3"));  // D_reflex = K_D
+  RigidPipelineConfig damped = RigidPipelineConfig::defaults(*testing::builtin("lwr3"));  // D_reflex = K_D
+  damped.guidance.enabled = false;  // the reflex is what is compared
   RigidPipelineConfig law18 = damped;
   law18.D_reflex.setZero();  // the paper's (18)
   const ScenarioRun paper = run_scenario(link3_pulse(), 700, {}, -1, &law18);

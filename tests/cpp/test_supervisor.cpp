@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <optional>
+#include <vector>
 
 #include "alloc_guard.hpp"
 
@@ -200,6 +202,79 @@ TEST(Supervisor, StepAllocatesNothing) {
     while (s.events().pop(e)) {}
   }
   EXPECT_EQ(guard.count(), 0u);
+}
+
+}  // namespace
+}  // namespace safereflex
+
+// ---- GUIDED (an intended contact, control/guidance.hpp) ---------------------------------------
+
+namespace safereflex {
+namespace {
+
+Supervisor make_guiding() {
+  SupervisorConfig c;
+  c.r_stop = kRStop;
+  c.qd_stop = kQdStop;
+  c.event_capacity = 64;
+  return Supervisor(c, Eigen::VectorXd::Constant(7, 2.0 * kRStop), std::numeric_limits<double>::infinity(), true);
+}
+ContactVerdict verdict(ContactClass kind, bool over_level = false, bool impact = false) {
+  return ContactVerdict{kind, over_level, impact};
+}
+
+// The path of a push: REFLEX while undecided, GUIDED once intended, NORMAL once the episode is over
+// (not while a residual is still over); each step an event.
+TEST(Supervisor, IntendedContactIsGuidedAndReleased) {
+  Supervisor s = make_guiding();
+  EXPECT_EQ(s.step(0, Status::ok, rising(), 0.1, Request::none, verdict(ContactClass::undecided)), S::reflex);
+  EXPECT_EQ(s.step(1, Status::ok, flag_up_over(), 0.1, Request::none, verdict(ContactClass::undecided)), S::reflex);
+  EXPECT_EQ(s.step(2, Status::ok, flag_up_over(), 0.1, Request::none, verdict(ContactClass::intended)), S::guided);
+  // the flag dropping and rising again within the episode keeps GUIDED (the class stays)
+  EXPECT_EQ(s.step(3, Status::ok, flag_up_under(), 0.1, Request::none, verdict(ContactClass::intended)), S::guided);
+  EXPECT_EQ(s.step(4, Status::ok, rising(), 0.1, Request::none, verdict(ContactClass::intended)), S::guided);
+  Detection over_no_flag = quiet();
+  over_no_flag.over = true;
+  EXPECT_EQ(s.step(5, Status::ok, over_no_flag, 0.1, Request::none, verdict(ContactClass::none)), S::guided);
+  EXPECT_EQ(s.step(6, Status::ok, quiet(), 0.1, Request::none, verdict(ContactClass::none)), S::normal);
+  std::vector<C> causes;
+  Event e;
+  while (s.events().pop(e)) causes.push_back(e.cause);
+  EXPECT_EQ(causes, (std::vector<C>{C::collision, C::guided, C::released}));
+}
+
+// Out of GUIDED for the reflex: the collision level, an impact-like jump, a class no longer
+// intended; and once escalated the same episode is not guided again.
+TEST(Supervisor, GuidedEscalatesAndStaysEscalated) {
+  for (const ContactVerdict& why : {verdict(ContactClass::intended, true), verdict(ContactClass::intended, false, true),
+                                    verdict(ContactClass::collision)}) {
+    Supervisor s = make_guiding();
+    (void)s.step(0, Status::ok, rising(), 0.1, Request::none, verdict(ContactClass::undecided));
+    ASSERT_EQ(s.step(1, Status::ok, flag_up_over(), 0.1, Request::none, verdict(ContactClass::intended)), S::guided);
+    EXPECT_EQ(s.step(2, Status::ok, flag_up_over(), 0.1, Request::none, why), S::reflex);
+    EXPECT_EQ(s.step(3, Status::ok, flag_up_over(), 0.1, Request::none, verdict(ContactClass::intended)), S::reflex);
+    Event e;
+    std::vector<C> causes;
+    while (s.events().pop(e)) causes.push_back(e.cause);
+    ASSERT_EQ(causes.size(), 3u);
+    EXPECT_EQ(causes[2], why.over_collision_level ? C::collision_level : C::escalated);
+  }
+}
+
+// Only the contact that left NORMAL can be guided: after a collision (decided so, or ended) a
+// later intended contact gets the paper's reaction, and the arm waits for a resume.
+TEST(Supervisor, NoGuidanceAfterACollision) {
+  Supervisor s = make_guiding();
+  (void)s.step(0, Status::ok, rising(), 0.1, Request::none, verdict(ContactClass::collision));
+  EXPECT_EQ(s.step(1, Status::ok, residual_low(), 0.1, Request::none, verdict(ContactClass::collision)), S::dissipation);
+  EXPECT_EQ(s.step(2, Status::ok, quiet(), 0.1, Request::none, verdict(ContactClass::none)), S::dissipation);
+  // a push during the braking: intended, but not guided
+  EXPECT_EQ(s.step(3, Status::ok, rising(), 0.1, Request::none, verdict(ContactClass::undecided)), S::reflex);
+  EXPECT_EQ(s.step(4, Status::ok, flag_up_over(), 0.1, Request::none, verdict(ContactClass::intended)), S::reflex);
+  // without guidance (the paper's machine) an intended contact is never guided
+  Supervisor paper = make();
+  (void)paper.step(0, Status::ok, rising(), 0.1, Request::none, verdict(ContactClass::undecided));
+  EXPECT_EQ(paper.step(1, Status::ok, flag_up_over(), 0.1, Request::none, verdict(ContactClass::intended)), S::reflex);
 }
 
 }  // namespace

@@ -32,6 +32,8 @@ inline constexpr double kRStopFraction = 0.25;      // r_stop = this * the small
 inline constexpr double kReflexTorqueGain = 1.4;    // the paper's K_R of strategy 3 [-]
 inline constexpr double kAdmittanceGain = 0.05;     // the paper's K_R of strategy 4 [rad/s per N m]
 inline constexpr double kDissipationLinearZone = 0.05;  // the paper's eps of the braking law (III-D) [rad/s]
+inline constexpr double kCollisionLevelFactor = 3.0;   // the collision level r_collision = this * r_low [-]
+inline constexpr double kGuidedSpeed = 0.5;            // a guided joint's speed at the collision level [rad/s]
 
 // r_stop below which REFLEX ends: kRStopFraction * min(r_low) [N m].
 inline double r_stop(const Eigen::VectorXd& r_low) { return kRStopFraction * r_low.minCoeff(); }

@@ -70,6 +70,7 @@ ContactClassifier::ContactClassifier(const ClassifierConfig& config, const Eigen
       qd_mean_(Eigen::VectorXd::Zero(n_)),
       history_(Eigen::MatrixXd::Zero(n_, m_)),
       qd_history_(Eigen::MatrixXd::Zero(n_, m_)),
+      tau_hat_history_(Eigen::MatrixXd::Zero(n_, m_)),
       times_(Eigen::VectorXd::Zero(m_)) {}
 
 void ContactClassifier::reset() noexcept {
@@ -98,6 +99,10 @@ void ContactClassifier::update(std::int64_t tick, double h, ConstVec r, ConstVec
   } else {
     tau_hat_ = r;
   }
+  double jump = 0.0;
+  if (filled_ > 0)
+    for (int j = 0; j < n_; ++j) jump = std::max(jump, std::abs(tau_hat_[j] - tau_hat_history_(j, oldest)) / r_th[j]);
+  tau_hat_history_.col(head_) = tau_hat_;
   history_.col(head_) = r;
   times_[head_] = time_;
   qd_history_.col(head_) = qd;
@@ -174,6 +179,7 @@ void ContactClassifier::update(std::int64_t tick, double h, ConstVec r, ConstVec
     phase_ = Phase::idle;
   }
   current_.tau_ext_norm = tau_hat_.norm();
+  current_.jump = jump;
   out = current_;
   if (phase_ == Phase::watching) out.kind = ContactClass::none;  // no flag yet: nothing to classify
 }

@@ -56,7 +56,7 @@ ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, Elasti
       hold_(ElasticTorqueGains::from(*model_, config_.hold_gains)) {
   for (Eigen::VectorXd* v : {&theta_prev_, &tau_J_prev_, &theta_dot_, &tau_J_dot_, &tau_J_d_, &tau_J_d_dot_,
                              &theta_d_, &theta_d_dot_, &q_bar_, &g_bar_, &tau_, &qd_link_, &theta_hold_, &r_acting_,
-                             &tau_prev_})
+                             &tau_prev_, &q_task_, &qd_task_, &qdd_task_, &qddd_task_, &q_now_})
     v->setZero(n_);
   r_delay_.setZero(n_, config_.reaction_delay_ticks + 1);
   state_delay_.assign(config_.reaction_delay_ticks + 1, OperationState::normal);
@@ -174,20 +174,32 @@ Status ElasticPipeline::command(OperationState state, const ElasticInput& in, El
   const Map theta(in.theta, n_), tau_J(in.tau_J, n_);
   const Strategy strategy = config_.strategy;
   const bool reacting = strategy != Strategy::none && state != S::normal;
+  Guidance& guidance = frame_.guidance();
+  if (state != S::normal) guidance.cancel_rejoin();
   out.gravity_iterations = 0;
   const ElasticTorqueGains* gains = &normal_;
   if (!reacting) {
-    // NORMAL (or strategy 0): the flexible-joint feedforward of the desired link trajectory
+    // NORMAL (or strategy 0): the flexible-joint feedforward of the desired link trajectory;
+    // after a guided contact the task's sample shifted so that it starts where GUIDED left it
     frozen_ = false;
+    q_task_ = Map(in.q_d, n_), qd_task_ = Map(in.qd_d, n_), qdd_task_ = Map(in.qdd_d, n_), qddd_task_ = Map(in.qddd_d, n_);
+    if (previous_state_ == S::guided && strategy != Strategy::none) {
+      // where GUIDED's motor reference left the arm, in the reference's terms: the motor position,
+      // or the link's q = theta - K^-1 tau_J (the command goes on without a jump)
+      q_now_ = guidance.q_ref();
+      if (config_.reference == ReferenceKind::link) q_now_.array() -= tau_J.array() / gravity_.K().array();
+      guidance.start_rejoin(q_now_, guidance.v_ref(), q_task_, qd_task_);
+    }
+    guidance.rejoin(clock_.joint_dt(), q_task_.data(), qd_task_.data(), qdd_task_.data(), qddd_task_.data());
     if (config_.reference == ReferenceKind::motor) {
       // the motor reference itself, gravity held by g_bar(theta_d)
-      theta_d_ = Map(in.q_d, n_);
-      theta_d_dot_ = Map(in.qd_d, n_);
+      theta_d_ = q_task_;
+      theta_d_dot_ = qd_task_;
       const Status g = gravity_d_.solve(theta_d_, q_bar_, tau_J_d_);
       out.gravity_iterations = gravity_d_.iterations();
       if (g != Status::ok) return g;
-    } else if (Status s = controller_.feedforward(Map(in.q_d, n_), Map(in.qd_d, n_), Map(in.qdd_d, n_),
-                                                  Map(in.qddd_d, n_), tau_J_d_, tau_J_d_dot_, theta_d_, theta_d_dot_);
+    } else if (Status s = controller_.feedforward(q_task_, qd_task_, qdd_task_, qddd_task_, tau_J_d_, tau_J_d_dot_,
+                                                  theta_d_, theta_d_dot_);
                s != Status::ok) {
       return s;
     }
@@ -203,7 +215,14 @@ Status ElasticPipeline::command(OperationState state, const ElasticInput& in, El
       theta_hold_ = theta;
     theta_d_dot_.setZero();
     tau_J_d_ = g_bar_;
-    if (state == S::stopped || strategy == Strategy::hold) {
+    if (state == S::guided) {
+      // an intended contact: the admittance reference from where the motors were, tracked by (25)
+      if (previous_state_ != S::guided) guidance.start(theta);
+      guidance.step(clock_.joint_dt(), r_acting_);
+      theta_d_ = guidance.q_ref();
+      theta_d_dot_ = guidance.v_ref();
+      theta_hold_ = theta_d_;  // an escalation to strategy 1's hold holds here
+    } else if (state == S::stopped || strategy == Strategy::hold) {
       theta_d_ = theta_hold_;  // strategy 1 and STOPPED: high-gain position hold
       gains = &hold_;
     } else if (state == S::reflex && strategy == Strategy::reflex_torque) {

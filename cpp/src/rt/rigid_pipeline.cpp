@@ -65,7 +65,7 @@ RigidPipeline::RigidPipeline(std::shared_ptr<const RobotModel> model, RigidPipel
       residual_(model_, config_.K_I, TorqueMode::held),
       energy_(model_, config_.k_D, TorqueMode::held),
       controller_(model_) {
-  for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_}) v->setZero(n_);
+  for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_, &q_d_, &qd_d_, &qdd_d_}) v->setZero(n_);
 }
 
 // ---- the tick --------------------------------------------------------------------------------
@@ -122,16 +122,33 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
 Status RigidPipeline::command(OperationState state, const RigidInput& in) noexcept {
   const Map q(in.q, n_), qd(in.qd, n_);
   const Eigen::VectorXd& g = residual_.terms().g;  // g(q) of this sample, from the observer pass
+  Guidance& guidance = frame_.guidance();
+  if (state != OperationState::normal) guidance.cancel_rejoin();
   switch (state) {
-    case OperationState::normal:
-      if (Status s = controller_.pd_feedforward(q, qd, Map(in.q_d, n_), Map(in.qd_d, n_), Map(in.qdd_d, n_), config_.K_P,
-                                                config_.K_D, tau_prime_);
+    case OperationState::normal: {
+      // the task's sample; after a guided contact shifted so that it starts where GUIDED left the arm
+      q_d_ = Map(in.q_d, n_), qd_d_ = Map(in.qd_d, n_), qdd_d_ = Map(in.qdd_d, n_);
+      // (from the guided reference, not the arm: the command goes on without a jump)
+      if (previous_state_ == OperationState::guided) guidance.start_rejoin(guidance.q_ref(), guidance.v_ref(), q_d_, qd_d_);
+      guidance.rejoin(config_.dt, q_d_.data(), qd_d_.data(), qdd_d_.data(), nullptr);
+      if (Status s = controller_.pd_feedforward(q, qd, q_d_, qd_d_, qdd_d_, config_.K_P, config_.K_D, tau_prime_);
           s != Status::ok)
         return s;
       break;
+    }
     case OperationState::reflex:
       reflex_torque(config_.K_R, residual_.r(), tau_prime_);
       tau_prime_.noalias() -= config_.D_reflex.cwiseProduct(qd);
+      break;
+    case OperationState::guided:
+      // the admittance reference from where the arm was when GUIDED began, tracked by (17)
+      if (previous_state_ != OperationState::guided) guidance.start(q);
+      guidance.step(config_.dt, residual_.r());
+      qdd_d_.setZero();
+      if (Status s = controller_.pd_feedforward(q, qd, guidance.q_ref(), guidance.v_ref(), qdd_d_, config_.K_P,
+                                                config_.K_D, tau_prime_);
+          s != Status::ok)
+        return s;
       break;
     case OperationState::dissipation:
       if (Status s = controller_.dissipation(q, qd, g, config_.tau_dissipation, config_.eps_dissipation, config_.dt,

@@ -34,6 +34,7 @@ void SafetyFrameConfig::validate(const RobotModel& model) const {
   detail::check_vector("tau_rate_max", tau_rate_max, n, Bound::positive_or_inf, "[N m/s]");
   detail::nested("input", [&] { input.validate(); });
   detail::nested("classification", [&] { classification.validate(); });
+  detail::nested("guidance", [&] { guidance.validate(n, detection.r_low); });
 }
 
 SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& config, double dt)
@@ -41,8 +42,10 @@ SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& confi
       dt_(dt),
       monitor_(detail::validated(config, model).input, model),
       detector_(config.detection, config.K_I),
-      supervisor_(config.supervisor, config.detection.r_low, config.detection.r_norm_low),
+      supervisor_(config.supervisor, config.detection.r_low, config.detection.r_norm_low, config.guidance.enabled),
       classifier_(config.classification, config.K_I),
+      guidance_(config.guidance.resolved(config.detection.r_low)),
+      r_low_(config.detection.r_low),
       tau_max_(model.tau_max()),
       rate_step_(config.tau_rate_max * dt) {}
 
@@ -70,6 +73,7 @@ void SafetyFrame::reset_detector() noexcept {
   classifier_.reset();
   class_ = Classification{};
   class_event_ = false;
+  over_level_ = false;
 }
 
 Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec r, ConstVec qd, ConstVec qdd_d, ConstVec tau,
@@ -77,14 +81,21 @@ Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec r, ConstVec qd,
   const Status s = detector_.update(h, r, qd, qdd_d, tau, d);
   if (s != Status::ok) return s;
   const std::int64_t decided_before = class_.decided_tick;
-  classifier_.update(tick, h, r, qd, d, detector_.threshold(), class_);
+  const Eigen::VectorXd& th = detector_.threshold();
+  classifier_.update(tick, h, r, qd, d, th, class_);
   if (class_.decided_tick >= 0 && class_.decided_tick != decided_before) class_event_ = true;
+  // the collision level moves with the contact level's dynamic part
+  const Eigen::VectorXd& level = guidance_.config().r_collision;
+  over_level_ = false;
+  for (int j = 0; j < n_; ++j) over_level_ |= std::abs(r[j]) > level[j] + (th[j] - r_low_[j]);
   return s;
 }
 
 OperationState SafetyFrame::step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max,
                                  Request request) noexcept {
-  const OperationState state = supervisor_.step(tick, input, d, qd_abs_max, request);
+  const ClassifierConfig& c = classifier_.config();
+  const ContactVerdict verdict{class_.kind, over_level_, class_.jump >= c.impact_level - c.onset_fraction};
+  const OperationState state = supervisor_.step(tick, input, d, qd_abs_max, request, verdict);
   if (class_event_) {
     Event e{tick, state, state, EventCause::classified, Status::ok, d.joint, d.isolated_link, d.peak};
     e.kind = class_.kind;
@@ -115,6 +126,8 @@ void SafetyFrame::report(Status status, OperationState state, const Detection& d
   out.kind = class_.kind;
   out.kind_rule = class_.rule;
   out.decided_tick = class_.decided_tick;
+  out.over_collision_level = over_level_;
+  out.rejoining = guidance_.rejoining();
   const Eigen::VectorXd& th = detector_.threshold();
   for (int j = 0; j < n_; ++j) {
     out.tau_cmd[j] = tau[j];

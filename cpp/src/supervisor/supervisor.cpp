@@ -13,6 +13,7 @@ const char* to_string(OperationState s) noexcept {
     case OperationState::dissipation: return "dissipation";
     case OperationState::stopped: return "stopped";
     case OperationState::fault: return "fault";
+    case OperationState::guided: return "guided";
   }
   return "unknown";
 }
@@ -29,6 +30,10 @@ const char* to_string(EventCause c) noexcept {
     case EventCause::reset: return "reset";
     case EventCause::reset_refused: return "reset_refused";
     case EventCause::classified: return "classified";
+    case EventCause::guided: return "guided";
+    case EventCause::collision_level: return "collision_level";
+    case EventCause::escalated: return "escalated";
+    case EventCause::released: return "released";
   }
   return "unknown";
 }
@@ -79,8 +84,8 @@ const SupervisorConfig& validated(const SupervisorConfig& c, const Eigen::Vector
 }
 }  // namespace
 
-Supervisor::Supervisor(const SupervisorConfig& config, const Eigen::VectorXd& r_low, double r_norm_low)
-    : config_(validated(config, r_low, r_norm_low)), log_(config.event_capacity) {}
+Supervisor::Supervisor(const SupervisorConfig& config, const Eigen::VectorXd& r_low, double r_norm_low, bool guide)
+    : config_(validated(config, r_low, r_norm_low)), guide_(guide), log_(config.event_capacity) {}
 
 void Supervisor::go(std::int64_t tick, OperationState to, EventCause cause, const Detection& d, Status s) noexcept {
   log_.push(Event{tick, state_, to, cause, s, d.joint, d.isolated_link, d.peak});
@@ -88,10 +93,11 @@ void Supervisor::go(std::int64_t tick, OperationState to, EventCause cause, cons
 }
 
 OperationState Supervisor::step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max,
-                                Request request) noexcept {
+                                Request request, const ContactVerdict& contact) noexcept {
   using S = OperationState;
   // bad input: FAULT at once, from any state (one event on entry)
   if (input != Status::ok) {
+    guidable_ = false;
     if (state_ != S::fault) go(tick, S::fault, EventCause::fault, Detection{}, input);
     if (request == Request::reset) go(tick, S::fault, EventCause::reset_refused, Detection{}, input);
     if (request == Request::resume) go(tick, S::fault, EventCause::resume_refused, Detection{}, input);
@@ -101,17 +107,35 @@ OperationState Supervisor::step(std::int64_t tick, Status input, const Detection
   if (request == Request::reset && state_ != S::fault) go(tick, state_, EventCause::reset_refused, d);
   if (request == Request::resume && state_ != S::stopped) go(tick, state_, EventCause::resume_refused, d);
   const bool renewed = d.collision && d.over;
+  // the contact that left NORMAL stays guidable until it is a collision or its episode is over
+  if (contact.kind == ContactClass::collision || (contact.kind == ContactClass::none && last_kind_ != ContactClass::none))
+    if (state_ != S::guided) guidable_ = false;
+  last_kind_ = contact.kind;
+  const bool guide = guide_ && guidable_ && contact.kind == ContactClass::intended && !contact.over_collision_level;
   switch (state_) {
     case S::normal:
-      if (d.collision) go(tick, S::reflex, EventCause::collision, d);
+      if (d.collision) {
+        go(tick, S::reflex, EventCause::collision, d);
+        guidable_ = true;
+      }
       break;
     case S::reflex:
       if (d.rising) go(tick, S::reflex, EventCause::collision, d);
+      else if (guide) go(tick, S::guided, EventCause::guided, d);
       else if (d.r_norm <= config_.r_stop) go(tick, S::dissipation, EventCause::residual_low, d);
       break;
     case S::dissipation:
-      if (renewed) go(tick, S::reflex, EventCause::renewed_contact, d);
+      if (guide) go(tick, S::guided, EventCause::guided, d);
+      else if (renewed) go(tick, S::reflex, EventCause::renewed_contact, d);
       else if (qd_abs_max <= config_.qd_stop) go(tick, S::stopped, EventCause::motion_stopped, d);
+      break;
+    case S::guided:
+      // escalation first: a guided contact that stops looking intended gets the reflex now
+      if (contact.over_collision_level) go(tick, S::reflex, EventCause::collision_level, d);
+      else if (contact.impact || (contact.kind != ContactClass::intended && contact.kind != ContactClass::none))
+        go(tick, S::reflex, EventCause::escalated, d);
+      else if (contact.kind == ContactClass::none && !d.collision && !d.over) go(tick, S::normal, EventCause::released, d);
+      if (state_ != S::guided) guidable_ = false;
       break;
     case S::stopped:
       if (renewed) {

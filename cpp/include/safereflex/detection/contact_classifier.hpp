@@ -48,6 +48,9 @@
 // still reports it); a flag that rises again in the same episode keeps the decided class. While undecided the reaction is the
 // reflex (a collision's reaction starts no later than without the classifier); a soft contact
 // needs the arm to retreat further before its drop is measurable, so its decision comes later.
+// Every sample also reports `jump`, the largest change of tau_hat_j over the last m samples in
+// units of r_th,j, in or out of an episode: the supervisor leaves GUIDED for the reflex when a
+// guided contact jumps by impact_level - onset_fraction (an impact on top of the push).
 //
 // Real-time: the constructor validates and allocates (the m residual samples kept); reset() and
 // update() allocate nothing, throw nothing and do O(N m) work.
@@ -89,6 +92,9 @@ struct Classification {
   double work = 0.0;                     // W since the onset [J]
   double retreat = 0.0;                  // s since the flag [rad]
   double tau_ext_norm = 0.0;             // |tau_hat| [N m]
+  double jump = 0.0;                     // max_j |tau_hat_j - its value m samples before| / r_th,j [-]:
+                                         // how fast the contact force moves, in thresholds per m h
+                                         // (the supervisor's escalation out of GUIDED on an impact)
 };
 
 class ContactClassifier {
@@ -115,6 +121,7 @@ class ContactClassifier {
   Eigen::VectorXd K_I_, tau_hat_, u_, qd_mean_;
   Eigen::MatrixXd history_;     // N x m: the m previous residual samples, a ring
   Eigen::MatrixXd qd_history_;  // N x m: the m latest velocities (this one included), the same ring
+  Eigen::MatrixXd tau_hat_history_;  // N x m: the m previous estimates, the same ring
   Eigen::VectorXd times_;    // their instants on the classifier's clock time_ [s]
   int head_ = 0, filled_ = 0;
   double time_ = 0.0;

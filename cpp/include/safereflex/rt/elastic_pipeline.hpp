@@ -14,6 +14,9 @@
 //   4         tau_J,d = g_bar(theta), theta_d_dot = K_R r_EJ integrated          stopped
 //   DISSIPATION (||r|| <= r_stop): strategies 2-4 float as strategy 2; strategy 1 keeps holding.
 //   STOPPED: hold where the motion stopped with the hold gains, brake requested.
+//   GUIDED (strategies 1-4; an intended contact, control/guidance.hpp): tau_J,d = g_bar(theta), the
+//           motor reference moved by the bounded admittance on r_EJ, the normal gains; on release,
+//           NORMAL rejoins the task along a quintic from where the arm is.
 //   NORMAL: feedforward from q_d (ElasticController::feedforward) with the normal gains; or, with
 //           reference = motor (the paper's balloon experiment puts its profile on theta_d), the
 //           input's q_d, qd_d taken as theta_d, theta_d_dot and tau_J,d = g_bar(theta_d).
@@ -142,6 +145,7 @@ class ElasticPipeline {
   bool theta_dot_fresh_ = false;                     // theta_dot_ comes from this tick's data
   Eigen::VectorXd tau_J_d_, tau_J_d_dot_, theta_d_, theta_d_dot_, q_bar_, g_bar_, tau_, qd_link_;
   Eigen::VectorXd theta_hold_, r_acting_, tau_prev_;
+  Eigen::VectorXd q_task_, qd_task_, qdd_task_, qddd_task_, q_now_;  // the reference NORMAL tracks, where the arm is
   bool has_previous_command_ = false;
   Eigen::MatrixXd r_delay_;                      // ring of the high level's r_EJ, one column per joint tick
   std::vector<OperationState> state_delay_;      // ring of the high level's state

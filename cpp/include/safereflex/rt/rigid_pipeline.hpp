@@ -9,6 +9,9 @@
 //   REFLEX       g + K_R r (18) - D_reflex qd (default D_reflex = K_D; 0: the paper's law)   no
 //   DISSIPATION  g + braking within the torque bounds (Sect. III-D)          no
 //   STOPPED      g + hold at the position where motion stopped               yes
+//   GUIDED       g + PD (17) on the admittance reference (control/guidance.hpp)  no
+//                (an intended contact: the arm yields with bounded speed; on release, NORMAL
+//                rejoins the task along a quintic from where the arm is)
 //   FAULT        g(last good q) - D_fault qd (qd if finite)                  yes
 // and every command is clamped to +-tau_max and rate-limited to tau_rate_max around
 // tau_applied (the torque the drives executed last).
@@ -115,6 +118,7 @@ class RigidPipeline {
   EnergySignal energy_;
   RigidController controller_;
   Eigen::VectorXd tau_, tau_prime_, g_safe_, q_hold_;
+  Eigen::VectorXd q_d_, qd_d_, qdd_d_;  // the reference NORMAL tracks (the task's, or on its way back to it)
   std::int64_t tick_ = 0, last_good_tick_ = -1;
   bool started_ = false;
   OperationState previous_state_ = OperationState::normal;

@@ -8,8 +8,12 @@
 //   detect()     the collision detector on the residual (detection/collision_detector.hpp),
 //                when the pipeline's observers ran (reset() on a restart), then the contact's
 //                class (detection/contact_classifier.hpp: collision or intended)
-//   step()       the supervisor (supervisor/supervisor.hpp): Fig. 1's states and the event log
-//                (plus a `classified` event when the class was decided at this tick)
+//                and whether a residual is above its collision level (control/guidance.hpp)
+//   step()       the supervisor (supervisor/supervisor.hpp): Fig. 1's states, GUIDED for an
+//                intended contact, and the event log (plus a `classified` event when the class
+//                was decided at this tick)
+//   guidance()   the law of GUIDED and the return to the task (control/guidance.hpp), which
+//                each pipeline drives at its own rate
 //   act()        the command of the state; a law that fails sends the supervisor to FAULT in
 //                the same tick and the pipeline's safe command replaces it; then limit():
 //                the torque-rate limit around a reference (when there is one), then the torque
@@ -28,6 +32,7 @@
 #include <initializer_list>
 
 #include "safereflex/common.hpp"
+#include "safereflex/control/guidance.hpp"
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/detection/contact_classifier.hpp"
 #include "safereflex/model/robot_model.hpp"
@@ -53,6 +58,8 @@ struct TickReport {
   ContactClass kind = ContactClass::none;  // the contact's class (none outside a contact, undecided until decided)
   ClassRule kind_rule = ClassRule::none; // why it was decided so
   std::int64_t decided_tick = -1;    // tick of the decision of the current contact, or -1
+  bool over_collision_level = false; // a residual above its collision level (guidance.hpp)
+  bool rejoining = false;            // NORMAL on the way back to the task after a guided contact
   double tau_cmd[kMaxDof] = {};      // torque command for the next period [N m] (elastic: motor torque)
   double r[kMaxDof] = {};            // the residual (rigid r (13), elastic r_EJ (22)) [N m]
   double threshold[kMaxDof] = {};    // detection thresholds in force [N m]
@@ -67,6 +74,7 @@ struct SafetyFrameConfig {
   Eigen::VectorXd tau_rate_max;      // torque-rate limit (N,) [N m/s] (+inf: none)
   InputMonitorConfig input;          // plausibility and timing checks of each tick
   ClassifierConfig classification;   // collision or intended contact
+  GuidanceConfig guidance;           // the collision level, and GUIDED for an intended contact
 
   // The library's defaults (defaults.hpp): K_I = 25, thresholds 10 % tau_max, r_stop a quarter
   // of the smallest, no torque-rate limit, the InputMonitorConfig defaults. Throws
@@ -137,6 +145,9 @@ class SafetyFrame {
   void report(Status status, OperationState state, const Detection& d, bool brake, ConstVec r, ConstVec tau,
               TickReport& out) const noexcept;
 
+  // GUIDED's admittance and the return to the task (the pipelines drive it)
+  Guidance& guidance() noexcept { return guidance_; }
+
   EventLog& events() noexcept { return supervisor_.events(); }
   OperationState state() const noexcept { return supervisor_.state(); }
   const Eigen::VectorXd& threshold() const noexcept { return detector_.threshold(); }
@@ -149,6 +160,9 @@ class SafetyFrame {
   Supervisor supervisor_;
   ContactClassifier classifier_;
   Classification class_;
+  Guidance guidance_;
+  Eigen::VectorXd r_low_;       // the contact level's static part [N m]
+  bool over_level_ = false;     // a residual above its collision level at the last detect()
   Eigen::VectorXd tau_max_, rate_step_;
   bool usable_ = false;
   bool class_event_ = false;  // a class decided, its event not yet logged

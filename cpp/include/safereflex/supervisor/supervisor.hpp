@@ -1,9 +1,12 @@
 // The operation states of the paper's Fig. 1 as one deterministic state machine, with an event
-// log of every transition.
+// log of every transition, and the GUIDED state of an intended contact (control/guidance.hpp).
 //
 //   NORMAL ──collision flag──▶ REFLEX ──‖r‖ ≤ r_stop──▶ DISSIPATION ──all |qd_i| ≤ qd_stop──▶ STOPPED
-//     ▲                          ▲ ▲                         │                                  │
-//     │                          │ └────flag up and over─────┘                                  │
+//     ▲  ▲                       ▲ ▲ │                       │  │                               │
+//     │  │                       │ │ └──class intended──┐    │  └──class intended──┐            │
+//     │  │                       │ └────flag up and over┼────┘                     ▼            │
+//     │  └───contact released─── GUIDED ◀───────────────┴──────────────────────────┘            │
+//     │                            └──collision level, impact, class not intended──▶ REFLEX     │
 //     │                          └──────────────────────flag up and over─────────────────────────┤
 //     └──────────────── resume request, granted only when the flag is down and nothing is over ─┘
 //   any state ──bad input──▶ FAULT ──reset request with good input──▶ NORMAL
@@ -16,6 +19,16 @@
 // - STOPPED: hold with the brake request raised; a renewed collision goes back to REFLEX. Leaving
 //   takes an explicit resume, refused (and logged) while the flag is up or a residual is over:
 //   never an automatic restart into the obstacle.
+// - GUIDED (with guidance on): the contact that took the arm out of NORMAL was classified
+//   intended (contact_classifier.hpp) while the arm was still in REFLEX or DISSIPATION: the arm
+//   yields to it with bounded speed (guidance.hpp). Until the class is decided the arm is in
+//   REFLEX, so a collision's reaction starts exactly when it did without the classifier. Out of
+//   GUIDED: back to REFLEX at once when a residual crosses the collision level, when the contact
+//   force jumps as an impact does (Classification::jump), or when the class is no longer
+//   intended; to NORMAL (the task, rejoined without a jump) when the contact is over (its
+//   episode ended, nothing over threshold). Only the episode that left NORMAL can be guided: once
+//   it was a collision, or once it ended, every later contact is handled as in the paper, so the
+//   arm never goes back to its task after a collision without a resume.
 // - FAULT: bad input (a Status other than ok). Leaving takes an explicit reset with good input.
 //   A reset request in any other state is refused and logged.
 //
@@ -38,7 +51,7 @@
 
 namespace safereflex {
 
-enum class OperationState : std::uint8_t { normal, reflex, dissipation, stopped, fault };
+enum class OperationState : std::uint8_t { normal, reflex, dissipation, stopped, fault, guided };
 enum class Request : std::uint8_t { none, resume, reset };
 enum class EventCause : std::uint8_t {
   collision,       // the collision flag rose (also a re-detection while in REFLEX)
@@ -51,6 +64,10 @@ enum class EventCause : std::uint8_t {
   reset,           // reset granted (FAULT -> NORMAL)
   reset_refused,   // reset asked outside FAULT, or with bad input
   classified,      // the contact's class was decided (Event::kind; rt/safety_frame.hpp logs it)
+  guided,          // the contact is intended: the arm yields to it (GUIDED)
+  collision_level, // GUIDED: a residual crossed the collision level -> REFLEX
+  escalated,       // GUIDED: an impact-like jump of the contact force, or the class no longer intended -> REFLEX
+  released,        // GUIDED: the intended contact is over -> NORMAL, the task rejoined
 };
 
 const char* to_string(OperationState s) noexcept;
@@ -93,19 +110,29 @@ struct SupervisorConfig {
   void validate(const Eigen::VectorXd& r_low, double r_norm_low = std::numeric_limits<double>::infinity()) const;
 };
 
+// What the contact's class says, each tick (rt/safety_frame.hpp fills it in).
+struct ContactVerdict {
+  ContactClass kind = ContactClass::none;  // the classifier's class of the current contact
+  bool over_collision_level = false;       // a residual above its collision level (guidance.hpp)
+  bool impact = false;                     // the contact force jumped as an impact does
+};
+
 class Supervisor {
  public:
   // r_low, r_norm_low: the detector's static thresholds, to check r_stop against (below all of
-  // them, or REFLEX and DISSIPATION could alternate). Throws std::invalid_argument.
+  // them, or REFLEX and DISSIPATION could alternate). guide: an intended contact is GUIDED (else
+  // the paper's machine: every contact a collision). Throws std::invalid_argument.
   Supervisor(const SupervisorConfig& config, const Eigen::VectorXd& r_low,
-             double r_norm_low = std::numeric_limits<double>::infinity());
+             double r_norm_low = std::numeric_limits<double>::infinity(), bool guide = false);
 
   // One sample. input: the status of this tick's input (not ok -> FAULT). d: this sample's
   // detection (ignored when input is not ok). qd_abs_max: max_i |qd_i| [rad/s]. request: what the
-  // owner asks for this tick. Returns the state for this tick.
-  OperationState step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max, Request request) noexcept;
+  // owner asks for this tick. contact: the class of the contact (GUIDED's entry and exits).
+  // Returns the state for this tick.
+  OperationState step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max, Request request,
+                      const ContactVerdict& contact = {}) noexcept;
   // Back to NORMAL without an event (construction-time state); the log is kept.
-  void restart() noexcept { state_ = OperationState::normal; }
+  void restart() noexcept { state_ = OperationState::normal, guidable_ = false, last_kind_ = ContactClass::none; }
 
   OperationState state() const noexcept { return state_; }
   EventLog& events() noexcept { return log_; }
@@ -115,7 +142,10 @@ class Supervisor {
   void go(std::int64_t tick, OperationState to, EventCause cause, const Detection& d, Status s = Status::ok) noexcept;
 
   SupervisorConfig config_;
+  bool guide_;
   OperationState state_ = OperationState::normal;
+  bool guidable_ = false;                      // the contact that left NORMAL may still be guided
+  ContactClass last_kind_ = ContactClass::none;
   EventLog log_;
 };
 
