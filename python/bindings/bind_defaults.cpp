@@ -40,6 +40,8 @@ void bind_defaults(py::module_& m) {
   d.attr("REFLEX_TORQUE_GAIN") = defaults::kReflexTorqueGain;
   d.attr("ADMITTANCE_GAIN") = defaults::kAdmittanceGain;
   d.attr("DISSIPATION_LINEAR_ZONE") = defaults::kDissipationLinearZone;
+  d.attr("COLLISION_LEVEL_FACTOR") = defaults::kCollisionLevelFactor;
+  d.attr("GUIDED_SPEED") = defaults::kGuidedSpeed;
   auto degrees = [](const std::array<double, 7>& a) { return py::tuple(py::cast(std::vector<double>(a.begin(), a.end()))); };
   d.attr("BALLOON_THETA_IN_DEG") = degrees(defaults::kBalloonThetaInDeg);
   d.attr("BALLOON_THETA_FIN_DEG") = degrees(defaults::kBalloonThetaFinDeg);

@@ -63,6 +63,10 @@ void def_report(py::class_<R>& c, const char* residual, const char* command) {
                              "\"window\" (\"none\" before)")
       .def_property_readonly("decided_tick", [](const R& t) { return t.out.decided_tick; },
                              "tick at which the current contact's class was decided, -1 before")
+      .def_property_readonly("over_collision_level", [](const R& t) { return t.out.over_collision_level; },
+                             "a residual above its collision level (GuidanceConfig.r_collision): the reflex whatever the class")
+      .def_property_readonly("rejoining", [](const R& t) { return t.out.rejoining; },
+                             "NORMAL on its way back to the task after a guided contact (control/guidance.hpp)")
       .def_property_readonly("tau_cmd", [](const R& t) { return head(t.out.tau_cmd, t.n); }, command)
       .def_property_readonly("r", [](const R& t) { return head(t.out.r, t.n); }, residual)
       .def_property_readonly("threshold", [](const R& t) { return head(t.out.threshold, t.n); },
@@ -90,12 +94,14 @@ void def_pipeline(py::class_<P>& c) {
 }  // namespace
 
 void bind_rt(py::module_& m) {
-  py::enum_<OperationState>(m, "OperationState", "The operation states of the paper's Fig. 1, plus FAULT")
+  py::enum_<OperationState>(m, "OperationState", "The operation states of the paper's Fig. 1, plus FAULT and GUIDED")
       .value("normal", OperationState::normal, "tracking the desired trajectory with the PD (17) (elastic: (25))")
       .value("reflex", OperationState::reflex, "collision detected: the reaction (18) (elastic: strategy 1-4)")
       .value("dissipation", OperationState::dissipation, "braking within the torque bounds once ||r|| <= r_stop")
       .value("stopped", OperationState::stopped, "at rest, position held, brake requested; request=\"resume\" leaves it")
-      .value("fault", OperationState::fault, "bad input: damping only, brake requested; request=\"reset\" leaves it");
+      .value("fault", OperationState::fault, "bad input: damping only, brake requested; request=\"reset\" leaves it")
+      .value("guided", OperationState::guided,
+             "an intended contact: the arm yields to it with bounded speed and returns to the task when it is released");
 
   py::class_<DetectionConfig>(m, "DetectionConfig", "Thresholds of the collision detector (detection/collision_detector.hpp)")
       .def(py::init<>())
@@ -149,6 +155,19 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, derivative_samples),
                      "samples of the residual filter's inversion, [1, 64]");
 
+  py::class_<GuidanceConfig>(m, "GuidanceConfig",
+                             "The collision level, and the reaction to an intended contact (control/guidance.hpp): "
+                             "the arm guided with bounded speed, back to its task on release")
+      .def(py::init<>())
+      .def_property(SAFEREFLEX_FIELD(GuidanceConfig, enabled),
+                     "an intended contact is GUIDED (False: every contact gets the reflex, as in the paper)")
+      .def_property(SAFEREFLEX_FIELD(GuidanceConfig, r_collision),
+                     "(n,) the collision level [N m], above r_low; above it the reflex fires whatever the class "
+                     "(empty: 3 r_low)")
+      .def_property(SAFEREFLEX_FIELD(GuidanceConfig, speed_max),
+                     "(n,) the guided joint speed at the collision level, its bound [rad/s] (empty: 0.5)")
+      .def_property(SAFEREFLEX_FIELD(GuidanceConfig, rejoin_time), "the shortest return to the task after the release [s]");
+
   py::class_<SafetyFrameConfig>(m, "SafetyFrameConfig",
                                 "What both pipelines' configurations share (rt/safety_frame.hpp): the residual gains, "
                                 "thresholds, supervisor, torque-rate limit and input checks")
@@ -163,6 +182,8 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, input),
                      "InputMonitorConfig: plausibility and timing checks (elastic: max_sample_gap must be 1)")
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, classification), "ClassifierConfig: collision or intended contact")
+      .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, guidance),
+                     "GuidanceConfig: the collision level, and GUIDED for an intended contact")
       .def("validate", with_model(&SafetyFrameConfig::validate), py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
            ".index the joint or None");

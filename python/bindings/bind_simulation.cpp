@@ -67,7 +67,7 @@ py::dict trace_dict(const SimulationTrace& tr) {
   d["state"] = state;
   py::list names;
   for (OperationState s : {OperationState::normal, OperationState::reflex, OperationState::dissipation,
-                           OperationState::stopped, OperationState::fault})
+                           OperationState::stopped, OperationState::fault, OperationState::guided})
     names.append(std::string(to_string(s)));
   d["state_names"] = names;
   d["collision"] = to_bool_array(tr.collision);

@@ -8,7 +8,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -129,8 +129,10 @@ class defaults:
     BALLOON_SLOW_SPEED_DEG: typing.ClassVar[float] = 10.0
     BALLOON_THETA_FIN_DEG: typing.ClassVar[tuple] = (60.0, 65.0, -78.0, 53.0, 158.0, -15.0, -15.0)
     BALLOON_THETA_IN_DEG: typing.ClassVar[tuple] = (60.0, 31.0, -78.0, 23.0, 158.0, -15.0, -15.0)
+    COLLISION_LEVEL_FACTOR: typing.ClassVar[float] = 3.0
     DISSIPATION_LINEAR_ZONE: typing.ClassVar[float] = 0.05
     ENERGY_GAIN: typing.ClassVar[float] = 25.0
+    GUIDED_SPEED: typing.ClassVar[float] = 0.5
     REFLEX_TORQUE_GAIN: typing.ClassVar[float] = 1.4
     RESIDUAL_GAIN: typing.ClassVar[float] = 25.0
     R_STOP_FRACTION: typing.ClassVar[float] = 0.25
@@ -373,7 +375,7 @@ class TorqueMode:
         ...
 class OperationState:
     """
-    The operation states of the paper's Fig. 1, plus FAULT
+    The operation states of the paper's Fig. 1, plus FAULT and GUIDED
     
     Members:
     
@@ -386,10 +388,13 @@ class OperationState:
       stopped : at rest, position held, brake requested; request="resume" leaves it
     
       fault : bad input: damping only, brake requested; request="reset" leaves it
+    
+      guided : an intended contact: the arm yields to it with bounded speed and returns to the task when it is released
     """
     __members__: typing.ClassVar[dict[str, OperationState]]
     dissipation: typing.ClassVar[OperationState]
     fault: typing.ClassVar[OperationState]
+    guided: typing.ClassVar[OperationState]
     normal: typing.ClassVar[OperationState]
     reflex: typing.ClassVar[OperationState]
     stopped: typing.ClassVar[OperationState]
@@ -632,6 +637,44 @@ class ClassifierConfig:
     @work_margin.setter
     def work_margin(self, arg1: typing.Any) -> None:
         ...
+class GuidanceConfig:
+    """
+    The collision level, and the reaction to an intended contact (control/guidance.hpp): the arm guided with bounded speed, back to its task on release
+    """
+    def __init__(self) -> None:
+        ...
+    @property
+    def enabled(self) -> bool:
+        """
+        an intended contact is GUIDED (False: every contact gets the reflex, as in the paper)
+        """
+    @enabled.setter
+    def enabled(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def r_collision(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) the collision level [N m], above r_low; above it the reflex fires whatever the class (empty: 3 r_low)
+        """
+    @r_collision.setter
+    def r_collision(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def rejoin_time(self) -> float:
+        """
+        the shortest return to the task after the release [s]
+        """
+    @rejoin_time.setter
+    def rejoin_time(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def speed_max(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) the guided joint speed at the collision level, its bound [rad/s] (empty: 0.5)
+        """
+    @speed_max.setter
+    def speed_max(self, arg1: typing.Any) -> None:
+        ...
 class SafetyFrameConfig:
     """
     What both pipelines' configurations share (rt/safety_frame.hpp): the residual gains, thresholds, supervisor, torque-rate limit and input checks
@@ -670,6 +713,14 @@ class SafetyFrameConfig:
         """
     @detection.setter
     def detection(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def guidance(self) -> GuidanceConfig:
+        """
+        GuidanceConfig: the collision level, and GUIDED for an intended contact
+        """
+    @guidance.setter
+    def guidance(self, arg1: typing.Any) -> None:
         ...
     @property
     def input(self) -> InputMonitorConfig:
@@ -843,6 +894,11 @@ class TickOutput:
         some |r_j| over its threshold at this tick
         """
     @property
+    def over_collision_level(self) -> bool:
+        """
+        a residual above its collision level (GuidanceConfig.r_collision): the reflex whatever the class
+        """
+    @property
     def peak(self) -> float:
         """
         peak |r_j| of the episode [N m]
@@ -856,6 +912,11 @@ class TickOutput:
     def r_norm(self) -> float:
         """
         ||r|| [N m]
+        """
+    @property
+    def rejoining(self) -> bool:
+        """
+        NORMAL on its way back to the task after a guided contact (control/guidance.hpp)
         """
     @property
     def saturated(self) -> bool:
@@ -1172,6 +1233,11 @@ class ElasticTickOutput:
         some |r_j| over its threshold at this tick
         """
     @property
+    def over_collision_level(self) -> bool:
+        """
+        a residual above its collision level (GuidanceConfig.r_collision): the reflex whatever the class
+        """
+    @property
     def peak(self) -> float:
         """
         peak |r_j| of the episode [N m]
@@ -1185,6 +1251,11 @@ class ElasticTickOutput:
     def r_norm(self) -> float:
         """
         ||r|| [N m]
+        """
+    @property
+    def rejoining(self) -> bool:
+        """
+        NORMAL on its way back to the task after a guided contact (control/guidance.hpp)
         """
     @property
     def saturated(self) -> bool:

@@ -309,7 +309,7 @@ def _plot_human(traces, path):
     ax_f.set_ylabel("force [N]\n(solid: arm, dashed: push)")
     ax_r.set_ylabel("‖r_EJ‖ [N m]")
     ax_s.set_ylabel("state")
-    ax_s.set_yticks(range(5), ["normal", "reflex", "dissipation", "stopped", "fault"])
+    ax_s.set_yticks(range(6), ["normal", "reflex", "dissipation", "stopped", "fault", "guided"])
     ax_s.set_xlabel("time [s]")
     ax_f.set_title("Human arm, strategy 3: the hit, then a scripted push")
     ax_f.legend(loc="best", fontsize=8)

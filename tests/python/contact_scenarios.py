@@ -725,9 +725,13 @@ def mujoco_model(sc):
 
 def base_config(sc, level=None):
     """RigidPipelineConfig.defaults with the PD gains from M(q0) (OMEGA); thresholds r_low =
-    level * tau_max (None: the defaults, 10 %)."""
+    level * tau_max (None: the defaults, 10 %). The reaction to an intended contact (GUIDED) is
+    off: the set measures the class, which is decided before GUIDED would begin, and a guided arm
+    yields for as long as the push lasts, into the scene's other obstacles (test_guidance.py and
+    tests/cpp/test_guidance.cpp run GUIDED in closed loop)."""
     model = robot_model(sc.robot)
     cfg = safereflex.RigidPipelineConfig.defaults(model)
+    cfg.guidance.enabled = False
     mii = np.diag(safereflex.Dynamics(model).mass_matrix(sc.q0))
     cfg.K_P = OMEGA**2 * mii
     cfg.K_D = 2.0 * OMEGA * mii

@@ -191,7 +191,7 @@ NO_NUMBERS = {
     "SensorConfig.validate", "SimulationConfig.__init__", "SimulationConfig.defaults", "SimulationConfig.validate",
     "RigidSimulationConfig.__init__", "RigidSimulationConfig.defaults", "RigidSimulationConfig.validate",
     "simulate_elastic", "simulate_rigid", "DetectionConfig.__init__", "SupervisorConfig.__init__",
-    "InputMonitorConfig.__init__", "ClassifierConfig.__init__", "SafetyFrameConfig.__init__", "SafetyFrameConfig.defaults",
+    "InputMonitorConfig.__init__", "ClassifierConfig.__init__", "GuidanceConfig.__init__", "SafetyFrameConfig.__init__", "SafetyFrameConfig.defaults",
     "SafetyFrameConfig.validate", "RigidPipelineConfig.__init__", "RigidPipelineConfig.defaults",
     "RigidPipelineConfig.validate", "ElasticGains.__init__", "ElasticGains.validate", "ElasticGains.with_zero_stiffness",
     "ElasticPipelineConfig.__init__", "ElasticPipelineConfig.defaults", "ElasticPipelineConfig.validate",
@@ -272,7 +272,8 @@ def numeric_fields():
     """(class, field, good value) for every read-write field of a number or numbers."""
     model = lwr3()
     objects = [safereflex.DetectionConfig.from_torque_limits(model), safereflex.SupervisorConfig(),
-               safereflex.InputMonitorConfig(), safereflex.ClassifierConfig(), safereflex.SafetyFrameConfig.defaults(model),
+               safereflex.InputMonitorConfig(), safereflex.ClassifierConfig(), safereflex.GuidanceConfig(),
+               safereflex.SafetyFrameConfig.defaults(model),
                safereflex.RigidPipelineConfig.defaults(model), safereflex.ElasticGains.defaults(model),
                safereflex.ElasticPipelineConfig.defaults(model), safereflex.ContactSpec.balloon(centre=np.zeros(3)),
                safereflex.SensorConfig.typical(model), safereflex.SimulationConfig.defaults(model),

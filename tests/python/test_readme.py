@@ -104,11 +104,11 @@ def test_readme_python_snippets_run_and_their_comments_hold(tmp_path, monkeypatc
     assert ns["sigma"].shape == (500,)
     # the configuration file run
     assert "0.035 {'index': 4, 'name': 'panda_link5'}" in printed
-    # the elastic run: reflex on the push, then dissipation and a stop; r_EJ tracks tau_K
+    # the elastic run: reflex on the push until it is classified intended, then guided, and back to
+    # the task when it is released; r_EJ tracks tau_K
+    S = _core.OperationState
     steps = [(e["to"], e["cause"]) for e in ns["trace"]["events"]]
-    assert [s for s, _ in steps] == [_core.OperationState.reflex, _core.OperationState.reflex,
-                                     _core.OperationState.dissipation, _core.OperationState.stopped]
-    assert [c for _, c in steps[:2]] == ["collision", "classified"]
+    assert steps == [(S.reflex, "collision"), (S.reflex, "classified"), (S.guided, "guided"), (S.normal, "released")]
     assert "['intended']" in printed
     trace, r_EJ = ns["trace"], ns["r_EJ"]
     assert r_EJ.shape == (3000, 7)

@@ -93,15 +93,20 @@ Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec r, ConstVec qd,
 
 OperationState SafetyFrame::step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max,
                                  Request request) noexcept {
-  const ClassifierConfig& c = classifier_.config();
-  const ContactVerdict verdict{class_.kind, over_level_, class_.jump >= c.impact_level - c.onset_fraction};
-  const OperationState state = supervisor_.step(tick, input, d, qd_abs_max, request, verdict);
-  if (class_event_) {
-    Event e{tick, state, state, EventCause::classified, Status::ok, d.joint, d.isolated_link, d.peak};
+  // the `classified` event comes after the transition that began the contact (NORMAL -> REFLEX at
+  // the flag, when the class is decided at the flag) and before the one the class causes (GUIDED)
+  auto log_class = [&] {
+    const OperationState now = supervisor_.state();
+    Event e{tick, now, now, EventCause::classified, Status::ok, d.joint, d.isolated_link, d.peak};
     e.kind = class_.kind;
     supervisor_.events().push(e);
     class_event_ = false;
-  }
+  };
+  if (class_event_ && supervisor_.state() != OperationState::normal) log_class();
+  const ClassifierConfig& c = classifier_.config();
+  const ContactVerdict verdict{class_.kind, over_level_, class_.jump >= c.impact_level - c.onset_fraction};
+  const OperationState state = supervisor_.step(tick, input, d, qd_abs_max, request, verdict);
+  if (class_event_) log_class();
   return state;
 }
 

@@ -88,8 +88,10 @@ SECTION_DOCS = {
     "input": "Plausibility and timing checks of every tick (supervisor/input_monitor.hpp): a failed one is a FAULT in "
              "the same tick; docs/faults.md says what each fault does.",
     "classification": "Collision or intended contact (detection/contact_classifier.hpp): who does the work, and whether "
-                      "the force falls when the reflex backs the arm off; reported, not yet used by the reaction "
-                      "(docs/classification.md).",
+                      "the force falls when the reflex backs the arm off (docs/classification.md).",
+    "guidance": "The collision level, and the reaction to an intended contact (control/guidance.hpp): the arm yields to "
+                "it with bounded speed (GUIDED), goes back to its task when it is released, and gets the reflex the "
+                "moment the contact crosses the collision level or stops looking intended (docs/classification.md).",
     "reaction": "What the arm does after a detection (elastic: strategies 0-4; rigid: the reflex (18), then braking).",
     "control": "Gains of the control law in normal operation (elastic: (23)-(24); rigid: PD (17)).",
     "trajectory": "The commanded motion.",

@@ -36,6 +36,7 @@ _CPP_KEYS = {
     "gains.D_theta": "control.D_theta",
     **{f"input.{k}": f"input.{k}" for k in _INPUT_KEYS},
     **{f"classification.{k}": f"classification.{k}" for k in _CLASSIFIER_KEYS},
+    **{f"guidance.{k}": f"guidance.{k}" for k in ("enabled", "r_collision", "speed_max", "rejoin_time")},
     "joint_rate_hz": "simulation.joint_rate_hz", "divider": "simulation.divider", "dt": "simulation.rate_hz",
     "duration": "simulation.duration", "record_every": "simulation.record_every", "substeps": "simulation.substeps",
     "cruise_speed": "trajectory.speed_deg_s", "acceleration": "trajectory.acceleration_deg_s2",
@@ -91,6 +92,16 @@ def _supervisor(base, v):
     return s
 
 
+def _guidance(base, v):
+    """GuidanceConfig from the [guidance] table (r_collision only when given: else 3 r_low in C++)."""
+    g = base
+    g.enabled = v["guidance.enabled"]
+    g.speed_max = _arr(v["guidance.speed_max"])
+    g.rejoin_time = v["guidance.rejoin_time"]
+    _set_if(g, "r_collision", v, "guidance.r_collision")
+    return g
+
+
 def _section(obj, v, section, fields):
     """obj with each field set from the key <section>.<field>."""
     for attr in fields:
@@ -115,6 +126,7 @@ def _elastic_config(model, v, specs):
     p.reaction_delay_ticks = v["reaction.delay_ticks"]
     p.input = _section(p.input, v, "input", _INPUT_KEYS)
     p.classification = _section(p.classification, v, "classification", _CLASSIFIER_KEYS)
+    p.guidance = _guidance(p.guidance, v)
     p.tau_rate_max = _arr(v["control.tau_rate_max"])
     _set_if(p, "K_R", v, "reaction.K_R")
     gains = p.gains
@@ -165,6 +177,7 @@ def _rigid_config(model, v):
     _set_if(c, "K_R", v, "reaction.K_R")
     c.input = _section(c.input, v, "input", _INPUT_KEYS)
     c.classification = _section(c.classification, v, "classification", _CLASSIFIER_KEYS)
+    c.guidance = _guidance(c.guidance, v)
     c.tau_rate_max = _arr(v["control.tau_rate_max"])
     _set_if(c, "tau_dissipation", v, "reaction.tau_dissipation")
     c.eps_dissipation = _arr(v["reaction.eps_dissipation"])

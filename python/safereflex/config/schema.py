@@ -106,6 +106,7 @@ _DETECTION = _core.DetectionConfig()
 _SUPERVISOR = _core.SupervisorConfig()
 _INPUT = _core.InputMonitorConfig()
 _CLASSIFIER = _core.ClassifierConfig()
+_GUIDANCE = _core.GuidanceConfig()
 _ELASTIC = _core.ElasticPipelineConfig()
 _RIGID = _core.RigidPipelineConfig()
 
@@ -204,6 +205,15 @@ FIELDS: tuple[Field, ...] = (
       "seen for a collision", FRACTION),
     F("classification.derivative_samples", "int", "", _CLASSIFIER.derivative_samples, "samples of the residual filter's "
       "inversion", Check(1.0, 64.0)),
+    # ---- the collision level and the reaction to an intended contact (control/guidance.hpp, docs/classification.md)
+    F("guidance.enabled", "bool", "", _GUIDANCE.enabled, "an intended contact is guided (the arm yields with bounded speed "
+      "and returns to its task on release); false: every contact gets the reflex, as in the paper"),
+    F("guidance.r_collision", "joints", "N m", OPTIONAL, "the collision level per joint, above thresholds.r_low: above it "
+      f"the reflex fires whatever the class; without it {_core.defaults.COLLISION_LEVEL_FACTOR:g} x r_low", POSITIVE),
+    F("guidance.speed_max", "joints", "rad/s", _core.defaults.GUIDED_SPEED, "the guided joint speed at the collision "
+      "level, its bound", POSITIVE),
+    F("guidance.rejoin_time", "float", "s", _GUIDANCE.rejoin_time, "the shortest return to the task after the release",
+      POSITIVE),
     # ---- control
     F("control.tau_rate_max", "joints", "N m/s", math.inf, "torque-rate limit of every command (inf: none)", POSITIVE,
       allow_inf=True),
@@ -316,7 +326,7 @@ del F
 
 BY_PATH: dict[str, Field] = {f.path: f for f in FIELDS}
 CONTACT_PREFIX = "contacts[]."
-SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "input", "classification", "reaction", "control", "trajectory",
+SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "input", "classification", "guidance", "reaction", "control", "trajectory",
             "sensors", "contacts", "output", "tune")
 # Tables that hold keys (a dotted prefix of some field), and every known name for suggestions.
 TABLES = sorted({f.path.rsplit(".", 1)[0] for f in FIELDS} | {"robot.friction"})
