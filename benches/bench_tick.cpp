@@ -662,6 +662,17 @@ int main(int argc, char** argv) {
     std::printf("  %-22s %6.2fx  (p99.9 %.0f ns, max %.0f ns)\n", r.name.c_str(), r.all.median / y->all.median,
                 r.all.p999, r.all.max);
   }
+  // the classifier runs in every rigid and every high-level elastic tick (SafetyFrame::detect);
+  // its part is timed on the lwr3
+  const Result* cls = find("part/ContactClassifier::update");
+  if (const Result* y = find("yardstick/pinocchio rnea/lwr3"); cls && y) {
+    std::printf("\nContactClassifier::update median / Pinocchio rnea median of the lwr3 (same clock):\n");
+    std::printf("  %-22s %6.2fx  (p99 %.0f ns", "lwr3", cls->all.median / y->all.median, cls->all.p99);
+    for (const Result& r : ticks)
+      if (r.name == "rigid/normal/lwr3")
+        std::printf(", %.1f %% of the rigid/normal/lwr3 median", 100.0 * cls->all.median / r.all.median);
+    std::printf(")\n");
+  }
   bool bad = false;
   for (const Result& r : ticks) bad |= r.mismatches != 0;
   if (bad) std::printf("\nWARNING: some replays did not reproduce the recording bitwise\n");
