@@ -256,6 +256,27 @@ def test_panda_log_no_false_collision_and_its_floor(tmp_path, capsys):
     assert np.all(np.array([f["max_abs_r_Nm"] for f in sf["floor"]]) < floor)
 
 
+def test_panda_log_has_no_contact_at_the_default_levels():
+    """The real log (no contact) at the library's default levels: no collision flag, no contact
+    episode for the classifier, every residual below the collision level (GuidanceConfig's 3 r_low),
+    in the C++ detector and classifier run sample by sample on its own time stamps."""
+    read = lambda name: np.loadtxt(PANDA_LOG / f"exciting_traj_{name}.txt")
+    t = read("time")
+    q, qd, tau = (read(n).reshape(-1, 7) for n in ("positions", "velocity", "torques"))
+    model = safereflex.RobotModel.from_urdf(REAL_ROBOTS["panda"][0], base_link=REAL_ROBOTS["panda"][1],
+                                            tip_link=REAL_ROBOTS["panda"][2])
+    r = safereflex.momentum_residual(model, q, qd, tau, t=t, torque="sampled")  # K_I = 25, the default
+    detection = safereflex.DetectionConfig.from_torque_limits(model)          # 10 % tau_max
+    d = safereflex.detect(t, r, detection, safereflex.defaults.RESIDUAL_GAIN, qd=qd,
+                          classification=safereflex.ClassifierConfig())
+    assert not d["collision"].any() and d["episodes"] == []
+    assert set(d["kind"]) == {"none"}
+    level = safereflex.defaults.COLLISION_LEVEL_FACTOR * detection.r_low
+    worst = (np.abs(r) / detection.r_low).max(axis=0)
+    print("max |r_j| / r_low,j:", np.round(worst, 2))
+    assert (np.abs(r) < level).all() and worst.max() < 1.0
+
+
 def test_panda_log_other_gain_and_thresholds(tmp_path, capsys, panda_direct):
     t, r100 = panda_direct
     code, _, err = run_replay(capsys, *panda_args("--K-I", "100", "--out", tmp_path / "k", "--no-plot"))
