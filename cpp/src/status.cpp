@@ -15,6 +15,7 @@ const char* to_string(Status s) noexcept {
     case Status::sample_gap: return "sample_gap";
     case Status::implausible_input: return "implausible_input";
     case Status::deadline_missed: return "deadline_missed";
+    case Status::bad_value: return "bad_value";
   }
   return "unknown";
 }

@@ -67,6 +67,8 @@ void def_report(py::class_<R>& c, const char* residual, const char* command) {
                              "a residual above its collision level (GuidanceConfig.r_collision): the reflex whatever the class")
       .def_property_readonly("rejoining", [](const R& t) { return t.out.rejoining; },
                              "NORMAL on its way back to the task after a guided contact (control/guidance.hpp)")
+      .def_property_readonly("declared_slot", [](const R& t) { return t.out.declared_slot; },
+                             "the declared contact (slot) the contact is inside, -1 when none")
       .def_property_readonly("tau_cmd", [](const R& t) { return head(t.out.tau_cmd, t.n); }, command)
       .def_property_readonly("r", [](const R& t) { return head(t.out.r, t.n); }, residual)
       .def_property_readonly("threshold", [](const R& t) { return head(t.out.threshold, t.n); },
@@ -88,7 +90,32 @@ void def_pipeline(py::class_<P>& c) {
       .def_property_readonly("events_dropped", [](P& p) { return p.events().dropped(); },
                              "events lost because the log was full (SupervisorConfig.event_capacity)")
       .def_property_readonly("state", &P::state, "the current OperationState")
-      .def_property_readonly("dof", &P::dof, "number of joints n");
+      .def_property_readonly("dof", &P::dof, "number of joints n")
+      .def(
+          "declare_contact",
+          [](P& p, const Int& slot_, const Arg<DeclaredContact>& contact_) {
+            const int slot = int_value(slot_.value, "slot");
+            const DeclaredContact c = object_arg<DeclaredContact>(contact_.value, "contact");
+            if (slot < 0 || slot >= kMaxDeclaredContacts)
+              throw py::value_error("slot = " + std::to_string(slot) + ": expected 0.." + std::to_string(kMaxDeclaredContacts - 1));
+            c.validate(p.dof());  // a ConfigError naming the field; the C++ setter would return its Status
+            if (p.declare_contact(slot, c) != Status::ok) throw py::value_error("declare_contact: refused");
+          },
+          py::arg("slot"), py::arg("contact"),
+          "Put a DeclaredContact into slot 0..3 (at any tick; detection/declared_contact.hpp): a contact inside it "
+          "is expected and NORMAL keeps its task. ConfigError for a bad field, ValueError for a bad slot.")
+      .def(
+          "clear_declared_contact", [](P& p, const Int& slot_) { p.clear_declared_contact(int_value(slot_.value, "slot")); },
+          py::arg("slot"), "Empty a declared contact's slot (an out-of-range slot is ignored).")
+      .def(
+          "declared_contact",
+          [](const P& p, const Int& slot_) {
+            const int slot = int_value(slot_.value, "slot");
+            if (slot < 0 || slot >= kMaxDeclaredContacts)
+              throw py::value_error("slot = " + std::to_string(slot) + ": expected 0.." + std::to_string(kMaxDeclaredContacts - 1));
+            return p.declared_contact(slot);
+          },
+          py::arg("slot"), "A copy of the declared contact in a slot (link = -1: empty).");
 }
 
 }  // namespace
@@ -168,6 +195,23 @@ void bind_rt(py::module_& m) {
                      "(n,) the guided joint speed at the collision level, its bound [rad/s] (empty: 0.5)")
       .def_property(SAFEREFLEX_FIELD(GuidanceConfig, rejoin_time), "the shortest return to the task after the release [s]");
 
+  py::class_<DeclaredContact>(m, "DeclaredContact",
+                              "A contact the task expects (detection/declared_contact.hpp): a contact inside it is not a "
+                              "collision; any other while it is active, or it beyond its bound, still is")
+      .def(py::init<>())
+      .def_property(SAFEREFLEX_FIELD(DeclaredContact, link), "0-based body index (the body moved by joint link+1); -1: empty")
+      .def_property(SAFEREFLEX_FIELD(DeclaredContact, point), "(3,) the contact point on the link, body frame [m]")
+      .def_property(SAFEREFLEX_FIELD(DeclaredContact, direction),
+                     "(3,) the force expected on the arm, world frame (normalized when declared)")
+      .def_property(SAFEREFLEX_FIELD(DeclaredContact, cone), "half angle around direction [rad], (0, pi]; pi: any direction")
+      .def_property(SAFEREFLEX_FIELD(DeclaredContact, force_max), "bound on the force [N] (inf: none)")
+      .def_property(SAFEREFLEX_FIELD(DeclaredContact, t_begin), "start of the window on the pipeline's clock [s]")
+      .def_property(SAFEREFLEX_FIELD(DeclaredContact, t_end), "end of the window [s] (inf: none)")
+      .def_property(SAFEREFLEX_FIELD(DeclaredContact, fit_tolerance),
+                     "how well a force at the point must explain the residual, ||J^T F - r|| / ||r||, (0, 1]")
+      .def("validate", [](const DeclaredContact& c, const Int& dof) { c.validate(int_value(dof.value, "dof")); },
+           py::arg("dof"), "raise ConfigError for a bad field (.field: \"cone\", ...)");
+
   py::class_<SafetyFrameConfig>(m, "SafetyFrameConfig",
                                 "What both pipelines' configurations share (rt/safety_frame.hpp): the residual gains, "
                                 "thresholds, supervisor, torque-rate limit and input checks")
@@ -184,6 +228,8 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, classification), "ClassifierConfig: collision or intended contact")
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, guidance),
                      "GuidanceConfig: the collision level, and GUIDED for an intended contact")
+      .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, declared),
+                     "list of DeclaredContact the task expects from the start (at most 4; declare_contact() at any tick)")
       .def("validate", with_model(&SafetyFrameConfig::validate), py::arg("model"),
            "raise ConfigError (a ValueError) for a bad field; .field is its path (\"K_I\", \"detection.r_low\"), "
            ".index the joint or None");

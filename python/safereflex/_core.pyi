@@ -8,7 +8,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -675,6 +675,80 @@ class GuidanceConfig:
     @speed_max.setter
     def speed_max(self, arg1: typing.Any) -> None:
         ...
+class DeclaredContact:
+    """
+    A contact the task expects (detection/declared_contact.hpp): a contact inside it is not a collision; any other while it is active, or it beyond its bound, still is
+    """
+    def __init__(self) -> None:
+        ...
+    def validate(self, dof: typing.SupportsInt | typing.SupportsIndex) -> None:
+        """
+        raise ConfigError for a bad field (.field: "cone", ...)
+        """
+    @property
+    def cone(self) -> float:
+        """
+        half angle around direction [rad], (0, pi]; pi: any direction
+        """
+    @cone.setter
+    def cone(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def direction(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        (3,) the force expected on the arm, world frame (normalized when declared)
+        """
+    @direction.setter
+    def direction(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def fit_tolerance(self) -> float:
+        """
+        how well a force at the point must explain the residual, ||J^T F - r|| / ||r||, (0, 1]
+        """
+    @fit_tolerance.setter
+    def fit_tolerance(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def force_max(self) -> float:
+        """
+        bound on the force [N] (inf: none)
+        """
+    @force_max.setter
+    def force_max(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def link(self) -> int:
+        """
+        0-based body index (the body moved by joint link+1); -1: empty
+        """
+    @link.setter
+    def link(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        (3,) the contact point on the link, body frame [m]
+        """
+    @point.setter
+    def point(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def t_begin(self) -> float:
+        """
+        start of the window on the pipeline's clock [s]
+        """
+    @t_begin.setter
+    def t_begin(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def t_end(self) -> float:
+        """
+        end of the window [s] (inf: none)
+        """
+    @t_end.setter
+    def t_end(self, arg1: typing.Any) -> None:
+        ...
 class SafetyFrameConfig:
     """
     What both pipelines' configurations share (rt/safety_frame.hpp): the residual gains, thresholds, supervisor, torque-rate limit and input checks
@@ -705,6 +779,14 @@ class SafetyFrameConfig:
         """
     @classification.setter
     def classification(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def declared(self) -> list[DeclaredContact]:
+        """
+        list of DeclaredContact the task expects from the start (at most 4; declare_contact() at any tick)
+        """
+    @declared.setter
+    def declared(self, arg1: typing.Any) -> None:
         ...
     @property
     def detection(self) -> DetectionConfig:
@@ -869,6 +951,11 @@ class TickOutput:
         tick at which the current contact's class was decided, -1 before
         """
     @property
+    def declared_slot(self) -> int:
+        """
+        the declared contact (slot) the contact is inside, -1 when none
+        """
+    @property
     def isolated_link(self) -> int:
         """
         0-based colliding link of the episode by (15), -1 when none
@@ -960,6 +1047,18 @@ class RigidPipeline:
     """
     def __init__(self, model: RobotModel, config: RigidPipelineConfig | None = None) -> None:
         ...
+    def clear_declared_contact(self, slot: typing.SupportsInt | typing.SupportsIndex) -> None:
+        """
+        Empty a declared contact's slot (an out-of-range slot is ignored).
+        """
+    def declare_contact(self, slot: typing.SupportsInt | typing.SupportsIndex, contact: DeclaredContact) -> None:
+        """
+        Put a DeclaredContact into slot 0..3 (at any tick; detection/declared_contact.hpp): a contact inside it is expected and NORMAL keeps its task. ConfigError for a bad field, ValueError for a bad slot.
+        """
+    def declared_contact(self, slot: typing.SupportsInt | typing.SupportsIndex) -> DeclaredContact:
+        """
+        A copy of the declared contact in a slot (link = -1: empty).
+        """
     def events(self) -> list:
         """
         The events since the last call (oldest first), as dicts; drains the log.
@@ -1198,6 +1297,11 @@ class ElasticTickOutput:
         tick at which the current contact's class was decided, -1 before
         """
     @property
+    def declared_slot(self) -> int:
+        """
+        the declared contact (slot) the contact is inside, -1 when none
+        """
+    @property
     def gravity_iterations(self) -> int:
         """
         g_bar(theta) passes at this tick (0 when not needed)
@@ -1309,6 +1413,18 @@ class ElasticPipeline:
     """
     def __init__(self, model: RobotModel, config: ElasticPipelineConfig | None = None) -> None:
         ...
+    def clear_declared_contact(self, slot: typing.SupportsInt | typing.SupportsIndex) -> None:
+        """
+        Empty a declared contact's slot (an out-of-range slot is ignored).
+        """
+    def declare_contact(self, slot: typing.SupportsInt | typing.SupportsIndex, contact: DeclaredContact) -> None:
+        """
+        Put a DeclaredContact into slot 0..3 (at any tick; detection/declared_contact.hpp): a contact inside it is expected and NORMAL keeps its task. ConfigError for a bad field, ValueError for a bad slot.
+        """
+    def declared_contact(self, slot: typing.SupportsInt | typing.SupportsIndex) -> DeclaredContact:
+        """
+        A copy of the declared contact in a slot (link = -1: empty).
+        """
     def events(self) -> list:
         """
         The events since the last call (oldest first), as dicts; drains the log.

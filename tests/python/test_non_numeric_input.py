@@ -135,6 +135,18 @@ CALLS = {
                                    {"q": q7(), "qd": np.zeros(7), "tau_applied": np.zeros(7), "q_d": q7(),
                                     "qd_d": np.zeros(7), "qdd_d": np.zeros(7), "sequence": 1},
                                    ["q", "qd", "tau_applied", "q_d", "qd_d", "qdd_d", "sequence"]),
+    "RigidPipeline.declare_contact": lambda: (safereflex.RigidPipeline(lwr3()).declare_contact,
+                                              {"slot": 0, "contact": _declared()}, ["slot"]),
+    "RigidPipeline.clear_declared_contact": lambda: (safereflex.RigidPipeline(lwr3()).clear_declared_contact,
+                                                     {"slot": 0}, ["slot"]),
+    "RigidPipeline.declared_contact": lambda: (safereflex.RigidPipeline(lwr3()).declared_contact, {"slot": 0}, ["slot"]),
+    "ElasticPipeline.declare_contact": lambda: (safereflex.ElasticPipeline(lwr3()).declare_contact,
+                                                {"slot": 0, "contact": _declared()}, ["slot"]),
+    "ElasticPipeline.clear_declared_contact": lambda: (safereflex.ElasticPipeline(lwr3()).clear_declared_contact,
+                                                       {"slot": 0}, ["slot"]),
+    "ElasticPipeline.declared_contact": lambda: (safereflex.ElasticPipeline(lwr3()).declared_contact, {"slot": 0},
+                                                 ["slot"]),
+    "DeclaredContact.validate": lambda: (_declared().validate, {"dof": 7}, ["dof"]),
     "ElasticPipeline.tick": lambda: (safereflex.ElasticPipeline(lwr3()).tick,
                                      {"theta": q7(), "tau_J": np.zeros(7), "q_d": q7(), "sequence": 1},
                                      ["theta", "tau_J", "q_d", "sequence"]),
@@ -191,7 +203,7 @@ NO_NUMBERS = {
     "SensorConfig.validate", "SimulationConfig.__init__", "SimulationConfig.defaults", "SimulationConfig.validate",
     "RigidSimulationConfig.__init__", "RigidSimulationConfig.defaults", "RigidSimulationConfig.validate",
     "simulate_elastic", "simulate_rigid", "DetectionConfig.__init__", "SupervisorConfig.__init__",
-    "InputMonitorConfig.__init__", "ClassifierConfig.__init__", "GuidanceConfig.__init__", "SafetyFrameConfig.__init__", "SafetyFrameConfig.defaults",
+    "InputMonitorConfig.__init__", "ClassifierConfig.__init__", "GuidanceConfig.__init__", "DeclaredContact.__init__", "SafetyFrameConfig.__init__", "SafetyFrameConfig.defaults",
     "SafetyFrameConfig.validate", "RigidPipelineConfig.__init__", "RigidPipelineConfig.defaults",
     "RigidPipelineConfig.validate", "ElasticGains.__init__", "ElasticGains.validate", "ElasticGains.with_zero_stiffness",
     "ElasticPipelineConfig.__init__", "ElasticPipelineConfig.defaults", "ElasticPipelineConfig.validate",
@@ -199,6 +211,12 @@ NO_NUMBERS = {
     # no constructor from Python ("No constructor defined!")
     "RobotModel.__init__", "TickOutput.__init__", "ElasticTickOutput.__init__", "defaults.__init__",
 }
+
+
+def _declared():
+    c = safereflex.DeclaredContact()
+    c.link = 6
+    return c
 
 
 def _detector():
@@ -272,7 +290,7 @@ def numeric_fields():
     """(class, field, good value) for every read-write field of a number or numbers."""
     model = lwr3()
     objects = [safereflex.DetectionConfig.from_torque_limits(model), safereflex.SupervisorConfig(),
-               safereflex.InputMonitorConfig(), safereflex.ClassifierConfig(), safereflex.GuidanceConfig(),
+               safereflex.InputMonitorConfig(), safereflex.ClassifierConfig(), safereflex.GuidanceConfig(), _declared(),
                safereflex.SafetyFrameConfig.defaults(model),
                safereflex.RigidPipelineConfig.defaults(model), safereflex.ElasticGains.defaults(model),
                safereflex.ElasticPipelineConfig.defaults(model), safereflex.ContactSpec.balloon(centre=np.zeros(3)),

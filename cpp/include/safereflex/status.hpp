@@ -19,6 +19,7 @@ enum class [[nodiscard]] Status {
   sample_gap,    // the sequence number jumped by more than the samples a tick may span
   implausible_input,  // an encoder jump (faster than the joint can move) or a torque beyond the sensor's range
   deadline_missed,    // the loop overran its period too many times in a row
+  bad_value,          // a parameter outside its range, refused by a real-time setter (a declared contact's cone, bound, window)
 };
 
 // Human-readable name of a status, e.g. "wrong_size". Real-time safe (returns a literal).

@@ -27,6 +27,8 @@ const char* to_string(ClassRule r) noexcept {
     case ClassRule::force_holds: return "force_holds";
     case ClassRule::window: return "window";
     case ClassRule::ended: return "ended";
+    case ClassRule::declared: return "declared";
+    case ClassRule::undeclared: return "undeclared";
   }
   return "unknown";
 }

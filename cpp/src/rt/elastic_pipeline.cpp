@@ -100,7 +100,7 @@ Status ElasticPipeline::high_level(const ElasticInput& in, bool restart, Detecti
     // h spans any bad samples since the last good high-level one
     const double h = static_cast<double>(clock_.joint_ticks() - last_good_high_tick_) / static_cast<double>(clock_.joint_rate_hz());
     s = in.has_theta_dot ? residual_.update(h, theta, tau_J, theta_dot) : residual_.update(h, theta, tau_J);
-    if (s == Status::ok) s = frame_.detect(clock_.joint_ticks(), h, residual_.r(), residual_.qd(), qdd_d, tau_J, d);
+    if (s == Status::ok) s = frame_.detect(clock_.joint_ticks(), h, residual_.q(), residual_.r(), residual_.qd(), qdd_d, tau_J, d);
   }
   if (s == Status::ok) last_good_high_tick_ = clock_.joint_ticks();
   return s;

@@ -84,7 +84,7 @@ Status RigidPipeline::observe(Map q, Map qd, Map tau, Map qdd_d, Detection& d) n
   const double h = static_cast<double>(steps) * config_.dt;
   if (Status s = residual_.update(h, q, qd, tau); s != Status::ok) return s;
   if (Status s = energy_.update(h, q, qd, tau, residual_.terms()); s != Status::ok) return s;
-  return frame_.detect(tick_, h, residual_.r(), qd, qdd_d, tau, d);
+  return frame_.detect(tick_, h, q, residual_.r(), qd, qdd_d, tau, d);
 }
 
 void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {

@@ -35,6 +35,7 @@ void SafetyFrameConfig::validate(const RobotModel& model) const {
   detail::nested("input", [&] { input.validate(); });
   detail::nested("classification", [&] { classification.validate(); });
   detail::nested("guidance", [&] { guidance.validate(n, detection.r_low); });
+  validate_declared(declared, n);
 }
 
 SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& config, double dt)
@@ -45,6 +46,7 @@ SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& confi
       supervisor_(config.supervisor, config.detection.r_low, config.detection.r_norm_low, config.guidance.enabled),
       classifier_(config.classification, config.K_I),
       guidance_(config.guidance.resolved(config.detection.r_low)),
+      declared_(std::make_shared<const RobotModel>(model), config.declared),
       r_low_(config.detection.r_low),
       tau_max_(model.tau_max()),
       rate_step_(config.tau_rate_max * dt) {}
@@ -74,15 +76,36 @@ void SafetyFrame::reset_detector() noexcept {
   class_ = Classification{};
   class_event_ = false;
   over_level_ = false;
+  match_ = DeclaredMatch{};
+  declared_tick_ = -1;
+  declared_kind_ = ContactClass::none;
 }
 
-Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec r, ConstVec qd, ConstVec qdd_d, ConstVec tau,
-                           Detection& d) noexcept {
+Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, ConstVec qd, ConstVec qdd_d,
+                           ConstVec tau, Detection& d) noexcept {
   const Status s = detector_.update(h, r, qd, qdd_d, tau, d);
   if (s != Status::ok) return s;
   const std::int64_t decided_before = class_.decided_tick;
   const Eigen::VectorXd& th = detector_.threshold();
   classifier_.update(tick, h, r, qd, d, th, class_);
+  // while a declaration is active it decides the class of a flagged contact, sample by sample
+  match_ = DeclaredMatch{};
+  if (d.collision) match_ = declared_.match(static_cast<double>(tick) * dt_, q, r, d.isolated_link);
+  if (match_.any_active && d.collision) {
+    // once outside (or beyond its bound) the contact stays a collision for the episode
+    const bool inside = match_.slot >= 0 && declared_kind_ != ContactClass::collision;
+    const ContactClass kind = inside ? ContactClass::intended : ContactClass::collision;
+    if (declared_tick_ < 0 || kind != declared_kind_) declared_tick_ = tick, declared_kind_ = kind;
+    class_.kind = kind;
+    class_.rule = inside ? ClassRule::declared : ClassRule::undeclared;
+    class_.decided_tick = declared_tick_;
+  } else if (class_.kind == ContactClass::none) {
+    declared_tick_ = -1, declared_kind_ = ContactClass::none;
+  } else if (declared_tick_ >= 0) {  // the flag dropped within the episode: the declared class stays
+    class_.kind = declared_kind_;
+    class_.rule = declared_kind_ == ContactClass::intended ? ClassRule::declared : ClassRule::undeclared;
+    class_.decided_tick = declared_tick_;
+  }
   if (class_.decided_tick >= 0 && class_.decided_tick != decided_before) class_event_ = true;
   // the collision level moves with the contact level's dynamic part
   const Eigen::VectorXd& level = guidance_.config().r_collision;
@@ -104,7 +127,8 @@ OperationState SafetyFrame::step(std::int64_t tick, Status input, const Detectio
   };
   if (class_event_ && supervisor_.state() != OperationState::normal) log_class();
   const ClassifierConfig& c = classifier_.config();
-  const ContactVerdict verdict{class_.kind, over_level_, class_.jump >= c.impact_level - c.onset_fraction};
+  const ContactVerdict verdict{class_.kind, over_level_, class_.jump >= c.impact_level - c.onset_fraction,
+                               match_.slot >= 0};
   const OperationState state = supervisor_.step(tick, input, d, qd_abs_max, request, verdict);
   if (class_event_) log_class();
   return state;
@@ -133,6 +157,7 @@ void SafetyFrame::report(Status status, OperationState state, const Detection& d
   out.decided_tick = class_.decided_tick;
   out.over_collision_level = over_level_;
   out.rejoining = guidance_.rejoining();
+  out.declared_slot = match_.slot;
   const Eigen::VectorXd& th = detector_.threshold();
   for (int j = 0; j < n_; ++j) {
     out.tau_cmd[j] = tau[j];

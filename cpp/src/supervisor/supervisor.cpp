@@ -34,6 +34,7 @@ const char* to_string(EventCause c) noexcept {
     case EventCause::collision_level: return "collision_level";
     case EventCause::escalated: return "escalated";
     case EventCause::released: return "released";
+    case EventCause::declared_contact: return "declared_contact";
   }
   return "unknown";
 }
@@ -114,7 +115,9 @@ OperationState Supervisor::step(std::int64_t tick, Status input, const Detection
   const bool guide = guide_ && guidable_ && contact.kind == ContactClass::intended && !contact.over_collision_level;
   switch (state_) {
     case S::normal:
-      if (d.collision) {
+      if (d.collision && contact.declared && !contact.over_collision_level) {
+        if (d.rising) go(tick, S::normal, EventCause::declared_contact, d);  // expected: the task goes on
+      } else if (d.collision) {
         go(tick, S::reflex, EventCause::collision, d);
         guidable_ = true;
       }

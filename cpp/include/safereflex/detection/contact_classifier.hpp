@@ -65,7 +65,8 @@
 namespace safereflex {
 
 enum class ContactClass : std::uint8_t { none, undecided, collision, intended };
-enum class ClassRule : std::uint8_t { none, impact, active_work, passive_drop, force_holds, window, ended };
+// declared / undeclared: a declared contact's test (detection/declared_contact.hpp), applied by rt/safety_frame.hpp
+enum class ClassRule : std::uint8_t { none, impact, active_work, passive_drop, force_holds, window, ended, declared, undeclared };
 
 const char* to_string(ContactClass k) noexcept;
 const char* to_string(ClassRule r) noexcept;

@@ -96,6 +96,13 @@ class RigidPipeline {
   // One control period (real-time safe, see the contract above).
   void tick(const RigidInput& in, RigidOutput& out) noexcept;
 
+  // A contact the task expects (detection/declared_contact.hpp) into slot 0 .. kMaxDeclaredContacts - 1,
+  // at any tick: wrong_size (slot or link out of range), not_finite, bad_value, else ok (the slot
+  // is unchanged unless ok). Real-time safe.
+  Status declare_contact(int slot, const DeclaredContact& contact) noexcept { return frame_.declared().set(slot, contact); }
+  void clear_declared_contact(int slot) noexcept { frame_.declared().clear(slot); }
+  const DeclaredContact& declared_contact(int slot) const noexcept { return frame_.declared().at(slot); }
+
   EventLog& events() noexcept { return frame_.events(); }
   OperationState state() const noexcept { return frame_.state(); }
   std::int64_t ticks() const noexcept { return tick_; }  // ticks done

@@ -7,7 +7,8 @@
 //   accept()     the sample was used: the next plausibility check compares with it
 //   detect()     the collision detector on the residual (detection/collision_detector.hpp),
 //                when the pipeline's observers ran (reset() on a restart), then the contact's
-//                class (detection/contact_classifier.hpp: collision or intended)
+//                class (detection/contact_classifier.hpp: collision or intended; while a
+//                declared contact is active, detection/declared_contact.hpp decides it)
 //                and whether a residual is above its collision level (control/guidance.hpp)
 //   step()       the supervisor (supervisor/supervisor.hpp): Fig. 1's states, GUIDED for an
 //                intended contact, and the event log (plus a `classified` event when the class
@@ -30,11 +31,13 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <initializer_list>
+#include <vector>
 
 #include "safereflex/common.hpp"
 #include "safereflex/control/guidance.hpp"
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/detection/contact_classifier.hpp"
+#include "safereflex/detection/declared_contact.hpp"
 #include "safereflex/model/robot_model.hpp"
 #include "safereflex/status.hpp"
 #include "safereflex/supervisor/input_monitor.hpp"
@@ -60,6 +63,7 @@ struct TickReport {
   std::int64_t decided_tick = -1;    // tick of the decision of the current contact, or -1
   bool over_collision_level = false; // a residual above its collision level (guidance.hpp)
   bool rejoining = false;            // NORMAL on the way back to the task after a guided contact
+  int declared_slot = -1;            // the declared contact (slot) the contact is inside, or -1
   double tau_cmd[kMaxDof] = {};      // torque command for the next period [N m] (elastic: motor torque)
   double r[kMaxDof] = {};            // the residual (rigid r (13), elastic r_EJ (22)) [N m]
   double threshold[kMaxDof] = {};    // detection thresholds in force [N m]
@@ -75,6 +79,7 @@ struct SafetyFrameConfig {
   InputMonitorConfig input;          // plausibility and timing checks of each tick
   ClassifierConfig classification;   // collision or intended contact
   GuidanceConfig guidance;           // the collision level, and GUIDED for an intended contact
+  std::vector<DeclaredContact> declared;  // the contacts the task expects from the start (at most kMaxDeclaredContacts)
 
   // The library's defaults (defaults.hpp): K_I = 25, thresholds 10 % tau_max, r_stop a quarter
   // of the smallest, no torque-rate limit, the InputMonitorConfig defaults. Throws
@@ -115,9 +120,11 @@ class SafetyFrame {
   std::int64_t sequence_advance() const noexcept { return monitor_.advance(); }  // 0 without a sequence
 
   // The detector on this sample's residual over the interval h [s] (collision_detector.hpp), then
-  // the classifier (contact_classifier.hpp) on the same sample.
+  // the classifier (contact_classifier.hpp) and the declared contacts (declared_contact.hpp) on
+  // the same sample: q, qd the link position and velocity the residual r belongs to.
   void reset_detector() noexcept;
-  Status detect(std::int64_t tick, double h, ConstVec r, ConstVec qd, ConstVec qdd_d, ConstVec tau, Detection& d) noexcept;
+  Status detect(std::int64_t tick, double h, ConstVec q, ConstVec r, ConstVec qd, ConstVec qdd_d, ConstVec tau,
+                Detection& d) noexcept;
 
   // The supervisor's transition for this tick (supervisor.hpp), and the `classified` event of a
   // class decided since the last step.
@@ -147,6 +154,9 @@ class SafetyFrame {
 
   // GUIDED's admittance and the return to the task (the pipelines drive it)
   Guidance& guidance() noexcept { return guidance_; }
+  // The declared contacts, settable at any tick (declared_contact.hpp)
+  DeclaredContacts& declared() noexcept { return declared_; }
+  const DeclaredContacts& declared() const noexcept { return declared_; }
 
   EventLog& events() noexcept { return supervisor_.events(); }
   OperationState state() const noexcept { return supervisor_.state(); }
@@ -161,8 +171,12 @@ class SafetyFrame {
   ContactClassifier classifier_;
   Classification class_;
   Guidance guidance_;
+  DeclaredContacts declared_;
   Eigen::VectorXd r_low_;       // the contact level's static part [N m]
   bool over_level_ = false;     // a residual above its collision level at the last detect()
+  DeclaredMatch match_;         // the declared contacts' test at the last detect()
+  std::int64_t declared_tick_ = -1;  // when the declared test last changed the class, -1: it did not decide
+  ContactClass declared_kind_ = ContactClass::none;
   Eigen::VectorXd tau_max_, rate_step_;
   bool usable_ = false;
   bool class_event_ = false;  // a class decided, its event not yet logged

@@ -29,6 +29,9 @@
 //   episode ended, nothing over threshold). Only the episode that left NORMAL can be guided: once
 //   it was a collision, or once it ended, every later contact is handled as in the paper, so the
 //   arm never goes back to its task after a collision without a resume.
+// - A declared contact (detection/declared_contact.hpp): while the contact is inside a
+//   declaration and under the collision level, NORMAL keeps its task (one declared_contact event
+//   when the flag rises); the moment it leaves the declaration, NORMAL -> REFLEX as for any contact.
 // - FAULT: bad input (a Status other than ok). Leaving takes an explicit reset with good input.
 //   A reset request in any other state is refused and logged.
 //
@@ -68,6 +71,7 @@ enum class EventCause : std::uint8_t {
   collision_level, // GUIDED: a residual crossed the collision level -> REFLEX
   escalated,       // GUIDED: an impact-like jump of the contact force, or the class no longer intended -> REFLEX
   released,        // GUIDED: the intended contact is over -> NORMAL, the task rejoined
+  declared_contact,// NORMAL: the flag rose for a contact inside a declaration (detection/declared_contact.hpp): no reaction
 };
 
 const char* to_string(OperationState s) noexcept;
@@ -115,6 +119,7 @@ struct ContactVerdict {
   ContactClass kind = ContactClass::none;  // the classifier's class of the current contact
   bool over_collision_level = false;       // a residual above its collision level (guidance.hpp)
   bool impact = false;                     // the contact force jumped as an impact does
+  bool declared = false;                   // the contact is inside a declaration: NORMAL keeps its task
 };
 
 class Supervisor {
