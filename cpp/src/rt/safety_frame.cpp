@@ -88,12 +88,17 @@ Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, 
   const std::int64_t decided_before = class_.decided_tick;
   const Eigen::VectorXd& th = detector_.threshold();
   classifier_.update(tick, h, r, qd, d, th, class_);
+  // the collision level moves with the contact level's dynamic part
+  const Eigen::VectorXd& level = guidance_.config().r_collision;
+  over_level_ = false;
+  for (int j = 0; j < n_; ++j) over_level_ |= std::abs(r[j]) > level[j] + (th[j] - r_low_[j]);
   // while a declaration is active it decides the class of a flagged contact, sample by sample
   match_ = DeclaredMatch{};
   if (d.collision) match_ = declared_.match(static_cast<double>(tick) * dt_, q, r, d.isolated_link);
   if (match_.any_active && d.collision) {
-    // once outside (or beyond its bound) the contact stays a collision for the episode
-    const bool inside = match_.slot >= 0 && declared_kind_ != ContactClass::collision;
+    // once outside (beyond its bound, or past the collision level) the contact stays a collision
+    // for the episode
+    const bool inside = match_.slot >= 0 && !over_level_ && declared_kind_ != ContactClass::collision;
     const ContactClass kind = inside ? ContactClass::intended : ContactClass::collision;
     if (declared_tick_ < 0 || kind != declared_kind_) declared_tick_ = tick, declared_kind_ = kind;
     class_.kind = kind;
@@ -107,10 +112,6 @@ Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, 
     class_.decided_tick = declared_tick_;
   }
   if (class_.decided_tick >= 0 && class_.decided_tick != decided_before) class_event_ = true;
-  // the collision level moves with the contact level's dynamic part
-  const Eigen::VectorXd& level = guidance_.config().r_collision;
-  over_level_ = false;
-  for (int j = 0; j < n_; ++j) over_level_ |= std::abs(r[j]) > level[j] + (th[j] - r_low_[j]);
   return s;
 }
 
@@ -128,7 +129,7 @@ OperationState SafetyFrame::step(std::int64_t tick, Status input, const Detectio
   if (class_event_ && supervisor_.state() != OperationState::normal) log_class();
   const ClassifierConfig& c = classifier_.config();
   const ContactVerdict verdict{class_.kind, over_level_, class_.jump >= c.impact_level - c.onset_fraction,
-                               match_.slot >= 0};
+                               class_.rule == ClassRule::declared};
   const OperationState state = supervisor_.step(tick, input, d, qd_abs_max, request, verdict);
   if (class_event_) log_class();
   return state;
@@ -157,7 +158,7 @@ void SafetyFrame::report(Status status, OperationState state, const Detection& d
   out.decided_tick = class_.decided_tick;
   out.over_collision_level = over_level_;
   out.rejoining = guidance_.rejoining();
-  out.declared_slot = match_.slot;
+  out.declared_slot = class_.rule == ClassRule::declared ? match_.slot : -1;
   const Eigen::VectorXd& th = detector_.threshold();
   for (int j = 0; j < n_; ++j) {
     out.tau_cmd[j] = tau[j];

@@ -118,8 +118,10 @@ OperationState Supervisor::step(std::int64_t tick, Status input, const Detection
       if (d.collision && contact.declared && !contact.over_collision_level) {
         if (d.rising) go(tick, S::normal, EventCause::declared_contact, d);  // expected: the task goes on
       } else if (d.collision) {
-        go(tick, S::reflex, EventCause::collision, d);
-        guidable_ = true;
+        // a declared contact past the collision level: the level is what fired; never guided
+        const bool level = contact.declared && contact.over_collision_level;
+        go(tick, S::reflex, level ? EventCause::collision_level : EventCause::collision, d);
+        guidable_ = !contact.over_collision_level;
       }
       break;
     case S::reflex:
