@@ -63,7 +63,7 @@ def test_every_example_loads_and_its_effective_config_round_trips(path, tmp_path
     assert again.to_toml().split("\n", 2)[2] == text.split("\n", 2)[2]  # the same text, but for the header
     # every key of the schema that applies is present, with a value of the right kind
     for f in C.FIELDS:
-        if f.path.startswith(C.CONTACT_PREFIX) or f.mode not in (None, cfg.mode) or f.default is C.OPTIONAL:
+        if f.path.startswith(C.ARRAY_PREFIXES) or f.mode not in (None, cfg.mode) or f.default is C.OPTIONAL:
             continue
         value = cfg[f.path]
         if f.type == "joints":
@@ -94,7 +94,7 @@ def test_docs_match_the_schema():
     text = (ROOT / "docs" / "configuration.md").read_text(encoding="utf-8")
     assert text == C.reference_markdown(), "regenerate: python -m safereflex.config docs/configuration.md"
     for f in C.FIELDS:  # and, for a reader: every key has its row
-        assert f"| `{f.path.replace(C.CONTACT_PREFIX, '')}` |" in text
+        assert f"| `{f.path.split('[].', 1)[-1]}` |" in text  # an array of tables' keys without their prefix
 
 
 def test_derived_defaults_are_the_cpp_defaults(tmp_path):

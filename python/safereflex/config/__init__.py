@@ -5,6 +5,7 @@
     cfg["thresholds.r_low"]       # every key resolved, defaults filled in (tuples per joint)
     cfg.simulation_config()       # a fresh SimulationConfig (elastic) ...
     cfg.rigid_pipeline_config()   # ... or RigidPipelineConfig (rigid); cfg.contact_specs()
+    cfg.declared_contacts()       # the [[declared]] tables as DeclaredContact (in both configs' declared)
     cfg.to_toml()                 # the effective configuration; load_config() of it gives cfg again
 
 One table, FIELDS, declares every key: its path, type, unit, default, allowed range and meaning.
@@ -40,12 +41,12 @@ from __future__ import annotations
 
 from .schema import (  # noqa: F401
     INT_LIMIT, ConfigError, ConfigWarning, REQUIRED, OPTIONAL, DERIVED, Check, POSITIVE, NONNEGATIVE, FRACTION, UNIT_OPEN,
-    AT_LEAST_1, TYPE_TEXT, Field, E, R, KINDS, SPHERES, FIELDS, BY_PATH, CONTACT_PREFIX, SECTIONS, TABLES,
-    KNOWN, _show, _applies, _contact_order, _tuple, _expected,
+    AT_LEAST_1, TYPE_TEXT, Field, E, R, KINDS, SPHERES, FIELDS, BY_PATH, MAX_DECLARED, ARRAYS, ARRAY_PREFIXES,
+    CONTACT_PREFIX, SECTIONS, TABLES, KNOWN, _show, _applies, _table_order, _contact_order, _tuple, _expected,
 )
 from .mapping import (  # noqa: F401
     _CPP_KEYS, _cpp_key, _cpp_error, _arr, _detection, _supervisor, _section, _set_if, _elastic_config,
-    _read_back_elastic, _rigid_config, _rigid_simulation_config, _read_back_rigid, _contact_spec,
+    _read_back_elastic, _rigid_config, _rigid_simulation_config, _read_back_rigid, _contact_spec, _declared_contact,
 )
 from .loading import (  # noqa: F401
     Config, _require_mode, _version, load_config, loads_config, _Loader, dumps_toml, _refuse_nan, _toml,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .schema import CONTACT_PREFIX, DERIVED, FIELDS, Field, OPTIONAL, REQUIRED, SECTIONS, _show
+from .schema import ARRAYS, DERIVED, FIELDS, Field, MAX_DECLARED, OPTIONAL, REQUIRED, SECTIONS, _show
 
 
 # ---- the reference documentation -----------------------------------------------------------------
@@ -71,9 +71,9 @@ Rules:
   and two settings of one thing (`thresholds.r_low` with `r_low_fraction`, `speed_deg_s` with
   `move_time`, `centre` with `path_fraction`). A part that is merely ignored is a
   `safereflex.config.ConfigWarning`, printed as `safereflex: warning: ...`: a push that ends after
-  the run (cut off), `reaction.K_R` under a strategy without a reflex, `tune.payload_offset`
-  without a payload, `tune.noise_scale` without sensor noise, `tune.speed_deg_s` for a
-  trajectory that does not move.
+  the run (cut off), a declared contact whose window begins after the run, `reaction.K_R` under a
+  strategy without a reflex, `tune.payload_offset` without a payload, `tune.noise_scale` without
+  sensor noise, `tune.speed_deg_s` for a trajectory that does not move.
 
 This page is generated from the schema in `python/safereflex/config/schema.py`
 (`python -m safereflex.config docs/configuration.md`); a test checks that it matches.
@@ -97,6 +97,11 @@ SECTION_DOCS = {
     "trajectory": "The commanded motion.",
     "sensors": "Simulated measurement errors (elastic: motor encoders and joint torque sensors; rigid: q and qd).",
     "contacts": "Any number of `[[contacts]]` tables, point contacts on the links (SPEC (9), (10)).",
+    "declared": f"Up to {MAX_DECLARED} `[[declared]]` tables, the contacts the task expects (a tool pressing on a "
+                "surface; cpp/include/safereflex/detection/declared_contact.hpp): in its time window, a contact "
+                "explained by a force at its point, within its cone and bound, is intended and the arm stays in "
+                "NORMAL; any other contact, or this one beyond its bound, is a collision. Both modes (the "
+                "pipeline's `declared`).",
     "output": "What is written into the output folder.",
     "tune": "Monte Carlo threshold tuning (`safereflex tune CONFIG`, [docs/tuning.md](tuning.md)): the run "
             "variations, the target and its confidence. `safereflex simulate` ignores this table. The "
@@ -108,13 +113,13 @@ def reference_markdown() -> str:
     lines = [DOC_INTRO]
     for section in SECTIONS:
         fields = [f for f in FIELDS if f.path.split(".", 1)[0].removesuffix("[]") == section]
-        lines += [f"## [{'[contacts]' if section == 'contacts' else section}]", "", SECTION_DOCS[section], "",
+        lines += [f"## [{f'[{section}]' if section in ARRAYS else section}]", "", SECTION_DOCS[section], "",
                   "| key | type | unit | default | allowed | applies to | meaning |", "|---|---|---|---|---|---|---|"]
         for f in fields:
             allowed = (", ".join(f"`{_show(c)}`" for c in f.choices) if f.choices else
                        (f.check.text + (" or inf" if f.allow_inf else "") if f.check else ""))
             applies = f.mode or (", ".join(f.kinds) if f.kinds else "all")
-            key = f.path.replace(CONTACT_PREFIX, "")
+            key = f.path.replace(f"{section}[].", "")
             lines.append(f"| `{key}` | {f.type} | {f.unit or '–'} | {_default_text(f)} | {allowed or '–'} | "
                          f"{applies} | {f.doc} |")
         lines.append("")

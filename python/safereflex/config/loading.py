@@ -17,11 +17,12 @@ import tomli_w
 from .. import _core
 from .. import models as _models
 from .schema import (
-    BY_PATH, CONTACT_PREFIX, ConfigError, ConfigWarning, DERIVED, E, FIELDS, Field, INT_LIMIT, KINDS, KNOWN, OPTIONAL, R, REQUIRED,
-    SECTIONS, SPHERES, TABLES, TYPE_TEXT, _applies, _contact_order, _expected, _show, _tuple,
+    ARRAY_PREFIXES, ARRAYS, BY_PATH, CONTACT_PREFIX, ConfigError, ConfigWarning, DERIVED, E, FIELDS, Field, INT_LIMIT,
+    KINDS, KNOWN, OPTIONAL, R, REQUIRED, SECTIONS, SPHERES, TABLES, TYPE_TEXT, _applies, _expected, _show, _table_order,
+    _tuple,
 )
-from .mapping import (_contact_spec, _cpp_error, _elastic_config, _read_back_elastic, _read_back_rigid, _rigid_config,
-                      _rigid_simulation_config)
+from .mapping import (_contact_spec, _cpp_error, _declared_contact, _elastic_config, _read_back_elastic, _read_back_rigid,
+                      _rigid_config, _rigid_simulation_config)
 
 try:  # Python >= 3.11
     import tomllib as _toml
@@ -37,9 +38,10 @@ class Config:
     return fresh binding objects. cfg[key] is a value (tuples for per-joint and vector keys)."""
 
     source: str                              # the file as it was named
-    values: Mapping[str, Any]                # "section.key" -> value (no contacts)
+    values: Mapping[str, Any]                # "section.key" -> value (no contacts, no declared contacts)
     contacts: tuple[Mapping[str, Any], ...]  # one mapping per [[contacts]] table, keys without prefix
     model: Any                               # the RobotModel (immutable)
+    declared: tuple[Mapping[str, Any], ...] = ()  # one mapping per [[declared]] table, keys without prefix
 
     def __getitem__(self, key):
         return self.values[key]
@@ -49,17 +51,17 @@ class Config:
         return self.values["simulation.mode"]
 
     def same_as(self, other: "Config") -> bool:
-        """Same resolved values and contacts (the source file may differ)."""
-        return dict(self.values) == dict(other.values) and [dict(c) for c in self.contacts] == [
-            dict(c) for c in other.contacts]
+        """Same resolved values, contacts and declared contacts (the source file may differ)."""
+        return dict(self.values) == dict(other.values) and all(
+            [dict(c) for c in getattr(self, a)] == [dict(c) for c in getattr(other, a)] for a in ARRAYS)
 
     def __reduce__(self):
-        """Pickled as its values and contacts (what the parent holds in memory, with_values
-        changes included: safereflex tune's worker processes get exactly that); the immutable
-        model is rebuilt from the robot.* values on the other side and checked against this one
-        (model_fingerprint)."""
+        """Pickled as its values, contacts and declared contacts (what the parent holds in memory,
+        with_values changes included: safereflex tune's worker processes get exactly that); the
+        immutable model is rebuilt from the robot.* values on the other side and checked against
+        this one (model_fingerprint)."""
         return _unpickle_config, (self.source, dict(self.values), [dict(c) for c in self.contacts],
-                                  model_fingerprint(self.model))
+                                  model_fingerprint(self.model), [dict(d) for d in self.declared])
 
     def with_values(self, changes: Mapping[str, Any], contacts=None) -> "Config":
         """A copy with some resolved values (and, if given, the contacts) replaced, NOT validated
@@ -86,21 +88,25 @@ class Config:
     def simulation_config(self):
         """A new SimulationConfig (elastic mode)."""
         _require_mode(self, E)
-        return _elastic_config(self.model, self.values, self.contact_specs())
+        return _elastic_config(self.model, self.values, self.contact_specs(), self.declared_contacts())
 
     def rigid_pipeline_config(self):
         """A new RigidPipelineConfig (rigid mode)."""
         _require_mode(self, R)
-        return _rigid_config(self.model, self.values)
+        return _rigid_config(self.model, self.values, self.declared_contacts())
 
     def rigid_simulation_config(self):
         """A new RigidSimulationConfig (rigid mode), for safereflex.simulate_rigid."""
         _require_mode(self, R)
-        return _rigid_simulation_config(self.model, self.values, self.contact_specs())
+        return _rigid_simulation_config(self.model, self.values, self.contact_specs(), self.declared_contacts())
 
     def contact_specs(self) -> list:
         """New ContactSpec objects, one per [[contacts]] table."""
         return [_contact_spec(self.model, c) for c in self.contacts]
+
+    def declared_contacts(self) -> list:
+        """New DeclaredContact objects, one per [[declared]] table (the pipeline's declared)."""
+        return [_declared_contact(d) for d in self.declared]
 
     def trajectory(self):
         """(start [rad or m], end [rad or m], cruise speed [rad/s], acceleration [rad/s^2], t_start [s])."""
@@ -111,7 +117,8 @@ class Config:
                 v["trajectory.t_start"])
 
     def effective(self) -> dict:
-        """The effective configuration as nested plain data (sections, then contacts)."""
+        """The effective configuration as nested plain data (sections, then contacts and declared
+        contacts)."""
         out: dict = {}
         for path, value in self.values.items():
             node = out
@@ -119,8 +126,10 @@ class Config:
             for t in tables:
                 node = node.setdefault(t, {})
             node[key] = list(value) if isinstance(value, tuple) else value
-        if self.contacts:
-            out["contacts"] = [{k: list(v) if isinstance(v, tuple) else v for k, v in c.items()} for c in self.contacts]
+        for array in ARRAYS:  # contacts, declared
+            if getattr(self, array):
+                out[array] = [{k: list(v) if isinstance(v, tuple) else v for k, v in t.items()}
+                              for t in getattr(self, array)]
         return out
 
     def to_toml(self) -> str:
@@ -179,28 +188,37 @@ class _Loader:
 
     # -- 1. structure: split the parsed TOML into given values, refusing unknown keys
     def walk(self, raw: dict):
+        """(given: "section.key" -> value, arrays: array name -> one dict per table, keys without
+        prefix)."""
         given: dict[str, Any] = {}
-        contacts: list[dict[str, Any]] = []
+        arrays: dict[str, list[dict[str, Any]]] = {array: [] for array in ARRAYS}
         for key, value in raw.items():
-            if key == "contacts":
-                if not (isinstance(value, list) and all(isinstance(c, dict) for c in value)):
-                    raise self.error("contacts", value, "an array of tables ([[contacts]] sections)")
-                for i, table in enumerate(value):
-                    contacts.append(self._walk_table(table, "contacts[]", f"contacts[{i}]", {}))
+            if key in ARRAYS:
+                arrays[key] = self._walk_array(key, value)
             elif key in SECTIONS:
                 if not isinstance(value, dict):
                     raise self.error(key, value, f"a table ([{key}] section)")
                 self._walk_table(value, key, key, given)
             else:
                 raise self.unknown(key, key)
-        return given, contacts
+        return given, arrays
+
+    def _walk_array(self, array, value):
+        """An array of tables ([[contacts]], [[declared]]): a list of tables, at most as many as it may have."""
+        if not (isinstance(value, list) and all(isinstance(c, dict) for c in value)):
+            raise self.error(array, value, f"an array of tables ([[{array}]] sections)")
+        limit = ARRAYS[array]
+        if limit is not None and len(value) > limit[0]:
+            raise ConfigError(f"{self.source}: {len(value)} [[{array}]] tables: expected at most {limit[0]} ({limit[1]})")
+        return [self._walk_table(table, f"{array}[]", f"{array}[{i}]", {}) for i, table in enumerate(value)]
 
     def _walk_table(self, table, schema_prefix, shown_prefix, into):
+        in_array = schema_prefix.endswith("[]")  # a table of an array: keys without prefix, no sub-tables
         for key, value in table.items():
             schema_path, shown = f"{schema_prefix}.{key}", f"{shown_prefix}.{key}"
             if schema_path in BY_PATH:  # a table given for a value is refused by convert(), with the model known
-                into[schema_path if schema_prefix != "contacts[]" else key] = value
-            elif schema_path in TABLES and schema_prefix != "contacts[]":
+                into[key if in_array else schema_path] = value
+            elif schema_path in TABLES and not in_array:
                 if not isinstance(value, dict):
                     raise self.error(shown, value, f"a table ([{shown}] section)")
                 self._walk_table(value, schema_path, shown, into)
@@ -221,11 +239,12 @@ class _Loader:
                 k for m in difflib.get_close_matches(last, [k.rsplit(".", 1)[-1] for k in KNOWN], n=1, cutoff=0.85)
                 for k in KNOWN if k.rsplit(".", 1)[-1] == m]
         if close:
-            suggestion = "[[contacts]]" if close[0] == "contacts[]" else close[0]
-            if shown.startswith("contacts[") and suggestion.startswith(CONTACT_PREFIX):
-                suggestion = shown.split("]", 1)[0] + "]." + suggestion[len(CONTACT_PREFIX):]
+            suggestion = f"[[{close[0][:-2]}]]" if close[0].endswith("[]") else close[0]  # an array of tables
+            for array, array_prefix in zip(ARRAYS, ARRAY_PREFIXES):  # a key of the same table: its index
+                if shown.startswith(f"{array}[") and suggestion.startswith(array_prefix):
+                    suggestion = shown.split("]", 1)[0] + "]." + suggestion[len(array_prefix):]
             return ConfigError(f"{msg}; did you mean '{suggestion}'?")
-        where = f"[{prefix.replace('contacts[]', '[contacts]')}]" if prefix else "the top level"
+        where = (f"[[{prefix[:-2]}]]" if prefix.endswith("[]") else f"[{prefix}]") if prefix else "the top level"
         return ConfigError(f"{msg}; known keys in {where}: {', '.join(siblings)}")
 
     # -- 2. values
@@ -309,7 +328,7 @@ class _Loader:
 
     # -- 3. the whole file
     def load(self, raw: dict) -> Config:
-        given, raw_contacts = self.walk(raw)
+        given, raw_arrays = self.walk(raw)
         self.given_speed = "trajectory.speed_deg_s" in given
         if "thresholds.r_low" in given and "thresholds.r_low_fraction" in given:
             raise ConfigError(f"{self.source}: thresholds.r_low and thresholds.r_low_fraction are both given; expected "
@@ -327,7 +346,7 @@ class _Loader:
                               "parameters (B, K, D); give robot.drive (docs/drive-parameters.md) or use mode 'rigid'")
         values["simulation.mode"] = mode
         for f in FIELDS:
-            if f.path in values or f.path.startswith(CONTACT_PREFIX):
+            if f.path in values or f.path.startswith(ARRAY_PREFIXES):
                 continue
             if f.mode not in (None, mode):
                 if f.path in given:
@@ -348,8 +367,9 @@ class _Loader:
         except ValueError as e:
             raise ConfigError(f"{self.source}: {e}") from None
         self.check_model(values)
-        contacts = [self.contact(i, c, values) for i, c in enumerate(raw_contacts)]
-        self.check_meaning(values, contacts, given)
+        contacts = [self.contact(i, c, values) for i, c in enumerate(raw_arrays["contacts"])]
+        declared = [self.declared(i, d) for i, d in enumerate(raw_arrays["declared"])]
+        self.check_meaning(values, contacts, given, declared)
         # build the binding objects once: the C++ defaults fill what is still derived, then the
         # C++ checks run on exactly what a simulation will get
         specs = [_contact_spec(self.model, c) for c in contacts]
@@ -358,15 +378,16 @@ class _Loader:
                         "anchor_stiffness", "anchor_damping", "ramp"):
                 if key not in c and _applies(BY_PATH[CONTACT_PREFIX + key], c["kind"]):
                     c[key] = getattr(s, key)
+        declared_objs = [_declared_contact(d) for d in declared]
         try:
             if mode == E:
-                obj = _elastic_config(self.model, values, specs)
+                obj = _elastic_config(self.model, values, specs, declared_objs)
                 _read_back_elastic(obj, values)
                 obj.pipeline.validate(self.model)  # first: its fields relative to the pipeline, as in the rigid mode
                 obj.validate(self.model)
                 _core.ElasticPipeline(self.model, obj.pipeline)  # the constructor's checks too (r_stop ...)
             else:
-                obj = _rigid_simulation_config(self.model, values, specs)
+                obj = _rigid_simulation_config(self.model, values, specs, declared_objs)
                 _read_back_rigid(obj.pipeline, values)
                 obj.pipeline.validate(self.model)  # first: its fields relative to the pipeline, as in the elastic mode
                 obj.validate(self.model)
@@ -374,8 +395,10 @@ class _Loader:
         except ValueError as e:
             raise _cpp_error(self.source, e) from None
         ordered = {f.path: values[f.path] for f in FIELDS if f.path in values}
-        frozen = tuple(types.MappingProxyType({k: c[k] for k in _contact_order(c)}) for c in contacts)
-        return Config(self.source, types.MappingProxyType(ordered), frozen, self.model)
+        freeze = lambda array, tables: tuple(types.MappingProxyType({k: t[k] for k in _table_order(array, t)})
+                                             for t in tables)
+        return Config(self.source, types.MappingProxyType(ordered), freeze("contacts", contacts), self.model,
+                      freeze("declared", declared))
 
     def load_model(self, given):
         builtin, urdf = given.get("robot.builtin"), given.get("robot.urdf")
@@ -459,7 +482,7 @@ class _Loader:
                                  f"trajectory of joint '{m.joint_names[i]}' spans [{a:g}, {b:g}] {units[i]} within its "
                                  f"limits [{lo:g}, {hi:g}] {units[i]})")
 
-    def check_meaning(self, v, contacts, given):
+    def check_meaning(self, v, contacts, given, declared=()):
         """What is valid key by key but means nothing as a whole: an error (ConfigError naming the
         key) when the run could not show anything, a ConfigWarning when part of it is ignored."""
         T = v["simulation.duration"]
@@ -493,6 +516,10 @@ class _Loader:
                 if c["t1"] > T:
                     self.warn(f"{where}.t1 = {c['t1']:g} s is after the end of the run (simulation.duration = {T:g} s): "
                               "the push is cut off there")
+        for i, d in enumerate(declared):
+            if d["t_begin"] >= T:
+                self.warn(f"declared[{i}].t_begin = {d['t_begin']:g} s is not before the end of the run "
+                          f"(simulation.duration = {T:g} s): the declaration is never active")
         if v["simulation.mode"] == E and "reaction.K_R" in given and v["reaction.strategy"] not in (3, 4) \
                 and any(v["reaction.K_R"]):
             self.warn(f"reaction.K_R is given but reaction.strategy = {v['reaction.strategy']} does not use it (only "
@@ -510,26 +537,34 @@ class _Loader:
     def warn(self, message):
         warnings.warn(f"{self.source}: {message}", ConfigWarning, stacklevel=4)
 
+    def table(self, array, i, raw: dict, kind=None) -> dict:
+        """Table i of an array of tables (contacts[i], declared[i]): its keys converted, then the
+        defaults of the keys not given (of those that apply to the contact's kind); a required key
+        missing is an error."""
+        where, prefix = f"{array}[{i}]", f"{array}[]."
+        t = {} if kind is None else {"kind": kind}
+        for key, value in raw.items():
+            f = BY_PATH[prefix + key]
+            if not _applies(f, kind):
+                raise ConfigError(f"{self.source}: {where}.{key} does not apply to kind {kind!r} "
+                                  f"(only to {', '.join(map(repr, f.kinds))})")
+            t[key] = self.convert(f, value, f"{where}.{key}")
+        for f in FIELDS:
+            key = f.path[len(prefix):]
+            if not f.path.startswith(prefix) or key in t or not _applies(f, kind):
+                continue
+            if f.default is REQUIRED:
+                raise ConfigError(f"{self.source}: missing key '{where}.{key}' ({_expected(f, self.model)})")
+            if f.default not in (OPTIONAL, DERIVED):
+                t[key] = f.default
+        return t
+
     def contact(self, i, raw: dict, values) -> dict:
         where = f"contacts[{i}]"
         if "kind" not in raw:
             raise ConfigError(f"{self.source}: missing key '{where}.kind' (one of {', '.join(map(repr, KINDS))})")
         kind = self.convert(BY_PATH["contacts[].kind"], raw["kind"], f"{where}.kind")
-        c = {"kind": kind}
-        for key, value in raw.items():
-            f = BY_PATH[CONTACT_PREFIX + key]
-            if not _applies(f, kind):
-                raise ConfigError(f"{self.source}: {where}.{key} does not apply to kind {kind!r} "
-                                  f"(only to {', '.join(map(repr, f.kinds))})")
-            c[key] = self.convert(f, value, f"{where}.{key}")
-        for f in FIELDS:
-            key = f.path[len(CONTACT_PREFIX):]
-            if not f.path.startswith(CONTACT_PREFIX) or key in c or not _applies(f, kind):
-                continue
-            if f.default is REQUIRED:
-                raise ConfigError(f"{self.source}: missing key '{where}.{key}' ({_expected(f, self.model)})")
-            if f.default not in (OPTIONAL, DERIVED):
-                c[key] = f.default
+        c = self.table("contacts", i, raw, kind)
         if kind in SPHERES:
             if ("centre" in c) == ("path_fraction" in c):
                 raise ConfigError(f"{self.source}: {where}: expected exactly one of 'centre' (the obstacle, world "
@@ -546,6 +581,18 @@ class _Loader:
         if "label" not in c:
             c["label"] = kind
         return c
+
+    def declared(self, i, raw: dict) -> dict:
+        """A [[declared]] table (detection/declared_contact.hpp): what the C++ check refuses, refused
+        here first with the key and the value."""
+        where = f"declared[{i}]"
+        d = self.table("declared", i, raw)
+        if not any(d["direction"]):
+            raise self.error(f"{where}.direction", d["direction"], "a direction: 3 numbers, not all 0 (the force "
+                                                                   "expected on the arm, world frame)")
+        if not d["t_end"] > d["t_begin"]:
+            raise self.error(f"{where}.t_end", d["t_end"], f"a time after {where}.t_begin = {d['t_begin']:g} [s]")
+        return d
 
     def place(self, c, values, where):
         """The obstacle centre straight ahead of the probe where it is at path_fraction of the
@@ -611,7 +658,7 @@ def model_fingerprint(model) -> tuple:
             tuple(np.asarray(a, float).tobytes() for a in arrays))
 
 
-def _unpickle_config(source, values, contacts, fingerprint):
+def _unpickle_config(source, values, contacts, fingerprint, declared=()):
     """Config.__reduce__'s inverse: the model rebuilt from the robot.* values, checked against the
     sender's."""
     v = values
@@ -622,7 +669,8 @@ def _unpickle_config(source, values, contacts, fingerprint):
                          f"{', ' + v['robot.drive'] if v.get('robot.drive') else ''}) differs from the one the "
                          "configuration was loaded with: a model file changed on disk since")
     return Config(source, types.MappingProxyType(dict(values)),
-                  tuple(types.MappingProxyType(dict(c)) for c in contacts), model)
+                  tuple(types.MappingProxyType(dict(c)) for c in contacts), model,
+                  tuple(types.MappingProxyType(dict(d)) for d in declared))
 
 
 def dumps_toml(data: Mapping[str, Any]) -> str:

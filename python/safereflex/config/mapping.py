@@ -1,5 +1,6 @@
 """Mapping a resolved configuration onto the C++ binding objects (SimulationConfig,
-RigidPipelineConfig, ContactSpec), and the errors of the C++ checks back onto the keys they come from."""
+RigidPipelineConfig, ContactSpec, DeclaredContact), and the errors of the C++ checks back onto the
+keys they come from."""
 
 from __future__ import annotations
 
@@ -20,7 +21,8 @@ _CLASSIFIER_KEYS = ("onset_fraction", "window", "impact_rise", "impact_level", "
 
 # C++ field paths (safereflex.ConfigError.field: relative to the pipeline configuration, or to the
 # SimulationConfig for its own members) -> the key they come from. The sensors' and the contacts'
-# paths ("sensors.delay_ticks", "contacts[0].radius") are their keys already.
+# paths ("sensors.delay_ticks", "contacts[0].radius") are their keys already; a declared contact's
+# ("declared[1].cone") are, but for the fields under another name (_DECLARED_KEYS).
 _CPP_KEYS = {
     "K_I": "observer.K_I", "k_D": "observer.k_D", "K_R": "reaction.K_R",
     "detection.r_low": "thresholds.r_low", "detection.r_norm_low": "thresholds.r_norm",
@@ -47,6 +49,10 @@ _CPP_KEYS = {
 }
 
 
+# DeclaredContact's fields -> the keys of a [[declared]] table, where they differ (the cone in degrees).
+_DECLARED_KEYS = {"cone": "cone_deg"}
+
+
 def _cpp_key(field: str | None) -> str | None:
     """The configuration key a C++ ConfigError.field comes from, or None (no key sets it)."""
     if field is None:
@@ -54,6 +60,9 @@ def _cpp_key(field: str | None) -> str | None:
     field = field.removeprefix("pipeline.")
     if field.startswith(("sensors.", "contacts[")):
         return field
+    if field == "declared" or field.startswith("declared["):  # their number, or "declared[1].cone"
+        table, _, attr = field.partition(".")
+        return f"{table}.{_DECLARED_KEYS.get(attr, attr)}" if attr else table
     return _CPP_KEYS.get(field)
 
 
@@ -114,7 +123,7 @@ def _set_if(obj, attr, v, key, convert=_arr):
         setattr(obj, attr, convert(v[key]))
 
 
-def _elastic_config(model, v, specs):
+def _elastic_config(model, v, specs, declared=()):
     p = _core.ElasticPipelineConfig.defaults(model, v["reaction.strategy"])
     p.joint_rate_hz = v["simulation.joint_rate_hz"]
     p.divider = v["simulation.divider"]
@@ -128,6 +137,7 @@ def _elastic_config(model, v, specs):
     p.classification = _section(p.classification, v, "classification", _CLASSIFIER_KEYS)
     p.guidance = _guidance(p.guidance, v)
     p.tau_rate_max = _arr(v["control.tau_rate_max"])
+    p.declared = list(declared)
     _set_if(p, "K_R", v, "reaction.K_R")
     gains = p.gains
     for attr in ("B_theta", "D_s", "K_theta", "D_theta"):
@@ -167,7 +177,7 @@ def _read_back_elastic(c, v):
         v.setdefault(f"control.{attr}", _tuple(getattr(p.gains, attr)))
 
 
-def _rigid_config(model, v):
+def _rigid_config(model, v, declared=()):
     c = _core.RigidPipelineConfig.defaults(model)
     c.dt = 1.0 / v["simulation.rate_hz"]
     c.K_I = _arr(v["observer.K_I"])
@@ -179,6 +189,7 @@ def _rigid_config(model, v):
     c.classification = _section(c.classification, v, "classification", _CLASSIFIER_KEYS)
     c.guidance = _guidance(c.guidance, v)
     c.tau_rate_max = _arr(v["control.tau_rate_max"])
+    c.declared = list(declared)
     _set_if(c, "tau_dissipation", v, "reaction.tau_dissipation")
     c.eps_dissipation = _arr(v["reaction.eps_dissipation"])
     for attr in ("K_P", "K_D", "K_P_hold", "K_D_hold", "D_fault"):
@@ -187,9 +198,9 @@ def _rigid_config(model, v):
     return c
 
 
-def _rigid_simulation_config(model, v, specs):
+def _rigid_simulation_config(model, v, specs, declared=()):
     c = _core.RigidSimulationConfig()
-    c.pipeline = _rigid_config(model, v)
+    c.pipeline = _rigid_config(model, v, declared)
     c.q_in = _models.posture_to_si(model, v["trajectory.start_deg"])
     c.q_fin = _models.posture_to_si(model, v["trajectory.end_deg"])
     c.cruise_speed = math.radians(v["trajectory.speed_deg_s"])
@@ -227,3 +238,16 @@ def _contact_spec(model, c: Mapping[str, Any]):
     if "label" in c:
         s.label = c["label"]
     return s
+
+
+def _declared_contact(d: Mapping[str, Any]):
+    """The DeclaredContact of a [[declared]] table (the direction as given: the pipeline normalizes
+    it when it declares the contact)."""
+    c = _core.DeclaredContact()
+    c.link = d["link"]
+    c.point = np.array(d["point"], dtype=float)
+    c.direction = np.array(d["direction"], dtype=float)
+    c.cone = math.radians(d["cone_deg"])
+    for attr in ("force_max", "t_begin", "t_end", "fit_tolerance"):
+        setattr(c, attr, d[attr])
+    return c

@@ -109,6 +109,7 @@ _CLASSIFIER = _core.ClassifierConfig()
 _GUIDANCE = _core.GuidanceConfig()
 _ELASTIC = _core.ElasticPipelineConfig()
 _RIGID = _core.RigidPipelineConfig()
+_DECLARED = _core.DeclaredContact()
 
 FIELDS: tuple[Field, ...] = (
     # ---- robot
@@ -290,6 +291,24 @@ FIELDS: tuple[Field, ...] = (
       kinds=("push",)),
     F("contacts[].ramp", "float", "s", DERIVED, "raised-cosine ramp at both ends, <= (t1 - t0) / 2", NONNEGATIVE,
       kinds=("push",), derived="0.05"),
+    # ---- declared contacts ([[declared]], at most MAX_DECLARED; detection/declared_contact.hpp)
+    F("declared[].link", "link", "", REQUIRED, "the link expected to touch: index (0-based, the body moved by joint "
+      "link+1) or link name"),
+    F("declared[].point", "vec3", "m", tuple(float(x) for x in _DECLARED.point), "the expected contact point on the "
+      "link (the tool point, or the centre of the region expected to touch), body frame"),
+    F("declared[].direction", "vec3", "", REQUIRED, "the direction of the force expected ON THE ARM at the point, "
+      "world frame (any length but 0; normalized when declared)"),
+    F("declared[].cone_deg", "float", "deg", math.degrees(_DECLARED.cone), "the force must be within this angle of "
+      "direction (180: any direction)", Check(0.0, 180.0, lo_open=True)),
+    F("declared[].force_max", "float", "N", _DECLARED.force_max, "the bound on the force (inf: none); a press beyond "
+      "it is a collision", POSITIVE, allow_inf=True),
+    F("declared[].t_begin", "float", "s", _DECLARED.t_begin, "start of the declaration's time window (the pipeline's "
+      "clock, 0 at the start of the run)", NONNEGATIVE),
+    F("declared[].t_end", "float", "s", _DECLARED.t_end, "end of the time window, after t_begin (inf: none)", POSITIVE,
+      allow_inf=True),
+    F("declared[].fit_tolerance", "float", "", _DECLARED.fit_tolerance, "how well a force at the point must explain "
+      "the residual r: the norm of J^T F - r at most this fraction of the norm of r (a contact elsewhere on the arm "
+      "fits worse)", FRACTION),
     # ---- output
     F("output.dir", "dir", "", DERIVED, "output folder (the command line's --out overrides it)",
       derived="results/simulate/<config file name without .toml>"),
@@ -325,9 +344,14 @@ FIELDS: tuple[Field, ...] = (
 del F
 
 BY_PATH: dict[str, Field] = {f.path: f for f in FIELDS}
-CONTACT_PREFIX = "contacts[]."
+# The arrays of tables ([[contacts]], [[declared]]) and the most tables each may have, with why
+# (None: any number). Their keys are "<array>[].<key>"; in messages "<array>[<i>].<key>".
+MAX_DECLARED = 4  # the declared-contact slots of a pipeline (C++ kMaxDeclaredContacts)
+ARRAYS = {"contacts": None, "declared": (MAX_DECLARED, "the declared-contact slots of a pipeline")}
+ARRAY_PREFIXES = tuple(f"{a}[]." for a in ARRAYS)
+CONTACT_PREFIX = ARRAY_PREFIXES[0]
 SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "input", "classification", "guidance", "reaction", "control", "trajectory",
-            "sensors", "contacts", "output", "tune")
+            "sensors", "contacts", "declared", "output", "tune")
 # Tables that hold keys (a dotted prefix of some field), and every known name for suggestions.
 TABLES = sorted({f.path.rsplit(".", 1)[0] for f in FIELDS} | {"robot.friction"})
 KNOWN = sorted(set(BY_PATH) | set(TABLES))
@@ -351,9 +375,15 @@ def _applies(field: Field, kind: str) -> bool:
     return field.kinds is None or kind in field.kinds
 
 
-def _contact_order(c):
-    keys = [f.path[len(CONTACT_PREFIX):] for f in FIELDS if f.path.startswith(CONTACT_PREFIX)]
+def _table_order(array: str, c):
+    """The keys of one table of an array of tables that c holds, in the schema's order."""
+    prefix = f"{array}[]."
+    keys = [f.path[len(prefix):] for f in FIELDS if f.path.startswith(prefix)]
     return [k for k in keys if k in c]
+
+
+def _contact_order(c):
+    return _table_order("contacts", c)
 
 
 def _tuple(a):
