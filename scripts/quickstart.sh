@@ -70,7 +70,9 @@ run_tests() {
     Simulation.BalloonInTheWayIsDetectedAndTauKIsJTransposeF Simulation.SameConfigGivesABitwiseIdenticalTrace
     ElasticPipeline.StrategyTwoDoesNotPullBackStrategyOneDoes ElasticPipeline.NoAllocationOver10kTicksThroughTheReaction
     ElasticPipeline.StrategyZeroNeverRequestsTheBrake RigidPipeline.ReactsAlongFigureOneAndResumesOnlyOnRequest
-    ElasticControl.Lwr3SettlesAtThetaFinWithTheTorqueHeldOverAThirdOfAMillisecond)
+    ElasticControl.Lwr3SettlesAtThetaFinWithTheTorqueHeldOverAThirdOfAMillisecond
+    Guidance.ElasticPushIsGuidedReleasedAndTheTaskResumes Guidance.ElasticPushPastTheCollisionLevelBecomesAReflex
+    DeclaredContact.ElasticDeclaredPressKeepsTheTaskGoing)
   ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir build/asan -j"$(nproc)" --output-on-failure \
     -E "^($(IFS='|'; echo "${asan_long[*]}"))\$"
   step "the threading test under ThreadSanitizer (build/tsan, clang)"
