@@ -62,7 +62,8 @@ run_tests() {
   CC=clang CXX=clang++ cmake -S . -B build/asan -G Ninja -DSAFEREFLEX_BUILD_TESTS=ON -DSAFEREFLEX_SANITIZE=address,undefined \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
   cmake --build build/asan
-  # The eleven longest tests (595 of the 1074 CPU-s under ASan, 30 to 157 s each) run in full in
+  # The longest tests (the eleven of 595 of the 1074 CPU-s under ASan, 30 to 157 s each, and the
+  # elastic closed loops of GUIDED and declared contacts) run in full in
   # build/cpp above; under the sanitizers their code runs in the shorter tests of the same suites
   # (the plants, both pipelines and the simulation each keep tests of their own here).
   local asan_long=(ElasticPlant.EnergyIsConservedAtFourthOrder ElasticPlant.ApproachesTheRigidLimitAsKGrows

@@ -204,6 +204,7 @@ def summarize(cfg, trace, wall_s=None) -> dict:
     for e in events:
         e["t_s"] = e["tick"] * trace["joint_dt"]
     detections = [e for e in events if e["cause"] in DETECTIONS]
+    declared = [e for e in events if e["cause"] == "declared_contact"]  # expected: no reaction
     contacts = []
     for c in trace["contacts"]:
         touching = np.asarray(c["touching"], bool)
@@ -247,6 +248,7 @@ def summarize(cfg, trace, wall_s=None) -> dict:
         "isolated_link": None if det is None else link(det["isolated_link"]),
         "isolated_link_episode": link(episode_link),
         "detections": len(detections),
+        "declared_contacts": [{"t_s": float(e["t_s"]), "isolated_link": link(e["isolated_link"])} for e in declared],
         "contact_class": None if cls is None else {
             "kind": cls["kind"], "decided_s": float(cls["t_s"]),
             "after_detection_s": None if det is None else float(cls["t_s"] - det["t_s"])},
@@ -299,6 +301,9 @@ def print_summary(s, out=None):
         ("isolated link", f"{who(s['isolated_link'], 'link')} at detection, {who(s['isolated_link_episode'], 'link')} "
                           "over the episode" if s["detected"] else "–"),
         ("detections", str(s["detections"])),
+        ("declared contacts", "–" if not s["declared_contacts"] else
+                              ", ".join(f"at {d['t_s']:.3f} s on {who(d['isolated_link'], 'link')}"
+                                        for d in s["declared_contacts"]) + " (expected: the task went on)"),
         ("class", "–" if s["contact_class"] is None else
                   f"{s['contact_class']['kind']}, decided at {s['contact_class']['decided_s']:.3f} s"
                   + ("" if s["contact_class"]["after_detection_s"] is None else

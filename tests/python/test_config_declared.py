@@ -12,6 +12,7 @@
   file without the declaration reacts to it.
 """
 
+import io
 import math
 import pickle
 
@@ -256,6 +257,11 @@ def test_a_declared_press_keeps_the_arm_in_normal():
     assert "declared_contact" in causes and "collision" not in causes
     assert states == {"normal"} and summary["final_state"] == "normal"
     assert summary["contact_class"]["kind"] == "intended"
+    (d,) = summary["declared_contacts"]
+    assert d["isolated_link"]["index"] <= 6 and 1.0 < d["t_s"] < 2.5
+    printed = io.StringIO()
+    S.print_summary(summary, printed)
+    assert "declared contacts" in printed.getvalue() and "expected: the task went on" in printed.getvalue()
     # without the declaration the same press is detected as a collision
     causes, states, _ = run(PRESS)
     assert "collision" in causes and "declared_contact" not in causes and states != {"normal"}
