@@ -5,11 +5,13 @@ contact level (3 % of tau_max), clean or with the sensor noise; the class is the
 (its first `classified` event), the rule that decided it comes from safereflex.detect over the
 same run (the same C++ classifier on the recorded residual and velocities). Reported: accuracy
 per label with a Wilson 95 % interval, the confusion per kind, per link and per obstacle
-stiffness, and the decision delay after the flag. Tool presses are intended only inside a
-declared contact (not built yet): they are reported apart and not counted.
+stiffness, and the decision delay after the flag. Tool presses are intended only inside the
+contact their task declares: they run with it (contact_scenarios.declare_press) and count like
+the rest; --undeclared runs them without it and reports them apart.
 
     .venv/bin/python tests/python/classification_eval.py            # clean and noisy, both robots
     .venv/bin/python tests/python/classification_eval.py --robot panda --clean
+    .venv/bin/python tests/python/classification_eval.py --guidance --clean   # what GUIDED does with each run
 """
 
 from __future__ import annotations
@@ -35,14 +37,17 @@ DECLARED = ("tool_press",)  # intended only through a declared contact
 
 def classify_run(args):
     """One scenario: its row (name, robot, kind, label, link, stiffness, detected, predicted,
-    rule, delay [s] from the flag to the decision)."""
-    index, noise, seed, settings = args
+    rule, delay [s] from the flag to the decision, reaction: the supervisor's events)."""
+    index, noise, seed, settings, declare, guidance = args
     sc = cs.scenarios()[index]
     cfg = cs.contact_config(sc)
     for key, value in settings.items():
         setattr(cfg.classification, key, value)
+    if declare and sc.kind in DECLARED:
+        cs.declare_press(sc, cfg)
+    cfg.guidance.enabled = guidance
     trace = cs.run(sc, cfg, noise=noise, seed=seed + index)
-    flag = next((e for e in trace.events if e["cause"] == "collision"), None)
+    flag = next((e for e in trace.events if e["cause"] in ("collision", "declared_contact")), None)
     got = next((e for e in trace.events if e["cause"] == "classified"), None)
     cfg = trace.config
     det = safereflex.detect(trace.t, trace.r, cfg.detection, cfg.K_I, qd=trace.qd_meas, classification=cfg.classification)
@@ -52,17 +57,23 @@ def classify_run(args):
         "name": sc.name, "robot": sc.robot, "kind": sc.kind, "label": sc.label, "link": sc.link,
         "stiffness": sc.stiffness or "-", "detected": flag is not None,
         "predicted": got["kind"] if got else ("undecided" if flag else "none"),
-        "rule": episode["kind_rule"] if episode else "none",
+        # detect() knows no declarations: a declared run's rule is the declaration's
+        "rule": (("declared" if got and got["kind"] == "intended" else "undeclared") if cfg.declared
+                 else episode["kind_rule"] if episode else "none"),
         "delay": None if (flag is None or got is None) else (got["tick"] - flag["tick"]) * dt,
+        "reaction": " ".join(e["cause"] for e in trace.events if e["cause"] != "classified"),
+        "declared": bool(cfg.declared),
     }
 
 
-def evaluate(noise=False, seed=0, robot=None, processes=2, progress=True, settings=None, indices=None):
+def evaluate(noise=False, seed=0, robot=None, processes=2, progress=True, settings=None, indices=None, declare=True,
+             guidance=False):
     """Rows for every scenario (of `robot`, None: both; or those of `indices` into scenarios());
-    settings: ClassifierConfig fields to change."""
+    settings: ClassifierConfig fields to change; declare: the tool presses inside their declared
+    contacts; guidance: GUIDED on (the class is decided before it acts)."""
     all_sc = cs.scenarios()
     idx = [i for i, sc in enumerate(all_sc) if (robot is None or sc.robot == robot) and (indices is None or i in indices)]
-    jobs = [(i, noise, seed, dict(settings or {})) for i in idx]
+    jobs = [(i, noise, seed, dict(settings or {}), declare, guidance) for i in idx]
     rows, t0 = [], time.monotonic()
     with multiprocessing.get_context("fork").Pool(processes) as pool:
         for k, row in enumerate(pool.imap(classify_run, jobs), 1):
@@ -81,9 +92,14 @@ def wilson(k, n):
     return ci.low, ci.high
 
 
+def scored_rows(rows):
+    """The runs that count: all but the tool presses run without their declaration."""
+    return [r for r in rows if r["kind"] not in DECLARED or r["declared"]]
+
+
 def summary(rows):
-    """Accuracy over the classifiable runs (every label, tool presses apart), per group."""
-    scored = [r for r in rows if r["kind"] not in DECLARED]
+    """Accuracy over the classifiable runs (every label; undeclared tool presses apart), per group."""
+    scored = scored_rows(rows)
     ok = [r["predicted"] == r["label"] for r in scored]
     delays = np.array([r["delay"] for r in scored if r["delay"] is not None])
     out = {"runs": len(scored), "correct": int(sum(ok)), "accuracy": float(np.mean(ok)) if ok else float("nan"),
@@ -103,9 +119,7 @@ def summary(rows):
 def confusion(rows, key):
     """{group: {predicted: count}} for the classifiable runs."""
     table = defaultdict(lambda: defaultdict(int))
-    for r in rows:
-        if r["kind"] in DECLARED:
-            continue
+    for r in scored_rows(rows):
         table[(r["label"], r[key])][r["predicted"]] += 1
     return table
 
@@ -134,11 +148,18 @@ def print_report(rows, title, out=sys.stdout):
         rules[r["kind"]][r["rule"]] += 1
     print("\nrules by kind: " + "; ".join(f"{k}: " + ", ".join(f"{rule} {n}" for rule, n in sorted(v.items()))
                                           for k, v in sorted(rules.items())), file=out)
-    declared = [r for r in rows if r["kind"] in DECLARED]
-    if declared:
-        print(f"tool presses (need a declared contact): " + ", ".join(
-            f"{p} {sum(r['predicted'] == p for r in declared)}" for p in ("collision", "intended")), file=out)
-    wrong = [r for r in rows if r["kind"] not in DECLARED and r["predicted"] != r["label"]]
+    undeclared = [r for r in rows if r["kind"] in DECLARED and not r["declared"]]
+    if undeclared:
+        print(f"tool presses without their declaration: " + ", ".join(
+            f"{p} {sum(r['predicted'] == p for r in undeclared)}" for p in ("collision", "intended")), file=out)
+    reactions = defaultdict(lambda: defaultdict(int))
+    for r in rows:
+        reactions[(r["label"], r["kind"])][r["reaction"] or "-"] += 1
+    print("\nreactions (the supervisor's events) by label and kind:", file=out)
+    for (label, kind), v in sorted(reactions.items()):
+        print(f"  {label} {kind}: " + "; ".join(f"{n} x [{ev}]" for ev, n in sorted(v.items(), key=lambda x: -x[1])),
+              file=out)
+    wrong = [r for r in scored_rows(rows) if r["predicted"] != r["label"]]
     for r in wrong:
         d = "-" if r["delay"] is None else f"{1e3 * r['delay']:.0f} ms"
         print(f"  wrong: {r['name']} ({r['stiffness']}): {r['predicted']} by {r['rule']}, {d}", file=out)
@@ -149,6 +170,8 @@ def main(argv=None):
     p.add_argument("--robot", choices=("lwr3", "panda"))
     p.add_argument("--clean", action="store_true", help="clean runs only")
     p.add_argument("--processes", type=int, default=2)
+    p.add_argument("--undeclared", action="store_true", help="the tool presses without their declared contact")
+    p.add_argument("--guidance", action="store_true", help="GUIDED on: report what the reaction does with each run")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="a ClassifierConfig field for every run, e.g. --set derivative_samples=8")
     a = p.parse_args(argv)
@@ -159,7 +182,8 @@ def main(argv=None):
             p.error(f"--set {item}: ClassifierConfig has no field {key!r}")
         settings[key] = int(value) if key == "derivative_samples" else float(value)
     for noise in (False,) if a.clean else (False, True):
-        rows = evaluate(noise=noise, robot=a.robot, processes=a.processes, settings=settings)
+        rows = evaluate(noise=noise, robot=a.robot, processes=a.processes, settings=settings,
+                        declare=not a.undeclared, guidance=a.guidance)
         print_report(rows, f"{a.robot or 'both robots'}, {'noisy' if noise else 'clean'}"
                      + (f", {settings}" if settings else ""))
     return 0

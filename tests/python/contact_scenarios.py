@@ -749,6 +749,28 @@ def contact_config(sc):
     return base_config(sc, CONTACT_LEVEL)
 
 
+# A tool press is intended inside the contact its task declares (detection/declared_contact.hpp):
+# the tool point, the table's force on the arm (-n) within 30 deg, at most 3 x the nominal force.
+# The hard table's touch spikes past the default collision level at the set's 3 % contact level,
+# so the task that declares the press raises it to 30 % of tau_max; on the Panda the residual of
+# a press fits a force at the tool point only to a relative misfit of 0.39 (the model's own error
+# at these small torques), so its declaration allows 0.5 (the lwr3 keeps the default 0.1).
+DECLARED_FIT = {"lwr3": 0.1, "panda": 0.5}
+
+
+def declare_press(sc, cfg, bound=3.0):
+    """cfg (a RigidPipelineConfig) with the declared contact of tool press sc: force_max = bound x
+    the nominal press force."""
+    if sc.kind != "tool_press":
+        raise ValueError(f"declare_press: {sc.name} is a {sc.kind}, not a tool press")
+    d = safereflex.DeclaredContact()
+    d.link, d.point, d.direction = 6, sc.point, -np.asarray(sc.direction)
+    d.cone, d.force_max, d.fit_tolerance = np.radians(30.0), bound * sc.force, DECLARED_FIT[sc.robot]
+    cfg.declared = [d]
+    cfg.guidance.r_collision = 0.3 * robot_model(sc.robot).tau_max
+    return cfg
+
+
 def run(sc, config=None, noise=False, seed=0, substeps=SUBSTEPS):
     """Simulate scenario sc; the Trace with trace.scenario = sc (and trace.config).
 

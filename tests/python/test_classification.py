@@ -119,16 +119,16 @@ def test_replay_classifies_a_log_as_the_pipeline_did_in_the_loop(contact, speed,
 
 def test_the_labelled_scenarios_are_classified_by_their_physics():
     """Every third scenario of the MuJoCo set (tests/python/contact_scenarios.py: impacts, creeps
-    and clamps against pushes on a static and a moving arm, lwr3 and Panda) at the 3 % contact
-    level, with the sensor noise: no collision called intended, no impact missed, at least 90 %
-    of the pushes intended. The full set, clean and noisy, with the confusion per link and
+    and clamps against pushes on a static and a moving arm and tool presses inside their declared
+    contacts, lwr3 and Panda) at the 3 % contact level, with the sensor noise: no collision called
+    intended, no impact missed, at least 90 % of the pushes and presses intended. The full set, clean and noisy, with the confusion per link and
     stiffness: .venv/bin/python tests/python/classification_eval.py (docs/classification.md)."""
     pytest.importorskip("mujoco")
     import classification_eval as ev
 
     every = list(range(0, len(ev.cs.scenarios()), 3))
     rows = ev.evaluate(noise=True, progress=False, indices=every)
-    scored = [r for r in rows if r["kind"] not in ev.DECLARED]
+    scored = ev.scored_rows(rows)
     collisions = [r for r in scored if r["label"] == "collision"]
     pushes = [r for r in scored if r["label"] == "intended"]
     ev.print_report(rows, f"every third scenario, noisy ({len(rows)} runs)")

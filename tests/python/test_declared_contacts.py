@@ -2,13 +2,10 @@
 the labelled scenario set (contact_scenarios.py; the tool on link 7 pressed along its axis onto a
 hard table), which the classifier alone calls collisions (a passive contact), declared.
 
-Each press is declared where the task expects it: link 7's tool point, the table's force on the
-arm (-n, n the tool axis) within 30 deg, at most 3 x the nominal press force. The set's contact
-level is 3 % of tau_max; the hard table's touch spikes past the default collision level (9 %),
-so the task that declares the press sets its collision level to 30 % of tau_max; and on the Panda
-the residual of a press is explained by a force at the tool point only to a relative misfit of
-0.39 (the pipeline model's own error at these small torques: a force with a moment fits to 3e-5),
-so the Panda's declaration allows fit_tolerance 0.5 (the lwr3 keeps the default 0.1).
+Each press is declared where the task expects it (contact_scenarios.declare_press: link 7's tool
+point, the table's force on the arm within 30 deg, at most 3 x the nominal press force, the
+collision level at 30 % of tau_max, the Panda's fit tolerance 0.5: a force with a moment at the
+tool point fits its press to 3e-5, a force alone to 0.39, the model's own error at 3 % thresholds).
 - every press is intended (rule declared) at the flag, and the arm never leaves NORMAL;
 - with the bound at half the nominal force, the press is a collision: the reflex and the stop.
 """
@@ -22,19 +19,11 @@ import contact_scenarios as cs  # noqa: E402
 import safereflex  # noqa: E402
 
 PRESSES = [s.name for s in cs.scenarios() if s.kind == "tool_press"]
-FIT = {"lwr3": 0.1, "panda": 0.5}
 
 
 def run_declared(name, bound):
     sc = {s.name: s for s in cs.scenarios()}[name]
-    model = cs.robot_model(sc.robot)
-    cfg = cs.contact_config(sc)
-    cfg.guidance.enabled = True
-    cfg.guidance.r_collision = 0.3 * model.tau_max
-    d = safereflex.DeclaredContact()
-    d.link, d.point, d.direction = 6, sc.point, -np.asarray(sc.direction)
-    d.cone, d.force_max, d.fit_tolerance = np.radians(30.0), bound * sc.force, FIT[sc.robot]
-    cfg.declared = [d]
+    cfg = cs.declare_press(sc, cs.contact_config(sc), bound)
     return sc, cs.run(sc, cfg)
 
 
