@@ -32,7 +32,7 @@
 // Yardstick and breakdown: per-call timing, same clock, over 64 fixed random states
 // (bench_common.hpp): pinocchio::rnea, its gravity and the two Pinocchio routes to the observer
 // bundle (with SAFEREFLEX_HAVE_PINOCCHIO), our Dynamics calls, the controllers' laws, the
-// observers' updates, ContactClassifier::update, ElasticGravity::solve.
+// observers' updates, ContactClassifier::update, DeclaredContacts::match, ElasticGravity::solve.
 //
 //   floor/spin            not a tick: a chain of multiply-adds as long as the rigid tick, timed
 //                         the same way; its tail is the machine's (interrupts, hypervisor, other
@@ -66,6 +66,7 @@
 #include "safereflex/control/elastic_gravity.hpp"
 #include "safereflex/control/rigid_control.hpp"
 #include "safereflex/detection/contact_classifier.hpp"
+#include "safereflex/detection/declared_contact.hpp"
 #include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
 #include "safereflex/rt/elastic_pipeline.hpp"
@@ -571,6 +572,16 @@ int main(int argc, char** argv) {
       det.collision = det.over = i % S >= S / 2;
       classifier.update(i, 1e-3, det.collision ? st.qdd[i] : zero, st.qd[i], det, r_th, cls);
     });
+    // a flagged contact while a declaration is active (detection/declared_contact.hpp): the extra
+    // work of such a tick, one least-squares force estimate at the declared point
+    DeclaredContact flange;
+    flange.link = 6;
+    flange.direction = Eigen::Vector3d::UnitY();
+    DeclaredContacts declared(lwr3, {flange});
+    part("part/DeclaredContacts::match (one declaration, flag up)", [&](int i) {
+      const DeclaredMatch m = declared.match(0.0, st.q[i], st.qdd[i], 6);
+      if (m.force < 0.0) ++g_failures;  // keeps the call
+    });
     ElasticController ectrl(lwr3);
     VectorXd a(n7), b(n7), c(n7), d(n7);
     part("part/elastic feedforward (3 RNEA)", [&](int i) {
@@ -673,6 +684,10 @@ int main(int argc, char** argv) {
         std::printf(", %.1f %% of the rigid/normal/lwr3 median", 100.0 * cls->all.median / r.all.median);
     std::printf(")\n");
   }
+  const Result* dec = find("part/DeclaredContacts::match (one declaration, flag up)");
+  if (const Result* y = find("yardstick/pinocchio rnea/lwr3"); dec && y)
+    std::printf("DeclaredContacts::match median / Pinocchio rnea median of the lwr3: %.2fx (p99 %.0f ns)\n",
+                dec->all.median / y->all.median, dec->all.p99);
   bool bad = false;
   for (const Result& r : ticks) bad |= r.mismatches != 0;
   if (bad) std::printf("\nWARNING: some replays did not reproduce the recording bitwise\n");
