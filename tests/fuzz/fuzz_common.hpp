@@ -140,8 +140,17 @@ template <class C>
 void set_max_sample_gap(C&, int, long) {}
 
 // --- invariants -------------------------------------------------------------------------------
+// every enumerator named, so that a new state is a -Wswitch warning here, not a false invariant
 inline bool valid_state(OperationState s) {
-  return static_cast<int>(s) <= static_cast<int>(OperationState::fault);
+  switch (s) {
+    case OperationState::normal:
+    case OperationState::reflex:
+    case OperationState::dissipation:
+    case OperationState::stopped:
+    case OperationState::fault:
+    case OperationState::guided: return true;
+  }
+  return false;
 }
 
 // What every tick of either pipeline must give (rt/*.hpp contracts, docs/fuzzing.md):
@@ -167,6 +176,7 @@ void check_tick(const RobotModel& model, const Out& out, OperationState pipeline
   if (bad_input) require(out.status != Status::ok, "bad input (wrong size or NaN/Inf) reported status ok", t);
   if (out.status != Status::ok) require(out.state == OperationState::fault, "non-ok status without state FAULT", t);
   if (out.state == OperationState::fault) require(out.brake, "FAULT without a brake request", t);
+  if (out.state == OperationState::guided) require(!out.brake, "GUIDED with a brake request", t);
   const Eigen::VectorXd& tau_max = model.tau_max();
   for (int j = 0; j < model.dof(); ++j) {
     require(std::isfinite(out.tau_cmd[j]), "torque command not finite", t, j, out.tau_cmd[j]);
