@@ -46,7 +46,7 @@ ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, Elasti
       config_(detail::validated(config, *model_)),
       n_(model_->dof()),
       clock_(config_.joint_rate_hz, config_.divider),
-      frame_(*model_, config_, clock_.joint_dt()),
+      frame_(model_, config_, clock_.joint_dt()),
       residual_(model_, config_.K_I, config_.differentiator_window),
       controller_(model_),
       gravity_(model_, config_.gravity),

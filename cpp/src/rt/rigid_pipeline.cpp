@@ -61,7 +61,7 @@ RigidPipeline::RigidPipeline(std::shared_ptr<const RobotModel> model, RigidPipel
     : model_(std::move(model)),
       config_(detail::validated(config, *model_)),
       n_(model_->dof()),
-      frame_(*model_, config_, config_.dt),
+      frame_(model_, config_, config_.dt),
       residual_(model_, config_.K_I, TorqueMode::held),
       energy_(model_, config_.k_D, TorqueMode::held),
       controller_(model_) {

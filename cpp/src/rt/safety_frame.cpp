@@ -38,7 +38,11 @@ void SafetyFrameConfig::validate(const RobotModel& model) const {
   validate_declared(declared, n);
 }
 
-SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& config, double dt)
+SafetyFrame::SafetyFrame(std::shared_ptr<const RobotModel> model_ptr, const SafetyFrameConfig& config, double dt)
+    : SafetyFrame(*model_ptr, model_ptr, config, dt) {}
+
+SafetyFrame::SafetyFrame(const RobotModel& model, std::shared_ptr<const RobotModel> model_ptr,
+                         const SafetyFrameConfig& config, double dt)
     : n_(model.dof()),
       dt_(dt),
       monitor_(detail::validated(config, model).input, model),
@@ -46,7 +50,7 @@ SafetyFrame::SafetyFrame(const RobotModel& model, const SafetyFrameConfig& confi
       supervisor_(config.supervisor, config.detection.r_low, config.detection.r_norm_low, config.guidance.enabled),
       classifier_(config.classification, config.K_I),
       guidance_(config.guidance.resolved(config.detection.r_low)),
-      declared_(std::make_shared<const RobotModel>(model), config.declared),
+      declared_(std::move(model_ptr), config.declared),
       r_low_(config.detection.r_low),
       tau_max_(model.tau_max()),
       rate_step_(config.tau_rate_max * dt) {}

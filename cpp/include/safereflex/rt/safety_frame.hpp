@@ -31,6 +31,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <initializer_list>
+#include <memory>
 #include <vector>
 
 #include "safereflex/common.hpp"
@@ -94,7 +95,8 @@ class SafetyFrame {
  public:
   // Validates the shared part of the configuration and allocates (not real-time). dt: the
   // period of one tick [s] (the rate limit's step is tau_rate_max * dt).
-  SafetyFrame(const RobotModel& model, const SafetyFrameConfig& config, double dt);
+  // model: shared with the pipeline (the declared contacts' force estimate keeps it).
+  SafetyFrame(std::shared_ptr<const RobotModel> model, const SafetyFrameConfig& config, double dt);
 
   // The pipeline's shape check: `given` joints against the model's, and every entry of each
   // array finite (a nullptr array is not given and not checked). wrong_size, not_finite or ok.
@@ -163,6 +165,9 @@ class SafetyFrame {
   const Eigen::VectorXd& threshold() const noexcept { return detector_.threshold(); }
 
  private:
+  SafetyFrame(const RobotModel& model, std::shared_ptr<const RobotModel> model_ptr, const SafetyFrameConfig& config,
+              double dt);
+
   int n_;
   double dt_;
   InputMonitor monitor_;
