@@ -76,6 +76,14 @@ void def_report(py::class_<R>& c, const char* residual, const char* command) {
 }
 
 
+// A declared contact's slot: an int in 0 .. kMaxDeclaredContacts - 1, else ValueError.
+int slot_arg(const Int& slot_) {
+  const int slot = int_value(slot_.value, "slot");
+  if (slot < 0 || slot >= kMaxDeclaredContacts)
+    throw py::value_error("slot = " + std::to_string(slot) + ": expected 0.." + std::to_string(kMaxDeclaredContacts - 1));
+  return slot;
+}
+
 py::list drain(EventLog& log) {
   py::list out;
   Event e;
@@ -94,10 +102,8 @@ void def_pipeline(py::class_<P>& c) {
       .def(
           "declare_contact",
           [](P& p, const Int& slot_, const Arg<DeclaredContact>& contact_) {
-            const int slot = int_value(slot_.value, "slot");
+            const int slot = slot_arg(slot_);
             const DeclaredContact c = object_arg<DeclaredContact>(contact_.value, "contact");
-            if (slot < 0 || slot >= kMaxDeclaredContacts)
-              throw py::value_error("slot = " + std::to_string(slot) + ": expected 0.." + std::to_string(kMaxDeclaredContacts - 1));
             c.validate(p.dof());  // a ConfigError naming the field; the C++ setter would return its Status
             if (p.declare_contact(slot, c) != Status::ok) throw py::value_error("declare_contact: refused");
           },
@@ -110,9 +116,7 @@ void def_pipeline(py::class_<P>& c) {
       .def(
           "declared_contact",
           [](const P& p, const Int& slot_) {
-            const int slot = int_value(slot_.value, "slot");
-            if (slot < 0 || slot >= kMaxDeclaredContacts)
-              throw py::value_error("slot = " + std::to_string(slot) + ": expected 0.." + std::to_string(kMaxDeclaredContacts - 1));
+            const int slot = slot_arg(slot_);
             return p.declared_contact(slot);
           },
           py::arg("slot"), "A copy of the declared contact in a slot (link = -1: empty).");
