@@ -20,12 +20,15 @@
 #include "alloc_guard.hpp"
 #include "safereflex/sim/simulation.hpp"
 #include "test_helpers.hpp"
+#include "trace_events.hpp"
 
 namespace safereflex {
 namespace {
 
 using Eigen::Vector3d;
 using Eigen::VectorXd;
+using testing::print_events;
+constexpr auto causes = testing::causes_without_classified;
 
 std::shared_ptr<const RobotModel> lwr3() {
   static const auto m = testing::builtin("lwr3");
@@ -55,26 +58,11 @@ RigidSimulationConfig rigid_task(const DeclaredContact& declared, const ContactS
   return c;
 }
 
-std::vector<EventCause> causes(const SimulationTrace& tr) {
-  std::vector<EventCause> c;
-  for (const Event& e : tr.events)
-    if (e.cause != EventCause::classified) c.push_back(e.cause);
-  return c;
-}
-
 std::vector<const Event*> classes(const SimulationTrace& tr) {
   std::vector<const Event*> c;
   for (const Event& e : tr.events)
     if (e.cause == EventCause::classified) c.push_back(&e);
   return c;
-}
-
-void print(const char* what, const SimulationTrace& tr) {
-  std::printf("%s:", what);
-  for (const Event& e : tr.events)
-    std::printf(" %s@%.3f%s%s", to_string(e.cause), e.tick * tr.joint_dt, e.cause == EventCause::classified ? "=" : "",
-                e.cause == EventCause::classified ? to_string(e.kind) : "");
-  std::printf("; final %s\n", to_string(tr.state.back()));
 }
 
 bool always_normal(const SimulationTrace& tr) {
@@ -85,7 +73,7 @@ bool always_normal(const SimulationTrace& tr) {
 
 TEST(DeclaredContact, ADeclaredPressKeepsTheTaskGoing) {
   const SimulationTrace tr = simulate_rigid(lwr3(), rigid_task(flange_press(), ContactSpec::push(Vector3d(0, 40, 0), 1.0, 2.5, 0.4, 6)));
-  print("declared press on the flange", tr);
+  print_events("declared press on the flange", tr);
   EXPECT_EQ(causes(tr), std::vector<EventCause>{EventCause::declared_contact});
   const auto cls = classes(tr);
   ASSERT_EQ(cls.size(), 1u);
@@ -98,7 +86,7 @@ TEST(DeclaredContact, AContactOutsideTheDeclarationIsACollision) {
   for (const auto& [what, push] : {std::make_pair("forearm", ContactSpec::push(Vector3d(0, 80, 0), 1.0, 1.6, 0.2, 4)),
                                    std::make_pair("flange, -y", ContactSpec::push(Vector3d(0, -40, 0), 1.0, 2.5, 0.4, 6))}) {
     const SimulationTrace tr = simulate_rigid(lwr3(), rigid_task(flange_press(), push));
-    print(what, tr);
+    print_events(what, tr);
     const std::vector<EventCause> got = causes(tr);
     ASSERT_GE(got.size(), 1u) << what;
     EXPECT_EQ(got[0], EventCause::collision) << what;
@@ -114,7 +102,7 @@ TEST(DeclaredContact, AContactOutsideTheDeclarationIsACollision) {
 TEST(DeclaredContact, APressPastItsBoundBecomesACollision) {
   const SimulationTrace tr =
       simulate_rigid(lwr3(), rigid_task(flange_press(50.0), ContactSpec::push(Vector3d(0, 100, 0), 1.0, 3.0, 1.0, 6)));
-  print("declared press past 50 N", tr);
+  print_events("declared press past 50 N", tr);
   const std::vector<EventCause> got = causes(tr);
   ASSERT_GE(got.size(), 2u);
   EXPECT_EQ(got[0], EventCause::declared_contact);
@@ -135,12 +123,12 @@ TEST(DeclaredContact, ElasticDeclaredPressKeepsTheTaskGoing) {
   c.pipeline.declared = {flange_press()};
   c.contacts = {ContactSpec::push(Vector3d(0, 40, 0), 1.0, 2.5, 0.4, 6)};
   const SimulationTrace tr = simulate(lwr3(), c);
-  print("elastic declared press", tr);
+  print_events("elastic declared press", tr);
   EXPECT_EQ(causes(tr), std::vector<EventCause>{EventCause::declared_contact});
   EXPECT_TRUE(always_normal(tr));
   c.contacts = {ContactSpec::push(Vector3d(0, 80, 0), 1.0, 2.5, 0.4, 4)};
   const SimulationTrace other = simulate(lwr3(), c);
-  print("elastic press on the forearm", other);
+  print_events("elastic press on the forearm", other);
   ASSERT_FALSE(causes(other).empty());
   EXPECT_EQ(causes(other)[0], EventCause::collision);
 }

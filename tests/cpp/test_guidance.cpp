@@ -21,23 +21,19 @@
 #include "safereflex/defaults.hpp"
 #include "safereflex/sim/simulation.hpp"
 #include "test_helpers.hpp"
+#include "trace_events.hpp"
 
 namespace safereflex {
 namespace {
 
 using Eigen::Vector3d;
 using Eigen::VectorXd;
+using testing::print_events;
+constexpr auto causes = testing::causes_without_classified;
 
 std::shared_ptr<const RobotModel> lwr3() {
   static const auto m = testing::builtin("lwr3");
   return m;
-}
-
-std::vector<EventCause> causes(const SimulationTrace& tr) {
-  std::vector<EventCause> c;
-  for (const Event& e : tr.events)
-    if (e.cause != EventCause::classified) c.push_back(e.cause);
-  return c;
 }
 
 const Event* find(const SimulationTrace& tr, EventCause cause) {
@@ -50,14 +46,6 @@ int sample_of(const SimulationTrace& tr, std::int64_t tick) {
   for (int s = 0; s < tr.samples(); ++s)
     if (tr.tick[s] >= tick) return s;
   return tr.samples() - 1;
-}
-
-void print(const char* what, const SimulationTrace& tr) {
-  std::printf("%s:", what);
-  for (const Event& e : tr.events)
-    std::printf(" %s@%.3f%s%s", to_string(e.cause), e.tick * tr.joint_dt, e.cause == EventCause::classified ? "=" : "",
-                e.cause == EventCause::classified ? to_string(e.kind) : "");
-  std::printf("; final %s\n", to_string(tr.state.back()));
 }
 
 // The largest |r_j| / r_low,j over the trace.
@@ -156,7 +144,7 @@ TEST(Guidance, RigidPushIsGuidedReleasedAndTheTaskResumes) {
   const SimulationTrace free_run = simulate_rigid(lwr3(), c);
   c.contacts = {hand_push(40.0, 1.0, 2.5)};
   const SimulationTrace tr = simulate_rigid(lwr3(), c);
-  print("rigid push", tr);
+  print_events("rigid push", tr);
   std::printf("  peak |r|/r_low %.2f\n", peak_level(tr, c.pipeline.detection.r_low));
   const GuidedPush g = examine(tr, free_run, c.pipeline.K_P);
   expect_guided_push(tr, g, defaults::kGuidedSpeed, c.pipeline.classification.window);
@@ -166,7 +154,7 @@ TEST(Guidance, RigidBalloonInTheSameTaskIsAReflexNeverGuided) {
   RigidSimulationConfig c = rigid_task();
   c.contacts = {balloon()};
   const SimulationTrace tr = simulate_rigid(lwr3(), c);
-  print("rigid balloon", tr);
+  print_events("rigid balloon", tr);
   const std::vector<EventCause> got = causes(tr);
   ASSERT_GE(got.size(), 3u);
   EXPECT_EQ(got[0], EventCause::collision);
@@ -181,7 +169,7 @@ TEST(Guidance, RigidPushPastTheCollisionLevelBecomesAReflex) {
   RigidSimulationConfig c = rigid_task();
   c.contacts = {hand_push(160.0, 1.0, 3.0, 1.0)};
   const SimulationTrace tr = simulate_rigid(lwr3(), c);
-  print("rigid push past the collision level", tr);
+  print_events("rigid push past the collision level", tr);
   std::printf("  peak |r|/r_low %.2f\n", peak_level(tr, c.pipeline.detection.r_low));
   const std::vector<EventCause> got = causes(tr);
   ASSERT_GE(got.size(), 3u);
@@ -283,7 +271,7 @@ TEST(Guidance, ElasticPushIsGuidedReleasedAndTheTaskResumes) {
   const SimulationTrace free_run = simulate(lwr3(), c);
   c.contacts = {hand_push(40.0, 1.0, 2.5)};
   const SimulationTrace tr = simulate(lwr3(), c);
-  print("elastic push", tr);
+  print_events("elastic push", tr);
   std::printf("  peak |r|/r_low %.2f\n", peak_level(tr, c.pipeline.detection.r_low));
   const GuidedPush g = examine(tr, free_run, ElasticTorqueGains::from(*lwr3(), c.pipeline.gains).K_P);
   expect_guided_push(tr, g, defaults::kGuidedSpeed, c.pipeline.classification.window);
@@ -293,7 +281,7 @@ TEST(Guidance, ElasticPushPastTheCollisionLevelBecomesAReflex) {
   SimulationConfig c = elastic_task();
   c.contacts = {hand_push(160.0, 1.0, 3.0, 1.0)};
   const SimulationTrace tr = simulate(lwr3(), c);
-  print("elastic push past the collision level", tr);
+  print_events("elastic push past the collision level", tr);
   const std::vector<EventCause> got = causes(tr);
   ASSERT_GE(got.size(), 3u);
   EXPECT_EQ(got[0], EventCause::collision);
