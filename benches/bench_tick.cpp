@@ -67,6 +67,7 @@
 #include "safereflex/control/rigid_control.hpp"
 #include "safereflex/detection/contact_classifier.hpp"
 #include "safereflex/detection/declared_contact.hpp"
+#include "safereflex/detection/identification.hpp"
 #include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
 #include "safereflex/rt/elastic_pipeline.hpp"
@@ -582,6 +583,13 @@ int main(int argc, char** argv) {
       const DeclaredMatch m = declared.match(0.0, st.q[i], st.qdd[i], 6);
       if (m.force < 0.0) ++g_failures;  // keeps the call
     });
+    // the Cartesian collision level at the tool (control/guidance.hpp): on a flagged tick, the
+    // wrench the residual implies at the flange, least squares over every joint
+    ContactIdentifier tool(lwr3);
+    ContactEstimate wrench;
+    part("part/tool wrench level (ContactIdentifier::identify, wrench, flag up)", [&](int i) {
+      check(tool.identify(st.q[i], st.qdd[i], 6, Eigen::Vector3d::Zero(), ContactModel::wrench, wrench));
+    });
     ElasticController ectrl(lwr3);
     VectorXd a(n7), b(n7), c(n7), d(n7);
     part("part/elastic feedforward (3 RNEA)", [&](int i) {
@@ -688,6 +696,10 @@ int main(int argc, char** argv) {
   if (const Result* y = find("yardstick/pinocchio rnea/lwr3"); dec && y)
     std::printf("DeclaredContacts::match median / Pinocchio rnea median of the lwr3: %.2fx (p99 %.0f ns)\n",
                 dec->all.median / y->all.median, dec->all.p99);
+  const Result* tw = find("part/tool wrench level (ContactIdentifier::identify, wrench, flag up)");
+  if (const Result* y = find("yardstick/pinocchio rnea/lwr3"); tw && y)
+    std::printf("tool wrench level median / Pinocchio rnea median of the lwr3: %.2fx (p99 %.0f ns)\n",
+                tw->all.median / y->all.median, tw->all.p99);
   bool bad = false;
   for (const Result& r : ticks) bad |= r.mismatches != 0;
   if (bad) std::printf("\nWARNING: some replays did not reproduce the recording bitwise\n");

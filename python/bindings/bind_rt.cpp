@@ -59,12 +59,13 @@ void def_report(py::class_<R>& c, const char* residual, const char* command) {
                              "the contact's class: \"none\" (no contact), \"undecided\", \"collision\" or \"intended\" "
                              "(detection/contact_classifier.hpp)")
       .def_property_readonly("kind_rule", [](const R& t) { return std::string(to_string(t.out.kind_rule)); },
-                             "why the class was decided: \"impact\", \"active_work\", \"passive_drop\", \"force_holds\", \"ended\", "
-                             "\"window\" (\"none\" before)")
+                             "why the class was decided: \"impact\", \"active_work\", \"force_fell\", \"passive_drop\", "
+                             "\"force_holds\", \"window\", \"ended\", \"declared\", \"undeclared\" (\"none\" before)")
       .def_property_readonly("decided_tick", [](const R& t) { return t.out.decided_tick; },
                              "tick at which the current contact's class was decided, -1 before")
       .def_property_readonly("over_collision_level", [](const R& t) { return t.out.over_collision_level; },
-                             "a residual above its collision level (GuidanceConfig.r_collision): the reflex whatever the class")
+                             "a residual above its collision level (GuidanceConfig.r_collision), or the tool wrench above "
+                             "force_collision / moment_collision: the reflex whatever the class")
       .def_property_readonly("rejoining", [](const R& t) { return t.out.rejoining; },
                              "NORMAL on its way back to the task after a guided contact (control/guidance.hpp)")
       .def_property_readonly("declared_slot", [](const R& t) { return t.out.declared_slot; },
@@ -179,6 +180,8 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, impact_level),
                      "the multiple of the threshold an impact's rise must reach, >= 1")
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, work_margin), "net work on the arm that counts as an active source [J]")
+      .def_property(SAFEREFLEX_FIELD(ClassifierConfig, fall_fraction),
+                     "the torque this fraction below its peak since the flag is a passive contact letting go, (0, 1]")
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, decide_drop),
                      "the retreat decides once a passive contact would have lost this fraction of its torque, (0, 1]")
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, passive_fraction),
@@ -197,7 +200,14 @@ void bind_rt(py::module_& m) {
                      "(empty: 3 r_low)")
       .def_property(SAFEREFLEX_FIELD(GuidanceConfig, speed_max),
                      "(n,) the guided joint speed at the collision level, its bound [rad/s] (empty: 0.5)")
-      .def_property(SAFEREFLEX_FIELD(GuidanceConfig, rejoin_time), "the shortest return to the task after the release [s]");
+      .def_property(SAFEREFLEX_FIELD(GuidanceConfig, rejoin_time), "the shortest return to the task after the release [s]")
+      .def_property(SAFEREFLEX_FIELD(GuidanceConfig, force_collision),
+                     "(3,) the collision level at the tool per base-frame axis [N], > 0 or inf (off on that axis); "
+                     "checked on the wrench the residual implies at tool_point while a contact is flagged (empty: off)")
+      .def_property(SAFEREFLEX_FIELD(GuidanceConfig, moment_collision),
+                     "(3,) the same for the moment about tool_point [N m] (empty: off)")
+      .def_property(SAFEREFLEX_FIELD(GuidanceConfig, tool_point),
+                     "(3,) the tool point on the last link, its body frame (as identify_contact) [m]");
 
   py::class_<DeclaredContact>(m, "DeclaredContact",
                               "A contact the task expects (detection/declared_contact.hpp): a contact inside it is not a "

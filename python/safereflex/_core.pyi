@@ -590,6 +590,14 @@ class ClassifierConfig:
     def derivative_samples(self, arg1: typing.Any) -> None:
         ...
     @property
+    def fall_fraction(self) -> float:
+        """
+        the torque this fraction below its peak since the flag is a passive contact letting go, (0, 1]
+        """
+    @fall_fraction.setter
+    def fall_fraction(self, arg1: typing.Any) -> None:
+        ...
+    @property
     def impact_level(self) -> float:
         """
         the multiple of the threshold an impact's rise must reach, >= 1
@@ -652,6 +660,22 @@ class GuidanceConfig:
     def enabled(self, arg1: typing.Any) -> None:
         ...
     @property
+    def force_collision(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (3,) the collision level at the tool per base-frame axis [N], > 0 or inf (off on that axis); checked on the wrench the residual implies at tool_point while a contact is flagged (empty: off)
+        """
+    @force_collision.setter
+    def force_collision(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def moment_collision(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (3,) the same for the moment about tool_point [N m] (empty: off)
+        """
+    @moment_collision.setter
+    def moment_collision(self, arg1: typing.Any) -> None:
+        ...
+    @property
     def r_collision(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         (n,) the collision level [N m], above r_low; above it the reflex fires whatever the class (empty: 3 r_low)
@@ -674,6 +698,14 @@ class GuidanceConfig:
         """
     @speed_max.setter
     def speed_max(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def tool_point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        (3,) the tool point on the last link, its body frame (as identify_contact) [m]
+        """
+    @tool_point.setter
+    def tool_point(self, arg1: typing.Any) -> None:
         ...
 class DeclaredContact:
     """
@@ -973,7 +1005,7 @@ class TickOutput:
     @property
     def kind_rule(self) -> str:
         """
-        why the class was decided: "impact", "active_work", "passive_drop", "force_holds", "ended", "window" ("none" before)
+        why the class was decided: "impact", "active_work", "force_fell", "passive_drop", "force_holds", "window", "ended", "declared", "undeclared" ("none" before)
         """
     @property
     def over(self) -> bool:
@@ -983,7 +1015,7 @@ class TickOutput:
     @property
     def over_collision_level(self) -> bool:
         """
-        a residual above its collision level (GuidanceConfig.r_collision): the reflex whatever the class
+        a residual above its collision level (GuidanceConfig.r_collision), or the tool wrench above force_collision / moment_collision: the reflex whatever the class
         """
     @property
     def peak(self) -> float:
@@ -1329,7 +1361,7 @@ class ElasticTickOutput:
     @property
     def kind_rule(self) -> str:
         """
-        why the class was decided: "impact", "active_work", "passive_drop", "force_holds", "ended", "window" ("none" before)
+        why the class was decided: "impact", "active_work", "force_fell", "passive_drop", "force_holds", "window", "ended", "declared", "undeclared" ("none" before)
         """
     @property
     def over(self) -> bool:
@@ -1339,7 +1371,7 @@ class ElasticTickOutput:
     @property
     def over_collision_level(self) -> bool:
         """
-        a residual above its collision level (GuidanceConfig.r_collision): the reflex whatever the class
+        a residual above its collision level (GuidanceConfig.r_collision), or the tool wrench above force_collision / moment_collision: the reflex whatever the class
         """
     @property
     def peak(self) -> float:

@@ -1,8 +1,8 @@
 // The contact classifier (detection/contact_classifier.hpp) on one joint in closed loop: a 1 kg m^2
 // link tracked by a PD law (omega 30 rad/s) until the flag, then the damped reflex of the rigid
 // pipeline (tau = r - K_D qd); the residual is the exact discrete low pass of the contact torque.
-// Passive contacts (a stiff stop hit at 0.3 rad/s, a soft stop crept into at 0.03 rad/s) are
-// collisions; active ones (a push rising over 0.5 s on a holding joint, and one against the
+// Passive contacts (a stiff stop hit at 0.3 rad/s, a stiff and a soft stop crept into at 0.03 rad/s)
+// are collisions; active ones (a push rising over 0.5 s on a holding joint, and one against the
 // joint's own motion) are intended. The filter inversion recovers a step of tau_K; bad
 // configurations name the field; the update allocates nothing.
 #include <gtest/gtest.h>
@@ -106,6 +106,24 @@ TEST(ContactClassifier, CreepingIntoASoftStopIsACollisionAlthoughItsForceRisesSl
   EXPECT_LE(o.decided_t - o.flag_t, ClassifierConfig{}.window + 1e-9);
 }
 
+TEST(ContactClassifier, CreepingIntoAStiffStopIsACollisionOnceTheArmStopsPressing) {
+  // 0.03 rad/s into 2e4 N m/rad: the torque rises at 600 N m/s, from the onset to twice the
+  // threshold in 14 ms, too slow for an impact. At the flag the reflex stops pressing, and a
+  // passive stop's torque goes with it long before the arm has backed off measurably (the stop
+  // lets go first); a hand's would not.
+  const Outcome o = run({0.03, stop(0.03, 2e4, 20.0), 2.0});
+  ASSERT_GE(o.flag_t, 0.0);
+  EXPECT_EQ(o.kind, ContactClass::collision);
+  EXPECT_EQ(o.rule, ClassRule::force_fell);
+  EXPECT_LE(o.decided_t - o.flag_t, 0.02);
+  // without the rule the same contact waits for its retreat, or its end
+  ClassifierConfig no_fall;
+  no_fall.fall_fraction = 1.0;
+  const Outcome p = run({0.03, stop(0.03, 2e4, 20.0), 2.0}, no_fall);
+  EXPECT_EQ(p.kind, ContactClass::collision);
+  EXPECT_GT(p.decided_t - p.flag_t, o.decided_t - o.flag_t);
+}
+
 TEST(ContactClassifier, APushOnAHoldingJointIsIntended) {
   const Outcome o = run({0.0, push(0.2, 0.5, 12.0), 1.5});
   ASSERT_GE(o.flag_t, 0.0);
@@ -169,6 +187,9 @@ TEST(ContactClassifier, BadConfigurationsNameTheField) {
   c = ClassifierConfig{};
   c.passive_fraction = 1.5;
   EXPECT_EQ(message(c), "passive_fraction: passive_fraction = 1.5: expected in (0, 1]");
+  c = ClassifierConfig{};
+  c.fall_fraction = 0.0;
+  EXPECT_EQ(message(c), "fall_fraction: fall_fraction = 0: expected in (0, 1]");
 }
 
 TEST(ContactClassifier, UpdateDoesNotAllocate) {

@@ -242,6 +242,9 @@ TEST(ElasticPipeline, NoAllocationOver10kTicksThroughTheReaction) {
 TEST(ElasticPipeline, NoAllocationThroughGuidedAndBack) {
   ElasticPipelineConfig c = config_for(3);
   c.guidance.enabled = true;
+  // a Cartesian level at the tool far above the pulse: its wrench estimate runs on every flagged tick
+  c.guidance.force_collision = Eigen::VectorXd::Constant(3, 1e4);
+  c.guidance.moment_collision = Eigen::VectorXd::Constant(3, 1e4);
   const ElasticRun r = run(c, Pulse{}, 3.4);
   std::vector<EventCause> causes;
   for (const Event& e : r.events) causes.push_back(e.cause);

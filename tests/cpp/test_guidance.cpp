@@ -8,7 +8,8 @@
 //  - a balloon in the way during the same task is a collision: REFLEX, DISSIPATION, STOPPED,
 //    never GUIDED;
 //  - a push that grows past the collision level leaves GUIDED for the reflex (collision_level)
-//    and ends STOPPED;
+//    and ends STOPPED; so does a push on the flange whose force passes the Cartesian level at the
+//    tool on its axis, when the low-passed push does;
 // plus the Guidance law itself: the admittance's speed bound and the quintic rejoin's ends.
 #include "safereflex/control/guidance.hpp"
 
@@ -16,6 +17,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <vector>
 
 #include "safereflex/defaults.hpp"
@@ -180,6 +182,42 @@ TEST(Guidance, RigidPushPastTheCollisionLevelBecomesAReflex) {
   EXPECT_EQ(tr.state.back(), OperationState::stopped);
 }
 
+// The collision level at the tool, per Cartesian axis: a push on the flange rising over 1 s to
+// 60 N is flagged near 32 N and guided (every residual stays below the joint level); with a level
+// of 45 N on its axis (y) it escalates once the wrench estimate at the flange passes 45 N, which
+// is when the push, low-passed as the residual sees it (rdot = K_I (tau_K - r)), does. A level on
+// another axis (z) leaves the push guided and released.
+TEST(Guidance, RigidToolForcePastItsCartesianLevelBecomesAReflex) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  RigidSimulationConfig c = rigid_task();
+  c.contacts = {hand_push(60.0, 1.0, 3.0, 1.0)};
+  c.pipeline.guidance.force_collision = (VectorXd(3) << inf, 45.0, inf).finished();
+  const SimulationTrace tr = simulate_rigid(lwr3(), c);
+  print_events("rigid push past a tool force level of 45 N along y", tr);
+  const std::vector<EventCause> got = causes(tr);
+  ASSERT_GE(got.size(), 3u);
+  EXPECT_EQ(got[0], EventCause::collision);
+  EXPECT_EQ(got[1], EventCause::guided);
+  EXPECT_EQ(got[2], EventCause::collision_level);
+  EXPECT_EQ(tr.state.back(), OperationState::stopped);
+  const Event* level = find(tr, EventCause::collision_level);
+  ASSERT_NE(level, nullptr);
+  const int k = sample_of(tr, level->tick);
+  const double a = 1.0 - std::exp(-c.pipeline.K_I[0] * tr.joint_dt);
+  double seen = 0.0, seen_before = 0.0;  // the push low-passed like the residual, at k and k - 1
+  for (int s = 0; s <= k; ++s) seen_before = seen, seen += a * (tr.contacts[0].force(s, 1) - seen);
+  std::printf("  escalated at %.3f s: the push %.2f N, low-passed %.2f N (%.2f N a tick before); peak |r|/r_low %.2f\n",
+              tr.t[k], tr.contacts[0].force(k, 1), seen, seen_before, peak_level(tr, c.pipeline.detection.r_low));
+  EXPECT_NEAR(seen, 45.0, 0.5);
+  EXPECT_LT(peak_level(tr, c.pipeline.detection.r_low), defaults::kCollisionLevelFactor) << "the joint level alone would not fire";
+
+  c.pipeline.guidance.force_collision = (VectorXd(3) << inf, inf, 45.0).finished();
+  const SimulationTrace other = simulate_rigid(lwr3(), c);
+  print_events("the same push, the level on z", other);
+  EXPECT_NE(find(other, EventCause::released), nullptr);
+  EXPECT_EQ(find(other, EventCause::collision_level), nullptr);
+}
+
 // The admittance: v = speed_max r / r_collision, clamped; q_ref integrates it from the start.
 TEST(Guidance, AdmittanceIsBoundedAndStartsWhereTheArmIs) {
   GuidanceConfig c;
@@ -252,6 +290,24 @@ TEST(Guidance, ConfigErrorsNameTheField) {
   c = GuidanceConfig{};
   c.rejoin_time = 0.0;
   EXPECT_THROW(c.validate(2, r_low), ConfigError);
+  c = GuidanceConfig{};
+  c.force_collision = (VectorXd(3) << 10.0, -1.0, 10.0).finished();
+  try {
+    c.validate(2, r_low);
+    FAIL() << "accepted a negative force level";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "force_collision");
+    EXPECT_NE(std::string(e.what()).find("force_collision[1] = -1"), std::string::npos) << e.what();
+  }
+  c = GuidanceConfig{};
+  c.moment_collision = VectorXd::Constant(2, 5.0);  // three axes expected
+  EXPECT_THROW(c.validate(2, r_low), ConfigError);
+  // one Cartesian level given: the other's axes are off
+  c = GuidanceConfig{};
+  c.force_collision = VectorXd::Constant(3, 30.0);
+  EXPECT_TRUE(c.cartesian());
+  EXPECT_TRUE(c.resolved(r_low).moment_collision.array().isInf().all());
+  EXPECT_FALSE(GuidanceConfig{}.cartesian());
   // the defaults resolve from r_low
   const GuidanceConfig d = GuidanceConfig{}.resolved(r_low);
   EXPECT_EQ(d.r_collision, 3.0 * r_low);

@@ -198,8 +198,11 @@ TEST(RigidPipeline, ReactsAlongFigureOneAndResumesOnlyOnRequest) {
 // and released, and the pipeline returns to NORMAL by itself; every tick of the way, the return to
 // the task included, allocates nothing.
 TEST(RigidPipeline, NoAllocationThroughGuidedAndBack) {
-  const RigidPipelineConfig guided = RigidPipelineConfig::defaults(*testing::builtin("lwr3"));
+  RigidPipelineConfig guided = RigidPipelineConfig::defaults(*testing::builtin("lwr3"));
   ASSERT_TRUE(guided.guidance.enabled);
+  // a Cartesian level at the tool far above the pulse: its wrench estimate runs on every flagged tick
+  guided.guidance.force_collision = Eigen::VectorXd::Constant(3, 1e4);
+  guided.guidance.moment_collision = Eigen::VectorXd::Constant(3, 1e4);
   const ScenarioRun run = run_scenario(link3_pulse(), 3000, {}, -1, &guided);
   std::vector<EventCause> causes;
   for (const Event& e : run.events) causes.push_back(e.cause);

@@ -401,3 +401,21 @@ def test_the_effective_config_writes_inf_as_toml_inf_and_reads_it_back(tmp_path)
     again = C.load_config(write(tmp_path, text, "effective_config.toml"))
     assert again["thresholds.r_norm"] == math.inf and again["control.tau_rate_max"] == (math.inf,) * 7
     assert again.same_as(cfg)
+
+
+def test_the_cartesian_collision_level_reaches_the_pipeline_and_bad_axes_name_the_key(tmp_path):
+    """[guidance] force_collision / moment_collision / tool_point: into GuidanceConfig as given (inf: that axis off),
+    absent: no Cartesian level (empty vectors, as the C++ default)."""
+    rigid = MINIMAL + '[simulation]\nmode = "rigid"\n'
+    cfg = C.load_config(write(tmp_path, rigid + "[guidance]\nforce_collision = [inf, 45, inf]\ntool_point = [0, 0, 0.1]\n"))
+    g = cfg.rigid_pipeline_config().guidance
+    assert np.array_equal(g.force_collision, [math.inf, 45.0, math.inf]) and g.moment_collision.size == 0
+    assert np.array_equal(g.tool_point, [0.0, 0.0, 0.1])
+    again = C.loads_config(cfg.to_toml(), str(tmp_path / "effective.toml"))  # the effective config round trips
+    assert again["guidance.force_collision"] == (math.inf, 45.0, math.inf) and "guidance.moment_collision" not in again.values
+    plain = C.load_config(write(tmp_path, rigid, "plain.toml")).rigid_pipeline_config().guidance
+    assert plain.force_collision.size == 0 and plain.moment_collision.size == 0
+    msg, _ = load_error(tmp_path, rigid + "[guidance]\nmoment_collision = [5, -1, 5]\n")
+    assert "guidance.moment_collision[1] = -1" in msg and "> 0" in msg, msg
+    msg, _ = load_error(tmp_path, rigid + "[guidance]\nforce_collision = [5, 5]\n")
+    assert "guidance.force_collision = [5, 5]: expected a list of 3 numbers, got 2 values" in msg, msg

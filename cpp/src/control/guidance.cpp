@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "../config_checks.hpp"
@@ -13,6 +14,11 @@ GuidanceConfig GuidanceConfig::resolved(const Eigen::VectorXd& r_low) const {
   GuidanceConfig c = *this;
   if (c.r_collision.size() == 0) c.r_collision = defaults::kCollisionLevelFactor * r_low;
   if (c.speed_max.size() == 0) c.speed_max = Eigen::VectorXd::Constant(r_low.size(), defaults::kGuidedSpeed);
+  if (c.cartesian()) {
+    const Eigen::VectorXd off = Eigen::VectorXd::Constant(3, std::numeric_limits<double>::infinity());
+    if (c.force_collision.size() == 0) c.force_collision = off;
+    if (c.moment_collision.size() == 0) c.moment_collision = off;
+  }
   return c;
 }
 
@@ -20,6 +26,12 @@ void GuidanceConfig::validate(int n, const Eigen::VectorXd& r_low) const {
   detail::check_optional_vector("r_collision", r_collision, n, detail::Bound::positive, "[N m]");
   detail::check_optional_vector("speed_max", speed_max, n, detail::Bound::positive, "[rad/s]");
   detail::check_scalar("rejoin_time", rejoin_time, detail::Bound::positive, "[s]");
+  detail::check_optional_vector("force_collision", force_collision, 3, detail::Bound::positive_or_inf, "[N]");
+  detail::check_optional_vector("moment_collision", moment_collision, 3, detail::Bound::positive_or_inf, "[N m]");
+  for (int i = 0; i < 3; ++i)
+    if (!std::isfinite(tool_point[i]))
+      throw ConfigError("tool_point", i, "tool_point[" + std::to_string(i) + "] = " + detail::number(tool_point[i]) +
+                                             ": expected finite [m]");
   // the collision level is above the contact level, or a contact would be a collision at once
   for (int j = 0; j < r_collision.size() && j < r_low.size(); ++j)
     if (!(r_collision[j] > r_low[j]))

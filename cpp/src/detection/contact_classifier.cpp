@@ -29,6 +29,7 @@ const char* to_string(ClassRule r) noexcept {
     case ClassRule::ended: return "ended";
     case ClassRule::declared: return "declared";
     case ClassRule::undeclared: return "undeclared";
+    case ClassRule::force_fell: return "force_fell";
   }
   return "unknown";
 }
@@ -48,6 +49,7 @@ void ClassifierConfig::validate() const {
   if (!(impact_level >= 1.0 && std::isfinite(impact_level)))
     throw ConfigError("impact_level", "impact_level = " + detail::number(impact_level) + ": expected finite and >= 1");
   detail::check_scalar("work_margin", work_margin, detail::Bound::positive, "[J]");
+  check_fraction("fall_fraction", fall_fraction, true);
   check_fraction("decide_drop", decide_drop, true);
   check_fraction("passive_fraction", passive_fraction, true);
   if (derivative_samples < 1 || derivative_samples > 64)
@@ -139,7 +141,7 @@ void ContactClassifier::update(std::int64_t tick, double h, ConstVec r, ConstVec
         const double norm = tau_hat_.norm();
         if (norm > 0.0) u_ = tau_hat_ / norm;
         else u_ = r / std::max(r.norm(), 1e-300);
-        force_ref_ = u_.dot(tau_hat_);
+        force_ref_ = peak_ = u_.dot(tau_hat_);
         work_ref_ = current_.work;
         deepest_ = current_.retreat = 0.0;
         if (config_.impact_rise > 0.0 && rise_ >= 0.0 && rise_ <= config_.impact_rise)
@@ -153,6 +155,7 @@ void ContactClassifier::update(std::int64_t tick, double h, ConstVec r, ConstVec
       since_flag_ += h;
       current_.retreat += h * qd_mean_.dot(u_);
       const double force = u_.dot(tau_hat_);
+      peak_ = std::max(peak_, force);
       if (current_.retreat < deepest_) {  // still advancing: the reference moves with the arm
         deepest_ = current_.retreat;
         force_ref_ = force;
@@ -162,6 +165,8 @@ void ContactClassifier::update(std::int64_t tick, double h, ConstVec r, ConstVec
       const double predicted = std::min(k_min * (current_.retreat - deepest_), force_ref_);
       if (current_.work > config_.work_margin) {
         decide(tick, ContactClass::intended, ClassRule::active_work);
+      } else if (peak_ > 0.0 && peak_ - force >= config_.fall_fraction * peak_) {
+        decide(tick, ContactClass::collision, ClassRule::force_fell);
       } else if (force_ref_ > 0.0 && predicted >= config_.decide_drop * force_ref_) {
         const bool fell = force_ref_ - force >= config_.passive_fraction * predicted;
         decide(tick, fell ? ContactClass::collision : ContactClass::intended,

@@ -50,10 +50,12 @@ SafetyFrame::SafetyFrame(const RobotModel& model, std::shared_ptr<const RobotMod
       supervisor_(config.supervisor, config.detection.r_low, config.detection.r_norm_low, config.guidance.enabled),
       classifier_(config.classification, config.K_I),
       guidance_(config.guidance.resolved(config.detection.r_low)),
-      declared_(std::move(model_ptr), config.declared),
+      declared_(model_ptr, config.declared),
       r_low_(config.detection.r_low),
       tau_max_(model.tau_max()),
-      rate_step_(config.tau_rate_max * dt) {}
+      rate_step_(config.tau_rate_max * dt) {
+  if (config.guidance.cartesian()) tool_.emplace(std::move(model_ptr));
+}
 
 Status SafetyFrame::check_shape(int given, std::initializer_list<const double*> arrays) const noexcept {
   if (given != n_) return Status::wrong_size;
@@ -96,6 +98,7 @@ Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, 
   const Eigen::VectorXd& level = guidance_.config().r_collision;
   over_level_ = false;
   for (int j = 0; j < n_; ++j) over_level_ |= std::abs(r[j]) > level[j] + (th[j] - r_low_[j]);
+  if (tool_ && d.collision) over_level_ |= over_tool_level(q, r);
   // while a declaration is active it decides the class of a flagged contact, sample by sample
   match_ = DeclaredMatch{};
   if (d.collision) match_ = declared_.match(static_cast<double>(tick) * dt_, q, r, d.isolated_link);
@@ -117,6 +120,15 @@ Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, 
   }
   if (class_.decided_tick >= 0 && class_.decided_tick != decided_before) class_event_ = true;
   return s;
+}
+
+bool SafetyFrame::over_tool_level(ConstVec q, ConstVec r) noexcept {
+  const GuidanceConfig& g = guidance_.config();
+  if (tool_->identify(q, r, n_ - 1, g.tool_point, ContactModel::wrench, tool_wrench_) != Status::ok) return false;
+  for (int i = 0; i < 3; ++i)
+    if (std::abs(tool_wrench_.force[i]) > g.force_collision[i] || std::abs(tool_wrench_.moment[i]) > g.moment_collision[i])
+      return true;
+  return false;
 }
 
 OperationState SafetyFrame::step(std::int64_t tick, Status input, const Detection& d, double qd_abs_max,

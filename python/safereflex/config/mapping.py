@@ -17,7 +17,7 @@ from .schema import ConfigError, _tuple
 # InputMonitorConfig's and ClassifierConfig's fields: each is the key input.<field> /
 # classification.<field>.
 _INPUT_KEYS = ("max_sample_gap", "max_speed_factor", "max_torque_factor", "max_deadline_misses")
-_CLASSIFIER_KEYS = ("onset_fraction", "window", "impact_rise", "impact_level", "work_margin", "decide_drop", "passive_fraction", "derivative_samples")
+_CLASSIFIER_KEYS = ("onset_fraction", "window", "impact_rise", "impact_level", "work_margin", "fall_fraction", "decide_drop", "passive_fraction", "derivative_samples")
 
 # C++ field paths (safereflex.ConfigError.field: relative to the pipeline configuration, or to the
 # SimulationConfig for its own members) -> the key they come from. The sensors' and the contacts'
@@ -38,7 +38,8 @@ _CPP_KEYS = {
     "gains.D_theta": "control.D_theta",
     **{f"input.{k}": f"input.{k}" for k in _INPUT_KEYS},
     **{f"classification.{k}": f"classification.{k}" for k in _CLASSIFIER_KEYS},
-    **{f"guidance.{k}": f"guidance.{k}" for k in ("enabled", "r_collision", "speed_max", "rejoin_time")},
+    **{f"guidance.{k}": f"guidance.{k}" for k in ("enabled", "r_collision", "speed_max", "rejoin_time",
+                                                                "force_collision", "moment_collision", "tool_point")},
     "joint_rate_hz": "simulation.joint_rate_hz", "divider": "simulation.divider", "dt": "simulation.rate_hz",
     "duration": "simulation.duration", "record_every": "simulation.record_every", "substeps": "simulation.substeps",
     "cruise_speed": "trajectory.speed_deg_s", "acceleration": "trajectory.acceleration_deg_s2",
@@ -108,6 +109,9 @@ def _guidance(base, v):
     g.speed_max = _arr(v["guidance.speed_max"])
     g.rejoin_time = v["guidance.rejoin_time"]
     _set_if(g, "r_collision", v, "guidance.r_collision")
+    _set_if(g, "force_collision", v, "guidance.force_collision")
+    _set_if(g, "moment_collision", v, "guidance.moment_collision")
+    g.tool_point = _arr(v["guidance.tool_point"])
     return g
 
 

@@ -200,6 +200,8 @@ FIELDS: tuple[Field, ...] = (
       "rise must reach", AT_LEAST_1),
     F("classification.work_margin", "float", "J", _CLASSIFIER.work_margin, "net work done on the arm that counts as an "
       "active source (a hand)", POSITIVE),
+    F("classification.fall_fraction", "float", "", _CLASSIFIER.fall_fraction, "the torque this fraction below its peak "
+      "since the flag is a passive contact letting go (a collision)", FRACTION),
     F("classification.decide_drop", "float", "", _CLASSIFIER.decide_drop, "the retreat decides once a passive contact would "
       "have lost this fraction of its torque", FRACTION),
     F("classification.passive_fraction", "float", "", _CLASSIFIER.passive_fraction, "the share of that drop that must be "
@@ -215,6 +217,13 @@ FIELDS: tuple[Field, ...] = (
       "level, its bound", POSITIVE),
     F("guidance.rejoin_time", "float", "s", _GUIDANCE.rejoin_time, "the shortest return to the task after the release",
       POSITIVE),
+    F("guidance.force_collision", "vec3", "N", OPTIONAL, "the collision level at the tool per base-frame axis, on the "
+      "size of each force component of the wrench the residual implies at guidance.tool_point while a contact is "
+      "flagged; inf: off on that axis; without it: no Cartesian level", POSITIVE, allow_inf=True),
+    F("guidance.moment_collision", "vec3", "N m", OPTIONAL, "the same for the moment about guidance.tool_point",
+      POSITIVE, allow_inf=True),
+    F("guidance.tool_point", "vec3", "m", (0.0, 0.0, 0.0), "the tool point on the last link, in its body frame (as "
+      "identify_contact)"),
     # ---- control
     F("control.tau_rate_max", "joints", "N m/s", math.inf, "torque-rate limit of every command (inf: none)", POSITIVE,
       allow_inf=True),

@@ -8,6 +8,16 @@
 // class (contact_classifier.hpp), a reaction by class. r_collision is the *collision level*: a
 // residual above r_collision,j + (r_th,j - r_low,j) (the same dynamic part as the contact level)
 // fires the reflex whatever the class: a push that grows past it is a collision.
+// The collision level at the tool, per Cartesian axis: while a contact is flagged, the wrench the
+// residual implies at tool_point on the last link (identification.hpp, ContactModel::wrench:
+// r = J_K^T (n, f), least squares over every joint) is checked axis by axis of the base frame,
+// |f_i| > force_collision,i or |n_i| > moment_collision,i, and fires the reflex the same way. Like
+// a vendor's end-effector wrench, the estimate assumes the contact is at the tool: for a contact
+// elsewhere it is the tool wrench with the same joint torques, and the level may fire on it too
+// (the safe side). No isolation condition: a force through the flange origin moves no torque onto
+// the last joint, so (15) names an earlier link for a contact on the tool itself. It has no dynamic
+// part (the model-error margin lives in the joint
+// levels). Off by default (empty vectors); inf turns one axis off.
 //
 // ---- GUIDED: an admittance with bounded speed ---------------------------------------------------
 // The reference moves with the external torque the residual estimates:
@@ -47,8 +57,15 @@ struct GuidanceConfig {
   Eigen::VectorXd r_collision;  // (N,) [N m] the collision level, > r_low,j; empty: 3 r_low (defaults.hpp)
   Eigen::VectorXd speed_max;    // (N,) [rad/s] > 0, the guided joint speed at the collision level; empty: 0.5
   double rejoin_time = 0.5;     // [s] > 0: the shortest return to the task after the release
+  // the collision level at the tool (above): base-frame axes, empty: off (both empty: no check)
+  Eigen::VectorXd force_collision;   // (3,) [N] > 0 or inf: |f_x|, |f_y|, |f_z| at the tool
+  Eigen::VectorXd moment_collision;  // (3,) [N m] > 0 or inf: the moment about tool_point
+  Eigen::Vector3d tool_point = Eigen::Vector3d::Zero();  // [m] on the last link, in its body frame (as identify_contact)
 
-  // The levels filled in: an empty r_collision from r_low, an empty speed_max from the default.
+  // true when a Cartesian level is set
+  bool cartesian() const noexcept { return force_collision.size() > 0 || moment_collision.size() > 0; }
+  // The levels filled in: an empty r_collision from r_low, an empty speed_max from the default;
+  // with one Cartesian level given, the other's axes inf.
   GuidanceConfig resolved(const Eigen::VectorXd& r_low) const;
   // Throws ConfigError naming the field, the joint and the value (r_collision against r_low).
   void validate(int n, const Eigen::VectorXd& r_low) const;

@@ -1,7 +1,8 @@
 // Collision or intended contact (PIPELINE.md §2): the class of each detected contact, from the
 // residual r and the joint velocities qd, decided within a bounded window after the collision
-// flag rises. Both pipelines run it every tick (rt/safety_frame.hpp); in this version the class is
-// reported, and the reaction is the state machine's as before (the reflex at the flag).
+// flag rises. Both pipelines run it every tick (rt/safety_frame.hpp); the class is reported and
+// drives the supervisor (an intended contact is GUIDED, supervisor/supervisor.hpp), and until it is
+// decided the reaction is the reflex at the flag, as without the classifier.
 //
 // ---- The estimate of the external torque --------------------------------------------------------
 // The residual is a first-order low pass of the external joint torque tau_K: rdot = K_I (tau_K - r)
@@ -34,6 +35,11 @@
 //                 off). The level keeps sensor noise, which crosses the onset on its own at low
 //                 thresholds, from making a slow push look fast.
 //   active_work   W > work_margin: the contact did net work on the arm -> intended
+//   force_fell    R fell by fall_fraction below its peak since the flag -> collision: the arm stopped
+//                 pressing (the reflex), and a passive contact's force went with it; a source's
+//                 does not. This needs no retreat: a hard obstacle lets go long before the arm has
+//                 backed off measurably (a creep, a clamp), and 0.5 of R is several times the
+//                 noise of tau_hat even at 3 % thresholds
 //   passive_drop  the retreat is informative and R fell as a passive contact's must -> collision
 //   force_holds   the retreat is informative and R did not fall so -> intended
 //   window        `window` seconds after the flag without a decision -> collision (the safe side)
@@ -66,7 +72,9 @@ namespace safereflex {
 
 enum class ContactClass : std::uint8_t { none, undecided, collision, intended };
 // declared / undeclared: a declared contact's test (detection/declared_contact.hpp), applied by rt/safety_frame.hpp
-enum class ClassRule : std::uint8_t { none, impact, active_work, passive_drop, force_holds, window, ended, declared, undeclared };
+enum class ClassRule : std::uint8_t {
+  none, impact, active_work, passive_drop, force_holds, window, ended, declared, undeclared, force_fell
+};
 
 const char* to_string(ContactClass k) noexcept;
 const char* to_string(ClassRule r) noexcept;
@@ -77,6 +85,7 @@ struct ClassifierConfig {
   double impact_rise = 0.01;      // [s] >= 0: a rise from the onset to impact_level within it is an impact (0: off)
   double impact_level = 2.0;      // >= 1: the multiple of the threshold the rise must reach (sensor noise alone does not)
   double work_margin = 0.003;     // [J] > 0: net work on the arm that counts as active
+  double fall_fraction = 0.5;     // (0, 1]: R this fraction below its peak since the flag is a passive contact letting go
   double decide_drop = 0.3;       // (0, 1]: the retreat is informative once a passive contact loses this fraction
   double passive_fraction = 0.5;  // (0, 1]: the share of the passive drop that must be seen
   int derivative_samples = 8;     // m in [1, 64]: the samples of the filter inversion
@@ -132,6 +141,7 @@ class ContactClassifier {
   double since_onset_ = 0.0, since_flag_ = 0.0;
   double rise_ = -1.0;  // onset to tau_hat over its threshold [s], -1 before
   double deepest_ = 0.0, force_ref_ = 0.0, work_ref_ = 0.0;  // where the arm was furthest in, R and W there
+  double peak_ = 0.0;  // the largest R since the flag [N m]
 };
 
 }  // namespace safereflex

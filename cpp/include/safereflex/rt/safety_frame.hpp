@@ -9,7 +9,8 @@
 //                when the pipeline's observers ran (reset() on a restart), then the contact's
 //                class (detection/contact_classifier.hpp: collision or intended; while a
 //                declared contact is active, detection/declared_contact.hpp decides it)
-//                and whether a residual is above its collision level (control/guidance.hpp)
+//                and whether a residual is above its collision level, per joint or per axis
+//                of the wrench it implies at the tool (control/guidance.hpp)
 //   step()       the supervisor (supervisor/supervisor.hpp): Fig. 1's states, GUIDED for an
 //                intended contact, and the event log (plus a `classified` event when the class
 //                was decided at this tick)
@@ -32,6 +33,7 @@
 #include <cstdint>
 #include <initializer_list>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "safereflex/common.hpp"
@@ -39,6 +41,7 @@
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/detection/contact_classifier.hpp"
 #include "safereflex/detection/declared_contact.hpp"
+#include "safereflex/detection/identification.hpp"
 #include "safereflex/model/robot_model.hpp"
 #include "safereflex/status.hpp"
 #include "safereflex/supervisor/input_monitor.hpp"
@@ -62,7 +65,7 @@ struct TickReport {
   ContactClass kind = ContactClass::none;  // the contact's class (none outside a contact, undecided until decided)
   ClassRule kind_rule = ClassRule::none; // why it was decided so
   std::int64_t decided_tick = -1;    // tick of the decision of the current contact, or -1
-  bool over_collision_level = false; // a residual above its collision level (guidance.hpp)
+  bool over_collision_level = false; // a residual above its collision level, or the tool wrench above its own (guidance.hpp)
   bool rejoining = false;            // NORMAL on the way back to the task after a guided contact
   int declared_slot = -1;            // the declared contact (slot) the contact is inside, or -1
   double tau_cmd[kMaxDof] = {};      // torque command for the next period [N m] (elastic: motor torque)
@@ -167,6 +170,8 @@ class SafetyFrame {
  private:
   SafetyFrame(const RobotModel& model, std::shared_ptr<const RobotModel> model_ptr, const SafetyFrameConfig& config,
               double dt);
+  // the wrench the residual implies at the tool above a Cartesian collision level
+  bool over_tool_level(ConstVec q, ConstVec r) noexcept;
 
   int n_;
   double dt_;
@@ -179,6 +184,8 @@ class SafetyFrame {
   DeclaredContacts declared_;
   Eigen::VectorXd r_low_;       // the contact level's static part [N m]
   bool over_level_ = false;     // a residual above its collision level at the last detect()
+  std::optional<ContactIdentifier> tool_;  // the wrench at the tool, when a Cartesian level is set
+  ContactEstimate tool_wrench_;
   DeclaredMatch match_;         // the declared contacts' test at the last detect()
   std::int64_t declared_tick_ = -1;  // when the declared test last changed the class, -1: it did not decide
   ContactClass declared_kind_ = ContactClass::none;
