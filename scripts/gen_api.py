@@ -45,7 +45,7 @@ GROUPS = [
       "ContactSpec", "ContactKind", "SensorConfig"]),
 ]
 # The Python modules documented, in order; one that is not installed is left out.
-MODULES = ["models", "logs", "replay", "simulate", "config", "tune", "reproduce", "mujoco_plant", "bench"]
+MODULES = ["models", "logs", "replay", "simulate", "config", "tune", "classifier_fit", "reproduce", "mujoco_plant", "bench"]
 CLI_HOOKS = {"add_arguments", "run"}  # a subcommand module's plumbing (cli.py calls them)
 
 INTRO = """\
@@ -363,8 +363,11 @@ def module_section(doc: Doc, short: str):
     doc.add(*block(text))
     items = list(vars(module).items())
     if CLI_HOOKS <= set(vars(module)):
-        doc.add(f"The `safereflex {short}` subcommand (`{mod}.add_arguments` and `{mod}.run`; "
-                f"options: `safereflex {short} --help`).", "")
+        from safereflex import cli
+
+        command = {m: c for c, m in cli._MODULE.items()}.get(short, short)
+        doc.add(f"The `safereflex {command}` subcommand (`{mod}.add_arguments` and `{mod}.run`; "
+                f"options: `safereflex {command} --help`).", "")
     consts = [(k, v) for k, v in items if _constant(k, v) and not k.startswith("_")]
     if consts:
         doc.add("| constant | value |", "|---|---|")

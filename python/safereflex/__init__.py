@@ -60,6 +60,7 @@ from ._core import (
     simulate_rigid,
 )
 from . import models, reproduce
+from .classifier_fit import fit_classifier
 
 __all__ = [
     "ConfigError",
@@ -98,6 +99,7 @@ __all__ = [
     "elastic_gravity",
     "elastic_residual",
     "energy_signal",
+    "fit_classifier",
     "friction_torque",
     "identify_contact",
     "models",

@@ -8,6 +8,8 @@
     safereflex simulate CONFIG       a simulation described by a TOML file
     safereflex replay LOG            the residual, sigma and detected events of a recorded log
     safereflex tune CONFIG           Monte Carlo threshold tuning
+    safereflex tune-classifier LABELS.csv --robot NAME
+                                     fit the contact classifier from labelled logs
     safereflex bench [--python]      binding call costs, batch residual throughput vs NumPy + Pinocchio
                                      (C++: bash benches/run.sh)
 
@@ -129,17 +131,20 @@ _PLUGGED = {
     "simulate": "run a simulation described by a TOML configuration",
     "replay": "replay a recorded joint log: residual, sigma, detected events, floor report",
     "tune": "Monte Carlo threshold tuning: false alarms against detection delay",
+    "tune-classifier": "fit the contact classifier's parameters from labelled logs (held-out accuracy, delay)",
     "bench": "loop-latency and throughput benchmarks",
 }
+_MODULE = {"tune-classifier": "classifier_fit"}  # a subcommand whose module is not named after it
 
 
 def _plug(sub, name, help_text):
     import importlib
 
+    module_name = _MODULE.get(name, name)
     try:
-        module = importlib.import_module(f".{name}", __package__)
+        module = importlib.import_module(f".{module_name}", __package__)
     except ModuleNotFoundError as e:
-        if e.name == f"{__package__}.{name}":
+        if e.name == f"{__package__}.{module_name}":
             return
         raise
     doc = (module.__doc__ or help_text).strip()

@@ -363,8 +363,8 @@ def print_report(res: Replay, model, out=None):
 
 # ---- the subcommand ----------------------------------------------------------------------------
 
-def add_arguments(p):
-    p.add_argument("log", help="the log: .csv, .npz, .bag, .mcap, a ROS 2 bag folder or the Panda text folder")
+def add_model_arguments(p):
+    """The model options load_model() reads: --robot, or --urdf with --base and --tip; --drive."""
     m = p.add_argument_group("model")
     m.add_argument("--robot", help=f"a built-in model ({', '.join(_models.names())})")
     m.add_argument("--urdf", help="a URDF file (with --base and --tip)")
@@ -373,6 +373,11 @@ def add_arguments(p):
     m.add_argument("--drive", "--friction", dest="drive", metavar="FILE",
                    help="a drive-parameter TOML (docs/drive-parameters.md): its friction enters the rigid "
                         "residual, its K and D the elastic one")
+
+
+def add_arguments(p):
+    p.add_argument("log", help="the log: .csv, .npz, .bag, .mcap, a ROS 2 bag folder or the Panda text folder")
+    add_model_arguments(p)
     i = p.add_argument_group("log input")
     i.add_argument("--columns", help="map quantities to your column names: QUANTITY=NAME,... with {j} (1-based) "
                                      "or {i} (0-based), e.g. 't=time,q=pos{i},qd=vel{i},tau=eff{i}'")

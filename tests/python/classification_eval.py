@@ -12,6 +12,7 @@ the rest; --undeclared runs them without it and reports them apart.
     .venv/bin/python tests/python/classification_eval.py            # clean and noisy, both robots
     .venv/bin/python tests/python/classification_eval.py --robot panda --clean
     .venv/bin/python tests/python/classification_eval.py --guidance --clean   # what GUIDED does with each run
+    .venv/bin/python tests/python/classification_eval.py --write-logs results/labelled   # for tune-classifier
 """
 
 from __future__ import annotations
@@ -83,6 +84,33 @@ def evaluate(noise=False, seed=0, robot=None, processes=2, progress=True, settin
     if progress and sys.stderr.isatty():
         print(file=sys.stderr)
     return rows
+
+
+def write_log(args):
+    """One scenario's run (noisy when asked) as a joint log CSV in folder/<robot>/: t, q, qd as the
+    pipeline read them, tau its command held over the period (replay --torque held). Its row of
+    labels.csv."""
+    index, noise, seed, folder = args
+    sc = cs.scenarios()[index]
+    trace = cs.run(sc, cs.contact_config(sc), noise=noise, seed=seed + index)
+    path = Path(folder) / sc.robot / f"{sc.name}.csv"
+    safereflex.logs.save_csv(path, trace.t, {"q": trace.q_meas, "qd": trace.qd_meas, "tau": trace.tau})
+    return sc.robot, f"{sc.name}.csv,{sc.label}"
+
+
+def write_logs(folder, noise=True, seed=0, robot=None, processes=2):
+    """Every scenario but the tool presses (intended only inside a declaration, which a log does not
+    carry) as labelled logs for `safereflex tune-classifier`: folder/<robot>/labels.csv and its logs."""
+    idx = [i for i, sc in enumerate(cs.scenarios()) if sc.kind not in DECLARED and (robot is None or sc.robot == robot)]
+    for name in {cs.scenarios()[i].robot for i in idx}:
+        (Path(folder) / name).mkdir(parents=True, exist_ok=True)
+    rows = defaultdict(list)
+    with multiprocessing.get_context("fork").Pool(processes) as pool:
+        for name, row in pool.imap(write_log, [(i, noise, seed, folder) for i in idx]):
+            rows[name].append(row)
+    for name, lines in rows.items():
+        (Path(folder) / name / "labels.csv").write_text("log,label\n" + "\n".join(lines) + "\n")
+        print(f"{Path(folder) / name / 'labels.csv'}: {len(lines)} labelled logs")
 
 
 def wilson(k, n):
@@ -174,7 +202,12 @@ def main(argv=None):
     p.add_argument("--guidance", action="store_true", help="GUIDED on: report what the reaction does with each run")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="a ClassifierConfig field for every run, e.g. --set derivative_samples=8")
+    p.add_argument("--write-logs", metavar="DIR", help="write the runs (noisy unless --clean) as labelled logs "
+                   "DIR/<robot>/labels.csv for safereflex tune-classifier, and stop")
     a = p.parse_args(argv)
+    if a.write_logs:
+        write_logs(a.write_logs, noise=not a.clean, robot=a.robot, processes=a.processes)
+        return 0
     settings = {}
     for item in a.set:
         key, _, value = item.partition("=")
