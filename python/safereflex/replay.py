@@ -324,17 +324,30 @@ def _plot(res, model, path, title):
     axes[n].plot(t, res.sigma, lw=0.7, color="C2")
     axes[n].set_ylabel("σ [W]", fontsize=8)
     axes[n].grid(alpha=0.3)
-    axes[n].set_xlabel("time [s]" + (" (shaded: collision flag up)" if det.events else ""))
+    axes[n].set_xlabel("time [s]" + (" (shaded: the flag up, by class: red collision, blue intended, grey "
+                                     "undecided; solid line: the decision)" if det.events else ""))
     for e in det.events:
+        colour = _text.CLASS_COLOURS.get(e.kind, "0.5")
         for ax in axes:
-            ax.axvspan(e.t_start, t[-1] if e.t_end is None else e.t_end, color="C3", alpha=0.15, lw=0)
+            ax.axvspan(e.t_start, t[-1] if e.t_end is None else e.t_end, color=colour, alpha=0.15, lw=0)
+            if e.decided_at is not None:
+                ax.axvline(e.decided_at, color=colour, lw=0.8)
+        axes[0].text(e.t_start, 1.02, e.kind, transform=axes[0].get_xaxis_transform(), fontsize=7, color=colour,
+                     ha="left", va="bottom")
     n_ev = len(det.events)
     fig.suptitle(f"{title}: {res.kind} residual per joint against "
-                 f"± thresholds (dashed), dot: max |{symbol}j|; {n_ev} collision event{'s' if n_ev != 1 else ''}",
+                 f"± thresholds (dashed), dot: max |{symbol}j|; {n_ev} contact event{'s' if n_ev != 1 else ''}"
+                 + (f" ({_class_counts(det.events)})" if n_ev else ""),
                  fontsize=9)
     fig.tight_layout()
     _outputs.save_figure(fig, path, dpi=110)
     plt.close(fig)
+
+
+def _class_counts(events) -> str:
+    """'2 collision, 1 intended': the episodes per class, in the classifier's order."""
+    kinds = [e.kind for e in events]
+    return ", ".join(f"{kinds.count(k)} {k}" for k in ("collision", "intended", "undecided") if k in kinds)
 
 
 def print_report(res: Replay, model, out=None):
@@ -352,7 +365,8 @@ def print_report(res: Replay, model, out=None):
     if not events:
         print("\nno collision detected", file=out)
         return
-    print(f"\n{len(events)} collision event(s) (isolated link by (15): the highest joint over threshold):", file=out)
+    print(f"\n{len(events)} contact event(s), {_class_counts(events)} (isolated link by (15): the highest joint "
+          "over threshold):", file=out)
     rows = [(i, f"{e.t_start:.4f}", "-" if e.t_end is None else f"{e.t_end:.4f}", _text.joint_number(e.joint),
              _text.joint_number(e.isolated_link), f"{e.peak:.3f}", _text.joint_number(e.peak_joint), f"{e.t_peak:.4f}",
              e.kind, "-" if e.decided_at is None else f"{e.decided_at:.4f}")

@@ -368,11 +368,19 @@ def plot(cfg, trace, summary, path):
     else:
         ax_f.text(0.5, 0.5, "no contacts", transform=ax_f.transAxes, ha="center", va="center", color="0.5")
     ax_f.set_ylabel("contact force |F| [N]")
-    ax_f.set_xlabel("time [s]" + ("  (dotted: detection)" if summary["detected"] else ""))
+    ax_f.set_xlabel("time [s]" + ("  (dotted: detection; state panel: each contact's class at its decision)"
+                                  if summary["detected"] else ""))
     for ax in (ax_r, ax_s, ax_f):
         ax.grid(alpha=0.3)
         if summary["detected"]:
             ax.axvline(summary["detection_time_s"], color="r", ls=":", lw=1)
+    # each contact's class at its decision (the `classified` events)
+    for e in summary["events"]:
+        if e["cause"] == "classified":
+            colour = _text.CLASS_COLOURS.get(e["kind"], "0.5")
+            ax_s.axvline(e["t_s"], color=colour, lw=1.2)
+            ax_s.text(e["t_s"], 1.02, e["kind"], transform=ax_s.get_xaxis_transform(), fontsize=7, color=colour,
+                      ha="left", va="bottom")
     ax_r.set_title(f"{Path(cfg.source).name}: {cfg.mode} simulation of '{cfg.model.name}'")
     fig.tight_layout()
     _outputs.save_figure(fig, path, dpi=110)

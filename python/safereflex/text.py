@@ -15,6 +15,9 @@ from __future__ import annotations
 
 from typing import Sequence
 
+# The plots' colour of a contact's class (docs/classification.md); any other kind is grey.
+CLASS_COLOURS = {"collision": "C3", "intended": "C0"}
+
 
 def joint_number(index: int) -> int:
     """The paper's joint number (1..n) of a 0-based joint index."""

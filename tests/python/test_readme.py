@@ -41,7 +41,7 @@ NOT_RUN = {  # every other shell command in the two pages, and why it is not run
         "three MuJoCo runs; its --help is run here, tests/python/test_mujoco_plant.py runs the loop",
 }
 EXPECT = {  # a command (by a part of it) -> what its output must contain
-    "--thresholds 50,3.0,50,50,50,50,50": "1 collision event(s)",
+    "--thresholds 50,3.0,50,50,50,50,50": "1 contact event(s), 1 collision",
     "panda_rigid.toml": "(35.0 ms after the first contact)",
     "replay ../shared": "residual floor",
     "model tests/data": "moving mass 16.062 kg",

@@ -183,7 +183,7 @@ def test_rigid_log_with_contact_on_link_k(tmp_path, capsys, body):
     # joints past the contact's link carry nothing; the contact's joint does
     floor = [f["max_abs_r_Nm"] for f in s["floor"]]
     assert max(floor[body + 1:], default=0.0) < 0.01 and floor[body] > 0.1 * model.tau_max[body]
-    assert "1 collision event(s)" in out
+    assert "1 contact event(s), 1 collision" in out
 
 
 @pytest.mark.parametrize("body", [3, None], ids=["link4", "no-contact"])
