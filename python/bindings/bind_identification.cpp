@@ -90,7 +90,7 @@ void bind_identification(py::module_& m) {
         R"doc(Estimate the contact force F_K from the residual r ~ tau_K = J_K^T F_K (10), (15).
 
 q (n,) [rad], r (n,) [N m]; link: body index in [0, n), link name or joint name (the link
-moved by that joint); point (3,): the contact point in that link's body frame [m].
+moved by that joint); point (3,): the contact point in that link's frame (its URDF link frame) [m].
 contact="force": F = f (3,) [N] (a point contact); "wrench": F = (moment about the point
 [N m], force [N]). Only r[0..link] is used: F = argmin |J_K^T F - r|^2 + damping^2 |F|^2.
 damping: lambda; None means 1e-6 * sigma_max. max_condition: above it, ill_conditioned.
@@ -114,7 +114,7 @@ the link than unknowns), condition (inf when sigma_min = 0), ill_conditioned, fi
         py::arg("model"), py::arg("q"), py::arg("link"), py::arg("point"),
         R"doc(World-frame Jacobian J_K (6, n) of a point fixed on a link (10).
 
-q (n,) [rad]; link: body index, link name or joint name; point (3,): in the link's body frame
+q (n,) [rad]; link: body index, link name or joint name; point (3,): in the link's frame (URDF)
 [m]. Rows 0-2: angular velocity [rad/s], rows 3-5: linear velocity of the point [m/s], per
 unit joint velocity; columns after the link are zero.)doc");
 
@@ -129,7 +129,7 @@ unit joint velocity; columns after the link are zero.)doc");
           return Eigen::VectorXd(x);
         },
         py::arg("model"), py::arg("q"), py::arg("link"), py::arg("point") = Eigen::Vector3d::Zero(),
-        "World position (3,) [m] of a point (3,) fixed on a link (body frame), at q (n,) [rad].");
+        "World position (3,) [m] of a point (3,) fixed on a link (in its URDF link frame), at q (n,) [rad].");
 }
 
 }  // namespace safereflex::python

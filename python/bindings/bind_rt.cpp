@@ -207,14 +207,14 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(GuidanceConfig, moment_collision),
                      "(3,) the same for the moment about tool_point [N m] (empty: off)")
       .def_property(SAFEREFLEX_FIELD(GuidanceConfig, tool_point),
-                     "(3,) the tool point on the last link, its body frame (as identify_contact) [m]");
+                     "(3,) the tool point on the last link, in its frame (URDF, as identify_contact) [m]");
 
   py::class_<DeclaredContact>(m, "DeclaredContact",
                               "A contact the task expects (detection/declared_contact.hpp): a contact inside it is not a "
                               "collision; any other while it is active, or it beyond its bound, still is")
       .def(py::init<>())
       .def_property(SAFEREFLEX_FIELD(DeclaredContact, link), "0-based body index (the body moved by joint link+1); -1: empty")
-      .def_property(SAFEREFLEX_FIELD(DeclaredContact, point), "(3,) the contact point on the link, body frame [m]")
+      .def_property(SAFEREFLEX_FIELD(DeclaredContact, point), "(3,) the contact point on the link, in its frame (URDF) [m]")
       .def_property(SAFEREFLEX_FIELD(DeclaredContact, direction),
                      "(3,) the force expected on the arm, world frame (normalized when declared)")
       .def_property(SAFEREFLEX_FIELD(DeclaredContact, cone), "half angle around direction [rad], (0, pi]; pi: any direction")

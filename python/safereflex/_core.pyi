@@ -702,7 +702,7 @@ class GuidanceConfig:
     @property
     def tool_point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
         """
-        (3,) the tool point on the last link, its body frame (as identify_contact) [m]
+        (3,) the tool point on the last link, in its frame (URDF, as identify_contact) [m]
         """
     @tool_point.setter
     def tool_point(self, arg1: typing.Any) -> None:
@@ -760,7 +760,7 @@ class DeclaredContact:
     @property
     def point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
         """
-        (3,) the contact point on the link, body frame [m]
+        (3,) the contact point on the link, in its frame (URDF) [m]
         """
     @point.setter
     def point(self, arg1: typing.Any) -> None:
@@ -1879,7 +1879,7 @@ class ContactSpec:
     @property
     def point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
         """
-        probe centre in the body frame [m]
+        probe centre in the link's frame (URDF) [m]
         """
     @point.setter
     def point(self, arg1: typing.Any) -> None:
@@ -2327,7 +2327,7 @@ def identify_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typi
     Estimate the contact force F_K from the residual r ~ tau_K = J_K^T F_K (10), (15).
     
     q (n,) [rad], r (n,) [N m]; link: body index in [0, n), link name or joint name (the link
-    moved by that joint); point (3,): the contact point in that link's body frame [m].
+    moved by that joint); point (3,): the contact point in that link's frame (its URDF link frame) [m].
     contact="force": F = f (3,) [N] (a point contact); "wrench": F = (moment about the point
     [N m], force [N]). Only r[0..link] is used: F = argmin |J_K^T F - r|^2 + damping^2 |F|^2.
     damping: lambda; None means 1e-6 * sigma_max. max_condition: above it, ill_conditioned.
@@ -2353,13 +2353,13 @@ def point_jacobian(model: RobotModel, q: numpy.typing.ArrayLike, link: int | str
     """
     World-frame Jacobian J_K (6, n) of a point fixed on a link (10).
     
-    q (n,) [rad]; link: body index, link name or joint name; point (3,): in the link's body frame
+    q (n,) [rad]; link: body index, link name or joint name; point (3,): in the link's frame (URDF)
     [m]. Rows 0-2: angular velocity [rad/s], rows 3-5: linear velocity of the point [m/s], per
     unit joint velocity; columns after the link are zero.
     """
 def point_position(model: RobotModel, q: numpy.typing.ArrayLike, link: int | str, point: numpy.typing.ArrayLike = ...) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
     """
-    World position (3,) [m] of a point (3,) fixed on a link (body frame), at q (n,) [rad].
+    World position (3,) [m] of a point (3,) fixed on a link (in its URDF link frame), at q (n,) [rad].
     """
 def simulate_elastic(model: RobotModel, config: SimulationConfig, plant_model: RobotModel = None, progress: SimulationProgress = None) -> dict:
     """

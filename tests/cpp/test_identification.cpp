@@ -43,20 +43,19 @@ std::vector<int> moving_segments(const KDL::Chain& chain) {
   return out;
 }
 
-// The point Jacobian from KDL alone: the Jacobian of segment s's tip frame, its reference
-// point moved to the body point. Body frame = segment root * joint pose(q_i) (robot_model.hpp).
-// Returned in our row order (angular; linear); p_world gets the point from KDL's FK.
+// The point Jacobian from KDL alone: the Jacobian of segment s's tip frame (the frame of the link
+// the joint moves, in which points are given: robot_model.hpp, Body::R_link), its reference point
+// moved to the point. Returned in our row order (angular; linear); p_world gets the point from
+// KDL's FK.
 Jacobian6 kdl_point_jacobian(const RobotModel& m, const VectorXd& q, int body, const Vector3d& point,
                              Vector3d& p_world) {
   const int s = moving_segments(m.kdl_chain())[body];
-  const KDL::Segment& seg = m.kdl_chain().getSegment(s);
   KDL::JntArray qk(m.dof());
   qk.data = q;
   KDL::Frame tip;
   KDL::ChainFkSolverPos_recursive fk(m.kdl_chain());
   EXPECT_GE(fk.JntToCart(qk, tip, s + 1), 0);
-  const KDL::Frame body_frame = tip * seg.pose(q[body]).Inverse() * seg.getJoint().pose(q[body]);
-  const KDL::Vector p = body_frame * KDL::Vector(point.x(), point.y(), point.z());
+  const KDL::Vector p = tip * KDL::Vector(point.x(), point.y(), point.z());
   p_world = {p.x(), p.y(), p.z()};
   KDL::Jacobian jac(m.dof());
   KDL::ChainJntToJacSolver solver(m.kdl_chain());

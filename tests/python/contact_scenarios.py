@@ -188,41 +188,14 @@ def robot_model(robot):
     return safereflex.RobotModel.from_urdf(r["urdf"], base_link=r["base"], tip_link=r["tip"])
 
 
-@lru_cache(maxsize=None)
-def _frame_rotations(robot):
-    """Per link (0-based), A with p_safereflex = A p_urdf: safereflex's body frame has the axes of
-    the URDF parent link at q_i = 0 (docs/identification.md), the URDF link frame those after the
-    joint origin's rpy (not the same on the Panda). From MuJoCo's body frames at q = 0."""
-    import mujoco
-
-    model = robot_model(robot)
-    m = mp.mujoco_model(ROBOTS[robot]["urdf"])
-    d = mujoco.MjData(m)
-    q = np.zeros(model.dof)
-    d.qpos[:] = q
-    mujoco.mj_kinematics(m, d)
-    out = []
-    for i, name in enumerate(model.link_names):
-        b = m.body(name).id
-        o = safereflex.point_position(model, q, i)
-        np.testing.assert_allclose(o, d.xpos[b], atol=1e-12)  # the same origin (on the joint axis)
-        S = np.column_stack([safereflex.point_position(model, q, i, e) - o for e in np.eye(3)])  # world axes of safereflex's frame
-        out.append(S.T @ d.xmat[b].reshape(3, 3))  # p_sr = S^T R p_urdf
-    return out
-
-
-def _sr(robot, link, p):
-    return _frame_rotations(robot)[link - 1] @ np.asarray(p, float)
-
-
 def position(robot, q, link, p):
     """World position [m] of the point p (URDF link frame) of link `link` (1-based) at q."""
-    return np.asarray(safereflex.point_position(robot_model(robot), q, link - 1, _sr(robot, link, p)))
+    return np.asarray(safereflex.point_position(robot_model(robot), q, link - 1, p))
 
 
 def jacobian(robot, q, link, p):
     """Linear-velocity Jacobian (3, n) of that point."""
-    return np.asarray(safereflex.point_jacobian(robot_model(robot), q, link - 1, _sr(robot, link, p)))[3:]
+    return np.asarray(safereflex.point_jacobian(robot_model(robot), q, link - 1, p))[3:]
 
 
 def rotation(robot, q, link):
@@ -750,12 +723,10 @@ def contact_config(sc):
 
 
 # A tool press is intended inside the contact its task declares (detection/declared_contact.hpp):
-# the tool point, the table's force on the arm (-n) within 30 deg, at most 3 x the nominal force.
-# The hard table's touch spikes past the default collision level at the set's 3 % contact level,
-# so the task that declares the press raises it to 30 % of tau_max; on the Panda the residual of
-# a press fits a force at the tool point only to a relative misfit of 0.39 (the model's own error
-# at these small torques), so its declaration allows 0.5 (the lwr3 keeps the default 0.1).
-DECLARED_FIT = {"lwr3": 0.1, "panda": 0.5}
+# the tool point, the table's force on the arm (-n) within 30 deg, at most 3 x the nominal force,
+# the default fit tolerance (a press fits a force at the tool point to a relative misfit of at most
+# 2e-4 on both arms). The hard table's touch spikes past the default collision level at the set's
+# 3 % contact level, so the task that declares the press raises it to 30 % of tau_max.
 
 
 def declare_press(sc, cfg, bound=3.0):
@@ -765,7 +736,7 @@ def declare_press(sc, cfg, bound=3.0):
         raise ValueError(f"declare_press: {sc.name} is a {sc.kind}, not a tool press")
     d = safereflex.DeclaredContact()
     d.link, d.point, d.direction = 6, sc.point, -np.asarray(sc.direction)
-    d.cone, d.force_max, d.fit_tolerance = np.radians(30.0), bound * sc.force, DECLARED_FIT[sc.robot]
+    d.cone, d.force_max = np.radians(30.0), bound * sc.force
     cfg.declared = [d]
     cfg.guidance.r_collision = 0.3 * robot_model(sc.robot).tau_max
     return cfg

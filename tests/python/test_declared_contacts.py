@@ -4,8 +4,8 @@ hard table), which the classifier alone calls collisions (a passive contact), de
 
 Each press is declared where the task expects it (contact_scenarios.declare_press: link 7's tool
 point, the table's force on the arm within 30 deg, at most 3 x the nominal press force, the
-collision level at 30 % of tau_max, the Panda's fit tolerance 0.5: a force with a moment at the
-tool point fits its press to 3e-5, a force alone to 0.39, the model's own error at 3 % thresholds).
+collision level at 30 % of tau_max, the default fit tolerance 0.1: a force at the tool point fits
+each press of either arm to a relative misfit of at most 2e-4).
 - every press is intended (rule declared) at the flag, and the arm never leaves NORMAL;
 - with the bound at half the nominal force, the press is a collision: the reflex and the stop.
 """

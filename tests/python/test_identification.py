@@ -1,63 +1,54 @@
-"""Contact identification (10), (15): point_jacobian against Pinocchio, F_K recovered from
-r = J_K^T F_K, the singular stretched arm, and the errors for bad links and shapes.
+"""Contact identification (10), (15): point_jacobian and point_position against Pinocchio, F_K
+recovered from r = J_K^T F_K, the singular stretched arm, and the errors for bad links and shapes.
 
-Our body frame for joint i has the axes of the URDF parent link and its origin on the joint
-(robot_model.hpp, struct Body); Pinocchio's joint frame adds the joint origin's rotation
-R_o = R_parent^T R_joint (read at q = 0). A point p in our body frame is R_o^T p in
-Pinocchio's joint frame; there we add an operational frame and take its LOCAL_WORLD_ALIGNED
-Jacobian, which is ours with the (linear; angular) rows swapped.
+A point on link i is given in the URDF frame of the link that joint i moves (robot_model.hpp,
+Body::R_link), which is Pinocchio's joint frame: there we add an operational frame at the point
+and take its LOCAL_WORLD_ALIGNED Jacobian, ours with the (linear; angular) rows swapped, and its
+placement, our point_position.
 """
-
-import xml.etree.ElementTree as ET
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from safereflex._core import identify_contact, point_jacobian
+from safereflex._core import identify_contact, point_jacobian, point_position
 from conftest import ALL_ROBOTS, load, random_states, rel_err, robot_source
 
 TOL = 1e-9
 
 
-def parent_links(path):
-    """URDF joint name -> parent link name."""
-    return {j.get("name"): j.find("parent").get("link") for j in ET.parse(path).getroot().iter("joint")}
-
-
 class PinocchioPoints:
-    """Pinocchio's Jacobian of a point given in our body frame of a joint."""
+    """Pinocchio's Jacobian and position of a point given in the URDF frame of a joint's child link."""
 
     def __init__(self, name, model):
         path, _, _ = robot_source(name)
         self.pm = pin.buildModelFromUrdf(str(path))
         assert (self.pm.nq, self.pm.nv) == (model.dof, model.dof)
-        parents = parent_links(path)
-        data = self.pm.createData()
-        pin.framesForwardKinematics(self.pm, data, pin.neutral(self.pm))
-        self.joints, self.R_o = [], []
-        for jn in model.joint_names:
-            jid = self.pm.getJointId(jn)
-            R_parent = data.oMf[self.pm.getFrameId(parents[jn])].rotation
-            self.joints.append(jid)
-            self.R_o.append(R_parent.T @ data.oMi[jid].rotation)
+        self.joints = [self.pm.getJointId(jn) for jn in model.joint_names]
+
+    def _frame(self, link, point):
+        model = self.pm.copy()
+        fid = model.addFrame(pin.Frame("contact", self.joints[link], pin.SE3(np.eye(3), np.asarray(point, float)),
+                                       pin.FrameType.OP_FRAME))
+        return model, model.createData(), fid
 
     def jacobian(self, q, link, point):
-        jid = self.joints[link]
-        placement = pin.SE3(np.eye(3), self.R_o[link].T @ np.asarray(point, float))
-        model = self.pm.copy()
-        fid = model.addFrame(pin.Frame("contact", jid, placement, pin.FrameType.OP_FRAME))
-        data = model.createData()
+        model, data, fid = self._frame(link, point)
         J = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         return np.vstack([J[3:], J[:3]])  # Pinocchio: (linear; angular); ours: (angular; linear)
 
+    def position(self, q, link, point):
+        model, data, fid = self._frame(link, point)
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[fid].translation
+
 
 @pytest.mark.parametrize("name", ALL_ROBOTS)
-def test_point_jacobian_matches_pinocchio(name):
+def test_point_jacobian_and_position_match_pinocchio_in_the_urdf_link_frame(name):
     model = load(name)
     ref = PinocchioPoints(name, model)
     rng = np.random.default_rng(5)
-    worst = 0.0
+    worst = worst_p = 0.0
     for q, _, _ in random_states(model, 8, 21):
         for link in range(model.dof):
             point = rng.uniform(-0.3, 0.3, 3)
@@ -65,8 +56,9 @@ def test_point_jacobian_matches_pinocchio(name):
             assert J.shape == (6, model.dof)
             assert not J[:, link + 1:].any(), "columns after the link are zero"
             worst = max(worst, rel_err(J, ref.jacobian(q, link, point)))
-    print(f"{name}: point Jacobian vs Pinocchio {worst:.1e}")
-    assert worst <= TOL
+            worst_p = max(worst_p, np.linalg.norm(point_position(model, q, link, point) - ref.position(q, link, point)))
+    print(f"{name}: point Jacobian vs Pinocchio {worst:.1e}, point position {worst_p:.1e} m")
+    assert worst <= TOL and worst_p <= 1e-12
 
 
 def test_link_by_index_link_name_or_joint_name():

@@ -313,12 +313,20 @@ Status Dynamics::check_point(In q, int body, const Eigen::Vector3d& point) const
   return Status::ok;
 }
 
-// p = o_body + R_body point
+// the point in the body frame, from the link frame it is given in (struct Body)
+Eigen::Vector3d Dynamics::in_body(int body, const Vec3& point) const {
+  const Body& b = model_->bodies()[body];
+  Vec3 x = b.p_link;
+  x.noalias() += b.R_link * point;
+  return x;
+}
+
+// p = o_body + R_body x, x the point in the body frame
 Status Dynamics::point_position(In q, int body, const Vec3& point, Vec3& p_world) {
   if (Status s = check_point(q, body, point); s != Status::ok) return s;
   kinematics(q);
   p_world = o_[body];
-  p_world.noalias() += R_[body] * point;
+  p_world.noalias() += R_[body] * in_body(body, point);
   return Status::ok;
 }
 
@@ -330,7 +338,7 @@ Status Dynamics::point_jacobian(In q, int body, const Vec3& point,
   if (J.cols() != n_) return Status::wrong_size;
   kinematics(q);
   Vec3 p = o_[body];
-  p.noalias() += R_[body] * point;
+  p.noalias() += R_[body] * in_body(body, point);
   for (int j = 0; j <= body; ++j) {
     J.col(j).head<3>() = S_[j].a;
     J.col(j).tail<3>() = S_[j].l + S_[j].a.cross(p);

@@ -257,6 +257,8 @@ RobotModel RobotModel::from_kdl_chain(const KDL::Chain& chain, const std::string
     b.com.setZero();
     b.I_com.setZero();
     X = Transform{Eigen::Matrix3d::Identity(), -o} * F_tip;
+    b.R_link = X.R;  // the segment's (the URDF link's) frame, seen from the body
+    b.p_link = X.p;
     merge_inertia(b, X, mass, c, I_com);
     m.bodies_.push_back(b);
   }

@@ -222,8 +222,8 @@ FIELDS: tuple[Field, ...] = (
       "flagged; inf: off on that axis; without it: no Cartesian level", POSITIVE, allow_inf=True),
     F("guidance.moment_collision", "vec3", "N m", OPTIONAL, "the same for the moment about guidance.tool_point",
       POSITIVE, allow_inf=True),
-    F("guidance.tool_point", "vec3", "m", (0.0, 0.0, 0.0), "the tool point on the last link, in its body frame (as "
-      "identify_contact)"),
+    F("guidance.tool_point", "vec3", "m", (0.0, 0.0, 0.0), "the tool point on the last link, in its URDF link frame "
+      "(as identify_contact)"),
     # ---- control
     F("control.tau_rate_max", "joints", "N m/s", math.inf, "torque-rate limit of every command (inf: none)", POSITIVE,
       allow_inf=True),
@@ -273,7 +273,7 @@ FIELDS: tuple[Field, ...] = (
     F("contacts[].label", "str", "", DERIVED, "name in traces and the summary", derived="the kind"),
     F("contacts[].body", "link", "", REQUIRED, "the probe's body: index (0-based, the body moved by joint body+1) "
       "or link name"),
-    F("contacts[].point", "vec3", "m", (0.0, 0.0, 0.0), "probe centre in the body frame"),
+    F("contacts[].point", "vec3", "m", (0.0, 0.0, 0.0), "probe centre in the link's URDF frame"),
     F("contacts[].probe_radius", "float", "m", DERIVED, "radius of the probe sphere", NONNEGATIVE, kinds=SPHERES,
       derived="0.05"),
     F("contacts[].centre", "vec3", "m", DERIVED, "obstacle centre (balloon) / rest position (human arm), world frame",
@@ -304,7 +304,7 @@ FIELDS: tuple[Field, ...] = (
     F("declared[].link", "link", "", REQUIRED, "the link expected to touch: index (0-based, the body moved by joint "
       "link+1) or link name"),
     F("declared[].point", "vec3", "m", tuple(float(x) for x in _DECLARED.point), "the expected contact point on the "
-      "link (the tool point, or the centre of the region expected to touch), body frame"),
+      "link (the tool point, or the centre of the region expected to touch), in the link's URDF frame"),
     F("declared[].direction", "vec3", "", REQUIRED, "the direction of the force expected ON THE ARM at the point, "
       "world frame (any length but 0; normalized when declared)"),
     F("declared[].cone_deg", "float", "deg", math.degrees(_DECLARED.cone), "the force must be within this angle of "

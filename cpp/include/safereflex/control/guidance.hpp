@@ -60,7 +60,7 @@ struct GuidanceConfig {
   // the collision level at the tool (above): base-frame axes, empty: off (both empty: no check)
   Eigen::VectorXd force_collision;   // (3,) [N] > 0 or inf: |f_x|, |f_y|, |f_z| at the tool
   Eigen::VectorXd moment_collision;  // (3,) [N m] > 0 or inf: the moment about tool_point
-  Eigen::Vector3d tool_point = Eigen::Vector3d::Zero();  // [m] on the last link, in its body frame (as identify_contact)
+  Eigen::Vector3d tool_point = Eigen::Vector3d::Zero();  // [m] on the last link, in its frame (URDF, as identify_contact)
 
   // true when a Cartesian level is set
   bool cartesian() const noexcept { return force_collision.size() > 0 || moment_collision.size() > 0; }

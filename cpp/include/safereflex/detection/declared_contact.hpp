@@ -55,7 +55,7 @@ inline constexpr int kMaxDeclaredContacts = 4;  // slots a pipeline holds
 
 struct DeclaredContact {
   int link = -1;                                            // 0-based body index; -1: an empty slot
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();          // on the link, body frame [m]
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();          // on the link, in its frame (URDF) [m]
   Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();     // expected force on the arm, world frame (normalized)
   double cone = 3.141592653589793;                          // half angle [rad] in (0, pi]
   double force_max = std::numeric_limits<double>::infinity();  // [N] > 0

@@ -4,7 +4,7 @@
 //
 // Inputs: q [rad or m] and r [N m or N] (dof() entries each), the link i in contact (0-based
 // index into model.bodies(): the body moved by joint i) and the contact point on it, in that
-// body's frame [m] (struct Body). A contact on link i moves no joint after i (isolation (15)):
+// link's frame [m] (the URDF frame of the link joint i moves; struct Body, R_link). A contact on link i moves no joint after i (isolation (15)):
 // the rows j > i of J_K^T are zero, so only r_0 .. r_i carry information about F_K.
 //
 // Unknowns F (world frame), with J_K = [J_w; J_v] the 6 x N point Jacobian of (10):
@@ -83,7 +83,7 @@ class ContactIdentifier {
 
   // --- real-time safe ---
   // Estimate F_K by (DLS) from q (dof()), r (dof()) [N m], the link index in [0, dof()) and
-  // the contact point in the link's body frame [m]. wrong_size (checked first): q or r of the
+  // the contact point in the link's frame (URDF) [m]. wrong_size (checked first): q or r of the
   // wrong size, link out of range; not_finite: NaN/Inf in q, r or point. `out` is untouched
   // unless ok.
   [[nodiscard]] Status identify(In q, In r, int link, const Eigen::Vector3d& point,

@@ -111,7 +111,8 @@ class Dynamics {
 
   // Kinematics of a point fixed on a moving body, for tau_K = J_K^T(q) F_K (9), (10).
   // body: 0-based index into model().bodies(), the body moved by joint `body`; point: the
-  // point in that body's frame (struct Body) [m]. Everything out is in the world (base) frame.
+  // point in the frame of the link that joint moves (for a model read from a URDF, that URDF
+  // link's frame; struct Body, R_link / p_link) [m]. Everything out is in the world (base) frame.
   //  p_world: the point's position [m].
   //  J: 6 x dof(), [w; v_p] = J qd: rows 0-2 angular velocity of the body [rad/s], rows 3-5
   //     linear velocity of the point [m/s]. Column j <= body: (z_j, z_j x (p - o_j)) for a
@@ -124,6 +125,8 @@ class Dynamics {
                         Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>> J);
 
  private:
+  // a point given in body's link frame, in the body frame (struct Body: R_link point + p_link)
+  Eigen::Vector3d in_body(int body, const Eigen::Vector3d& point) const;
   struct Vec6 {  // spatial vector in the world frame: (angular, linear)
     Eigen::Vector3d a, l;
   };

@@ -39,6 +39,13 @@ struct Body {
   Eigen::Matrix3d R_parent;    // rotation of the body frame at q_i = 0, in the parent body frame
   Eigen::Vector3d p_parent;    // origin of the body frame (on the joint axis), parent frame [m]
   Eigen::Vector3d axis;        // unit joint axis, body frame
+  // The frame of the link the joint moves (the KDL segment link_name; for a model read from a
+  // URDF, that URDF link's frame), in the body frame: a point p given in it is R_link p + p_link
+  // in the body frame. Every public API that takes or returns a point on a link uses that link
+  // frame (Dynamics::point_position and point_jacobian convert); it equals the body frame only
+  // when the joint origin has no rotation (lwr3: yes; Panda, UR5: no).
+  Eigen::Matrix3d R_link = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d p_link = Eigen::Vector3d::Zero();  // [m]
   JointType type = JointType::revolute;
   double mass = 0.0;           // [kg], including links merged through fixed joints
   Eigen::Vector3d com;         // centre of mass, body frame [m]

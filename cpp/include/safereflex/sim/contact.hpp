@@ -78,7 +78,7 @@ struct ContactSpec {
   std::string label;                                   // name in traces and messages
   // the probe (every kind)
   int body = 6;                                        // body index, 0 .. dof-1
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();     // probe centre in the body frame [m]
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();     // probe centre in the link's frame (URDF) [m]
   double probe_radius = 0.0;                           // r_p [m], >= 0 (balloon, human_arm)
   // the obstacle sphere (balloon, human_arm)
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();    // balloon centre / human arm rest position, world [m]
@@ -134,7 +134,7 @@ class PointContact {
   virtual ~PointContact() = default;
 
   int body() const noexcept { return body_; }
-  const Eigen::Vector3d& point() const noexcept { return point_; }  // in the body frame [m]
+  const Eigen::Vector3d& point() const noexcept { return point_; }  // in the link's frame (URDF) [m]
   double probe_radius() const noexcept { return probe_radius_; }    // [m]
 
   // Size of the contact's own state (human arm: 6, x [m] then xd [m/s]), and its initial value.
