@@ -4,8 +4,9 @@
 //
 // Inputs: q [rad or m] and r [N m or N] (dof() entries each), the link i in contact (0-based
 // index into model.bodies(): the body moved by joint i) and the contact point on it, in that
-// link's frame [m] (the URDF frame of the link joint i moves; struct Body, R_link). A contact on link i moves no joint after i (isolation (15)):
-// the rows j > i of J_K^T are zero, so only r_0 .. r_i carry information about F_K.
+// link's frame [m] (the URDF frame of the link joint i moves; struct Body, R_link). A contact on
+// link i moves no joint after i (isolation (15)): the rows j > i of J_K^T are zero, so only
+// r_0 .. r_i carry information about F_K.
 //
 // Unknowns F (world frame), with J_K = [J_w; J_v] the 6 x N point Jacobian of (10):
 //   ContactModel::force  : F = f (3) [N],             tau_K = J_v^T f            (the usual case)
