@@ -143,8 +143,9 @@ def add_geom(body, shape, size, pos=(0.0, 0.0, 0.0), role="arm", contact=None, q
     """Add a contact geom to an MjSpec body; returns the geom spec.
 
     shape: "sphere" (size: radius), "box" (half sizes x, y, z), "capsule" / "cylinder" (radius,
-    half length along the geom's z). pos [m] and quat (w, x, y, z) in the body frame. Or, for a
-    capsule or cylinder, fromto = (x1, y1, z1, x2, y2, z2) [m] in the body frame and size = radius.
+    half length along the geom's z). pos [m] and quat (w, x, y, z) in the MuJoCo body frame (the
+    URDF link frame, as safereflex's points). Or, for a capsule or cylinder, fromto = (x1, y1, z1,
+    x2, y2, z2) [m] in that frame and size = radius.
     role: "arm" (contype 1, conaffinity 0) or "obstacle" (contype 0, conaffinity 1), so arm
     geoms collide only with obstacles and obstacles only with the arm.
     """
@@ -224,7 +225,7 @@ class PointForce:
     """A prescribed force on a point of a link (a hand pushing, a test load).
 
     body: the MuJoCo body = URDF link it acts on (a link on a fixed joint is fused into its
-    parent: give the parent); point (3,): in the body frame [m]; force(t) -> (3,) world-frame
+    parent: give the parent); point (3,): in the body (URDF link) frame [m]; force(t) -> (3,) world-frame
     force [N] at time t [s]. No torque about the point.
     """
 
