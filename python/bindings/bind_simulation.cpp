@@ -129,7 +129,7 @@ void bind_contacts(py::module_& m) {
 
   py::class_<ContactSpec>(m, "ContactSpec", R"doc(One point contact on a link (sim/contact.hpp).
 
-The probe is a sphere of radius probe_radius [m] centred at `point` [m] in the frame of body `body`
+The probe is a sphere of radius probe_radius [m] centred at `point` [m] in the URDF link frame of body `body`
 (0-based, the body moved by joint `body`). Balloon and human arm push it along the normal with
     F_n = max(0, stiffness * delta**exponent * (1 + damping * delta_dot))   (Hunt-Crossley)
 delta [m] the penetration of the spheres, delta_dot [m/s] its rate; stiffness [N/m^p],

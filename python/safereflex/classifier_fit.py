@@ -32,6 +32,7 @@ import csv
 import dataclasses
 import itertools
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -77,16 +78,14 @@ def _classifier(settings: dict) -> _core.ClassifierConfig:
 
 
 def classify(sample: Sample, thresholds, K_I, config: _core.ClassifierConfig) -> dict:
-    """The first contact's class in a sample: kind ("none": nothing detected), rule, delay [s]
-    from the flag to the decision (None when undecided or nothing detected)."""
-    det = _core.DetectionConfig()
-    det.r_low = np.asarray(thresholds, float)
-    out = _core.detect(sample.t, sample.r, det, np.asarray(K_I, float), qd=sample.qd, classification=config)
-    if not out["episodes"]:
+    """The first contact's class in a sample, as replay.detect finds it: kind ("none": nothing
+    detected), rule, delay [s] from the flag to the decision (None when undecided or nothing
+    detected)."""
+    events = _replay.detect(sample.t, sample.r, thresholds, qd=sample.qd, classification=config, K_I=K_I).events
+    if not events:
         return {"kind": "none", "rule": "none", "delay": None}
-    e = out["episodes"][0]
-    decided = e["t_decided"]
-    return {"kind": e["kind"], "rule": e["kind_rule"], "delay": None if decided is None else decided - e["t_start"]}
+    e = events[0]
+    return {"kind": e.kind, "rule": e.kind_rule, "delay": None if e.decided_at is None else e.decided_at - e.t_start}
 
 
 def wilson(k: int, n: int) -> tuple:
@@ -99,6 +98,11 @@ def wilson(k: int, n: int) -> tuple:
     return (float(ci.low), float(ci.high))
 
 
+def _interval(k: int, n: int):
+    """[low, high] of wilson(k, n), None without runs (JSON has no NaN)."""
+    return list(wilson(k, n)) if n else None
+
+
 def evaluate(samples, results) -> dict:
     """Accuracy per label (correct, runs, accuracy, Wilson 95 %), the unsafe errors, the missed
     logs and the decision delay over (samples, their classify() results)."""
@@ -106,14 +110,13 @@ def evaluate(samples, results) -> dict:
     for label in LABELS:
         rows = [res for s, res in zip(samples, results) if s.label == label]
         k = sum(res["kind"] == label for res in rows)
-        lo, hi = wilson(k, len(rows))
-        per_label[label] = {"correct": k, "runs": len(rows), "accuracy": k / len(rows) if rows else math.nan,
-                            "ci95": [lo, hi]}
+        per_label[label] = {"correct": k, "runs": len(rows), "accuracy": k / len(rows) if rows else None,
+                            "ci95": _interval(k, len(rows))}
     correct = sum(res["kind"] == s.label for s, res in zip(samples, results))
     delays = np.array([res["delay"] for res in results if res["delay"] is not None], float)
     return {
-        "runs": len(samples), "correct": correct, "accuracy": correct / len(samples) if samples else math.nan,
-        "ci95": list(wilson(correct, len(samples))), "per_label": per_label,
+        "runs": len(samples), "correct": correct, "accuracy": correct / len(samples) if samples else None,
+        "ci95": _interval(correct, len(samples)), "per_label": per_label,
         "collisions_called_intended": [s.name for s, res in zip(samples, results)
                                        if s.label == "collision" and res["kind"] == "intended"],
         "missed": [s.name for s, res in zip(samples, results) if res["kind"] == "none"],
@@ -124,8 +127,9 @@ def evaluate(samples, results) -> dict:
 
 
 def split(samples, holdout: float, seed: int):
-    """(train, held_out) index lists: per label, round(holdout * count) logs held out (at least one
-    of each label with two or more logs when holdout > 0), drawn reproducibly from seed."""
+    """(train, held_out) index lists: per label, round(holdout * count) logs held out (at least one,
+    and at most all but one, of each label with two or more logs when holdout > 0), drawn
+    reproducibly from seed."""
     if not 0.0 <= holdout < 1.0:
         raise ValueError(f"holdout = {holdout}: expected a fraction in [0, 1)")
     rng = np.random.default_rng(seed)
@@ -136,6 +140,8 @@ def split(samples, holdout: float, seed: int):
         k = int(round(holdout * len(idx)))
         if holdout > 0 and k == 0 and len(idx) >= 2:
             k = 1
+        if len(idx) >= 2:
+            k = min(k, len(idx) - 1)  # a label keeps a training log
         held += idx[:k]
         train += idx[k:]
     return sorted(train), sorted(held)
@@ -165,6 +171,9 @@ def fit_samples(samples, thresholds, K_I, *, grid=None, holdout=0.3, seed=0, pro
             raise ValueError(f"grid[{key!r}]: expected at least one value")
     train, held = split(samples, holdout, seed)
     train_samples = [samples[i] for i in train]
+    if all(classify(s, thresholds, K_I, default)["kind"] == "none" for s in train_samples):
+        raise ValueError(f"fit_classifier: no contact detected in any of the {len(train_samples)} training logs at "
+                         f"the thresholds {np.array2string(np.asarray(thresholds), precision=3)} N m: lower them")
     keys = list(grid)
     combos = list(itertools.product(*(grid[k] for k in keys)))
     best = None
@@ -201,7 +210,9 @@ def prepare(logs, labels, model, *, K_I=_core.defaults.RESIDUAL_GAIN, torque="sa
     logs, labels = list(logs), list(labels)
     if len(logs) != len(labels):
         raise ValueError(f"fit_classifier: {len(logs)} logs but {len(labels)} labels")
-    names = names or [f"log {i}" for i in range(len(logs))]
+    names = list(names) if names is not None else [f"log {i}" for i in range(len(logs))]
+    if len(names) != len(logs):
+        raise ValueError(f"fit_classifier: {len(logs)} logs but {len(names)} names")
     samples = []
     for name, log, label in zip(names, logs, labels):
         log = _replay.match_joints(log, model)
@@ -256,8 +267,8 @@ def add_arguments(p):
     p.add_argument("labels", help="a CSV with the columns log,label (collision or intended), paths relative to it")
     _replay.add_model_arguments(p)
     o = p.add_argument_group("residual, detection and the fit")
-    o.add_argument("--K-I", dest="K_I", type=float, default=_core.defaults.RESIDUAL_GAIN,
-                   help="residual gain [1/s] (default %(default)g)")
+    o.add_argument("--K-I", dest="K_I", default=f"{_core.defaults.RESIDUAL_GAIN:g}",
+                   help="residual gain(s) [1/s]: one value or one per joint (default %(default)s)")
     o.add_argument("--torque", default="sampled", choices=("sampled", "held"),
                    help="tau[k] measured at t_k (default) or held over [t_k, t_k+1) (a log of commands)")
     o.add_argument("--thresholds", default=_replay.DEFAULT_THRESHOLDS,
@@ -273,6 +284,8 @@ def add_arguments(p):
 
 
 def _line(name, ev):
+    if not ev["runs"]:
+        return f"  {name:<22s} no logs"
     lo, hi = ev["ci95"]
     parts = [f"{ev['correct']}/{ev['runs']} = {100 * ev['accuracy']:.1f} % (Wilson 95 % {100 * lo:.1f}-{100 * hi:.1f} %)"]
     for label, x in ev["per_label"].items():
@@ -366,17 +379,17 @@ def run(args) -> int:
     for i, (path, _) in enumerate(rows, 1):
         with while_running(f"loading log {i}/{len(rows)}: {path.name}"):
             logs.append(_logs.load_log(path))
-        names.append(str(path.relative_to(Path(args.labels).resolve().parent)))
+        names.append(os.path.relpath(path, Path(args.labels).resolve().parent))
     state = {"done": 0, "total": 1}
     with while_running("computing the residuals"):
         th = (_replay.parse_thresholds(args.thresholds, model))
-        K = np.full(model.dof, float(args.K_I))
+        K = _replay._per_joint(args.K_I, model.dof, "--K-I", "[1/s]")
         samples = prepare(logs, [label for _, label in rows], model, K_I=K, torque=args.torque, names=names)
     with while_running("fitting", fraction=lambda: state["done"] / state["total"]):
         fitted, report = fit_samples(samples, th, K, grid=grid, holdout=args.holdout, seed=args.seed,
                                      progress=lambda d, n: state.update(done=d, total=n))
     report.update({"labels": str(Path(args.labels).resolve()), "model": source, "thresholds_Nm": th.tolist(),
-                   "K_I": float(args.K_I), "torque": args.torque, "elapsed_s": time.monotonic() - start})
+                   "K_I": K.tolist(), "torque": args.torque, "elapsed_s": time.monotonic() - start})
     print_report(report)
     files = FILES if not args.no_plot else FILES[:2]
     with _outputs.ResultFolder(out, "tune-classifier", files):

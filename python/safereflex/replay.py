@@ -96,7 +96,7 @@ class Detections:
 
 
 def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 0.5, qd=None, classification=None,
-           progress=None) -> Detections:
+           K_I=_core.defaults.RESIDUAL_GAIN, progress=None) -> Detections:
     """The collision detector of detection/collision_detector.hpp with static thresholds, over a log:
     safereflex.detect (the C++ detector, sample by sample, in C++) with these thresholds.
 
@@ -106,7 +106,8 @@ def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 
     others. For the dynamic thresholds and the norm test call safereflex.detect directly.
     qd (N, n) [rad/s]: the link velocities, for the contact classifier (classification: a
     ClassifierConfig, default ClassifierConfig()); without them only its rise-time rule and its
-    window decide (docs/classification.md).
+    window decide (docs/classification.md). K_I: the residual's gain(s) [1/s], scalar or (n,): the
+    classifier inverts that filter, so give the gain the residual was computed with.
     progress: a SimulationProgress the C++ loop advances (samples done of total), or None."""
     r = np.atleast_2d(np.asarray(r, float))
     th = np.broadcast_to(np.asarray(thresholds, float), (r.shape[1],)).copy()
@@ -116,7 +117,8 @@ def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 
         raise ValueError(f"min_samples: expected an integer >= 1, got {min_samples}")
     config = _core.DetectionConfig()
     config.r_low, config.min_samples, config.release_fraction = th, int(min_samples), float(release_fraction)
-    det = _core.detect(t, r, config, qd=qd, classification=classification, progress=progress)
+    K = np.broadcast_to(np.asarray(K_I, float), (r.shape[1],)).copy()
+    det = _core.detect(t, r, config, K, qd=qd, classification=classification, progress=progress)
     return Detections(thresholds=th, over=det["over"], collision=det["collision"],
                       events=[Event.from_episode(e) for e in det["episodes"]])
 
@@ -270,7 +272,7 @@ def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=_core.
           else np.broadcast_to(np.asarray(thresholds, float), (model.dof,)).copy())
     kind, r, sigma = residuals(log, model, kind=kind, K_I=K_I, k_D=k_D, torque=torque, stages=stages)
     qd = log.qd if kind == "rigid" else _link_side(log, model)[1]
-    det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction, qd=qd,
+    det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction, qd=qd, K_I=K_I,
                  progress=None if stages is None else stages.counter())
     return Replay(log=log, kind=kind, r=r, sigma=sigma, detections=det, floor=floor_report(log.t, r, th))
 

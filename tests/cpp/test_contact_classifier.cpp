@@ -116,7 +116,7 @@ TEST(ContactClassifier, CreepingIntoAStiffStopIsACollisionOnceTheArmStopsPressin
   EXPECT_EQ(o.kind, ContactClass::collision);
   EXPECT_EQ(o.rule, ClassRule::force_fell);
   EXPECT_LE(o.decided_t - o.flag_t, 0.02);
-  // without the rule the same contact waits for its retreat, or its end
+  // with fall_fraction 1 (only a fall to zero) the same contact waits for its retreat
   ClassifierConfig no_fall;
   no_fall.fall_fraction = 1.0;
   const Outcome p = run({0.03, stop(0.03, 2e4, 20.0), 2.0}, no_fall);

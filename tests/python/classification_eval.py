@@ -25,13 +25,13 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import binomtest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import contact_scenarios as cs  # noqa: E402
 
 import safereflex  # noqa: E402
+from safereflex.classifier_fit import wilson  # noqa: E402
 
 DECLARED = ("tool_press",)  # intended only through a declared contact
 
@@ -111,13 +111,6 @@ def write_logs(folder, noise=True, seed=0, robot=None, processes=2):
     for name, lines in rows.items():
         (Path(folder) / name / "labels.csv").write_text("log,label\n" + "\n".join(lines) + "\n")
         print(f"{Path(folder) / name / 'labels.csv'}: {len(lines)} labelled logs")
-
-
-def wilson(k, n):
-    if n == 0:
-        return (float("nan"), float("nan"))
-    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
-    return ci.low, ci.high
 
 
 def scored_rows(rows):

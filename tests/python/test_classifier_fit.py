@@ -7,8 +7,8 @@ its command held over the period). Checked:
   - the replay residual of each log classifies it as the pipeline did in the loop (two
     computations: the closed-loop tick, and the residual recomputed from the log);
   - the fit picks what the physics says from a grid with broken values (a work margin of 1 J
-    takes the pushes' active_work rule away; fall_fraction 1 takes the force_fell rule away and
-    slows the decisions), and its report's classes are safereflex.detect's with the fitted
+    takes the pushes' active_work rule away; fall_fraction 1 leaves force_fell only a fall to zero
+    and slows the decisions), and its report's classes are safereflex.detect's with the fitted
     configuration; held-out accuracy per label with its Wilson interval;
   - the command writes its files and names a bad label's row.
 """
@@ -91,16 +91,35 @@ def test_the_fit_chooses_by_the_physics_and_reports_held_out_figures(samples):
         n = sum(s.label == label for s in samples)
         held = sum(s.label == label and s.name in report["held_out"] for s in samples)
         assert held == max(1, round(0.3 * n))
-    # the report's classes are safereflex.detect's with the fitted configuration
+    # the report's classes are the C++ detect's with the fitted configuration and the gains
+    config = safereflex.DetectionConfig()
+    config.r_low = thresholds()
     for row, s in zip(report["fitted_config"]["logs"], samples):
-        det = replay.detect(s.t, s.r, thresholds(), qd=s.qd, classification=fitted)
-        assert row["kind"] == (det.events[0].kind if det.events else "none"), s.name
+        det = safereflex.detect(s.t, s.r, config, K_I, qd=s.qd, classification=fitted)
+        assert row["kind"] == (det["episodes"][0]["kind"] if det["episodes"] else "none"), s.name
     held = report["fitted_config"]["held_out"]
     assert held["collisions_called_intended"] == [] and held["missed"] == []
     assert held["accuracy"] >= 0.9
     for x in held["per_label"].values():
         lo, hi = x["ci95"]
         assert lo <= x["accuracy"] <= hi and 0.0 <= lo < hi <= 1.0
+
+
+def test_a_log_is_classified_with_the_gain_its_residual_has():
+    """The classifier inverts the residual's filter with K_I: a log replayed at K_I = 50 is
+    classified as the pipeline classified it in the loop at K_I = 50, decision tick included;
+    inverted with the default 25 instead, the decision comes at another tick."""
+    sc = next(sc for sc in cs.scenarios("panda") if sc.kind == "creep" and not sc.name.endswith("00"))
+    cfg = cs.contact_config(sc)
+    cfg.K_I = np.full(7, 50.0)
+    tr = cs.run(sc, cfg)
+    got = next(e for e in tr.events if e["cause"] == "classified")
+    log = logs.JointLog(t=tr.t, q=tr.q, qd=tr.qd, tau=tr.tau)
+    res = replay.replay(log, cs.robot_model("panda"), thresholds=cfg.detection.r_low, K_I=cfg.K_I, torque="held")
+    (event,) = res.detections.events[:1]
+    assert (event.kind, round(event.decided_at / 1e-3)) == (got["kind"], got["tick"]), (event, got)
+    default_gain = replay.detect(log.t, res.r, cfg.detection.r_low, qd=log.qd)
+    assert round(default_gain.events[0].decided_at / 1e-3) != got["tick"]
 
 
 def test_bad_input_is_named(samples):

@@ -16,8 +16,9 @@
 // elsewhere it is the tool wrench with the same joint torques, and the level may fire on it too
 // (the safe side). No isolation condition: a force through the flange origin moves no torque onto
 // the last joint, so (15) names an earlier link for a contact on the tool itself. It has no dynamic
-// part (the model-error margin lives in the joint levels). Off by default (empty vectors); inf
-// turns one axis off. Cost: one wrench estimate per flagged tick (benches/bench_tick.cpp).
+// part (the model-error margin lives in the joint levels), and it uses the estimate whatever its
+// conditioning: near a wrist singularity the damped least squares can inflate it and fire the
+// level (the safe side). Off by default (empty vectors); inf turns one axis off. Cost: one wrench estimate per flagged tick (benches/bench_tick.cpp).
 //
 // ---- GUIDED: an admittance with bounded speed ---------------------------------------------------
 // The reference moves with the external torque the residual estimates:

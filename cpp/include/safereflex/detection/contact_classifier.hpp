@@ -38,8 +38,10 @@
 //   force_fell    R fell by fall_fraction below its peak since the flag -> collision: the arm stopped
 //                 pressing (the reflex), and a passive contact's force went with it; a source's
 //                 does not. This needs no retreat: a hard obstacle lets go long before the arm has
-//                 backed off measurably (a creep, a clamp), and 0.5 of R is several times the
-//                 noise of tau_hat even at 3 % thresholds
+//                 backed off measurably (a creep, a clamp). R is at least about one threshold at
+//                 the flag, and the noise of tau_hat (m = 8) was 0.06-0.11 thresholds per joint on
+//                 the MuJoCo set's noisy runs at 3 % of tau_max, so a fall of 0.5 R is 5-8 sigma.
+//                 fall_fraction 1 leaves only a fall to zero or below
 //   passive_drop  the retreat is informative and R fell as a passive contact's must -> collision
 //   force_holds   the retreat is informative and R did not fall so -> intended
 //   window        `window` seconds after the flag without a decision -> collision (the safe side)
@@ -85,7 +87,7 @@ struct ClassifierConfig {
   double impact_rise = 0.01;      // [s] >= 0: a rise from the onset to impact_level within it is an impact (0: off)
   double impact_level = 2.0;      // >= 1: the multiple of the threshold the rise must reach (sensor noise alone does not)
   double work_margin = 0.003;     // [J] > 0: net work on the arm that counts as active
-  double fall_fraction = 0.5;     // (0, 1]: R this fraction below its peak since the flag is a passive contact letting go
+  double fall_fraction = 0.5;     // (0, 1]: R this fraction below its peak since the flag is a passive contact letting go (1: R <= 0)
   double decide_drop = 0.3;       // (0, 1]: the retreat is informative once a passive contact loses this fraction
   double passive_fraction = 0.5;  // (0, 1]: the share of the passive drop that must be seen
   int derivative_samples = 8;     // m in [1, 64]: the samples of the filter inversion

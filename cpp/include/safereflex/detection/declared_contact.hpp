@@ -4,9 +4,9 @@
 // force bound or out of its direction cone, still is.
 //
 // ---- What a declaration is -----------------------------------------------------------------
-//   link, point   the link (0-based body index, model.bodies()) and the point on it, in its body
-//                 frame [m]: the tool point, or the centre of the region of the link expected to
-//                 touch
+//   link, point   the link (0-based body index, model.bodies()) and the point on it, in its URDF
+//                 link frame [m]: the tool point, or the centre of the region of the link expected
+//                 to touch
 //   direction,    the force the environment is expected to apply ON THE ARM at the point, in the
 //   cone          world frame (a unit vector), within `cone` [rad] of it (pi: any direction)
 //   force_max     the bound on that force [N]

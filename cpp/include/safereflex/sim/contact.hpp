@@ -2,8 +2,8 @@
 //
 // ---- The one interface ------------------------------------------------------------------------
 // A contact acts at a probe: a sphere of radius r_p [m] whose centre is a point fixed on a link
-// (body index b, 0-based as in model.bodies(), the body moved by joint b; point P in that body's
-// frame [m]). The contact gives a world-frame force F [N] on the probe centre from its world
+// (body index b, 0-based as in model.bodies(), the body moved by joint b; point P in the URDF
+// frame of that link [m]). The contact gives a world-frame force F [N] on the probe centre from its world
 // position p = p_b(q) [m] and velocity v = J_v(q) qd [m/s], and the joint torque is
 //
 //     tau_K = J_v^T(q) F        (N,) [N m],   J_v rows 3-5 of Dynamics::point_jacobian.
