@@ -165,7 +165,7 @@ def fit_samples(samples, thresholds, K_I, *, grid=None, holdout=0.3, seed=0, pro
     grid = DEFAULT_GRID if grid is None else grid
     default = _core.ClassifierConfig()
     for key, values in grid.items():
-        if not hasattr(default, key) or key.startswith("_") or key == "validate":
+        if key.startswith("_") or not hasattr(default, key):
             raise ValueError(f"grid: ClassifierConfig has no field {key!r}")
         if len(values) == 0:
             raise ValueError(f"grid[{key!r}]: expected at least one value")
@@ -217,7 +217,7 @@ def prepare(logs, labels, model, *, K_I=_core.defaults.RESIDUAL_GAIN, torque="sa
     for name, log, label in zip(names, logs, labels):
         log = _replay.match_joints(log, model)
         kind, r, _ = _replay.residuals(log, model, K_I=K_I, torque=torque)
-        qd = log.qd if kind == "rigid" else _replay._link_side(log, model)[1]
+        qd = _replay.link_velocities(log, model, kind)
         samples.append(Sample(name, label, np.asarray(log.t, float), r, np.asarray(qd, float)))
     return samples
 
@@ -231,8 +231,7 @@ def fit_classifier(logs, labels, model, *, thresholds="10%", K_I=_core.defaults.
     residual gain(s) [1/s]; torque: "sampled" or "held" (replay); grid: {ClassifierConfig field:
     values} (None: DEFAULT_GRID); holdout: the fraction of each label held out; names: one per
     log for the report."""
-    th = (_replay.parse_thresholds(thresholds, model) if isinstance(thresholds, str)
-          else np.broadcast_to(np.asarray(thresholds, float), (model.dof,)).copy())
+    th = _replay.thresholds_of(thresholds, model)
     K = np.broadcast_to(np.asarray(K_I, float), (model.dof,)).copy()
     samples = prepare(logs, labels, model, K_I=K, torque=torque, names=names)
     return fit_samples(samples, th, K, grid=grid, holdout=holdout, seed=seed, progress=progress)
@@ -382,7 +381,7 @@ def run(args) -> int:
         names.append(os.path.relpath(path, Path(args.labels).resolve().parent))
     state = {"done": 0, "total": 1}
     with while_running("computing the residuals"):
-        th = (_replay.parse_thresholds(args.thresholds, model))
+        th = _replay.thresholds_of(args.thresholds, model)
         K = _replay._per_joint(args.K_I, model.dof, "--K-I", "[1/s]")
         samples = prepare(logs, [label for _, label in rows], model, K_I=K, torque=args.torque, names=names)
     with while_running("fitting", fraction=lambda: state["done"] / state["total"]):

@@ -230,6 +230,20 @@ def residuals(log, model, *, kind="auto", K_I=_core.defaults.RESIDUAL_GAIN, k_D=
     return kind, r, sigma
 
 
+def thresholds_of(spec, model) -> np.ndarray:
+    """Thresholds (n,) [N m] from a text spec (parse_thresholds: "10%", "5", "20,20,8,...") or from
+    a number or an array."""
+    if isinstance(spec, str):
+        return parse_thresholds(spec, model)
+    return np.broadcast_to(np.asarray(spec, float), (model.dof,)).copy()
+
+
+def link_velocities(log, model, kind) -> np.ndarray:
+    """The link velocities (N, n) [rad/s] the contact classifier reads with a residual of `kind`:
+    the log's qd (rigid), or the link side's (elastic, _link_side)."""
+    return log.qd if kind == "rigid" else _link_side(log, model)[1]
+
+
 def _link_side(log, model):
     """An elastic log's link side: q = theta - K^-1 tau_J, qd (from theta_dot when logged, else
     the derivative of q) and tau_J_dot, each (N, n)."""
@@ -268,10 +282,9 @@ def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=_core.
     a list [N m] (parse_thresholds), or an (n,) array. stages: a progress.Stages(REPLAY_STAGES) the
     three C++ calls (residual, sigma, detection) advance, for a progress display; or None."""
     log = match_joints(log, model)
-    th = (parse_thresholds(thresholds, model) if isinstance(thresholds, str)
-          else np.broadcast_to(np.asarray(thresholds, float), (model.dof,)).copy())
+    th = thresholds_of(thresholds, model)
     kind, r, sigma = residuals(log, model, kind=kind, K_I=K_I, k_D=k_D, torque=torque, stages=stages)
-    qd = log.qd if kind == "rigid" else _link_side(log, model)[1]
+    qd = link_velocities(log, model, kind)
     det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction, qd=qd, K_I=K_I,
                  progress=None if stages is None else stages.counter())
     return Replay(log=log, kind=kind, r=r, sigma=sigma, detections=det, floor=floor_report(log.t, r, th))

@@ -124,10 +124,10 @@ Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, 
 
 bool SafetyFrame::over_tool_level(ConstVec q, ConstVec r) noexcept {
   const GuidanceConfig& g = guidance_.config();
-  if (tool_->identify(q, r, n_ - 1, g.tool_point, ContactModel::wrench, tool_wrench_) != Status::ok) return false;
+  ContactEstimate w;
+  if (tool_->identify(q, r, n_ - 1, g.tool_point, ContactModel::wrench, w) != Status::ok) return false;
   for (int i = 0; i < 3; ++i)
-    if (std::abs(tool_wrench_.force[i]) > g.force_collision[i] || std::abs(tool_wrench_.moment[i]) > g.moment_collision[i])
-      return true;
+    if (std::abs(w.force[i]) > g.force_collision[i] || std::abs(w.moment[i]) > g.moment_collision[i]) return true;
   return false;
 }
 

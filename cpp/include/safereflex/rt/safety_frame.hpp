@@ -185,7 +185,6 @@ class SafetyFrame {
   Eigen::VectorXd r_low_;       // the contact level's static part [N m]
   bool over_level_ = false;     // a residual above its collision level at the last detect()
   std::optional<ContactIdentifier> tool_;  // the wrench at the tool, when a Cartesian level is set
-  ContactEstimate tool_wrench_;
   DeclaredMatch match_;         // the declared contacts' test at the last detect()
   std::int64_t declared_tick_ = -1;  // when the declared test last changed the class, -1: it did not decide
   ContactClass declared_kind_ = ContactClass::none;
