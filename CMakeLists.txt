@@ -45,6 +45,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(orocos_kdl REQUIRED)
 find_package(urdfdom REQUIRED)
 find_package(tomlplusplus REQUIRED)
+find_package(assimp REQUIRED)  # collision meshes (collision_geometry.cpp says why Assimp)
 
 # --- the C++ library -----------------------------------------------------------------------
 set(SAFEREFLEX_MODEL_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/python/safereflex/data/models")
@@ -60,7 +61,7 @@ target_include_directories(safereflex PUBLIC
   ${orocos_kdl_INCLUDE_DIRS})
 target_link_libraries(safereflex
   PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES}
-  PRIVATE urdfdom::urdfdom_model tomlplusplus::tomlplusplus)
+  PRIVATE urdfdom::urdfdom_model tomlplusplus::tomlplusplus assimp::assimp)
 target_compile_definitions(safereflex PRIVATE
   SAFEREFLEX_MODEL_INSTALL_DIR="${SAFEREFLEX_MODEL_INSTALL_DIR}")
 target_compile_options(safereflex PRIVATE -Wall -Wextra -Wpedantic)

@@ -68,6 +68,7 @@
 #include "safereflex/detection/contact_classifier.hpp"
 #include "safereflex/detection/declared_contact.hpp"
 #include "safereflex/detection/identification.hpp"
+#include "safereflex/detection/localization.hpp"
 #include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
 #include "safereflex/rt/elastic_pipeline.hpp"
@@ -590,6 +591,32 @@ int main(int argc, char** argv) {
     part("part/tool wrench level (ContactIdentifier::identify, wrench, flag up)", [&](int i) {
       check(tool.identify(st.q[i], st.qdd[i], 6, Eigen::Vector3d::Zero(), ContactModel::wrench, wrench));
     });
+    // contact localisation (detection/localization.hpp) on a flagged tick: a 20 N push at a
+    // point of link 7's collision surface, r = J_p^T F on every state; one sample on the isolated
+    // link, and the temporal update over links 4..7 (what a pipeline would run every tick)
+    ContactLocalizer localizer(lwr3);
+    std::vector<VectorXd> r_contact(S);
+    {
+      Dynamics kin(lwr3);
+      Eigen::Matrix<double, 6, Eigen::Dynamic> Jp(6, n7);
+      const Eigen::Vector3d p = lwr3->surface(6).points.col(lwr3->surface(6).size() / 3);
+      const Eigen::Vector3d nrm = lwr3->surface(6).normals.col(lwr3->surface(6).size() / 3);
+      for (int i = 0; i < S; ++i) {
+        Eigen::Matrix3d R;
+        Eigen::Vector3d o;
+        check(kin.link_pose(st.q[i], 6, R, o));
+        check(kin.point_jacobian(st.q[i], 6, p, Jp));
+        r_contact[i] = Jp.bottomRows<3>().transpose() * (-20.0 * (R * nrm));
+      }
+    }
+    ContactLocation where;
+    part("part/ContactLocalizer::localize (lwr3 link 7, one sample)", [&](int i) {
+      check(localizer.localize(st.q[i], r_contact[i], 6, where));
+    });
+    part("part/ContactLocalizer::update_from (lwr3, links 4-7)", [&](int i) {
+      if (i % S == 0) localizer.reset();
+      check(localizer.update_from(st.q[i], r_contact[i], 3, where));
+    });
     ElasticController ectrl(lwr3);
     VectorXd a(n7), b(n7), c(n7), d(n7);
     part("part/elastic feedforward (3 RNEA)", [&](int i) {
@@ -700,6 +727,12 @@ int main(int argc, char** argv) {
   if (const Result* y = find("yardstick/pinocchio rnea/lwr3"); tw && y)
     std::printf("tool wrench level median / Pinocchio rnea median of the lwr3: %.2fx (p99 %.0f ns)\n",
                 tw->all.median / y->all.median, tw->all.p99);
+  for (const char* name : {"part/ContactLocalizer::localize (lwr3 link 7, one sample)",
+                           "part/ContactLocalizer::update_from (lwr3, links 4-7)"})
+    if (const Result* lr = find(name); lr)
+      if (const Result* y = find("yardstick/pinocchio rnea/lwr3"); y)
+        std::printf("%s median / Pinocchio rnea median of the lwr3: %.2fx (%.1f us, p99 %.1f us)\n", name + 5,
+                    lr->all.median / y->all.median, 1e-3 * lr->all.median, 1e-3 * lr->all.p99);
   bool bad = false;
   for (const Result& r : ticks) bad |= r.mismatches != 0;
   if (bad) std::printf("\nWARNING: some replays did not reproduce the recording bitwise\n");

@@ -16,7 +16,7 @@ case "$job" in main | test) ;; *) echo "usage: bash scripts/quickstart.sh main|t
 
 step() { printf '\n==> %s\n' "$*"; }
 
-APT_PACKAGES=(g++ clang libeigen3-dev liborocos-kdl-dev liburdfdom-dev libtomlplusplus-dev libgtest-dev libbenchmark-dev)
+APT_PACKAGES=(g++ clang libeigen3-dev liborocos-kdl-dev liburdfdom-dev libtomlplusplus-dev libassimp-dev libgtest-dev libbenchmark-dev)
 
 install_debian_packages() {
   local missing=()

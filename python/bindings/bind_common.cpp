@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "safereflex/config_error.hpp"
+#include "safereflex/model/robot_model.hpp"
 #include "safereflex/dynamics/singular.hpp"
 #include "safereflex/progress.hpp"
 
@@ -283,5 +284,28 @@ py::dict event_dict(const Event& e) {
   d["kind"] = std::string(to_string(e.kind));
   return d;
 }
+
+int link_arg(const RobotModel& m, const py::object& link) {
+  if (!py::isinstance<py::str>(link) && !py::isinstance<py::bool_>(link) && py::hasattr(link, "__index__")) {
+    const long i = link.attr("__index__")().cast<long>();  // int, numpy integers
+    if (i < 0 || i >= m.dof())
+      throw py::value_error("link: expected a body index in [0, " + std::to_string(m.dof()) + "), got " +
+                            std::to_string(i));
+    return static_cast<int>(i);
+  }
+  if (!py::isinstance<py::str>(link))
+    throw py::value_error("link: expected a body index (int) or a link or joint name (str), got " +
+                          type_name(link));
+  const std::string name = link.cast<std::string>();
+  std::string links, joints;
+  for (int i = 0; i < m.dof(); ++i) {
+    if (m.bodies()[i].link_name == name || m.joint_names()[i] == name) return i;
+    links += (i ? ", " : "") + m.bodies()[i].link_name;
+    joints += (i ? ", " : "") + m.joint_names()[i];
+  }
+  throw py::value_error("link: unknown link \"" + name + "\" in model '" + m.name() + "'; links: " + links +
+                        "; joints: " + joints);
+}
+
 
 }  // namespace safereflex::python

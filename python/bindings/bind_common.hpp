@@ -171,6 +171,9 @@ T object_or_none(const Arg<T>& x, const char* name) {
 
 // The model argument of the bound API: a RobotModel (never None) by object_arg.
 using ModelPtr = std::shared_ptr<RobotModel>;
+// A link as a 0-based body index or a name: Body::link_name or the joint that moves it;
+// ValueError naming `link` and listing the model's links and joints otherwise.
+int link_arg(const RobotModel& m, const py::object& link);
 using ModelArg = Arg<ModelPtr>;
 inline ModelPtr model_arg(const ModelArg& m) { return object_arg(m, "model"); }
 // A C++ function f(const RobotModel& model, a...) (a static defaults(), typical()) or const

@@ -1,40 +1,20 @@
-// Python bindings of detection/identification.hpp: identify_contact() (F_K from r ~ J_K^T F_K,
-// (10), (15)) and point_jacobian() (J_K of a point on a link). Inputs are validated here
+// Python bindings of detection/identification.hpp and localization.hpp: identify_contact() (F_K
+// from r ~ J_K^T F_K, (10), (15)), localize_contact() (where on the link, batch over samples),
+// point_jacobian() (J_K of a point on a link) and point_position(). Inputs are validated here
 // (ValueError naming the argument); the C++ status then can only be ok.
 #include <pybind11/stl.h>
 
 #include <cmath>
+#include <limits>
 #include <optional>
 
 #include "bind_common.hpp"
 #include "safereflex/detection/identification.hpp"
+#include "safereflex/detection/localization.hpp"
 
 namespace safereflex::python {
 namespace {
 
-
-// A link as a 0-based body index or a name: Body::link_name or the joint that moves it.
-int link_arg(const RobotModel& m, const py::object& link) {
-  if (!py::isinstance<py::str>(link) && !py::isinstance<py::bool_>(link) && py::hasattr(link, "__index__")) {
-    const long i = link.attr("__index__")().cast<long>();  // int, numpy integers
-    if (i < 0 || i >= m.dof())
-      throw py::value_error("link: expected a body index in [0, " + std::to_string(m.dof()) + "), got " +
-                            std::to_string(i));
-    return static_cast<int>(i);
-  }
-  if (!py::isinstance<py::str>(link))
-    throw py::value_error("link: expected a body index (int) or a link or joint name (str), got " +
-                          type_name(link));
-  const std::string name = link.cast<std::string>();
-  std::string links, joints;
-  for (int i = 0; i < m.dof(); ++i) {
-    if (m.bodies()[i].link_name == name || m.joint_names()[i] == name) return i;
-    links += (i ? ", " : "") + m.bodies()[i].link_name;
-    joints += (i ? ", " : "") + m.joint_names()[i];
-  }
-  throw py::value_error("link: unknown link \"" + name + "\" in model '" + m.name() + "'; links: " + links +
-                        "; joints: " + joints);
-}
 
 ContactModel contact_arg(const std::string& s) {
   if (s == "force") return ContactModel::force;
@@ -130,6 +110,131 @@ unit joint velocity; columns after the link are zero.)doc");
         },
         py::arg("model"), py::arg("q"), py::arg("link"), py::arg("point") = Eigen::Vector3d::Zero(),
         "World position (3,) [m] of a point (3,) fixed on a link (in its URDF link frame), at q (n,) [rad].");
+
+  m.def("localize_contact",
+        [](const ModelArg& model_, const py::object& q, const py::object& r, const py::object& link,
+           const py::object& threshold, bool temporal, const Real& mu_, const py::object& floor_,
+           const py::object& noise_) {
+          using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+          const ModelPtr model = model_arg(model_);
+          const int n = model->dof();
+          const auto samples = [n](const py::object& x, const char* name, Eigen::Index N) {  // (N, n) or one (n,)
+            if (float_array(x, name, "(N, " + std::to_string(n) + ")").ndim() == 1)
+              return RowMatrix(vector_arg(x, name, n).transpose());
+            return RowMatrix(matrix_arg(x, name, N, n));
+          };
+          const RowMatrix Q = samples(q, "q", -1);
+          const RowMatrix Rm = samples(r, "r", Q.rows());
+          const Eigen::Index N = Q.rows();
+          const int forced = link.is_none() ? -1 : link_arg(*model, link);
+          Eigen::VectorXd th(n);
+          if (threshold.is_none()) {
+            if (!model->tau_max().allFinite())
+              throw py::value_error("threshold: the model has a joint without a torque limit; give a threshold [N m]");
+            th = 0.1 * model->tau_max();  // the detector's default r_low: 10 % of tau_max
+          } else if (py::isinstance<py::float_>(threshold) || py::isinstance<py::int_>(threshold)) {
+            th.setConstant(real_arg(threshold, "threshold"));
+          } else {
+            th = vector_arg(threshold, "threshold", n);
+          }
+          if (!(th.array() > 0.0).all())
+            throw py::value_error("threshold: expected thresholds > 0 [N m], got a minimum of " + std::to_string(th.minCoeff()));
+          LocalizationOptions opt;
+          opt.friction_coefficient = real_arg(mu_, "friction_coefficient");
+          if (!(opt.friction_coefficient >= 0.0))
+            throw py::value_error("friction_coefficient: expected mu >= 0 (inf allowed), got " +
+                                  std::to_string(opt.friction_coefficient));
+          if (!noise_.is_none()) {
+            opt.residual_noise = vector_arg(noise_, "residual_noise", n);
+            if (!(opt.residual_noise.array() > 0.0).all())
+              throw py::value_error("residual_noise: expected standard deviations > 0 [N m], got a minimum of " +
+                                    std::to_string(opt.residual_noise.minCoeff()));
+          }
+          opt.residual_floor = floor_.is_none() ? (noise_.is_none() ? 0.02 : 3.0) : real_arg(floor_, "residual_floor");
+          if (!(std::isfinite(opt.residual_floor) && opt.residual_floor >= 0.0))
+            throw py::value_error("residual_floor: expected a finite residual >= 0 [N m], got " +
+                                  std::to_string(opt.residual_floor));
+          const double nan = std::numeric_limits<double>::quiet_NaN();
+          Eigen::VectorXi links = Eigen::VectorXi::Constant(N, -1);
+          RowMatrix point = RowMatrix::Constant(N, 3, nan), world = point, force = point, normal = point;
+          Eigen::VectorXd residual = Eigen::VectorXd::Constant(N, nan), relative = residual, second = residual,
+                          distance = residual, condition = residual;
+          Eigen::Matrix<bool, Eigen::Dynamic, 1> ambiguous = Eigen::Matrix<bool, Eigen::Dynamic, 1>::Constant(N, false);
+          {
+            py::gil_scoped_release release;
+            ContactLocalizer loc(model, opt);
+            ContactLocation out;
+            for (Eigen::Index k = 0; k < N; ++k) {
+              const Eigen::VectorXd qk = Q.row(k).transpose(), rk = Rm.row(k).transpose();
+              int i = forced;
+              if (i < 0)  // isolation (15): the last joint over its threshold
+                for (int j = n - 1; j >= 0 && i < 0; --j)
+                  if (std::abs(rk[j]) > th[j]) i = j;
+              if (i < 0) {
+                loc.reset();
+                continue;
+              }
+              // isolation gives the first link to try; a forced link is the only one
+              const Status st = forced >= 0 ? (temporal ? loc.update(qk, rk, i, out) : loc.localize(qk, rk, i, out))
+                                            : (temporal ? loc.update_from(qk, rk, i, out) : loc.localize_from(qk, rk, i, out));
+              if (st == Status::ok && out.found) i = out.link;
+              if (st != Status::ok || !out.found) continue;
+              links[k] = out.link;
+              point.row(k) = out.point.transpose();
+              world.row(k) = out.point_world.transpose();
+              force.row(k) = out.force.transpose();
+              normal.row(k) = out.normal.transpose();
+              residual[k] = out.fit_residual;
+              relative[k] = out.relative_residual;
+              second[k] = out.second_residual;
+              distance[k] = out.second_distance;
+              condition[k] = out.condition;
+              ambiguous[k] = out.ambiguous;
+            }
+          }
+          py::dict d;
+          d["link"] = links;
+          d["point"] = point;
+          d["point_world"] = world;
+          d["force"] = force;
+          d["residual"] = residual;
+          d["normal"] = normal;
+          d["relative_residual"] = relative;
+          d["ambiguous"] = ambiguous;
+          d["second_residual"] = second;
+          d["second_distance"] = distance;
+          d["condition"] = condition;
+          return d;
+        },
+        py::arg("model"), py::arg("q"), py::arg("r"), py::arg("link") = py::none(), py::kw_only(),
+        py::arg("threshold") = py::none(), py::arg("temporal") = false, py::arg("friction_coefficient") = 0.6,
+        py::arg("residual_floor") = py::none(), py::arg("residual_noise") = py::none(),
+        R"doc(Where on the link a single contact is, and its force, from the residual alone.
+
+q, r: (N, n) samples [rad], [N m] (a single (n,) sample is one row). link: None isolates
+per sample (15): the last joint with |r_j| > threshold (default 10 % of tau_max, as the
+detector's r_low; a scalar or (n,) [N m]), then takes the most proximal of that link and the
+ones after it whose fit residual is within residual_floor [N m] of the best one (a contact on
+a distal link can keep the distal joints under their thresholds); an int (0-based) or a link
+or joint name forces it. residual_noise: (n,) standard deviations [N m] of the residual
+without contact (from a no-contact log); the fits then weigh joint j by 1 / sigma_j (the
+maximum-likelihood point) and residual_floor counts in sigmas (default 3; 0.02 N m without).
+For each sample the link's sampled surface (RobotModel.surface) is searched for the point
+whose J_p^T F, with F in the friction cone (friction_coefficient) pushing into the surface,
+explains r best, then the point is refined on the surface (docs/localization.md).
+temporal=True accumulates the fits of consecutive samples on the same link (a persistent
+contact seen from changing configurations: needed on the proximal links, where one sample
+cannot fix the point); a sample with no joint over threshold ends the contact, and the next
+one starts anew.
+
+Returns a dict of arrays over the N samples, NaN (link -1) where no contact is found:
+"link" (N,) int: 0-based index of the last joint moving the contact link (as isolated_link);
+"point" (N, 3) in that link's URDF frame [m]; "point_world" (N, 3) [m]; "force" (N, 3) world
+frame [N]; "residual" (N,) |r - J_p^T F| [N m]; and "normal" (N, 3) (outward, link frame),
+"relative_residual" (N,) residual / |r|, "ambiguous" (N,) bool (fewer than 5 joints carry the
+contact, or another region fits nearly as well), "second_residual" (N,) [N m, or sigmas with
+residual_noise] and
+"second_distance" (N,) [m] of the best fit farther than 5 cm, "condition" (N,) of A(p).)doc");
 }
 
 }  // namespace safereflex::python

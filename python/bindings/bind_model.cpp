@@ -67,6 +67,48 @@ Raises ValueError naming the file, element and value for bad input.)doc")
            }, py::arg("path"), "A copy with drive and friction parameters from a drive TOML file.")
       .def("with_gravity", [](const RobotModel& self, const py::object& g) { return share(self.with_gravity(gravity_arg(g))); },
            py::arg("gravity"), "A copy with another gravity vector (3,) [m/s^2].")
+      .def("with_surface_spacing", [](const RobotModel& self, const Real& s) {
+             return share(self.with_surface_spacing(real_arg(s, "spacing")));
+           }, py::arg("spacing"),
+           "A copy with the collision surface sampled about `spacing` [m] apart (default 0.02).")
+      .def_property_readonly("surface_spacing", &RobotModel::surface_spacing,
+                             "spacing of the sampled candidate contact points [m]")
+      .def("collision", [](const RobotModel& self, const py::object& link) {
+             const int i = link_arg(self, link);
+             py::list out;
+             for (const CollisionShape& c : self.collision(i)) {
+               py::dict d;
+               d["kind"] = to_string(c.kind);
+               d["rotation"] = Eigen::MatrixXd(c.R);
+               d["position"] = Eigen::VectorXd(c.p);
+               d["size"] = Eigen::VectorXd(c.size);
+               d["source_link"] = c.source_link;
+               if (c.kind == CollisionShape::Kind::mesh) {
+                 d["mesh_file"] = c.mesh_file;
+                 d["vertices"] = Eigen::MatrixXd(c.vertices.transpose());
+                 d["triangles"] = Eigen::MatrixXi(c.triangles.transpose());
+               }
+               out.append(d);
+             }
+             return out;
+           }, py::arg("link"),
+           R"doc(Collision shapes of a body (0-based, as isolated_link counts), in its URDF link frame.
+
+A list of dicts: "kind" ("box", "cylinder", "sphere", "mesh"), "rotation" (3, 3) and
+"position" (3,) [m] of the shape frame in the link frame, "size" (3,) (box: edge lengths;
+cylinder: radius, length, 0 (axis along the shape's z); sphere: radius, 0, 0; mesh: scale),
+"source_link" (the URDF link it came from: fixed links merge into the body before them), and
+for a mesh "mesh_file", "vertices" (V, 3) [m, shape frame] and "triangles" (T, 3).)doc")
+      .def("surface", [](const RobotModel& self, const py::object& link) {
+             const SurfaceSamples& s = self.surface(link_arg(self, link));
+             py::dict d;
+             d["points"] = Eigen::MatrixXd(s.points.transpose());
+             d["normals"] = Eigen::MatrixXd(s.normals.transpose());
+             d["shape"] = Eigen::VectorXi(s.shape);
+             return d;
+           }, py::arg("link"),
+           "The candidate contact points of a body: a dict with \"points\" (K, 3) [m] and outward unit\n"
+           "\"normals\" (K, 3), both in the link's URDF frame, and \"shape\" (K,), the index into collision(link).")
       .def_property_readonly("name", &RobotModel::name, "the model's name (the URDF robot name, or the built-in's)")
       .def_property_readonly("dof", &RobotModel::dof, "number of moving joints")
       .def_property_readonly("joint_names", &RobotModel::joint_names, "(dof,) names of the moving joints, base to tip")

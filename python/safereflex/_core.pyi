@@ -8,7 +8,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -169,6 +169,21 @@ class RobotModel:
         """
     def __repr__(self) -> str:
         ...
+    def collision(self, link: int | str) -> list:
+        """
+        Collision shapes of a body (0-based, as isolated_link counts), in its URDF link frame.
+        
+        A list of dicts: "kind" ("box", "cylinder", "sphere", "mesh"), "rotation" (3, 3) and
+        "position" (3,) [m] of the shape frame in the link frame, "size" (3,) (box: edge lengths;
+        cylinder: radius, length, 0 (axis along the shape's z); sphere: radius, 0, 0; mesh: scale),
+        "source_link" (the URDF link it came from: fixed links merge into the body before them), and
+        for a mesh "mesh_file", "vertices" (V, 3) [m, shape frame] and "triangles" (T, 3).
+        """
+    def surface(self, link: int | str) -> dict:
+        """
+        The candidate contact points of a body: a dict with "points" (K, 3) [m] and outward unit
+        "normals" (K, 3), both in the link's URDF frame, and "shape" (K,), the index into collision(link).
+        """
     def with_drive_file(self, path: os.PathLike | str | bytes) -> RobotModel:
         """
         A copy with drive and friction parameters from a drive TOML file.
@@ -176,6 +191,10 @@ class RobotModel:
     def with_gravity(self, gravity: numpy.typing.ArrayLike) -> RobotModel:
         """
         A copy with another gravity vector (3,) [m/s^2].
+        """
+    def with_surface_spacing(self, spacing: typing.SupportsFloat | typing.SupportsIndex) -> RobotModel:
+        """
+        A copy with the collision surface sampled about `spacing` [m] apart (default 0.02).
         """
     @property
     def B(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -266,6 +285,11 @@ class RobotModel:
     def qd_max(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         (dof,) speed limits [rad/s or m/s]
+        """
+    @property
+    def surface_spacing(self) -> float:
+        """
+        spacing of the sampled candidate contact points [m]
         """
     @property
     def tau_max(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -2336,6 +2360,35 @@ def identify_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typi
     sigma_min (the singular values of the J_K^T rows used; sigma_min = 0 with fewer joints up to
     the link than unknowns), condition (inf when sigma_min = 0), ill_conditioned, fit_residual
     = |J_K^T F - r| over all joints [N m] (large for a wrong link or point), damping.
+    """
+def localize_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, link: int | str | None = None, *, threshold: typing.Any = None, temporal: bool = False, friction_coefficient: typing.SupportsFloat | typing.SupportsIndex = 0.6, residual_floor: typing.Any = None, residual_noise: typing.Any = None) -> dict:
+    """
+    Where on the link a single contact is, and its force, from the residual alone.
+    
+    q, r: (N, n) samples [rad], [N m] (a single (n,) sample is one row). link: None isolates
+    per sample (15): the last joint with |r_j| > threshold (default 10 % of tau_max, as the
+    detector's r_low; a scalar or (n,) [N m]), then takes the most proximal of that link and the
+    ones after it whose fit residual is within residual_floor [N m] of the best one (a contact on
+    a distal link can keep the distal joints under their thresholds); an int (0-based) or a link
+    or joint name forces it. residual_noise: (n,) standard deviations [N m] of the residual
+    without contact (from a no-contact log); the fits then weigh joint j by 1 / sigma_j (the
+    maximum-likelihood point) and residual_floor counts in sigmas (default 3; 0.02 N m without).
+    For each sample the link's sampled surface (RobotModel.surface) is searched for the point
+    whose J_p^T F, with F in the friction cone (friction_coefficient) pushing into the surface,
+    explains r best, then the point is refined on the surface (docs/localization.md).
+    temporal=True accumulates the fits of consecutive samples on the same link (a persistent
+    contact seen from changing configurations: needed on the proximal links, where one sample
+    cannot fix the point); a sample with no joint over threshold ends the contact, and the next
+    one starts anew.
+    
+    Returns a dict of arrays over the N samples, NaN (link -1) where no contact is found:
+    "link" (N,) int: 0-based index of the last joint moving the contact link (as isolated_link);
+    "point" (N, 3) in that link's URDF frame [m]; "point_world" (N, 3) [m]; "force" (N, 3) world
+    frame [N]; "residual" (N,) |r - J_p^T F| [N m]; and "normal" (N, 3) (outward, link frame),
+    "relative_residual" (N,) residual / |r|, "ambiguous" (N,) bool (fewer than 5 joints carry the
+    contact, or another region fits nearly as well), "second_residual" (N,) [N m, or sigmas with
+    residual_noise] and
+    "second_distance" (N,) [m] of the best fit farther than 5 cm, "condition" (N,) of A(p).
     """
 def momentum_residual(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, torque: str = 'sampled', progress: SimulationProgress = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """

@@ -65,7 +65,7 @@ def _zero(obj, attr):
     setattr(obj, attr, np.zeros_like(value) if np.ndim(value) else 0.0)
 
 
-def mujoco_model(urdf, edit=None):
+def mujoco_model(urdf, edit=None, collision=False):
     """The URDF as a MuJoCo model of the same rigid chain as safereflex's.
 
     MuJoCo's URDF import keeps the <inertial> elements (full tensors are diagonalised into a
@@ -75,6 +75,10 @@ def mujoco_model(urdf, edit=None):
     contact must not add mass), no inertia balancing; on every joint no limit, damping
     (the Panda URDF carries damping 0.003, which safereflex ignores), friction loss,
     armature or spring. Gravity stays MuJoCo's default (0, 0, -9.81), the same as ours.
+    collision: keep the URDF's <collision> elements as geoms (the arm's own surface, for
+    contact-point truth), as add_geom's "arm" role with SoftContact's defaults (they touch
+    obstacles only, never each other); by default they are dropped, so the arm touches nothing
+    until a geom is added.
     edit(spec): optional hook to add geoms or change options before compiling.
     The integrator is RK4; the time step is set by whoever steps the model.
     """
@@ -91,6 +95,18 @@ def mujoco_model(urdf, edit=None):
             _zero(joint, attr)
         joint.frictionloss = 0.0
         joint.armature = 0.0
+    for geom in list(spec.geoms):
+        if not collision:
+            spec.delete(geom)
+            continue
+        # the arm's own surface: it touches obstacles only (no self-contact), softly as add_geom's
+        c = SoftContact()
+        geom.contype, geom.conaffinity = _ROLES["arm"]
+        geom.condim = int(c.condim)
+        geom.friction = np.asarray(c.friction, float)
+        geom.solref = np.asarray(c.solref, float)
+        geom.solimp = np.asarray(c.solimp, float)
+        geom.margin = 0.0
     if edit is not None:
         edit(spec)
     model = spec.compile()
@@ -404,7 +420,7 @@ def _first_touch(mujoco, m, d, t, qvel_before):
 
 
 def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, distance=None, progress=None,
-                 push=None, noise=None, seed=0):
+                 push=None, noise=None, seed=0, mocap=None):
     """Run safereflex's RigidPipeline as the controller of the MuJoCo model m; returns a Trace.
 
     Every period dt = pipeline.config.dt: read q, qd from MuJoCo; tick the pipeline with the
@@ -421,6 +437,9 @@ def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, di
     noise: optional (sigma_q [rad], sigma_qd [rad/s]): zero-mean Gaussian noise added to the
     q, qd the pipeline reads (numpy default_rng(seed), per sample and joint); MuJoCo's state
     is not touched. The noise of the other tests: (1e-5, 1e-3).
+    mocap: optional mocap(t, d) -> (nmocap, 3) world positions [m] of the model's mocap bodies
+    (a probe moved along a path, which may depend on MuJoCo's state d, e.g. a force-controlled
+    hand), set before every fine step and at t = 0.
     The pipeline's DOF and joint order must be MuJoCo's (the same URDF and chain).
     """
     mujoco = _mj()
@@ -445,6 +464,8 @@ def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, di
     n = m.nv
     d.qpos[:] = np.asarray(q0, float)
     d.qvel[:] = 0.0 if qd0 is None else np.asarray(qd0, float)
+    if mocap is not None:
+        d.mocap_pos[:] = mocap(0.0, d)
     mujoco.mj_forward(m, d)
     tau_prev = d.qfrc_bias.copy()
     pair = None
@@ -501,6 +522,8 @@ def run_pipeline(m, pipeline, reference, q0, duration, substeps=10, qd0=None, di
                 apply_point_forces(m, d, pushes, k * dt + j * m.opt.timestep, push_bodies, ext)
                 d.qfrc_applied[:] = tau + ext
             qvel_before[:] = d.qvel
+            if mocap is not None:
+                d.mocap_pos[:] = mocap(k * dt + j * m.opt.timestep, d)
             mujoco.mj_step(m, d)
             # after an RK4 mj_step, contacts and constraint forces are those of the step's end
             # state with the same command: record them except at the interval's end, where the

@@ -107,6 +107,10 @@ CALLS = {
                                  ["q", "r", "point", "damping", "max_condition"]),
     "point_jacobian": lambda: (safereflex.point_jacobian, {"model": lwr3(), "q": q7(), "link": 5, "point": np.zeros(3)},
                                ["q", "point"]),
+    "localize_contact": lambda: (safereflex.localize_contact, {"model": lwr3(), "q": q7(), "r": np.ones(7), "link": 5,
+                                                               "threshold": 1.0, "friction_coefficient": 0.6},
+                                 ["q", "r", "threshold", "friction_coefficient"]),
+    "RobotModel.with_surface_spacing": lambda: (lwr3().with_surface_spacing, {"spacing": 0.03}, ["spacing"]),
     "point_position": lambda: (safereflex.point_position, {"model": lwr3(), "q": q7(), "link": 5, "point": np.zeros(3)},
                                ["q", "point"]),
     "RobotModel.from_urdf_string": lambda: (safereflex.RobotModel.from_urdf_string,
@@ -197,7 +201,7 @@ CALLS = {
 NO_NUMBERS = {
     "Detection.__init__", "Detection.__repr__", "CollisionDetector.reset", "Dynamics.__init__", "RobotModel.__repr__",
     "SimulationProgress.__init__",
-    "RobotModel.with_drive_file", "builtin_model", "builtin_model_names", "RigidPipeline.__init__",
+    "RobotModel.with_drive_file", "RobotModel.collision", "RobotModel.surface", "builtin_model", "builtin_model_names", "RigidPipeline.__init__",
     "RigidPipeline.events", "ElasticPipeline.__init__", "ElasticPipeline.events", "ContactSpec.__init__",
     "ContactSpec.validate", "ContactSpec.__repr__", "SensorConfig.__init__", "SensorConfig.typical",
     "SensorConfig.validate", "SimulationConfig.__init__", "SimulationConfig.defaults", "SimulationConfig.validate",
@@ -278,7 +282,7 @@ def test_every_bad_kind_is_refused_naming_the_argument(name):
     fn(**good)  # the good call works
     for arg in numeric:
         for kind, bad in bad_values(good[arg]).items():
-            if kind == "None" and arg in ("qd", "qdd_d", "tau", "tau_K", "theta_dot", "q_d", "qd_d", "damping", "t",
+            if kind == "None" and arg in ("qd", "qdd_d", "tau", "tau_K", "theta_dot", "q_d", "qd_d", "damping", "threshold", "t",
                                           "dt"):
                 continue  # None is a documented default there
             fn, good, _ = CALLS[name]()  # fresh objects: a refused call must not depend on an earlier one

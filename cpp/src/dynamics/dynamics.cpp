@@ -330,6 +330,16 @@ Status Dynamics::point_position(In q, int body, const Vec3& point, Vec3& p_world
   return Status::ok;
 }
 
+Status Dynamics::link_pose(In q, int body, Eigen::Matrix3d& R, Vec3& o) {
+  if (Status s = check_point(q, body, Vec3::Zero()); s != Status::ok) return s;
+  kinematics(q);
+  const Body& b = model_->bodies()[body];
+  R.noalias() = R_[body] * b.R_link;
+  o = o_[body];
+  o.noalias() += R_[body] * b.p_link;
+  return Status::ok;
+}
+
 // Column j <= body: the joint twist S_j = (z_j, v_O) moved from the world origin to p,
 // (z_j, v_O + z_j x p); this is (z_j, z_j x (p - o_j)) for revolute and (0, z_j) for prismatic.
 Status Dynamics::point_jacobian(In q, int body, const Vec3& point,

@@ -291,6 +291,8 @@ RobotModel RobotModel::from_kdl_chain(const KDL::Chain& chain, const std::string
                                   fmt(m.limits_.qd_max[i]) + " and " + fmt(m.limits_.tau_max[i]));
   }
   m.friction_ = {Eigen::VectorXd::Zero(n), Eigen::VectorXd::Zero(n), Eigen::VectorXd::Constant(n, 0.01)};  // as a drive file's default
+  m.collision_.assign(n, {});
+  m.surface_.assign(n, {});
   check_mass_matrix(m);
   return m;
 }
@@ -339,6 +341,60 @@ RobotModel RobotModel::with_gravity(const Eigen::Vector3d& gravity) const {
   RobotModel m = *this;
   m.gravity_ = gravity;
   return m;
+}
+
+RobotModel RobotModel::with_collision(std::vector<std::vector<CollisionShape>> shapes) const {
+  if (static_cast<int>(shapes.size()) != dof())
+    throw std::invalid_argument("collision shapes: expected one list per body (" + std::to_string(dof()) + "), got " +
+                                std::to_string(shapes.size()));
+  RobotModel m = *this;
+  m.collision_ = std::move(shapes);
+  m.sample_surfaces();
+  return m;
+}
+
+RobotModel RobotModel::with_surface_spacing(double spacing) const {
+  if (!(std::isfinite(spacing) && spacing > 0.0))
+    throw std::invalid_argument("surface spacing: expected a finite distance > 0 [m], got " + fmt(spacing));
+  RobotModel m = *this;
+  m.surface_spacing_ = spacing;
+  m.sample_surfaces();
+  return m;
+}
+
+void RobotModel::sample_surfaces() {
+  surface_.assign(dof(), {});
+  for (int i = 0; i < dof(); ++i) {
+    try {
+      surface_[i] = sample_surface(collision_[i], surface_spacing_);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("body " + std::to_string(i) + " ('" + bodies_[i].link_name + "'): " + e.what());
+    }
+  }
+}
+
+// Segment s's link frame seen from the link frame of the body that carries it: identity for a
+// moving segment, the product of the fixed segments' tips since the last moving one otherwise.
+RobotModel RobotModel::with_collision_of_segments(const std::vector<std::vector<CollisionShape>>& per_segment) const {
+  std::vector<std::vector<CollisionShape>> shapes(dof());
+  int body = -1;
+  Transform X;
+  for (unsigned s = 0; s < chain_.getNrOfSegments() && s < per_segment.size(); ++s) {
+    const KDL::Segment& seg = chain_.getSegment(s);
+    if (seg.getJoint().getType() != KDL::Joint::None) {
+      ++body;
+      X = Transform{};
+    } else {
+      X = X * to_transform(seg.getFrameToTip());
+    }
+    if (body < 0) continue;  // before the first joint: the base, which no joint moves
+    for (CollisionShape c : per_segment[s]) {
+      c.p = X.R * c.p + X.p;
+      c.R = X.R * c.R;
+      shapes[body].push_back(std::move(c));
+    }
+  }
+  return with_collision(std::move(shapes));
 }
 
 RobotModel RobotModel::with_drive_file(const std::string& drive_file) const {

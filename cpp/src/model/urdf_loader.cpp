@@ -2,7 +2,10 @@
 
 #include <console_bridge/console.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <mutex>
@@ -75,6 +78,87 @@ KDL::Joint to_kdl(const urdf::Joint& j, const std::string& source) {
   }
 }
 
+// A mesh's URDF filename as a path: file://, package://<pkg>/... (looked up in ROS_PACKAGE_PATH,
+// in AMENT_PREFIX_PATH/share, then as a folder <pkg> at or above the URDF's folder), or a path
+// relative to the URDF's folder.
+std::string resolve_mesh(const std::string& name, const std::string& urdf_dir, const std::string& where) {
+  namespace fs = std::filesystem;
+  const std::string file = "file://", package = "package://";
+  if (name.rfind(file, 0) == 0) return name.substr(file.size());
+  if (name.rfind(package, 0) != 0) {
+    const fs::path p(name);
+    return p.is_absolute() || urdf_dir.empty() ? p.string() : (fs::path(urdf_dir) / p).string();
+  }
+  const std::string rest = name.substr(package.size());
+  const size_t slash = rest.find('/');
+  const std::string pkg = rest.substr(0, slash), inside = slash == std::string::npos ? "" : rest.substr(slash + 1);
+  std::vector<fs::path> roots;
+  const auto split = [&](const char* var, const char* suffix) {
+    const char* v = std::getenv(var);
+    for (std::string s = v ? v : ""; !s.empty();) {
+      const size_t c = s.find(':');
+      const std::string dir = s.substr(0, c);
+      if (!dir.empty()) roots.push_back(fs::path(dir) / suffix / pkg);
+      s = c == std::string::npos ? "" : s.substr(c + 1);
+    }
+  };
+  split("ROS_PACKAGE_PATH", "");
+  split("AMENT_PREFIX_PATH", "share");
+  for (fs::path d = fs::absolute(urdf_dir.empty() ? "." : urdf_dir); !d.empty(); d = d.parent_path()) {
+    if (d.filename() == pkg) roots.push_back(d);
+    roots.push_back(d / pkg);
+    if (d == d.parent_path()) break;
+  }
+  for (const fs::path& r : roots)
+    if (fs::is_regular_file(r / inside)) return (r / inside).string();
+  throw std::invalid_argument(where + ": mesh '" + name + "': package '" + pkg +
+                              "' not found in ROS_PACKAGE_PATH, AMENT_PREFIX_PATH or above the URDF's folder");
+}
+
+// The link's <collision> elements, in the link frame.
+std::vector<CollisionShape> collision_of(const urdf::Link& link, const std::string& urdf_dir, const std::string& source) {
+  std::vector<CollisionShape> out;
+  for (const urdf::CollisionSharedPtr& c : link.collision_array) {
+    if (!c || !c->geometry) continue;
+    const std::string where = source + ": link '" + link.name + "' <collision>";
+    CollisionShape s;
+    switch (c->geometry->type) {
+      case urdf::Geometry::SPHERE:
+        s.kind = CollisionShape::Kind::sphere;
+        s.size = {static_cast<const urdf::Sphere&>(*c->geometry).radius, 0.0, 0.0};
+        break;
+      case urdf::Geometry::BOX: {
+        const urdf::Vector3& d = static_cast<const urdf::Box&>(*c->geometry).dim;
+        s.kind = CollisionShape::Kind::box;
+        s.size = {d.x, d.y, d.z};
+        break;
+      }
+      case urdf::Geometry::CYLINDER: {
+        const auto& g = static_cast<const urdf::Cylinder&>(*c->geometry);
+        s.kind = CollisionShape::Kind::cylinder;
+        s.size = {g.radius, g.length, 0.0};
+        break;
+      }
+      case urdf::Geometry::MESH: {
+        const auto& g = static_cast<const urdf::Mesh&>(*c->geometry);
+        try {
+          s = read_mesh(resolve_mesh(g.filename, urdf_dir, where), {g.scale.x, g.scale.y, g.scale.z});
+        } catch (const std::invalid_argument& e) {
+          throw std::invalid_argument(where + ": " + e.what());
+        }
+        break;
+      }
+      default: continue;
+    }
+    const urdf::Pose& o = c->origin;
+    s.R = Eigen::Quaterniond(o.rotation.w, o.rotation.x, o.rotation.y, o.rotation.z).normalized().toRotationMatrix();
+    s.p = {o.position.x, o.position.y, o.position.z};
+    s.source_link = link.name;
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
 std::string link_list(const urdf::ModelInterface& model) {
   std::string s;
   int count = 0;
@@ -88,7 +172,8 @@ std::string link_list(const urdf::ModelInterface& model) {
 }  // namespace
 
 UrdfChain urdf_chain_from_string(const std::string& xml, const std::string& base_link,
-                                 const std::string& tip_link, const std::string& source) {
+                                 const std::string& tip_link, const std::string& source,
+                                 const std::string& urdf_dir) {
   urdf::ModelInterfaceSharedPtr model;
   std::string messages;
   {
@@ -137,6 +222,7 @@ UrdfChain urdf_chain_from_string(const std::string& xml, const std::string& base
                                   "': mimic joints on the chain are not supported");
     const KDL::Joint joint = to_kdl(j, source);
     out.chain.addSegment(KDL::Segment(link.name, joint, to_kdl(j.parent_to_joint_origin_transform), to_kdl(link.inertial)));
+    out.collision.push_back(collision_of(link, urdf_dir, source));
     if (j.type == urdf::Joint::FIXED) continue;
     out.joint_names.push_back(j.name);
     const bool bounded = j.type != urdf::Joint::CONTINUOUS && j.limits;
@@ -154,9 +240,11 @@ UrdfChain urdf_chain_from_string(const std::string& xml, const std::string& base
 RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::string& base_link,
                                         const std::string& tip_link, const Eigen::Vector3d& gravity,
                                         const std::string& source) {
-  UrdfChain c = urdf_chain_from_string(xml, base_link, tip_link, source);
+  const bool file = source != "<string>" && std::filesystem::is_regular_file(source);
+  UrdfChain c = urdf_chain_from_string(xml, base_link, tip_link, source,
+                                       file ? std::filesystem::path(source).parent_path().string() : "");
   try {
-    return from_kdl_chain(c.chain, c.robot_name, c.limits, gravity, c.joint_names);
+    return from_kdl_chain(c.chain, c.robot_name, c.limits, gravity, c.joint_names).with_collision_of_segments(c.collision);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(source + ": " + e.what());
   }

@@ -23,6 +23,24 @@
       <mass value="4.970684" />
       <inertia ixx="0.70337" ixy="-0.000139" ixz="0.006772" iyy="0.70661" iyz="0.019169" izz="0.009117" />
     </inertial>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.1915" />
+      <geometry>
+        <cylinder radius="0.06" length="0.283" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.333" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.05" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
   </link>
   <joint name="panda_joint2" type="revolute">
     <origin rpy="-1.5707963267948966 0 0" xyz="0 0 0" />
@@ -39,6 +57,36 @@
       <mass value="0.646926" />
       <inertia ixx="0.007962" ixy="-0.003925" ixz="0.010254" iyy="0.02811" iyz="0.000704" izz="0.025995" />
     </inertial>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0" />
+      <geometry>
+        <cylinder radius="0.06" length="0.12" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.06" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.06" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="1.5707963267948966 0 0" xyz="0 -0.065 0" />
+      <geometry>
+        <cylinder radius="0.06" length="0.07" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 -0.1 0" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
   </link>
   <joint name="panda_joint3" type="revolute">
     <origin rpy="1.5707963267948966 0 0" xyz="0 -0.316 0" />
@@ -55,6 +103,24 @@
       <mass value="3.228604" />
       <inertia ixx="0.037242" ixy="-0.004761" ixz="-0.011396" iyy="0.036155" iyz="-0.012805" izz="0.01083" />
     </inertial>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.145" />
+      <geometry>
+        <cylinder radius="0.06" length="0.15" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.22" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.07" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
   </link>
   <joint name="panda_joint4" type="revolute">
     <origin rpy="1.5707963267948966 0 0" xyz="0.0825 0 0" />
@@ -71,6 +137,24 @@
       <mass value="3.587895" />
       <inertia ixx="0.025853" ixy="0.007796" ixz="-0.001332" iyy="0.019552" iyz="0.008641" izz="0.028323" />
     </inertial>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0" />
+      <geometry>
+        <cylinder radius="0.06" length="0.12" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.06" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.06" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
   </link>
   <joint name="panda_joint5" type="revolute">
     <origin rpy="-1.5707963267948966 0 0" xyz="-0.0825 0.384 0" />
@@ -87,6 +171,42 @@
       <mass value="1.225946" />
       <inertia ixx="0.035549" ixy="-0.002117" ixz="-0.004037" iyy="0.029474" iyz="0.000229" izz="0.008627" />
     </inertial>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.26" />
+      <geometry>
+        <cylinder radius="0.06" length="0.1" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.31" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.21" />
+      <geometry>
+        <sphere radius="0.06" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0.08 -0.13" />
+      <geometry>
+        <cylinder radius="0.035" length="0.14" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0.08 -0.2" />
+      <geometry>
+        <sphere radius="0.035" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0.08 -0.06" />
+      <geometry>
+        <sphere radius="0.035" />
+      </geometry>
+    </collision>
   </link>
   <joint name="panda_joint6" type="revolute">
     <origin rpy="1.5707963267948966 0 0" xyz="0 0 0" />
@@ -103,6 +223,24 @@
       <mass value="1.666555" />
       <inertia ixx="0.001964" ixy="0.000109" ixz="-0.001158" iyy="0.004354" iyz="0.000341" izz="0.005433" />
     </inertial>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.03" />
+      <geometry>
+        <cylinder radius="0.05" length="0.08" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.07" />
+      <geometry>
+        <sphere radius="0.05" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.01" />
+      <geometry>
+        <sphere radius="0.05" />
+      </geometry>
+    </collision>
   </link>
   <joint name="panda_joint7" type="revolute">
     <origin rpy="1.5707963267948966 0 0" xyz="0.088 0 0" />
@@ -119,6 +257,24 @@
       <mass value="0.735522" />
       <inertia ixx="0.012516" ixy="-0.000428" ixz="-0.001196" iyy="0.010027" iyz="-0.000741" izz="0.004815" />
     </inertial>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.01" />
+      <geometry>
+        <cylinder radius="0.04" length="0.14" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.06" />
+      <geometry>
+        <sphere radius="0.04" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.08" />
+      <geometry>
+        <sphere radius="0.04" />
+      </geometry>
+    </collision>
   </link>
   <joint name="panda_joint8" type="fixed">
     <origin rpy="0 0 0" xyz="0 0 0.107" />
@@ -131,5 +287,11 @@
       <origin rpy="0 0 0" xyz="0 0 0" />
       <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
     </inertial>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.005" />
+      <geometry>
+        <cylinder radius="0.045" length="0.01" />
+      </geometry>
+    </collision>
   </link>
 </robot>

@@ -123,6 +123,9 @@ class Dynamics {
   Status point_position(In q, int body, const Eigen::Vector3d& point, Eigen::Vector3d& p_world);
   Status point_jacobian(In q, int body, const Eigen::Vector3d& point,
                         Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>> J);
+  // The pose of body's link frame in the world: a point x given in it is at R x + o [m].
+  // wrong_size / not_finite as above. Real-time safe.
+  Status link_pose(In q, int body, Eigen::Matrix3d& R, Eigen::Vector3d& o);
 
  private:
   // a point given in body's link frame, in the body frame (struct Body: R_link point + p_link)

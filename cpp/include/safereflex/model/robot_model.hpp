@@ -5,6 +5,8 @@
 //    used by the reference solvers in tests and benchmarks;
 //  - the same chain in the hot-path form (`Body`, one per moving joint, fixed joints merged),
 //    converted once to Eigen;
+//  - the links' collision geometry per body (the URDF's <collision> elements, in the link
+//    frame; collision_geometry.hpp) and candidate contact points sampled on its surface;
 //  - joint names and limits (position, velocity, torque), gravity in the base frame;
 //  - optional drive parameters for elastic joints (gear ratio, reflected motor inertia B,
 //    stiffness K, damping D) and a joint friction model.
@@ -26,6 +28,8 @@
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "safereflex/model/collision_geometry.hpp"
 
 namespace safereflex {
 
@@ -104,6 +108,12 @@ class RobotModel {
   RobotModel with_friction(const FrictionParameters& friction) const;
   // A copy with another gravity vector (base frame, m/s^2).
   RobotModel with_gravity(const Eigen::Vector3d& gravity) const;
+  // A copy with this collision geometry: one list of shapes per body (dof() lists), each in
+  // that body's link frame; the surface is sampled again. std::invalid_argument for a wrong
+  // count or a bad shape.
+  RobotModel with_collision(std::vector<std::vector<CollisionShape>> shapes) const;
+  // A copy with the surface sampled about `spacing` [m] apart (finite, > 0; default 0.02).
+  RobotModel with_surface_spacing(double spacing) const;
 
   // --- accessors (real-time safe) ---
   const std::string& name() const { return name_; }
@@ -124,9 +134,20 @@ class RobotModel {
   const DriveParameters& drive() const;
   // Friction parameters; zero friction when none were given.
   const FrictionParameters& friction() const { return friction_; }
+  // Collision shapes of body i (0-based, as bodies()), in its link frame; empty when the URDF
+  // gives none for the links merged into it.
+  const std::vector<CollisionShape>& collision(int body) const { return collision_[body]; }
+  // Candidate contact points with outward normals on body i's collision surface, link frame.
+  const SurfaceSamples& surface(int body) const { return surface_[body]; }
+  double surface_spacing() const { return surface_spacing_; }  // [m]
+  static constexpr double kDefaultSurfaceSpacing = 0.02;       // [m]
 
  private:
   RobotModel() = default;
+  // with_collision from shapes per KDL segment (each in its segment's link frame): fixed
+  // segments' shapes move into the body before them; those before the first joint are dropped.
+  RobotModel with_collision_of_segments(const std::vector<std::vector<CollisionShape>>& per_segment) const;
+  void sample_surfaces();
 
   std::string name_;
   KDL::Chain chain_;
@@ -138,6 +159,9 @@ class RobotModel {
   Eigen::Vector3d gravity_ = default_gravity();
   std::optional<DriveParameters> drive_;
   FrictionParameters friction_;
+  std::vector<std::vector<CollisionShape>> collision_;  // per body, link frame
+  std::vector<SurfaceSamples> surface_;                 // per body, link frame
+  double surface_spacing_ = kDefaultSurfaceSpacing;
 };
 
 // Checks a rigid-body inertia and throws std::invalid_argument naming `link`: mass finite and

@@ -4,6 +4,10 @@
 // segment per link on that path, named after the link, with the URDF joint above it
 // (revolute and continuous → rotation, prismatic → translation, fixed → KDL::Joint::None),
 // the link's inertial (mass, COM, inertia rotated into the link frame), and the joint limits.
+// Each link's <collision> elements (box, cylinder, sphere, mesh; collision_geometry.hpp), in the
+// link frame. A mesh's filename is resolved as file://, package://<pkg>/... (ROS_PACKAGE_PATH,
+// AMENT_PREFIX_PATH/share, or a folder <pkg> at or above the URDF's folder) or relative to the
+// URDF's folder, and read with Assimp.
 // Links off the base→tip path are not part of the model, even when rigidly attached: pick the
 // tip link so that it includes the tool you want (e.g. a hand link).
 //
@@ -19,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "safereflex/model/collision_geometry.hpp"
 #include "safereflex/model/robot_model.hpp"
 
 namespace safereflex {
@@ -28,10 +33,13 @@ struct UrdfChain {
   KDL::Chain chain;
   std::vector<std::string> joint_names;  // moving joints, base to tip
   JointLimits limits;
+  std::vector<std::vector<CollisionShape>> collision;  // per chain segment (link), in its frame
 };
 
-// Parse URDF text; `source` (a path or "<string>") prefixes every error message.
+// Parse URDF text; `source` (a path or "<string>") prefixes every error message; urdf_dir is
+// the folder relative mesh filenames start from ("" : the working directory).
 UrdfChain urdf_chain_from_string(const std::string& xml, const std::string& base_link,
-                                 const std::string& tip_link, const std::string& source);
+                                 const std::string& tip_link, const std::string& source,
+                                 const std::string& urdf_dir = "");
 
 }  // namespace safereflex

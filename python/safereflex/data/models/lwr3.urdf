@@ -17,6 +17,13 @@
 
   Joint friction/damping are deliberately not given as URDF <dynamics> tags.
 
+  COLLISION: a plausible envelope for contact localisation, not CAD data         [OUR CHOICE]
+    links 1-4: a cylinder from the link's joint to the next (radius 0.065 m on links 1-2,
+    0.06 m on 3-4) capped by a sphere of the same radius at the next joint (its housing);
+    link 5: a cylinder of radius 0.055 m up to 0.13 m; link 6: the wrist, a sphere of
+    radius 0.06 m at the wrist centre; link 7: the flange, a cylinder of radius 0.04 m,
+    0.04 m long, below the flange face. The LWR 4's links are about 0.12-0.14 m across.
+
   Source codes (as in lwr-facts.md section 1):
     PAPER : De Luca, Albu-Schaeffer, Haddadin, Hirzinger, "Collision detection and safe
             reaction with the DLR-III lightweight manipulator arm", IROS 2006.
@@ -134,6 +141,14 @@
       <mass value="2.3034"/>
       <inertia ixx="0.01560812" ixy="5.97e-9" ixz="-1.65e-8" iyy="0.01534675" iyz="0.003191689" izz="0.004407361"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0.10025" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.065" length="0.2005"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 0.2005" rpy="0 0 0"/>
+      <geometry><sphere radius="0.065"/></geometry>
+    </collision>
   </link>
 
   <joint name="lwr3_joint_2" type="revolute">
@@ -150,6 +165,14 @@
       <mass value="4.29968"/>
       <inertia ixx="0.01423485" ixy="-3.74e-8" ixz="1.71e-7" iyy="0.014132" iyz="0.002280903" izz="0.004247922"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.065" length="0.2"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 0.2" rpy="0 0 0"/>
+      <geometry><sphere radius="0.065"/></geometry>
+    </collision>
   </link>
 
   <joint name="lwr3_joint_3" type="revolute">
@@ -166,6 +189,14 @@
       <mass value="3.65853"/>
       <inertia ixx="0.0156098" ixy="4.75e-8" ixz="1.18e-7" iyy="0.01534769" iyz="-0.003192159" izz="0.004407143"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 0.2" rpy="0 0 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
   </link>
 
   <joint name="lwr3_joint_4" type="revolute">
@@ -182,6 +213,14 @@
       <mass value="2.38467"/>
       <inertia ixx="0.01423366" ixy="-5.89e-8" ixz="-1.57e-7" iyy="0.01413155" iyz="-0.002280563" izz="0.004248168"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 0.2" rpy="0 0 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
   </link>
 
   <joint name="lwr3_joint_5" type="revolute">
@@ -198,6 +237,10 @@
       <mass value="1.70356"/>
       <inertia ixx="0.008808066" ixy="1.23e-7" ixz="-5.67e-8" iyy="0.008135201" iyz="0.002614435" izz="0.003597123"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0.065" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.055" length="0.13"/></geometry>
+    </collision>
   </link>
 
   <joint name="lwr3_joint_6" type="revolute">
@@ -214,6 +257,10 @@
       <mass value="0.400071"/>
       <inertia ixx="0.0005834373" ixy="0" ixz="0" iyy="0.0005000891" iyz="0" izz="0.0005834373"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
   </link>
 
   <joint name="lwr3_joint_7" type="revolute">
@@ -230,6 +277,10 @@
       <mass value="0.650144"/>
       <inertia ixx="0.0003955043" ixy="0" ixz="0" iyy="0.0003955043" iyz="0" izz="0.0005201152"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 -0.02" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.04"/></geometry>
+    </collision>
   </link>
 
   <joint name="lwr3_flange_joint" type="fixed">

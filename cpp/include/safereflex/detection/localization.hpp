@@ -1,0 +1,151 @@
+// Contact localisation: where on the isolated link a single contact is, and with what force,
+// from the momentum residual alone (../shared/PIPELINE.md §1; T-RO 2017 "identification";
+// Manuelli & Tedrake, IROS 2016, for the temporal part).
+//
+// A single contact on link i (the body moved by joint i) at the point p (its link frame),
+// pushing with the force F (world frame, no moment), gives tau_K = J_p(q)^T F, and the settled
+// residual r ~ tau_K. With J_p's linear rows A(p)^T = J_{p,v} restricted to the joints 0..i,
+//     e(p) = min_{F in C(p)} || r_{0..i} - A(p) F ||^2 + || r_{i+1..} ||^2,
+// C(p) the friction cone at p: F pushes into the surface (F . n <= 0 for the outward normal n)
+// within mu of -n. For every candidate point of the link's sampled surface (RobotModel::
+// surface, sampled once when the model is built) the 3 x 3 problem is solved: the damped
+// least-squares F, projected onto the cone when outside it (the Euclidean projection, then
+// the optimal magnitude along it: a feasible F, so e is an upper bound of the cone-constrained
+// minimum). The best candidate is refined on its shape's surface: alternately, with F fixed the
+// residual is linear in the point (r - J_v^T F + J_w^T [F]x d, d the offset from the link frame
+// origin), solved in the tangent plane and projected back onto the shape (closed form for
+// primitives, nearest triangle for a mesh), and with the point fixed F is solved again; a step
+// is kept only while e decreases.
+//
+// What the equations allow (i+1 equations; unknowns: F (3) and the point on the 2-D surface):
+// for i+1 >= 5 one sample determines the point (generically); for the proximal links a whole
+// family of points explains r, and the answer is flagged ambiguous. `update` accumulates the
+// candidates' fits e(p) [N m^2] over the ticks of a persistent contact (an exponential
+// forgetting factor, 1 = none): as the configuration changes, only the true point keeps
+// fitting; this is the contact particle filter's log-likelihood (a fixed Gaussian residual
+// noise) on a fixed grid of particles.
+//
+// Ambiguity: the second-best candidate farther than region_radius from the best (its fit
+// residual and distance), and the conditioning of A(p) at the answer. ambiguous is set when
+// fewer than 5 joints carry the contact, or the second region fits nearly as well (its residual
+// below ambiguity_ratio x the best one + relative_floor ||r||).
+//
+// ContactLocalizer is a workspace: the constructor allocates (and throws std::invalid_argument
+// for bad options); localize(), update() and reset() are real-time safe: no allocation, no
+// exception, no lock; the work is bounded by the link's candidate count (O(candidates) 3 x 3
+// solves) plus refine_iterations projections (O(triangles) each on a mesh).
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <vector>
+
+#include "safereflex/dynamics/dynamics.hpp"
+#include "safereflex/model/robot_model.hpp"
+#include "safereflex/status.hpp"
+
+namespace safereflex {
+
+inline constexpr int kMaxRestarts = 16;
+
+struct LocalizationOptions {
+  double friction_coefficient = 0.6;  // mu >= 0 of the friction cone (inf: a half-space)
+  double region_radius = 0.05;        // [m] > 0: "another region" is farther than this
+  double ambiguity_ratio = 2.0;       // >= 1, see the header
+  double relative_floor = 0.02;       // >= 0, see the header
+  double residual_floor = 0.02;       // >= 0: fits closer than this are equal (localize_from) [N m,
+                                      // or sigmas with residual_noise]
+  // (dof,) sigma_j > 0 [N m] of the residual without contact, or empty: then every fit weighs
+  // joint j by 1 / sigma_j (least squares whitened: the maximum-likelihood point under Gaussian
+  // noise) and the scores, residual_floor and relative_floor are in units of sigma.
+  Eigen::VectorXd residual_noise;
+  int refine_iterations = 60;         // >= 0, per start
+  int restarts = 4;                   // in [1, kMaxRestarts]: refinements from the best starts
+  double forgetting = 1.0;            // in (0, 1]: update()'s weight of the past per tick
+};
+
+// One estimate. Point and normal in the link frame (URDF), everything else world frame.
+struct ContactLocation {
+  bool found = false;      // false: no candidate (link without collision geometry) or r = 0
+  int link = -1;           // 0-based body index
+  int candidate = -1;      // best candidate in model.surface(link) before refinement
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();        // link frame [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();       // outward, link frame
+  Eigen::Vector3d point_world = Eigen::Vector3d::Zero();  // [m]
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();        // [N]
+  double fit_residual = 0.0;     // ||r - J_p^T F|| over all joints [N m]
+  double weighted_residual = 0.0;  // the same weighted by 1 / sigma (= fit_residual without residual_noise)
+  double relative_residual = 0.0;  // fit_residual / ||r||
+  double second_residual = 0.0;  // the best weighted fit farther than region_radius [N m or sigmas] (inf: none)
+  double second_distance = 0.0;  // its distance from the answer [m]
+  double condition = 0.0;        // of A(p) (3 columns; inf when fewer than 3 joints)
+  bool ambiguous = true;
+  int samples = 0;               // ticks accumulated (update), 1 for localize
+};
+
+class ContactLocalizer {
+ public:
+  using In = Eigen::Ref<const Eigen::VectorXd>;
+
+  explicit ContactLocalizer(std::shared_ptr<const RobotModel> model, const LocalizationOptions& options = {});
+
+  const RobotModel& model() const { return dyn_.model(); }
+  const LocalizationOptions& options() const { return options_; }
+
+  // --- real-time safe ---
+  // One sample on the given link: q, r (dof()) and the link (0-based). wrong_size (checked
+  // first): sizes, link out of range; not_finite: NaN/Inf in q or r. ok with out.found = false
+  // when the link has no candidate point or r = 0.
+  [[nodiscard]] Status localize(In q, In r, int link, ContactLocation& out);
+  // The same on the best of the links first_link .. dof()-1: isolation (15) names the last
+  // joint over its threshold, but a contact on a distal link can leave the distal joints below
+  // theirs (a push through their axes). Each link is localised, and the answer is the most
+  // proximal link whose fit residual is within residual_floor of the best one. The
+  // work is that of localize() times the links tried.
+  [[nodiscard]] Status localize_from(In q, In r, int first_link, ContactLocation& out);
+  // update / update_from: the same, accumulating every candidate's fit e since the last reset()
+  // (per link, with the forgetting factor): the answer is the best accumulated candidate (links
+  // compared by the RMS accumulated residual of their best candidate), refined on the
+  // current sample only where one sample determines the point (5 or more joints carry it).
+  // Reset at each new contact.
+  [[nodiscard]] Status update(In q, In r, int link, ContactLocation& out);
+  [[nodiscard]] Status update_from(In q, In r, int first_link, ContactLocation& out);
+  void reset();
+
+ private:
+  struct Fit {
+    Eigen::Vector3d F;
+    double cost;  // e over joints 0..link (the tail is added by the caller)
+  };
+  Status check(In q, In r, int link) const;
+  void prepare(In q, In r, int link);                       // J, pose, r at the link frame origin
+  Fit fit_at(const Eigen::Vector3d& d, const Eigen::Vector3d& n) const;  // d, n world, from the origin
+  void scan();                                              // every candidate's cost into cost_
+  void refine(int candidate, Eigen::Vector3d& p, Eigen::Vector3d& nl, Fit& fit) const;
+  void finish(const double* score, bool refine, ContactLocation& out);
+  void locate_prepared(ContactLocation& out);
+  void accumulate_prepared();
+  void answer_prepared(ContactLocation& out);
+  double best_score(int link) const;
+  template <class FitOf>
+  int most_proximal_fit(int first, FitOf fit) const;
+
+  LocalizationOptions options_;
+  Dynamics dyn_;
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J_;  // at the link frame origin
+  Eigen::Matrix3d R_;                            // link frame in the world
+  Eigen::Vector3d o_;
+  Eigen::VectorXd r_;       // r weighted (whiten_)
+  Eigen::VectorXd whiten_;  // 1 / sigma_j, or ones
+  int link_ = -1;
+  double tail2_ = 0.0, r2_ = 0.0;          // weighted
+  double raw_tail2_ = 0.0, raw_r2_ = 0.0;  // in N m^2
+  Eigen::VectorXd cost_;              // this tick, per candidate of link_
+  Eigen::VectorXd total_;             // accumulated, every link's candidates one after the other
+  std::vector<int> offset_;           // link l's candidates start at offset_[l] in total_
+  std::vector<double> weight_;        // per link: sum of the forgetting weights
+  std::vector<int> samples_;          // per link: samples accumulated
+  std::vector<ContactLocation> tried_;  // localize_from's per-link answers
+};
+
+}  // namespace safereflex

@@ -1,0 +1,419 @@
+#include "safereflex/detection/localization.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace safereflex {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr int kDeterminedJoints = 5;  // joints carrying the contact for one sample to fix the point
+
+// Two unit vectors spanning the plane normal to n.
+void tangents(const Vec3& n, Vec3& t1, Vec3& t2) {
+  const Vec3 e = std::abs(n.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
+  t1 = n.cross(e).normalized();
+  t2 = n.cross(t1);
+}
+
+// The nearest point of the union's outer surface: the nearest projection onto a shape that no
+// other shape covers (bounded: one projection and one inside test per shape pair).
+void project_to_union(const std::vector<CollisionShape>& shapes, const Vec3& x, Vec3& p, Vec3& n) {
+  double best = kInf;
+  for (size_t k = 0; k < shapes.size(); ++k) {
+    Vec3 y, m;
+    project_to_surface(shapes[k], x, y, m);
+    const double d = (y - x).squaredNorm();
+    if (d >= best) continue;
+    bool covered = false;
+    for (size_t o = 0; o < shapes.size() && !covered; ++o) covered = o != k && inside(shapes[o], y, 1e-9);
+    if (!covered) best = d, p = y, n = m;
+  }
+}
+
+}  // namespace
+
+ContactLocalizer::ContactLocalizer(std::shared_ptr<const RobotModel> model, const LocalizationOptions& options)
+    : options_(options), dyn_(std::move(model)), J_(6, dyn_.dof()), r_(dyn_.dof()) {
+  const auto bad = [](const char* what, double v) {
+    return std::invalid_argument(std::string(what) + ": got " + std::to_string(v));
+  };
+  if (!(options.friction_coefficient >= 0.0))
+    throw bad("friction_coefficient: expected mu >= 0 (inf allowed)", options.friction_coefficient);
+  if (!(std::isfinite(options.region_radius) && options.region_radius > 0.0))
+    throw bad("region_radius: expected a finite distance > 0 [m]", options.region_radius);
+  if (!(std::isfinite(options.ambiguity_ratio) && options.ambiguity_ratio >= 1.0))
+    throw bad("ambiguity_ratio: expected a finite ratio >= 1", options.ambiguity_ratio);
+  if (!(std::isfinite(options.residual_floor) && options.residual_floor >= 0.0))
+    throw bad("residual_floor: expected a finite residual >= 0 [N m]", options.residual_floor);
+  if (!(std::isfinite(options.relative_floor) && options.relative_floor >= 0.0))
+    throw bad("relative_floor: expected a finite value >= 0", options.relative_floor);
+  if (options.restarts < 1 || options.restarts > kMaxRestarts)
+    throw bad("restarts: expected a count in [1, 16]", options.restarts);
+  if (options.refine_iterations < 0)
+    throw bad("refine_iterations: expected a count >= 0", options.refine_iterations);
+  if (!(options.forgetting > 0.0 && options.forgetting <= 1.0))
+    throw bad("forgetting: expected a factor in (0, 1]", options.forgetting);
+  int most = 0;
+  offset_.assign(dyn_.dof() + 1, 0);
+  for (int i = 0; i < dyn_.dof(); ++i) {
+    most = std::max(most, dyn_.model().surface(i).size());
+    offset_[i + 1] = offset_[i] + dyn_.model().surface(i).size();
+  }
+  whiten_.setOnes(dyn_.dof());
+  if (options.residual_noise.size() != 0) {
+    if (options.residual_noise.size() != dyn_.dof())
+      throw std::invalid_argument("residual_noise: expected " + std::to_string(dyn_.dof()) +
+                                  " standard deviations (one per joint) or none, got " +
+                                  std::to_string(options.residual_noise.size()));
+    for (int j = 0; j < dyn_.dof(); ++j) {
+      if (!(std::isfinite(options.residual_noise[j]) && options.residual_noise[j] > 0.0))
+        throw std::invalid_argument("residual_noise[" + std::to_string(j) + "]: expected a finite sigma > 0 [N m], got " +
+                                    std::to_string(options.residual_noise[j]));
+      whiten_[j] = 1.0 / options.residual_noise[j];
+    }
+  }
+  cost_.setZero(most);
+  total_.setZero(offset_.back());
+  weight_.assign(dyn_.dof(), 0.0);
+  samples_.assign(dyn_.dof(), 0);
+  tried_.assign(dyn_.dof(), ContactLocation{});
+  J_.setZero();
+  r_.setZero();
+}
+
+void ContactLocalizer::reset() {
+  total_.setZero();
+  std::fill(weight_.begin(), weight_.end(), 0.0);
+  std::fill(samples_.begin(), samples_.end(), 0);
+}
+
+void ContactLocalizer::prepare(In q, In r, int link) {
+  (void)dyn_.link_pose(q, link, R_, o_);  // checked by the caller
+  (void)dyn_.point_jacobian(q, link, Vec3::Zero(), J_);
+  // whitening: every row j of r ~ J_p^T F weighed by 1 / sigma_j (weight_of_)
+  r_ = r.cwiseProduct(whiten_);
+  for (int j = 0; j <= link; ++j) J_.col(j) *= whiten_[j];
+  link_ = link;
+  tail2_ = r_.tail(r.size() - link - 1).squaredNorm();
+  r2_ = r_.squaredNorm();
+  raw_tail2_ = r.tail(r.size() - link - 1).squaredNorm();
+  raw_r2_ = r.squaredNorm();
+}
+
+// min || r_{0..link} - A(d) F ||^2 over F in the friction cone around -n (see the header).
+ContactLocalizer::Fit ContactLocalizer::fit_at(const Vec3& d, const Vec3& n) const {
+  Mat3 H = Mat3::Zero();
+  Vec3 g = Vec3::Zero();
+  double rr = 0.0;
+  for (int j = 0; j <= link_; ++j) {
+    const Vec3 a = J_.col(j).tail<3>() + J_.col(j).head<3>().cross(d);  // row j of J_p,v^T
+    H.noalias() += a * a.transpose();
+    g.noalias() += a * r_[j];
+    rr += r_[j] * r_[j];
+  }
+  const double lambda2 = 1e-12 * H.trace() + 1e-300;
+  const Vec3 F0 = (H + lambda2 * Mat3::Identity()).llt().solve(g);
+  // Euclidean projection onto the cone {F : |F_t| <= mu F.a}, a = -n
+  const double mu = options_.friction_coefficient;
+  const Vec3 a = -n;
+  const double Fa = F0.dot(a);
+  const Vec3 Ft = F0 - Fa * a;
+  const double t = Ft.norm();
+  Vec3 F = F0;
+  if (!(t <= mu * Fa)) {
+    if (std::isinf(mu))
+      F = Ft;  // the half-space F.a >= 0: drop the pulling part
+    else if (mu * t <= -Fa)
+      F.setZero();
+    else
+      F = (Fa + mu * t) / (1.0 + mu * mu) * (a + (t > 0.0 ? Vec3(mu / t * Ft) : Vec3::Zero()));
+    // the best magnitude along the projected direction
+    const double HFF = F.dot(H * F);
+    F = HFF > 0.0 ? Vec3(std::max(0.0, g.dot(F) / HFF) * F) : Vec3::Zero();
+  }
+  return {F, std::max(0.0, rr - 2.0 * g.dot(F) + F.dot(H * F))};
+}
+
+void ContactLocalizer::scan() {
+  const SurfaceSamples& s = dyn_.model().surface(link_);
+  for (int c = 0; c < s.size(); ++c) {
+    const Vec3 d = R_ * s.points.col(c), n = R_ * s.normals.col(c);
+    cost_[c] = fit_at(d, n).cost + tail2_;
+  }
+}
+
+// Levenberg-Marquardt from a candidate: (p, nl, fit) in, refined out (kept when it fits better).
+void ContactLocalizer::refine(int candidate, Vec3& p, Vec3& nl, Fit& fit) const {
+  const RobotModel& m = dyn_.model();
+  const SurfaceSamples& s = m.surface(link_);
+  p = s.points.col(candidate), nl = s.normals.col(candidate);
+  fit = fit_at(R_ * p, R_ * nl);
+  {
+    // Levenberg-Marquardt on (u, F): the point d = d0 + u1 t1 + u2 t2 in the tangent plane,
+    // projected back onto the shape after each step; rho(u, F) = r - J_v^T F - J_w^T (d x F),
+    // d rho / d F = -A(d), d rho / d u_k = J_w^T (F x t_k).
+    using Mat5 = Eigen::Matrix<double, 5, 5>;
+    using Vec5 = Eigen::Matrix<double, 5, 1>;
+    const std::vector<CollisionShape>& shapes = m.collision(link_);
+    const double step_max = m.surface_spacing();
+    Vec3 F = fit.F;
+
+    const auto cost_of = [&](const Vec3& d, const Vec3& f) {
+      double e = 0.0;
+      for (int j = 0; j <= link_; ++j) {
+        const double rho = r_[j] - J_.col(j).tail<3>().dot(f) - J_.col(j).head<3>().dot(d.cross(f));
+        e += rho * rho;
+      }
+      return e;
+    };
+    double e = cost_of(R_ * p, F), damping = 1e-6;
+    Vec3 nl_before = nl;  // the normal of the last step's tangent plane
+    const double converged = 1e-24 * r2_;  // e below it: exact to rounding, stop
+    for (int it = 0; it < options_.refine_iterations && e > converged; ++it) {
+      const Vec3 d0 = R_ * p, n = R_ * nl;
+      Vec3 t1, t2;
+      tangents(n, t1, t2);
+      Mat5 N = Mat5::Zero();
+      Vec5 b = Vec5::Zero();
+      for (int j = 0; j <= link_; ++j) {
+        const Vec3 w = J_.col(j).head<3>(), a = J_.col(j).tail<3>() + w.cross(d0);
+        const double rho = r_[j] - a.dot(F);
+        Vec5 c;
+        c << w.dot(F.cross(t1)), w.dot(F.cross(t2)), -a;
+        N.noalias() += c * c.transpose();
+        b.noalias() += c * rho;
+      }
+      bool improved = false;
+      for (int tries = 0; tries < 6 && !improved; ++tries, damping *= 10.0) {
+        const Vec5 x = -(N + damping * (N.diagonal().maxCoeff() + 1e-300) * Mat5::Identity()).llt().solve(b);
+        Eigen::Vector2d u = x.head<2>();
+        if (u.norm() > step_max) u *= step_max / u.norm();
+        Vec3 p_new, n_new;
+        project_to_union(shapes, R_.transpose() * (d0 + u[0] * t1 + u[1] * t2), p_new, n_new);
+        const Vec3 F_new = F + x.tail<3>();
+        const double e_new = cost_of(R_ * p_new, F_new);
+        if (e_new < e) nl_before = nl, p = p_new, nl = n_new, F = F_new, e = e_new, improved = true;
+      }
+      damping = std::max(1e-9, damping / 100.0);
+      if (!improved) break;
+    }
+    // the force at the refined point, in the friction cone (the candidate's when that fits better).
+    // A point on an edge has the normals of both faces: also try those of the last step's plane
+    // and of the surface seen from 1 mm against the force (the face the force pushes into).
+    Fit refined = fit_at(R_ * p, R_ * nl);
+    Vec3 n_push = nl_before;
+    if (F.norm() > 0.0) {
+      Vec3 y;
+      project_to_union(shapes, p - 1e-3 * (R_.transpose() * F.normalized()), y, n_push);
+    }
+    for (const Vec3& n_other : {nl_before, n_push})
+      if (const Fit other = fit_at(R_ * p, R_ * n_other); other.cost < refined.cost) refined = other, nl = n_other;
+    // with fewer than 3 joints the least-squares F is the minimum-norm one, which may leave the
+    // cone although another F (the one refined along with the point) fits inside it
+    const double mu = options_.friction_coefficient;
+    for (const Vec3& n_other : {nl, nl_before, n_push}) {
+      const Vec3 a = -(R_ * n_other);
+      const double Fa = F.dot(a);
+      if (e < refined.cost && (F - Fa * a).norm() <= mu * Fa) refined = {F, e}, nl = n_other;
+    }
+    if (refined.cost <= fit.cost) {
+      fit = refined;
+    } else {
+      p = s.points.col(candidate), nl = s.normals.col(candidate);
+    }
+  }
+}
+
+// The answer from the candidates' scores: the best, refined from the `restarts` best starts at
+// least two spacings apart (a start near a shape's edge can stall in a local minimum).
+void ContactLocalizer::finish(const double* score, bool refine_it, ContactLocation& out) {
+  const RobotModel& m = dyn_.model();
+  const SurfaceSamples& s = m.surface(link_);
+  const double apart = 2.0 * m.surface_spacing();
+  int best = 0;
+  for (int c = 1; c < s.size(); ++c)
+    if (score[c] < score[best]) best = c;
+  Vec3 p = s.points.col(best), nl = s.normals.col(best);
+  Fit fit = fit_at(R_ * p, R_ * nl);
+  if (refine_it) {
+    int starts[kMaxRestarts];
+    int count = 0;
+    for (; count < options_.restarts; ++count) {  // the next best start away from the ones taken
+      int next = -1;
+      for (int c = 0; c < s.size(); ++c) {
+        bool near = false;
+        for (int k = 0; k < count && !near; ++k) near = (s.points.col(c) - s.points.col(starts[k])).norm() < apart;
+        if (!near && (next < 0 || score[c] < score[next])) next = c;
+      }
+      if (next < 0) break;
+      starts[count] = next;
+    }
+    double best_cost = kInf;
+    for (int k = 0; k < count; ++k) {
+      Vec3 pk, nk;
+      Fit fk;
+      refine(starts[k], pk, nk, fk);
+      if (fk.cost < best_cost) best_cost = fk.cost, p = pk, nl = nk, fit = fk, best = starts[k];
+    }
+  }
+  // conditioning of A(p) at the answer
+  Mat3 H = Mat3::Zero();
+  for (int j = 0; j <= link_; ++j) {
+    const Vec3 a = J_.col(j).tail<3>() + J_.col(j).head<3>().cross(R_ * p);
+    H.noalias() += a * a.transpose();
+  }
+  const Vec3 ev = Eigen::SelfAdjointEigenSolver<Mat3>(H, Eigen::EigenvaluesOnly).eigenvalues().cwiseMax(0.0);
+  out.condition = link_ + 1 >= 3 && ev[0] > 0.0 ? std::sqrt(ev[2] / ev[0]) : kInf;
+  out.found = true;
+  out.link = link_;
+  out.candidate = best;
+  out.point = p;
+  out.normal = nl;
+  out.point_world = o_ + R_ * p;
+  out.force = fit.F;
+  out.weighted_residual = std::sqrt(fit.cost + tail2_);
+  double raw = raw_tail2_;  // the same residual in N m
+  for (int j = 0; j <= link_; ++j) {
+    const double e = (r_[j] - (J_.col(j).tail<3>() + J_.col(j).head<3>().cross(R_ * p)).dot(fit.F)) / whiten_[j];
+    raw += e * e;
+  }
+  out.fit_residual = std::sqrt(raw);
+  out.relative_residual = raw_r2_ > 0.0 ? out.fit_residual / std::sqrt(raw_r2_) : 0.0;
+}
+
+namespace {
+// The lowest score farther than radius from p (link frame) among the candidates: (score, distance).
+std::pair<double, double> second_region(const SurfaceSamples& s, const double* score, const Vec3& p, double radius) {
+  double best = kInf, dist = 0.0;
+  for (int c = 0; c < s.size(); ++c) {
+    const double d = (s.points.col(c) - p).norm();
+    if (d > radius && score[c] < best) best = score[c], dist = d;
+  }
+  return {best, dist};
+}
+}  // namespace
+
+// The answer on link_ (prepared) from one sample's costs, with its ambiguity.
+void ContactLocalizer::locate_prepared(ContactLocation& out) {
+  const SurfaceSamples& s = dyn_.model().surface(link_);
+  out = ContactLocation{};
+  out.link = link_;
+  if (s.size() == 0 || r2_ == 0.0) return;
+  scan();
+  finish(cost_.data(), true, out);
+  const auto [second, dist] = second_region(s, cost_.data(), out.point, options_.region_radius);
+  out.second_residual = std::sqrt(second);
+  out.second_distance = dist;
+  const double ratio = options_.ambiguity_ratio, floor = options_.relative_floor;
+  out.ambiguous = link_ + 1 < kDeterminedJoints ||
+                  out.second_residual <= ratio * out.weighted_residual + floor * std::sqrt(r2_);
+  out.samples = 1;
+}
+
+// One sample's costs e [N m^2] into link_'s (prepared) accumulated scores: the sum of squared
+// residuals, the log-likelihood of a fixed Gaussian residual noise (the contact particle
+// filter's measurement model), so the samples with the stronger contact count more.
+void ContactLocalizer::accumulate_prepared() {
+  const int N = dyn_.model().surface(link_).size();
+  if (N == 0 || r2_ == 0.0) return;
+  scan();
+  auto total = total_.segment(offset_[link_], N);
+  const double f = options_.forgetting;
+  total = f * total + cost_.head(N);
+  weight_[link_] = f * weight_[link_] + 1.0;
+  ++samples_[link_];
+}
+
+// The answer on link_ (prepared, with this sample's r) from its accumulated scores.
+void ContactLocalizer::answer_prepared(ContactLocation& out) {
+  const SurfaceSamples& s = dyn_.model().surface(link_);
+  out = ContactLocation{};
+  out.link = link_;
+  if (s.size() == 0 || samples_[link_] == 0 || r2_ == 0.0) return;
+  const double* total = total_.data() + offset_[link_];
+  finish(total, link_ + 1 >= kDeterminedJoints, out);
+  // the accumulated scores are weighted sums of squared residuals: their RMS per sample [N m]
+  const double weight = weight_[link_], first = std::sqrt(best_score(link_) / weight);
+  const auto [second, dist] = second_region(s, total, out.point, options_.region_radius);
+  const double ratio = options_.ambiguity_ratio, floor = options_.relative_floor;
+  out.second_residual = std::sqrt(second / weight);
+  out.second_distance = dist;
+  out.ambiguous = out.second_residual <= ratio * first + floor * std::sqrt(r2_);
+  out.samples = samples_[link_];
+}
+
+double ContactLocalizer::best_score(int link) const {
+  const int N = dyn_.model().surface(link).size();
+  return N == 0 ? kInf : total_.segment(offset_[link], N).minCoeff();
+}
+
+Status ContactLocalizer::check(In q, In r, int link) const {
+  const int n = dyn_.dof();
+  if (q.size() != n || r.size() != n || link < 0 || link >= n) return Status::wrong_size;
+  if (!q.allFinite() || !r.allFinite()) return Status::not_finite;
+  return Status::ok;
+}
+
+Status ContactLocalizer::localize(In q, In r, int link, ContactLocation& out) {
+  if (Status st = check(q, r, link); st != Status::ok) return st;
+  prepare(q, r, link);
+  locate_prepared(out);
+  return Status::ok;
+}
+
+// The most proximal link in first..dof()-1 whose fit (fit(l) >= 0, or < 0 for no answer) is
+// within residual_floor of the best one: a contact on a proximal link leaves the later joints'
+// residuals at noise level, which a point on a distal link can match as well, while a distal
+// contact shows in the distal joints above the noise.
+template <class FitOf>
+int ContactLocalizer::most_proximal_fit(int first, FitOf fit) const {
+  double best = kInf;
+  for (int l = first; l < dyn_.dof(); ++l)
+    if (fit(l) >= 0.0) best = std::min(best, fit(l));
+  for (int l = first; l < dyn_.dof(); ++l)
+    if (fit(l) >= 0.0 && fit(l) <= best + options_.residual_floor) return l;
+  return first;
+}
+
+Status ContactLocalizer::localize_from(In q, In r, int first_link, ContactLocation& out) {
+  if (Status st = check(q, r, first_link); st != Status::ok) return st;
+  for (int l = first_link; l < dyn_.dof(); ++l) {
+    prepare(q, r, l);
+    locate_prepared(tried_[l]);
+  }
+  out = tried_[most_proximal_fit(first_link, [&](int l) { return tried_[l].found ? tried_[l].weighted_residual : -1.0; })];
+  return Status::ok;
+}
+
+Status ContactLocalizer::update(In q, In r, int link, ContactLocation& out) {
+  if (Status st = check(q, r, link); st != Status::ok) return st;
+  prepare(q, r, link);
+  accumulate_prepared();
+  answer_prepared(out);
+  return Status::ok;
+}
+
+Status ContactLocalizer::update_from(In q, In r, int first_link, ContactLocation& out) {
+  if (Status st = check(q, r, first_link); st != Status::ok) return st;
+  for (int l = first_link; l < dyn_.dof(); ++l) {
+    prepare(q, r, l);
+    accumulate_prepared();
+  }
+  // the links' best accumulated fits as RMS residuals per sample
+  const int chosen = most_proximal_fit(
+      first_link, [&](int l) { return samples_[l] > 0 ? std::sqrt(best_score(l) / weight_[l]) : -1.0; });
+  prepare(q, r, chosen);
+  answer_prepared(out);
+  return Status::ok;
+}
+
+}  // namespace safereflex

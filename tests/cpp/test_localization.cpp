@@ -1,0 +1,303 @@
+// Contact localisation from exact data: a known force at a known surface point, r = J_p^T F.
+// Where one sample determines the point (5 or more joints carry the contact) it is recovered
+// to 1 mm; where it does not, the answer explains r and is flagged ambiguous, and a persistent
+// contact seen from changing configurations (update) narrows it down. No allocation on the tick.
+#include "safereflex/detection/localization.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+#include <vector>
+
+#include "alloc_guard.hpp"
+#include "test_helpers.hpp"
+
+namespace safereflex {
+namespace {
+
+using testing::random_vector;
+
+std::shared_ptr<const RobotModel> panda() {
+  static const auto m = std::make_shared<const RobotModel>(
+      RobotModel::from_urdf(testing::robot_urdf("panda"), "panda_link0", "panda_link8"));
+  return m;
+}
+
+struct TrueContact {
+  Eigen::Vector3d point, normal;  // link frame
+};
+
+// A point on the outer surface of body i, off the sampling grid: a candidate moved along its
+// tangent plane by up to `spacing` and projected back onto its shape.
+TrueContact surface_point(const RobotModel& m, int i, std::mt19937& rng) {
+  const SurfaceSamples& s = m.surface(i);
+  std::uniform_int_distribution<int> pick(0, s.size() - 1);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (;;) {
+    const int c = pick(rng);
+    const CollisionShape& shape = m.collision(i)[s.shape[c]];
+    const Eigen::Vector3d off = m.surface_spacing() * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    TrueContact t;
+    project_to_surface(shape, s.points.col(c) + off - off.dot(s.normals.col(c)) * s.normals.col(c), t.point, t.normal);
+    bool covered = false;
+    for (const CollisionShape& other : m.collision(i)) covered = covered || inside(other, t.point, 1e-6);
+    if (!covered) return t;
+  }
+}
+
+// r = J_p^T F for a force pushing into the surface, inside a friction cone of 0.3.
+Eigen::VectorXd residual_of(Dynamics& dyn, const Eigen::VectorXd& q, int i, const TrueContact& t, std::mt19937& rng,
+                            Eigen::Vector3d& F) {
+  Eigen::Matrix3d R;
+  Eigen::Vector3d o;
+  EXPECT_EQ(dyn.link_pose(q, i, R, o), Status::ok);
+  const Eigen::Vector3d n = R * t.normal;
+  std::uniform_real_distribution<double> u(-0.2, 0.2);
+  Eigen::Vector3d tangential(u(rng), u(rng), u(rng));
+  tangential -= tangential.dot(n) * n;
+  F = 20.0 * (-n + tangential);
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, dyn.dof());
+  EXPECT_EQ(dyn.point_jacobian(q, i, t.point, J), Status::ok);
+  return J.bottomRows<3>().transpose() * F;
+}
+
+Eigen::VectorXd random_q(const RobotModel& m, std::mt19937& rng) {
+  Eigen::VectorXd q = random_vector(rng, m.dof(), 1.0);
+  return q.cwiseMax(m.q_min() * 0.9).cwiseMin(m.q_max() * 0.9);
+}
+
+// A random posture, a contact on body i and its residual.
+struct Case {
+  Eigen::VectorXd q, r;
+  TrueContact t;
+  Eigen::Vector3d F;
+};
+Case random_case(Dynamics& dyn, int i, std::mt19937& rng) {
+  Case c;
+  c.q = random_q(dyn.model(), rng);
+  c.t = surface_point(dyn.model(), i, rng);
+  c.r = residual_of(dyn, c.q, i, c.t, rng, c.F);
+  return c;
+}
+
+TEST(ContactLocalizer, OneSampleFindsThePointToAMillimetreWhereFiveJointsOrMoreCarryIt) {
+  for (const auto& model : {panda(), testing::builtin("lwr3")}) {
+    Dynamics dyn(model);
+    ContactLocalizer loc(model);
+    std::mt19937 rng(11);
+    for (int i = 4; i < model->dof(); ++i) {
+      int within = 0, trials = 40, unflagged_misses = 0, square_misses = 0;
+      const bool square = i + 1 == 5;
+      double worst_force = 0.0;
+      for (int k = 0; k < trials; ++k) {
+        const auto [q, r, t, F] = random_case(dyn, i, rng);
+        ContactLocation out;
+        ASSERT_EQ(loc.localize(q, r, i, out), Status::ok);
+        ASSERT_TRUE(out.found);
+        const double err = (out.point - t.point).norm();
+        if (err <= 1e-3) {
+          ++within;
+          worst_force = std::max(worst_force, (out.force - F).norm() / F.norm());
+        } else if (square) {
+          ++square_misses;  // with 5 joints the problem is square: another exact root can lie close by
+        } else if (err > 5e-3 && !out.ambiguous && out.relative_residual < 1e-3) {
+          // a wrong point that claims to explain r (a point near a crease between two shapes
+          // converges slowly and may end 1-5 mm off: counted against `within` only)
+          ++unflagged_misses;
+          ADD_FAILURE() << model->name() << " link " << i << " trial " << k << ": error " << err
+                        << " m, not flagged (second region " << out.second_residual << " at "
+                        << out.second_distance << " m, fit " << out.fit_residual << "; truth " << t.point.transpose()
+                        << " n " << t.normal.transpose() << ", found " << out.point.transpose() << " n "
+                        << out.normal.transpose() << ")";
+        }
+        // the world point is the link point moved by the link's pose
+        Eigen::Vector3d pw;
+        ASSERT_EQ(dyn.point_position(q, i, out.point, pw), Status::ok);
+        ASSERT_LT((pw - out.point_world).norm(), 1e-12);
+      }
+      // 5 joints: five equations for five unknowns, which may have several exact solutions a
+      // centimetre apart (at a crease between two shapes), closer than the second-region test sees
+      EXPECT_GE(within, trials * (square ? 90 : 95) / 100) << model->name() << " link " << i;
+      EXPECT_EQ(unflagged_misses, 0);
+      // with 5 joints the problem is square and F can be poorly conditioned; with 6 or more it is not
+      EXPECT_LT(worst_force, i + 1 >= 6 ? 1e-6 : 0.1) << model->name() << " link " << i;
+      std::printf("%s link %d (1-based): %d/%d within 1 mm (%d misses of the square problem), worst relative force "
+                  "error %.2e\n", model->name().c_str(), i + 1, within, trials, square_misses, worst_force);
+    }
+  }
+}
+
+TEST(ContactLocalizer, OnTheProximalLinksOneSampleExplainsRAndIsFlaggedAmbiguous) {
+  const auto model = panda();
+  Dynamics dyn(model);
+  ContactLocalizer loc(model);
+  std::mt19937 rng(5);
+  int explained = 0;
+  for (int i = 0; i < 4; ++i)
+    for (int k = 0; k < 10; ++k) {
+      const auto [q, r, t, F] = random_case(dyn, i, rng);
+      ContactLocation out;
+      ASSERT_EQ(loc.localize(q, r, i, out), Status::ok);
+      EXPECT_TRUE(out.ambiguous) << "link " << i;
+      EXPECT_LT(out.relative_residual, 0.05) << "link " << i << " trial " << k;
+      explained += out.relative_residual < 1e-3;
+      // whatever point it picks, its force pushes into the surface there
+      Eigen::Matrix3d R;
+      Eigen::Vector3d o;
+      ASSERT_EQ(dyn.link_pose(q, i, R, o), Status::ok);
+      EXPECT_LE(out.force.dot(R * out.normal), 1e-9);
+    }
+  EXPECT_GE(explained, 36) << "of 40 exactly (to 1e-3 of |r|) explained";
+}
+
+// A contact fixed on a proximal link of the Panda (3 or 4 joints: one sample cannot fix it),
+// its force changing a little from tick to tick, seen from 30 configurations along a motion:
+// the accumulated fit narrows the point down well below what one sample gives.
+TEST(ContactLocalizer, APersistentContactSeenFromChangingConfigurationsNarrowsAProximalPointDown) {
+  const auto model = std::make_shared<const RobotModel>(panda()->with_surface_spacing(0.01));
+  Dynamics dyn(model);
+  ContactLocalizer loc(model);
+  std::mt19937 rng(7);
+  for (int i : {2, 3}) {
+    std::vector<double> single, temporal;
+    for (int trial = 0; trial < 12; ++trial) {
+      const TrueContact t = surface_point(*model, i, rng);
+      const Eigen::VectorXd q0 = random_q(*model, rng), dq = random_vector(rng, model->dof(), 0.6);
+      loc.reset();
+      ContactLocation out, one;
+      for (int k = 0; k < 30; ++k) {
+        const Eigen::VectorXd q = q0 + dq * (k / 29.0);
+        Eigen::Vector3d F;
+        const Eigen::VectorXd r = residual_of(dyn, q, i, t, rng, F);
+        ASSERT_EQ(loc.update(q, r, i, out), Status::ok);
+        if (k == 0) {
+          ContactLocalizer fresh(model);
+          ASSERT_EQ(fresh.localize(q, r, i, one), Status::ok);
+        }
+      }
+      EXPECT_EQ(out.samples, 30);
+      single.push_back((one.point - t.point).norm());
+      temporal.push_back((out.point - t.point).norm());
+    }
+    std::sort(single.begin(), single.end());
+    std::sort(temporal.begin(), temporal.end());
+    const double med1 = single[single.size() / 2], med = temporal[temporal.size() / 2];
+    std::printf("Panda link %d (1-based, %d joints): one sample median %.1f mm; 30 samples median %.1f mm, worst %.1f mm\n", i + 1,
+                i + 1, 1e3 * med1, 1e3 * med, 1e3 * temporal.back());
+    EXPECT_LT(med, 0.5 * med1) << "link " << i;
+    EXPECT_LT(med, 0.03) << "link " << i;
+  }
+}
+
+// Isolation names the last joint over threshold; a contact on a distal link whose distal joints
+// stay under theirs must still be found there, and a proximal contact must not move distally.
+TEST(ContactLocalizer, FromTheIsolatedLinkOnTheContactsOwnLinkIsChosen) {
+  const auto model = panda();
+  Dynamics dyn(model);
+  ContactLocalizer loc(model);
+  std::mt19937 rng(9);
+  int right = 0, total = 0, isolated_right = 0, distal = 0, close = 0;
+  for (int i = 1; i < model->dof(); ++i)
+    for (int k = 0; k < 8; ++k) {
+      const auto [q, r, t, F] = random_case(dyn, i, rng);
+      ContactLocation out;
+      int first = 0;  // isolation (15) at 3 % of tau_max: the last joint over it
+      for (int j = 0; j < model->dof(); ++j)
+        if (std::abs(r[j]) > 0.03 * model->tau_max()[j]) first = j;
+      ASSERT_EQ(loc.localize_from(q, r, first, out), Status::ok);
+      isolated_right += first == i;
+      right += out.link == i;
+      ++total;
+      if (out.link != i) {
+        ContactLocation own;
+        ASSERT_EQ(loc.localize(q, r, i, own), Status::ok);
+        std::printf("  contact on %d chosen %d: relative residual there %.2e, on %d %.2e\n", i, out.link,
+                    out.relative_residual, i, own.relative_residual);
+      }
+      if (i + 1 >= 6) {
+        ++distal;
+        close += out.link == i && (out.point - t.point).norm() < 5e-3;
+      }
+    }
+  std::printf("link: isolation alone %d/%d right, localize_from %d/%d\n", isolated_right, total, right, total);
+  EXPECT_GE(right, isolated_right);
+  EXPECT_GE(close, distal * 9 / 10) << "links 6-7: right link and within 5 mm";
+  EXPECT_GE(right, total * 9 / 10);
+}
+
+// Weighing the joints by 1 / sigma changes nothing when every sigma is the same (the scores
+// scale, the point does not), and the reported residual stays in N m.
+TEST(ContactLocalizer, EqualNoiseWeightsGiveTheUnweightedAnswer) {
+  const auto model = panda();
+  Dynamics dyn(model);
+  LocalizationOptions weighted;
+  weighted.residual_noise = Eigen::VectorXd::Constant(7, 0.05);
+  weighted.residual_floor = 0.02 / 0.05;
+  ContactLocalizer plain(model), white(model, weighted);
+  std::mt19937 rng(4);
+  for (int k = 0; k < 10; ++k) {
+    const Eigen::VectorXd q = random_q(*model, rng);
+    const TrueContact t = surface_point(*model, 5, rng);
+    Eigen::Vector3d F;
+    Eigen::VectorXd r = residual_of(dyn, q, 5, t, rng, F);
+    r += random_vector(rng, 7, 0.01);  // not exact: the residual is not zero
+    ContactLocation a, b;
+    ASSERT_EQ(plain.localize_from(q, r, 2, a), Status::ok);
+    ASSERT_EQ(white.localize_from(q, r, 2, b), Status::ok);
+    EXPECT_EQ(a.link, b.link);
+    EXPECT_LT((a.point - b.point).norm(), 1e-9);
+    EXPECT_NEAR(a.fit_residual, b.fit_residual, 1e-9);
+    EXPECT_NEAR(b.weighted_residual, b.fit_residual / 0.05, 1e-7);
+  }
+}
+
+TEST(ContactLocalizer, ATickAllocatesNothing) {
+  const auto model = panda();
+  Dynamics dyn(model);
+  ContactLocalizer loc(model);
+  std::mt19937 rng(2);
+  const Eigen::VectorXd q = random_q(*model, rng);
+  const TrueContact t = surface_point(*model, 5, rng);
+  Eigen::Vector3d F;
+  const Eigen::VectorXd r = residual_of(dyn, q, 5, t, rng, F);
+  ContactLocation out;
+  testing::AllocationGuard guard;
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_EQ(loc.localize(q, r, 5, out), Status::ok);
+    ASSERT_EQ(loc.update(q, r, 5, out), Status::ok);
+    ASSERT_EQ(loc.update(q, r, 2, out), Status::ok);
+    ASSERT_EQ(loc.localize_from(q, r, 2, out), Status::ok);
+    ASSERT_EQ(loc.update_from(q, r, 2, out), Status::ok);
+    loc.reset();
+  }
+  EXPECT_EQ(guard.count(), 0u);
+}
+
+TEST(ContactLocalizer, RefusesBadInputAndOptions) {
+  const auto model = panda();
+  ContactLocalizer loc(model);
+  ContactLocation out;
+  const Eigen::VectorXd q = Eigen::VectorXd::Zero(7), r = Eigen::VectorXd::Ones(7);
+  EXPECT_EQ(loc.localize(q, r, 7, out), Status::wrong_size);
+  EXPECT_EQ(loc.localize(q.head(6), r, 3, out), Status::wrong_size);
+  Eigen::VectorXd bad = r;
+  bad[2] = std::nan("");
+  EXPECT_EQ(loc.localize(q, bad, 3, out), Status::not_finite);
+  ASSERT_EQ(loc.localize(q, Eigen::VectorXd::Zero(7), 3, out), Status::ok);
+  EXPECT_FALSE(out.found);
+  LocalizationOptions o;
+  o.residual_noise = Eigen::VectorXd::Ones(6);
+  EXPECT_THROW(ContactLocalizer(model, o), std::invalid_argument);
+  o.residual_noise = Eigen::VectorXd::Zero(7);
+  EXPECT_THROW(ContactLocalizer(model, o), std::invalid_argument);
+  o = {};
+  o.forgetting = 0.0;
+  EXPECT_THROW(ContactLocalizer(model, o), std::invalid_argument);
+  o = {};
+  o.region_radius = -1.0;
+  EXPECT_THROW(ContactLocalizer(model, o), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace safereflex
