@@ -14,7 +14,7 @@ of link L (2..7), off the 2 cm candidate grid, moving against the outward normal
 Every force is at least what makes 2 x the contact level on some joint (detected) and 2 x the
 isolation level (0.3 % of tau_max) on the contact link's own joint; points that would need over
 60 N are not used (a force nearly through that joint's axis: no method can then tell the link
-from the one before); scenarios.unobservable counts them. Isolation (15) for localisation
+from the one before); scenarios.unobservable counts them per link. Isolation (15) for localisation
 uses that lower level: the detection threshold decides that a contact happened (above the
 model's error), the joints that carry it show far below it.
 
@@ -184,7 +184,7 @@ def scenarios(per_link=8, seed=SEED):
     d = mujoco.MjData(m)
     sm = model()
     out = []
-    unobservable = 0  # points drawn and left out: their own joint would not see the force
+    unobservable = {}  # per link: points drawn and left out, their own joint would not see the force
     for link in range(2, 8):
         i = link - 1
         S = fine_surface(i)
@@ -233,7 +233,7 @@ def scenarios(per_link=8, seed=SEED):
                 need = max(2.0 * np.min(LEVEL * sm.tau_max / np.maximum(per_newton, 1e-12)),
                            2.0 * ISOLATION * sm.tau_max[i] / max(per_newton[i], 1e-12))
                 if need > 60.0:
-                    unobservable += 1
+                    unobservable[link] = unobservable.get(link, 0) + 1
                     continue
                 if kind == "push":
                     speed, force, rise = 0.05, max(rng.uniform(10.0, 40.0), need), rng.uniform(0.1, 0.3)
