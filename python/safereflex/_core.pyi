@@ -2376,19 +2376,21 @@ def localize_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typi
     For each sample the link's sampled surface (RobotModel.surface) is searched for the point
     whose J_p^T F, with F in the friction cone (friction_coefficient) pushing into the surface,
     explains r best, then the point is refined on the surface (docs/localization.md).
-    temporal=True accumulates the fits of consecutive samples on the same link (a persistent
-    contact seen from changing configurations: needed on the proximal links, where one sample
-    cannot fix the point); a sample with no joint over threshold ends the contact, and the next
-    one starts anew.
+    temporal=True accumulates the fits of consecutive samples (a persistent contact seen from
+    changing configurations: needed on the proximal links, where one sample cannot fix the point).
+    With link=None a sample with no joint over threshold ends the contact and the next one starts
+    anew; a forced link accumulates over all N samples (give one contact's samples).
     
     Returns a dict of arrays over the N samples, NaN (link -1) where no contact is found:
     "link" (N,) int: 0-based index of the last joint moving the contact link (as isolated_link);
     "point" (N, 3) in that link's URDF frame [m]; "point_world" (N, 3) [m]; "force" (N, 3) world
     frame [N]; "residual" (N,) |r - J_p^T F| [N m]; and "normal" (N, 3) (outward, link frame),
-    "relative_residual" (N,) residual / |r|, "ambiguous" (N,) bool (fewer than 5 joints carry the
-    contact, or another region fits nearly as well), "second_residual" (N,) [N m, or sigmas with
+    "relative_residual" (N,) residual / |r|, "ambiguous" (N,) bool (one sample: fewer than 5
+    joints carry the contact, or another region fits nearly as well; temporal: the latter only), "second_residual" (N,) [N m, or sigmas with
     residual_noise] and
-    "second_distance" (N,) [m] of the best fit farther than 5 cm, "condition" (N,) of A(p).
+    "second_distance" (N,) [m] of the best fit farther than 5 cm (temporal: accumulated, RMS per
+    sample), "condition" (N,) of A(p) (weighted with residual_noise). For localisation, isolate
+    well below the detection threshold (docs/localization.md): the default is the detector's.
     """
 def momentum_residual(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, torque: str = 'sampled', progress: SimulationProgress = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """

@@ -25,8 +25,9 @@ void tangents(const Vec3& n, Vec3& t1, Vec3& t2) {
 }
 
 // The nearest point of the union's outer surface: the nearest projection onto a shape that no
-// other shape covers (bounded: one projection and one inside test per shape pair).
-void project_to_union(const std::vector<CollisionShape>& shapes, const Vec3& x, Vec3& p, Vec3& n) {
+// other shape covers; false (p, n untouched) when every projection is covered, at a seam
+// (bounded: one projection and one inside test per shape pair).
+bool project_to_union(const std::vector<CollisionShape>& shapes, const Vec3& x, Vec3& p, Vec3& n) {
   double best = kInf;
   for (size_t k = 0; k < shapes.size(); ++k) {
     Vec3 y, m;
@@ -37,6 +38,7 @@ void project_to_union(const std::vector<CollisionShape>& shapes, const Vec3& x, 
     for (size_t o = 0; o < shapes.size() && !covered; ++o) covered = o != k && inside(shapes[o], y, 1e-9);
     if (!covered) best = d, p = y, n = m;
   }
+  return best < kInf;
 }
 
 }  // namespace
@@ -129,7 +131,7 @@ ContactLocalizer::Fit ContactLocalizer::fit_at(const Vec3& d, const Vec3& n) con
   const Vec3 Ft = F0 - Fa * a;
   const double t = Ft.norm();
   Vec3 F = F0;
-  if (!(t <= mu * Fa)) {
+  if (!(t <= mu * Fa && Fa >= 0.0)) {  // (mu = 0: a pulling F along the axis is outside too)
     if (std::isinf(mu))
       F = Ft;  // the half-space F.a >= 0: drop the pulling part
     else if (mu * t <= -Fa)
@@ -198,7 +200,7 @@ void ContactLocalizer::refine(int candidate, Vec3& p, Vec3& nl, Fit& fit) const 
         Eigen::Vector2d u = x.head<2>();
         if (u.norm() > step_max) u *= step_max / u.norm();
         Vec3 p_new, n_new;
-        project_to_union(shapes, R_.transpose() * (d0 + u[0] * t1 + u[1] * t2), p_new, n_new);
+        if (!project_to_union(shapes, R_.transpose() * (d0 + u[0] * t1 + u[1] * t2), p_new, n_new)) continue;
         const Vec3 F_new = F + x.tail<3>();
         const double e_new = cost_of(R_ * p_new, F_new);
         if (e_new < e) nl_before = nl, p = p_new, nl = n_new, F = F_new, e = e_new, improved = true;
@@ -210,11 +212,9 @@ void ContactLocalizer::refine(int candidate, Vec3& p, Vec3& nl, Fit& fit) const 
     // A point on an edge has the normals of both faces: also try those of the last step's plane
     // and of the surface seen from 1 mm against the force (the face the force pushes into).
     Fit refined = fit_at(R_ * p, R_ * nl);
-    Vec3 n_push = nl_before;
-    if (F.norm() > 0.0) {
-      Vec3 y;
-      project_to_union(shapes, p - 1e-3 * (R_.transpose() * F.normalized()), y, n_push);
-    }
+    Vec3 n_push = nl_before, y;
+    if (F.norm() > 0.0 && !project_to_union(shapes, p - 1e-3 * (R_.transpose() * F.normalized()), y, n_push))
+      n_push = nl_before;
     for (const Vec3& n_other : {nl_before, n_push})
       if (const Fit other = fit_at(R_ * p, R_ * n_other); other.cost < refined.cost) refined = other, nl = n_other;
     // with fewer than 3 joints the least-squares F is the minimum-norm one, which may leave the
@@ -223,7 +223,7 @@ void ContactLocalizer::refine(int candidate, Vec3& p, Vec3& nl, Fit& fit) const 
     for (const Vec3& n_other : {nl, nl_before, n_push}) {
       const Vec3 a = -(R_ * n_other);
       const double Fa = F.dot(a);
-      if (e < refined.cost && (F - Fa * a).norm() <= mu * Fa) refined = {F, e}, nl = n_other;
+      if (e < refined.cost && Fa >= 0.0 && (F - Fa * a).norm() <= mu * Fa) refined = {F, e}, nl = n_other;
     }
     if (refined.cost <= fit.cost) {
       fit = refined;
@@ -314,8 +314,10 @@ void ContactLocalizer::locate_prepared(ContactLocation& out) {
   out.second_residual = std::sqrt(second);
   out.second_distance = dist;
   const double ratio = options_.ambiguity_ratio, floor = options_.relative_floor;
+  // grid against grid: the best start's own candidate score, not its refined fit (the second
+  // region is not refined)
   out.ambiguous = link_ + 1 < kDeterminedJoints ||
-                  out.second_residual <= ratio * out.weighted_residual + floor * std::sqrt(r2_);
+                  out.second_residual <= ratio * std::sqrt(cost_[out.candidate]) + floor * std::sqrt(r2_);
   out.samples = 1;
 }
 

@@ -11,11 +11,10 @@
 // surface, sampled once when the model is built) the 3 x 3 problem is solved: the damped
 // least-squares F, projected onto the cone when outside it (the Euclidean projection, then
 // the optimal magnitude along it: a feasible F, so e is an upper bound of the cone-constrained
-// minimum). The best candidate is refined on its shape's surface: alternately, with F fixed the
-// residual is linear in the point (r - J_v^T F + J_w^T [F]x d, d the offset from the link frame
-// origin), solved in the tangent plane and projected back onto the shape (closed form for
-// primitives, nearest triangle for a mesh), and with the point fixed F is solved again; a step
-// is kept only while e decreases.
+// minimum). The best candidates (`restarts` starts at least two spacings apart) are refined on
+// the surface by Levenberg-Marquardt over the point (in the tangent plane, projected back onto
+// the union of shapes after each step: closed form for primitives, the nearest triangle for a
+// mesh) and F together; a step is kept only while the residual decreases.
 //
 // What the equations allow (i+1 equations; unknowns: F (3) and the point on the 2-D surface):
 // for i+1 >= 5 one sample determines the point (generically); for the proximal links a whole
@@ -26,14 +25,19 @@
 // noise) on a fixed grid of particles.
 //
 // Ambiguity: the second-best candidate farther than region_radius from the best (its fit
-// residual and distance), and the conditioning of A(p) at the answer. ambiguous is set when
-// fewer than 5 joints carry the contact, or the second region fits nearly as well (its residual
-// below ambiguity_ratio x the best one + relative_floor ||r||).
+// residual and distance), and the conditioning of A(p) (weighted, with residual_noise) at the
+// answer. One sample: ambiguous when fewer than 5 joints carry the contact, or the second
+// region's grid score is below ambiguity_ratio x the best start's grid score + relative_floor
+// ||r||. Over time (update): only the second-region test, on the accumulated scores
+// (second_residual is then their RMS per sample).
 //
 // ContactLocalizer is a workspace: the constructor allocates (and throws std::invalid_argument
 // for bad options); localize(), update() and reset() are real-time safe: no allocation, no
-// exception, no lock; the work is bounded by the link's candidate count (O(candidates) 3 x 3
-// solves) plus refine_iterations projections (O(triangles) each on a mesh).
+// exception, no lock. The work is bounded: the link's candidates (a 3 x 3 solve each), plus
+// restarts x refine_iterations x up to 6 damping tries, each a projection onto the union of S
+// shapes (S projections and S^2 inside tests; a mesh costs O(triangles) per projection and per
+// inside test: keep meshes coarse, or use primitives, on the real-time path); the *_from calls
+// repeat it for every link tried.
 #pragma once
 
 #include <Eigen/Core>
