@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "bind_common.hpp"
+#include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/detection/identification.hpp"
 #include "safereflex/detection/localization.hpp"
 
@@ -129,9 +130,7 @@ unit joint velocity; columns after the link are zero.)doc");
           const int forced = link.is_none() ? -1 : link_arg(*model, link);
           Eigen::VectorXd th(n);
           if (threshold.is_none()) {
-            if (!model->tau_max().allFinite())
-              throw py::value_error("threshold: the model has a joint without a torque limit; give a threshold [N m]");
-            th = 0.1 * model->tau_max();  // the detector's default r_low: 10 % of tau_max
+            th = DetectionConfig::from_torque_limits(*model).r_low;  // the detector's default r_low
           } else if (py::isinstance<py::float_>(threshold) || py::isinstance<py::int_>(threshold)) {
             th.setConstant(real_arg(threshold, "threshold"));
           } else {
@@ -141,28 +140,17 @@ unit joint velocity; columns after the link are zero.)doc");
             throw py::value_error("threshold: expected thresholds > 0 [N m], got a minimum of " + std::to_string(th.minCoeff()));
           LocalizationOptions opt;
           opt.friction_coefficient = real_arg(mu_, "friction_coefficient");
-          if (!(opt.friction_coefficient >= 0.0))
-            throw py::value_error("friction_coefficient: expected mu >= 0 (inf allowed), got " +
-                                  std::to_string(opt.friction_coefficient));
-          if (!noise_.is_none()) {
-            opt.residual_noise = vector_arg(noise_, "residual_noise", n);
-            if (!(opt.residual_noise.array() > 0.0).all())
-              throw py::value_error("residual_noise: expected standard deviations > 0 [N m], got a minimum of " +
-                                    std::to_string(opt.residual_noise.minCoeff()));
-          }
+          if (!noise_.is_none()) opt.residual_noise = vector_arg(noise_, "residual_noise", n);
           opt.residual_floor = floor_.is_none() ? (noise_.is_none() ? 0.02 : 3.0) : real_arg(floor_, "residual_floor");
-          if (!(std::isfinite(opt.residual_floor) && opt.residual_floor >= 0.0))
-            throw py::value_error("residual_floor: expected a finite residual >= 0 [N m], got " +
-                                  std::to_string(opt.residual_floor));
           const double nan = std::numeric_limits<double>::quiet_NaN();
           Eigen::VectorXi links = Eigen::VectorXi::Constant(N, -1);
           RowMatrix point = RowMatrix::Constant(N, 3, nan), world = point, force = point, normal = point;
           Eigen::VectorXd residual = Eigen::VectorXd::Constant(N, nan), relative = residual, second = residual,
                           distance = residual, condition = residual;
           Eigen::Matrix<bool, Eigen::Dynamic, 1> ambiguous = Eigen::Matrix<bool, Eigen::Dynamic, 1>::Constant(N, false);
+          ContactLocalizer loc(model, opt);  // checks the options (ValueError naming the field)
           {
             py::gil_scoped_release release;
-            ContactLocalizer loc(model, opt);
             ContactLocation out;
             for (Eigen::Index k = 0; k < N; ++k) {
               const Eigen::VectorXd qk = Q.row(k).transpose(), rk = Rm.row(k).transpose();

@@ -325,3 +325,27 @@ TEST(ContactLocalizer, RefusesBadInputAndOptions) {
 
 }  // namespace
 }  // namespace safereflex
+
+namespace safereflex {
+namespace {
+// link_pose's Jacobian comes from its own kinematics pass: the same as point_jacobian of the
+// link frame's origin, and the pose maps a link point to point_position's world point.
+TEST(ContactLocalizer, LinkPoseAndItsJacobianAgreeWithThePointFunctions) {
+  const auto model = panda();
+  Dynamics dyn(model);
+  std::mt19937 rng(12);
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, 7), J0(6, 7);
+  for (int i = 0; i < 7; ++i) {
+    const Eigen::VectorXd q = random_q(*model, rng);
+    Eigen::Matrix3d R;
+    Eigen::Vector3d o, x;
+    ASSERT_EQ(dyn.link_pose(q, i, R, o, J), Status::ok);
+    ASSERT_EQ(dyn.point_jacobian(q, i, Eigen::Vector3d::Zero(), J0), Status::ok);
+    EXPECT_LT((J - J0).norm(), 1e-14);
+    const Eigen::Vector3d p(0.03, -0.02, 0.05);
+    ASSERT_EQ(dyn.point_position(q, i, p, x), Status::ok);
+    EXPECT_LT((R * p + o - x).norm(), 1e-14);
+  }
+}
+}  // namespace
+}  // namespace safereflex

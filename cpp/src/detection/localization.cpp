@@ -99,8 +99,7 @@ void ContactLocalizer::reset() {
 }
 
 void ContactLocalizer::prepare(In q, In r, int link) {
-  (void)dyn_.link_pose(q, link, R_, o_);  // checked by the caller
-  (void)dyn_.point_jacobian(q, link, Vec3::Zero(), J_);
+  (void)dyn_.link_pose(q, link, R_, o_, J_);  // checked by the caller
   // whitening: every row j of r ~ J_p^T F weighed by 1 / sigma_j (weight_of_)
   r_ = r.cwiseProduct(whiten_);
   for (int j = 0; j <= link; ++j) J_.col(j) *= whiten_[j];
@@ -111,13 +110,23 @@ void ContactLocalizer::prepare(In q, In r, int link) {
   raw_r2_ = r.squaredNorm();
 }
 
+// Row j of A(d) = J_p,v^T (weighted): the linear Jacobian column j at the offset d from the link
+// frame origin, J_v,j + J_w,j x d.
+Vec3 ContactLocalizer::row(int j, const Vec3& d) const { return J_.col(j).tail<3>() + J_.col(j).head<3>().cross(d); }
+
+// Inside the friction cone around -n: pushing into the surface (F.a >= 0, a = -n) within mu.
+bool ContactLocalizer::in_cone(const Vec3& F, const Vec3& n) const {
+  const double Fa = -F.dot(n);
+  return Fa >= 0.0 && (F + Fa * n).norm() <= options_.friction_coefficient * Fa;
+}
+
 // min || r_{0..link} - A(d) F ||^2 over F in the friction cone around -n (see the header).
 ContactLocalizer::Fit ContactLocalizer::fit_at(const Vec3& d, const Vec3& n) const {
   Mat3 H = Mat3::Zero();
   Vec3 g = Vec3::Zero();
   double rr = 0.0;
   for (int j = 0; j <= link_; ++j) {
-    const Vec3 a = J_.col(j).tail<3>() + J_.col(j).head<3>().cross(d);  // row j of J_p,v^T
+    const Vec3 a = row(j, d);
     H.noalias() += a * a.transpose();
     g.noalias() += a * r_[j];
     rr += r_[j] * r_[j];
@@ -131,7 +140,7 @@ ContactLocalizer::Fit ContactLocalizer::fit_at(const Vec3& d, const Vec3& n) con
   const Vec3 Ft = F0 - Fa * a;
   const double t = Ft.norm();
   Vec3 F = F0;
-  if (!(t <= mu * Fa && Fa >= 0.0)) {  // (mu = 0: a pulling F along the axis is outside too)
+  if (!in_cone(F0, n)) {
     if (std::isinf(mu))
       F = Ft;  // the half-space F.a >= 0: drop the pulling part
     else if (mu * t <= -Fa)
@@ -159,77 +168,68 @@ void ContactLocalizer::refine(int candidate, Vec3& p, Vec3& nl, Fit& fit) const 
   const SurfaceSamples& s = m.surface(link_);
   p = s.points.col(candidate), nl = s.normals.col(candidate);
   fit = fit_at(R_ * p, R_ * nl);
-  {
-    // Levenberg-Marquardt on (u, F): the point d = d0 + u1 t1 + u2 t2 in the tangent plane,
-    // projected back onto the shape after each step; rho(u, F) = r - J_v^T F - J_w^T (d x F),
-    // d rho / d F = -A(d), d rho / d u_k = J_w^T (F x t_k).
-    using Mat5 = Eigen::Matrix<double, 5, 5>;
-    using Vec5 = Eigen::Matrix<double, 5, 1>;
-    const std::vector<CollisionShape>& shapes = m.collision(link_);
-    const double step_max = m.surface_spacing();
-    Vec3 F = fit.F;
+  // Levenberg-Marquardt on (u, F): the point d = d0 + u1 t1 + u2 t2 in the tangent plane,
+  // projected back onto the shape after each step; rho(u, F) = r - J_v^T F - J_w^T (d x F),
+  // d rho / d F = -A(d), d rho / d u_k = J_w^T (F x t_k).
+  using Mat5 = Eigen::Matrix<double, 5, 5>;
+  using Vec5 = Eigen::Matrix<double, 5, 1>;
+  const std::vector<CollisionShape>& shapes = m.collision(link_);
+  const double step_max = m.surface_spacing();
+  Vec3 F = fit.F;
 
-    const auto cost_of = [&](const Vec3& d, const Vec3& f) {
-      double e = 0.0;
-      for (int j = 0; j <= link_; ++j) {
-        const double rho = r_[j] - J_.col(j).tail<3>().dot(f) - J_.col(j).head<3>().dot(d.cross(f));
-        e += rho * rho;
-      }
-      return e;
-    };
-    double e = cost_of(R_ * p, F), damping = 1e-6;
-    Vec3 nl_before = nl;  // the normal of the last step's tangent plane
-    const double converged = 1e-24 * r2_;  // e below it: exact to rounding, stop
-    for (int it = 0; it < options_.refine_iterations && e > converged; ++it) {
-      const Vec3 d0 = R_ * p, n = R_ * nl;
-      Vec3 t1, t2;
-      tangents(n, t1, t2);
-      Mat5 N = Mat5::Zero();
-      Vec5 b = Vec5::Zero();
-      for (int j = 0; j <= link_; ++j) {
-        const Vec3 w = J_.col(j).head<3>(), a = J_.col(j).tail<3>() + w.cross(d0);
-        const double rho = r_[j] - a.dot(F);
-        Vec5 c;
-        c << w.dot(F.cross(t1)), w.dot(F.cross(t2)), -a;
-        N.noalias() += c * c.transpose();
-        b.noalias() += c * rho;
-      }
-      bool improved = false;
-      for (int tries = 0; tries < 6 && !improved; ++tries, damping *= 10.0) {
-        const Vec5 x = -(N + damping * (N.diagonal().maxCoeff() + 1e-300) * Mat5::Identity()).llt().solve(b);
-        Eigen::Vector2d u = x.head<2>();
-        if (u.norm() > step_max) u *= step_max / u.norm();
-        Vec3 p_new, n_new;
-        if (!project_to_union(shapes, R_.transpose() * (d0 + u[0] * t1 + u[1] * t2), p_new, n_new)) continue;
-        const Vec3 F_new = F + x.tail<3>();
-        const double e_new = cost_of(R_ * p_new, F_new);
-        if (e_new < e) nl_before = nl, p = p_new, nl = n_new, F = F_new, e = e_new, improved = true;
-      }
-      damping = std::max(1e-9, damping / 100.0);
-      if (!improved) break;
+  const auto cost_of = [&](const Vec3& d, const Vec3& f) {
+    double e = 0.0;
+    for (int j = 0; j <= link_; ++j) e += std::pow(r_[j] - row(j, d).dot(f), 2);
+    return e;
+  };
+  double e = cost_of(R_ * p, F), damping = 1e-6;
+  Vec3 nl_before = nl;  // the normal of the last step's tangent plane
+  const double converged = 1e-24 * r2_;  // e below it: exact to rounding, stop
+  for (int it = 0; it < options_.refine_iterations && e > converged; ++it) {
+    const Vec3 d0 = R_ * p, n = R_ * nl;
+    Vec3 t1, t2;
+    tangents(n, t1, t2);
+    Mat5 N = Mat5::Zero();
+    Vec5 b = Vec5::Zero();
+    for (int j = 0; j <= link_; ++j) {
+      const Vec3 w = J_.col(j).head<3>(), a = row(j, d0);
+      const double rho = r_[j] - a.dot(F);
+      Vec5 c;
+      c << w.dot(F.cross(t1)), w.dot(F.cross(t2)), -a;
+      N.noalias() += c * c.transpose();
+      b.noalias() += c * rho;
     }
-    // the force at the refined point, in the friction cone (the candidate's when that fits better).
-    // A point on an edge has the normals of both faces: also try those of the last step's plane
-    // and of the surface seen from 1 mm against the force (the face the force pushes into).
-    Fit refined = fit_at(R_ * p, R_ * nl);
-    Vec3 n_push = nl_before, y;
-    if (F.norm() > 0.0 && !project_to_union(shapes, p - 1e-3 * (R_.transpose() * F.normalized()), y, n_push))
-      n_push = nl_before;
-    for (const Vec3& n_other : {nl_before, n_push})
-      if (const Fit other = fit_at(R_ * p, R_ * n_other); other.cost < refined.cost) refined = other, nl = n_other;
-    // with fewer than 3 joints the least-squares F is the minimum-norm one, which may leave the
-    // cone although another F (the one refined along with the point) fits inside it
-    const double mu = options_.friction_coefficient;
-    for (const Vec3& n_other : {nl, nl_before, n_push}) {
-      const Vec3 a = -(R_ * n_other);
-      const double Fa = F.dot(a);
-      if (e < refined.cost && Fa >= 0.0 && (F - Fa * a).norm() <= mu * Fa) refined = {F, e}, nl = n_other;
+    bool improved = false;
+    for (int tries = 0; tries < 6 && !improved; ++tries, damping *= 10.0) {
+      const Vec5 x = -(N + damping * (N.diagonal().maxCoeff() + 1e-300) * Mat5::Identity()).llt().solve(b);
+      Eigen::Vector2d u = x.head<2>();
+      if (u.norm() > step_max) u *= step_max / u.norm();
+      Vec3 p_new, n_new;
+      if (!project_to_union(shapes, R_.transpose() * (d0 + u[0] * t1 + u[1] * t2), p_new, n_new)) continue;
+      const Vec3 F_new = F + x.tail<3>();
+      const double e_new = cost_of(R_ * p_new, F_new);
+      if (e_new < e) nl_before = nl, p = p_new, nl = n_new, F = F_new, e = e_new, improved = true;
     }
-    if (refined.cost <= fit.cost) {
-      fit = refined;
-    } else {
-      p = s.points.col(candidate), nl = s.normals.col(candidate);
-    }
+    damping = std::max(1e-9, damping / 100.0);
+    if (!improved) break;
+  }
+  // the force at the refined point, in the friction cone (the candidate's when that fits better).
+  // A point on an edge has the normals of both faces: also try those of the last step's plane
+  // and of the surface seen from 1 mm against the force (the face the force pushes into).
+  Fit refined = fit_at(R_ * p, R_ * nl);
+  Vec3 n_push = nl_before, y;
+  if (F.norm() > 0.0 && !project_to_union(shapes, p - 1e-3 * (R_.transpose() * F.normalized()), y, n_push))
+    n_push = nl_before;
+  for (const Vec3& n_other : {nl_before, n_push})
+    if (const Fit other = fit_at(R_ * p, R_ * n_other); other.cost < refined.cost) refined = other, nl = n_other;
+  // with fewer than 3 joints the least-squares F is the minimum-norm one, which may leave the
+  // cone although another F (the one refined along with the point) fits inside it
+  for (const Vec3& n_other : {nl, nl_before, n_push})
+    if (e < refined.cost && in_cone(F, R_ * n_other)) refined = {F, e}, nl = n_other;
+  if (refined.cost <= fit.cost) {
+    fit = refined;
+  } else {
+    p = s.points.col(candidate), nl = s.normals.col(candidate);
   }
 }
 
@@ -268,7 +268,7 @@ void ContactLocalizer::finish(const double* score, bool refine_it, ContactLocati
   // conditioning of A(p) at the answer
   Mat3 H = Mat3::Zero();
   for (int j = 0; j <= link_; ++j) {
-    const Vec3 a = J_.col(j).tail<3>() + J_.col(j).head<3>().cross(R_ * p);
+    const Vec3 a = row(j, R_ * p);
     H.noalias() += a * a.transpose();
   }
   const Vec3 ev = Eigen::SelfAdjointEigenSolver<Mat3>(H, Eigen::EigenvaluesOnly).eigenvalues().cwiseMax(0.0);
@@ -283,7 +283,7 @@ void ContactLocalizer::finish(const double* score, bool refine_it, ContactLocati
   out.weighted_residual = std::sqrt(fit.cost + tail2_);
   double raw = raw_tail2_;  // the same residual in N m
   for (int j = 0; j <= link_; ++j) {
-    const double e = (r_[j] - (J_.col(j).tail<3>() + J_.col(j).head<3>().cross(R_ * p)).dot(fit.F)) / whiten_[j];
+    const double e = (r_[j] - row(j, R_ * p).dot(fit.F)) / whiten_[j];
     raw += e * e;
   }
   out.fit_residual = std::sqrt(raw);

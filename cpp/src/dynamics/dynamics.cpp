@@ -340,6 +340,14 @@ Status Dynamics::link_pose(In q, int body, Eigen::Matrix3d& R, Vec3& o) {
   return Status::ok;
 }
 
+Status Dynamics::link_pose(In q, int body, Eigen::Matrix3d& R, Vec3& o,
+                           Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>> J) {
+  if (J.cols() != n_) return Status::wrong_size;
+  if (Status s = link_pose(q, body, R, o); s != Status::ok) return s;
+  fill_point_jacobian(body, o, J);  // the kinematics of link_pose, not a second pass
+  return Status::ok;
+}
+
 // Column j <= body: the joint twist S_j = (z_j, v_O) moved from the world origin to p,
 // (z_j, v_O + z_j x p); this is (z_j, z_j x (p - o_j)) for revolute and (0, z_j) for prismatic.
 Status Dynamics::point_jacobian(In q, int body, const Vec3& point,
@@ -349,12 +357,16 @@ Status Dynamics::point_jacobian(In q, int body, const Vec3& point,
   kinematics(q);
   Vec3 p = o_[body];
   p.noalias() += R_[body] * in_body(body, point);
+  fill_point_jacobian(body, p, J);
+  return Status::ok;
+}
+
+void Dynamics::fill_point_jacobian(int body, const Vec3& p, Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>> J) const {
   for (int j = 0; j <= body; ++j) {
     J.col(j).head<3>() = S_[j].a;
     J.col(j).tail<3>() = S_[j].l + S_[j].a.cross(p);
   }
   J.rightCols(n_ - body - 1).setZero();
-  return Status::ok;
 }
 
 }  // namespace safereflex

@@ -237,17 +237,18 @@ UrdfChain urdf_chain_from_string(const std::string& xml, const std::string& base
   return out;
 }
 
-RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::string& base_link,
-                                        const std::string& tip_link, const Eigen::Vector3d& gravity,
-                                        const std::string& source) {
-  const bool file = source != "<string>" && std::filesystem::is_regular_file(source);
-  UrdfChain c = urdf_chain_from_string(xml, base_link, tip_link, source,
-                                       file ? std::filesystem::path(source).parent_path().string() : "");
+RobotModel RobotModel::from_urdf_chain(const UrdfChain& c, const Eigen::Vector3d& gravity, const std::string& source) {
   try {
     return from_kdl_chain(c.chain, c.robot_name, c.limits, gravity, c.joint_names).with_collision_of_segments(c.collision);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(source + ": " + e.what());
   }
+}
+
+RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::string& base_link,
+                                        const std::string& tip_link, const Eigen::Vector3d& gravity,
+                                        const std::string& source) {
+  return from_urdf_chain(urdf_chain_from_string(xml, base_link, tip_link, source), gravity, source);
 }
 
 RobotModel RobotModel::from_urdf(const std::string& path, const std::string& base_link,
@@ -257,7 +258,9 @@ RobotModel RobotModel::from_urdf(const std::string& path, const std::string& bas
   if (!in) throw std::invalid_argument(path + ": URDF file not found or not readable");
   std::stringstream xml;
   xml << in.rdbuf();
-  RobotModel m = from_urdf_string(xml.str(), base_link, tip_link, gravity, path);
+  // relative mesh filenames start from the URDF's folder
+  const std::string dir = std::filesystem::path(path).parent_path().string();
+  RobotModel m = from_urdf_chain(urdf_chain_from_string(xml.str(), base_link, tip_link, path, dir), gravity, path);
   return drive_file.empty() ? m : m.with_drive_file(drive_file);
 }
 

@@ -124,6 +124,8 @@ class ContactLocalizer {
   Status check(In q, In r, int link) const;
   void prepare(In q, In r, int link);                       // J, pose, r at the link frame origin
   Fit fit_at(const Eigen::Vector3d& d, const Eigen::Vector3d& n) const;  // d, n world, from the origin
+  Eigen::Vector3d row(int j, const Eigen::Vector3d& d) const;  // row j of A(d)
+  bool in_cone(const Eigen::Vector3d& F, const Eigen::Vector3d& n) const;
   void scan();                                              // every candidate's cost into cost_
   void refine(int candidate, Eigen::Vector3d& p, Eigen::Vector3d& nl, Fit& fit) const;
   void finish(const double* score, bool refine, ContactLocation& out);

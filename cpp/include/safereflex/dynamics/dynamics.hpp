@@ -126,6 +126,10 @@ class Dynamics {
   // The pose of body's link frame in the world: a point x given in it is at R x + o [m].
   // wrong_size / not_finite as above. Real-time safe.
   Status link_pose(In q, int body, Eigen::Matrix3d& R, Eigen::Vector3d& o);
+  // The same and, from the same kinematics pass, J of the link frame's origin (point_jacobian
+  // of the point 0).
+  Status link_pose(In q, int body, Eigen::Matrix3d& R, Eigen::Vector3d& o,
+                   Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>> J);
 
  private:
   // a point given in body's link frame, in the body frame (struct Body: R_link point + p_link)
@@ -143,6 +147,9 @@ class Dynamics {
     return Status::ok;
   }
   Status check_point(In q, int body, const Eigen::Vector3d& point) const;  // for point_*()
+  // J of the world point p on body (columns 0..body; the rest zero), after kinematics()
+  void fill_point_jacobian(int body, const Eigen::Vector3d& p,
+                           Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>> J) const;
   // How the pose pass treats joint i (see "Speed" above), fixed at construction.
   struct JointShape {
     int axis = -1;     // 0, 1, 2: about sign * x, y or z of the joint frame; -1: another axis

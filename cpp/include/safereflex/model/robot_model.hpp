@@ -77,6 +77,8 @@ struct FrictionParameters {
   Eigen::VectorXd velocity_scale;  // [rad/s], > 0
 };
 
+struct UrdfChain;  // urdf_loader.hpp
+
 class RobotModel {
  public:
   // Gravity used when none is given: (0, 0, -9.81) m/s^2 in the base frame.
@@ -88,7 +90,8 @@ class RobotModel {
                               const std::string& tip_link,
                               const Eigen::Vector3d& gravity = default_gravity(),
                               const std::string& drive_file = "");
-  // Same from URDF text; `source` names it in error messages.
+  // Same from URDF text; `source` names it in error messages. Relative mesh filenames start
+  // from the working directory (from_urdf: from the URDF's folder).
   static RobotModel from_urdf_string(const std::string& xml, const std::string& base_link,
                                      const std::string& tip_link,
                                      const Eigen::Vector3d& gravity = default_gravity(),
@@ -147,6 +150,9 @@ class RobotModel {
   // with_collision from shapes per KDL segment (each in its segment's link frame): fixed
   // segments' shapes move into the body before them; those before the first joint are dropped.
   RobotModel with_collision_of_segments(const std::vector<std::vector<CollisionShape>>& per_segment) const;
+  // The model of a parsed URDF chain (urdf_loader.hpp); errors prefixed with `source`.
+  static RobotModel from_urdf_chain(const UrdfChain& chain, const Eigen::Vector3d& gravity,
+                                    const std::string& source);
   void sample_surfaces();
 
   std::string name_;
