@@ -286,10 +286,10 @@ using ElasticSegment = Segment<ElasticPipeline, ElasticInput, ElasticOutput>;
 // Rigid closed loop: warm-up ticks, then `length` recorded ticks. q_d follows the trajectory
 // (hold: amplitude 0) and the pulse acts on the plant.
 RigidSegment record_rigid(std::shared_ptr<const RobotModel> model, const Trajectory& tr, const Pulse& pulse, int warm,
-                          int length) {
+                          int length, const RigidPipelineConfig* config = nullptr) {
   const int n = model->dof();
   const double dt = 1e-3;
-  RigidPipeline pipe(model, RigidPipelineConfig::defaults(*model));
+  RigidPipeline pipe(model, config ? *config : RigidPipelineConfig::defaults(*model));
   RigidPlant plant(model, 8);
   plant.set_state(tr.q0, VectorXd::Zero(n));
   VectorXd tau = VectorXd::Zero(n);
@@ -481,14 +481,29 @@ int main(int argc, char** argv) {
       RigidSegment seg = record_rigid(model, trajectory_for(*model, 0.3), Pulse{VectorXd::Zero(model->dof())}, 500, 1000);
       ticks.push_back(replay(name, seg, model->dof(), opt));
     }
-    if (wanted("rigid/reaction")) {
+    for (const bool localizing : {false, true}) {
+      const std::string name = localizing ? "rigid/localizing" : "rigid/reaction";
+      if (!wanted(name)) continue;
       Pulse push;
       push.direction = (VectorXd(7) << 8.0, -30.0, 6.0, 25.0, 0.0, 0.0, 0.0).finished();
       push.t0 = 0.6;  // 100 ticks into the segment
       Trajectory hold = trajectory_for(*lwr3, 0.0);
       hold.q0 = (VectorXd(7) << 0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3).finished();  // the tests' posture
-      RigidSegment seg = record_rigid(lwr3, hold, push, 500, 1500);
-      ticks.push_back(replay("rigid/reaction", seg, n7, opt));
+      // the same contact with the pipeline localising it (detection/contact_tracker.hpp): at the
+      // rise and every 10th flagged tick, the temporal update from the isolated link (link 4)
+      RigidPipelineConfig cfg = RigidPipelineConfig::defaults(*lwr3);
+      cfg.localization.enabled = localizing;
+      RigidSegment seg = record_rigid(lwr3, hold, push, 500, 1500, &cfg);
+      ticks.push_back(replay(name, seg, n7, opt));
+      if (localizing) {
+        long made = 0;
+        for (std::size_t k = 0; k < seg.out.size(); ++k)
+          made += seg.out[k].contact.tick == seg.out[k].tick && seg.out[k].contact.found;
+        char note[160];
+        std::snprintf(note, sizeof note, "rigid/reaction with localization every %d flagged ticks: %ld of %zu ticks localise",
+                      cfg.localization.every, made, seg.out.size());
+        ticks.back().note = note;
+      }
     }
     // ---- the noise floor: a piece of pure arithmetic as long as a rigid tick ----
     if (wanted("floor/spin")) {

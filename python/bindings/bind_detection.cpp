@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@
 #include "safereflex/defaults.hpp"
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/detection/contact_classifier.hpp"
+#include "safereflex/detection/contact_tracker.hpp"
 #include "safereflex/progress.hpp"
 
 namespace safereflex::python {
@@ -39,6 +41,8 @@ struct Episode {
   int joint = -1, isolated_link = -1, peak_joint = 0;
   double peak = -1.0;
   Classification cls;  // its class (contact_classifier.hpp); decided_tick the sample, -1: undecided
+  ContactLocation where;      // the last localisation within the episode (found = false: none)
+  Eigen::Index where_sample = -1;
 };
 
 struct Batch {
@@ -55,10 +59,11 @@ struct Batch {
 // margin: min over the last m = min_samples samples of |r_j| - r_th,j (-inf for k < m - 1).
 // The classifier after the detector on every sample but the first, as the pipelines run it; a
 // class decided at sample k goes to the episode it belongs to (the open one, or the last one when
-// decided as it ended). progress (optional): advanced after each sample.
-Batch run(CollisionDetector& det, ContactClassifier& cls, const Eigen::VectorXd& h, const RowMatrix& r,
-          const RowMatrix& qd, const RowMatrix& qdd_d, const RowMatrix& tau, const RowMatrix& r_low,
-          SimulationProgress* progress) {
+// decided as it ended). tracker (optional): the contact localised as the pipelines do it, on q
+// (N, n); the episode keeps its last estimate. progress (optional): advanced after each sample.
+Batch run(CollisionDetector& det, ContactClassifier& cls, ContactTracker* tracker, const RowMatrix& q,
+          const Eigen::VectorXd& h, const RowMatrix& r, const RowMatrix& qd, const RowMatrix& qdd_d,
+          const RowMatrix& tau, const RowMatrix& r_low, SimulationProgress* progress) {
   const Eigen::Index N = r.rows(), n = r.cols();
   const int m = det.config().min_samples;
   Batch b;
@@ -67,7 +72,7 @@ Batch run(CollisionDetector& det, ContactClassifier& cls, const Eigen::VectorXd&
   b.joint.resize(N), b.isolated_link.resize(N), b.peak.resize(N);
   b.threshold.resize(N, n), b.margin.resize(N, n);
   RowMatrix excess(N, n);  // |r| - r_th
-  Eigen::VectorXd rk(n), qdk(n), qddk(n), tauk(n);
+  Eigen::VectorXd rk(n), qdk(n), qddk(n), tauk(n), qk(n);
   Detection d;
   Episode* open = nullptr;
   if (progress) progress->start(N);
@@ -88,6 +93,11 @@ Batch run(CollisionDetector& det, ContactClassifier& cls, const Eigen::VectorXd&
     excess.row(k) = rk.cwiseAbs().transpose() - b.threshold.row(k);
     // the episodes: opened at the rise, the largest |r_j| located, closed when the flag drops
     if (d.rising) b.episodes.push_back(Episode{k, -1, k, d.joint}), open = &b.episodes.back();
+    if (tracker) {
+      qk = q.row(k).transpose();
+      if (tracker->update(k, qk, rk, d) && open && tracker->strongest_tick() == k)
+        open->where = tracker->strongest(), open->where_sample = k;
+    }
     if (open && d.collision) {
       Eigen::Index j;
       const double a = rk.cwiseAbs().maxCoeff(&j);
@@ -141,6 +151,15 @@ py::dict detection_dict(const Batch& b, const Eigen::VectorXd& t) {
     d["kind_rule"] = to_string(e.cls.rule);
     d["decided"] = decided ? py::object(py::int_(e.cls.decided_tick)) : py::object(py::none());
     d["t_decided"] = decided ? py::object(py::float_(t[e.cls.decided_tick])) : py::object(py::none());
+    const bool found = e.where.found;
+    const auto vec = [found](const Eigen::Vector3d& v) { return found ? py::object(py::cast(Eigen::Vector3d(v))) : py::object(py::none()); };
+    d["contact_link"] = found ? e.where.link : -1;
+    d["point"] = vec(e.where.point);
+    d["point_world"] = vec(e.where.point_world);
+    d["force"] = vec(e.where.force);
+    d["contact_residual"] = found ? py::object(py::float_(e.where.fit_residual)) : py::object(py::none());
+    d["contact_ambiguous"] = found ? py::object(py::bool_(e.where.ambiguous)) : py::object(py::none());
+    d["t_contact"] = found ? py::object(py::float_(t[e.where_sample])) : py::object(py::none());
     episodes.append(d);
   }
   out["episodes"] = episodes;
@@ -225,7 +244,8 @@ drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a w
       "detect",
       [](const py::object& t, const py::object& r, const Arg<DetectionConfig>& config_, const py::object& K_I,
          const py::object& qd, const py::object& qdd_d, const py::object& tau, const py::object& r_low,
-         const Arg<SimulationProgress*>& progress_, const Arg<ClassifierConfig>& classification_) {
+         const Arg<SimulationProgress*>& progress_, const Arg<ClassifierConfig>& classification_,
+         const ModelArg& model_, const py::object& q, const Arg<TrackingConfig>& localization_) {
         const DetectionConfig config = object_arg(config_, "config");
         SimulationProgress* progress = object_or_none(progress_, "progress");
         const RowMatrix rm = matrix_arg(r, "r", -1, static_cast<Eigen::Index>(config.r_low.size()));
@@ -252,16 +272,34 @@ drops when every |r_j| < release_fraction r_th,j; isolated_link by (15). For a w
                 throw py::value_error("r_low[" + std::to_string(k) + ", " + std::to_string(j) + "] = " +
                                       std::to_string(lows(k, j)) + ": expected > 0 [N m]");
         }
+        // the contact point: a model and q (N, n), and localization (default: on)
+        TrackingConfig tc;
+        tc.enabled = true;
+        if (!localization_.value.is_none()) tc = object_arg(localization_, "localization");
+        std::optional<ContactTracker> tracker;
+        RowMatrix qm;
+        if (!model_.value.is_none()) {
+          const ModelPtr model = model_arg(model_);
+          if (model->dof() != n)
+            throw py::value_error("model " + model->name() + " has " + std::to_string(model->dof()) + " joints, r has " +
+                                  std::to_string(n) + " columns");
+          if (q.is_none()) throw py::value_error("q: the contact localisation (model given) needs the positions, shape (" +
+                                                 std::to_string(N) + ", " + std::to_string(n) + ")");
+          qm = matrix_arg(q, "q", N, n);
+          tracker.emplace(model, tc);  // ConfigError naming the field
+          if (!tracker->enabled()) tracker.reset();
+        }
         Batch batch;
         {
           py::gil_scoped_release release;
-          batch = run(det, cls, h, rm, a, b, c, lows, progress);
+          batch = run(det, cls, tracker ? &*tracker : nullptr, qm, h, rm, a, b, c, lows, progress);
         }
         return detection_dict(batch, ts);
       },
       py::arg("t"), py::arg("r"), py::arg("config"), py::arg("K_I") = defaults::kResidualGain, py::kw_only(), py::arg("qd") = py::none(),
       py::arg("qdd_d") = py::none(), py::arg("tau") = py::none(), py::arg("r_low") = py::none(),
-      py::arg("progress") = py::none(), py::arg("classification") = py::none(),
+      py::arg("progress") = py::none(), py::arg("classification") = py::none(), py::arg("model") = py::none(),
+      py::arg("q") = py::none(), py::arg("localization") = py::none(),
       R"doc(The CollisionDetector over a whole log, in C++ (GIL released): start() on sample 0 (judged
 against r_low; the dynamic part starts at zero), update() with h = t_k - t_k-1 after it.
 
@@ -284,7 +322,13 @@ up at the end), t_start, t_end [s], joint (most over at the rise), isolated_link
 The contact classifier (ClassifierConfig classification, default ClassifierConfig()) runs after the
 detector on every sample as in the pipelines; it needs qd (docs/classification.md: without it the
 work and the retreat are zero and only the rise-time rule and the window decide); kind (N,) str:
-the class at each sample ("none", "undecided", "collision", "intended").)doc");
+the class at each sample ("none", "undecided", "collision", "intended").
+With a model (RobotModel, n joints, with collision geometry) and q (N, n) [rad] the contact is localised
+as the pipelines do it (detection/contact_tracker.hpp; localization: a TrackingConfig, default one with
+enabled = True): at the rise and every `every`-th flagged sample; each episode then has its contact's
+estimate (the last one made while ||r|| was at least half its largest value in the episode so far): contact_link (-1: none), point (3,) in that link's URDF frame [m], point_world (3,)
+[m], force (3,) on the arm, world [N], contact_residual [N m], contact_ambiguous, t_contact [s] (None
+where no estimate).)doc");
 }
 
 }  // namespace safereflex::python

@@ -70,6 +70,8 @@ void def_report(py::class_<R>& c, const char* residual, const char* command) {
                              "NORMAL on its way back to the task after a guided contact (control/guidance.hpp)")
       .def_property_readonly("declared_slot", [](const R& t) { return t.out.declared_slot; },
                              "the declared contact (slot) the contact is inside, -1 when none")
+      .def_property_readonly("contact", [](const R& t) { return t.out.contact; },
+                             "ContactReport: where the current or last contact is, and its force (localisation on)")
       .def_property_readonly("tau_cmd", [](const R& t) { return head(t.out.tau_cmd, t.n); }, command)
       .def_property_readonly("r", [](const R& t) { return head(t.out.r, t.n); }, residual)
       .def_property_readonly("threshold", [](const R& t) { return head(t.out.threshold, t.n); },
@@ -189,6 +191,58 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(ClassifierConfig, derivative_samples),
                      "samples of the residual filter's inversion, [1, 64]");
 
+  py::class_<LocalizationOptions>(m, "LocalizationOptions",
+                                  "Options of the contact localiser (detection/localization.hpp, docs/localization.md)")
+      .def(py::init<>())
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, friction_coefficient),
+                     "mu >= 0 of the friction cone the force must lie in (inf: any force pushing into the surface)")
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, region_radius), "another region is farther than this [m], > 0")
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, ambiguity_ratio),
+                     "ambiguous when the second region fits within this ratio of the best, >= 1")
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, relative_floor), "added to the ambiguity test, times ||r||, >= 0")
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, residual_floor),
+                     "fits closer than this are equal when choosing the link (the most proximal wins) [N m, or sigmas "
+                     "with residual_noise], >= 0")
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, residual_noise),
+                     "(n,) sigma of the residual without contact [N m]: the fit weighs joint j by 1/sigma_j (empty: equal)")
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, refine_iterations), "Levenberg-Marquardt steps per start, >= 0")
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, restarts), "refinements from the best candidates, 1..16")
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, forgetting), "the past's weight per localisation over time, (0, 1]");
+
+  py::class_<TrackingConfig>(m, "TrackingConfig",
+                             "The contact point and force in the pipelines (detection/contact_tracker.hpp): localised at "
+                             "the flag's rise and every `every`-th tick while the flag is up")
+      .def(py::init<>())
+      .def_property(SAFEREFLEX_FIELD(TrackingConfig, enabled),
+                     "localise (False by default: a localising tick costs tens to hundreds of us, docs/performance.md)")
+      .def_property(SAFEREFLEX_FIELD(TrackingConfig, every), "ticks between localisations while flagged, >= 1")
+      .def_property(SAFEREFLEX_FIELD(TrackingConfig, temporal),
+                     "accumulate the fits over the contact (the proximal links need it), or one sample at a time")
+      .def_property(SAFEREFLEX_FIELD(TrackingConfig, options), "LocalizationOptions");
+
+  py::class_<ContactReport>(m, "ContactReport",
+                            "Where the current or last contact is (a tick output's .contact; detection/contact_tracker.hpp)")
+      .def_readonly("found", &ContactReport::found, "an estimate of the current or last contact")
+      .def_readonly("ambiguous", &ContactReport::ambiguous, "the equations leave the point undetermined (docs/localization.md)")
+      .def_readonly("link", &ContactReport::link, "0-based body index (as isolated_link), -1: none")
+      .def_readonly("tick", &ContactReport::tick, "the tick the estimate was made at, -1: none")
+      .def_readonly("samples", &ContactReport::samples, "samples accumulated into it")
+      .def_property_readonly("point", [](const ContactReport& c) { return Eigen::Vector3d(c.point); },
+                             "(3,) in the link's URDF frame [m]")
+      .def_property_readonly("point_world", [](const ContactReport& c) { return Eigen::Vector3d(c.point_world); },
+                             "(3,) world frame [m]")
+      .def_property_readonly("force", [](const ContactReport& c) { return Eigen::Vector3d(c.force); },
+                             "(3,) on the arm, world frame [N]")
+      .def_readonly("fit_residual", &ContactReport::fit_residual, "||r - J_p^T F|| [N m]")
+      .def("__repr__", [](const ContactReport& c) {
+        if (!c.found) return std::string("ContactReport(found=False)");
+        const auto v = [](const double* x) {
+          return "[" + std::to_string(x[0]) + ", " + std::to_string(x[1]) + ", " + std::to_string(x[2]) + "]";
+        };
+        return "ContactReport(link=" + std::to_string(c.link) + ", point=" + v(c.point) + ", force=" + v(c.force) +
+               ", tick=" + std::to_string(c.tick) + (c.ambiguous ? ", ambiguous" : "") + ")";
+      });
+
   py::class_<GuidanceConfig>(m, "GuidanceConfig",
                              "The collision level, and the reaction to an intended contact (control/guidance.hpp): "
                              "the arm guided with bounded speed, back to its task on release")
@@ -242,6 +296,8 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, classification), "ClassifierConfig: collision or intended contact")
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, guidance),
                      "GuidanceConfig: the collision level, and GUIDED for an intended contact")
+      .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, localization),
+                     "TrackingConfig: the contact point and force while a contact is flagged (off by default)")
       .def_property(SAFEREFLEX_FIELD(SafetyFrameConfig, declared),
                      "list of DeclaredContact the task expects from the start (at most 4; declare_contact() at any tick)")
       .def("validate", with_model(&SafetyFrameConfig::validate), py::arg("model"),

@@ -72,6 +72,11 @@ py::dict trace_dict(const SimulationTrace& tr) {
   d["state_names"] = names;
   d["collision"] = to_bool_array(tr.collision);
   d["isolated_link"] = isolated;
+  py::array_t<std::int64_t> contact_link(static_cast<py::ssize_t>(tr.contact_link.size()));
+  std::copy(tr.contact_link.begin(), tr.contact_link.end(), contact_link.mutable_data());
+  d["contact_link"] = contact_link;
+  d["contact_point"] = to_array(tr.contact_point);
+  d["contact_force"] = to_array(tr.contact_force);
   py::list contacts;
   for (const ContactTrace& c : tr.contacts) contacts.append(contact_dict(c));
   d["contacts"] = contacts;
@@ -114,6 +119,8 @@ both simulators for the shared quantities:
   t (S,) [s], tick (S,), q, qd (S, n) the true link state, q_d (S, n) the reference sample given to the
   pipeline, tau_cmd, r, threshold, tau_K (S, n) [N m], state (S,) uint8 (int(OperationState); names in
   state_names), collision (S,) bool, isolated_link (S,) int ((15) link of the episode, -1: none),
+  contact_link (S,) int, contact_point, contact_force (S, 3) [m], [N] world: the pipeline's estimate of the
+  current or last contact (config.pipeline.localization; -1 and NaN: none),
   contacts: list of dicts {label, kind, force (S, 3) [N], probe (S, 3) [m], other (S, 3) [m],
             penetration (S,) [m] (< 0: gap), touching (S,) bool, tau_K (S, n) [N m]},
   events: list of dicts {tick, from, to (OperationState), cause, status (str), joint, isolated_link, peak_residual},

@@ -8,7 +8,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactReport', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'LocalizationOptions', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrackingConfig', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -669,6 +669,173 @@ class ClassifierConfig:
     @work_margin.setter
     def work_margin(self, arg1: typing.Any) -> None:
         ...
+class LocalizationOptions:
+    """
+    Options of the contact localiser (detection/localization.hpp, docs/localization.md)
+    """
+    def __init__(self) -> None:
+        ...
+    @property
+    def ambiguity_ratio(self) -> float:
+        """
+        ambiguous when the second region fits within this ratio of the best, >= 1
+        """
+    @ambiguity_ratio.setter
+    def ambiguity_ratio(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def forgetting(self) -> float:
+        """
+        the past's weight per localisation over time, (0, 1]
+        """
+    @forgetting.setter
+    def forgetting(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def friction_coefficient(self) -> float:
+        """
+        mu >= 0 of the friction cone the force must lie in (inf: any force pushing into the surface)
+        """
+    @friction_coefficient.setter
+    def friction_coefficient(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def refine_iterations(self) -> int:
+        """
+        Levenberg-Marquardt steps per start, >= 0
+        """
+    @refine_iterations.setter
+    def refine_iterations(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def region_radius(self) -> float:
+        """
+        another region is farther than this [m], > 0
+        """
+    @region_radius.setter
+    def region_radius(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def relative_floor(self) -> float:
+        """
+        added to the ambiguity test, times ||r||, >= 0
+        """
+    @relative_floor.setter
+    def relative_floor(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def residual_floor(self) -> float:
+        """
+        fits closer than this are equal when choosing the link (the most proximal wins) [N m, or sigmas with residual_noise], >= 0
+        """
+    @residual_floor.setter
+    def residual_floor(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def residual_noise(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (n,) sigma of the residual without contact [N m]: the fit weighs joint j by 1/sigma_j (empty: equal)
+        """
+    @residual_noise.setter
+    def residual_noise(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def restarts(self) -> int:
+        """
+        refinements from the best candidates, 1..16
+        """
+    @restarts.setter
+    def restarts(self, arg1: typing.Any) -> None:
+        ...
+class TrackingConfig:
+    """
+    The contact point and force in the pipelines (detection/contact_tracker.hpp): localised at the flag's rise and every `every`-th tick while the flag is up
+    """
+    def __init__(self) -> None:
+        ...
+    @property
+    def enabled(self) -> bool:
+        """
+        localise (False by default: a localising tick costs tens to hundreds of us, docs/performance.md)
+        """
+    @enabled.setter
+    def enabled(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def every(self) -> int:
+        """
+        ticks between localisations while flagged, >= 1
+        """
+    @every.setter
+    def every(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def options(self) -> LocalizationOptions:
+        """
+        LocalizationOptions
+        """
+    @options.setter
+    def options(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def temporal(self) -> bool:
+        """
+        accumulate the fits over the contact (the proximal links need it), or one sample at a time
+        """
+    @temporal.setter
+    def temporal(self, arg1: typing.Any) -> None:
+        ...
+class ContactReport:
+    """
+    Where the current or last contact is (a tick output's .contact; detection/contact_tracker.hpp)
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def ambiguous(self) -> bool:
+        """
+        the equations leave the point undetermined (docs/localization.md)
+        """
+    @property
+    def fit_residual(self) -> float:
+        """
+        ||r - J_p^T F|| [N m]
+        """
+    @property
+    def force(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        (3,) on the arm, world frame [N]
+        """
+    @property
+    def found(self) -> bool:
+        """
+        an estimate of the current or last contact
+        """
+    @property
+    def link(self) -> int:
+        """
+        0-based body index (as isolated_link), -1: none
+        """
+    @property
+    def point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        (3,) in the link's URDF frame [m]
+        """
+    @property
+    def point_world(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        (3,) world frame [m]
+        """
+    @property
+    def samples(self) -> int:
+        """
+        samples accumulated into it
+        """
+    @property
+    def tick(self) -> int:
+        """
+        the tick the estimate was made at, -1: none
+        """
 class GuidanceConfig:
     """
     The collision level, and the reaction to an intended contact (control/guidance.hpp): the arm guided with bounded speed, back to its task on release
@@ -869,6 +1036,14 @@ class SafetyFrameConfig:
     def input(self, arg1: typing.Any) -> None:
         ...
     @property
+    def localization(self) -> TrackingConfig:
+        """
+        TrackingConfig: the contact point and force while a contact is flagged (off by default)
+        """
+    @localization.setter
+    def localization(self, arg1: typing.Any) -> None:
+        ...
+    @property
     def supervisor(self) -> SupervisorConfig:
         """
         SupervisorConfig
@@ -1000,6 +1175,11 @@ class TickOutput:
     def collision(self) -> bool:
         """
         the collision flag
+        """
+    @property
+    def contact(self) -> ContactReport:
+        """
+        ContactReport: where the current or last contact is, and its force (localisation on)
         """
     @property
     def decided_tick(self) -> int:
@@ -1346,6 +1526,11 @@ class ElasticTickOutput:
     def collision(self) -> bool:
         """
         the collision flag
+        """
+    @property
+    def contact(self) -> ContactReport:
+        """
+        ContactReport: where the current or last contact is, and its force (localisation on)
         """
     @property
     def decided_tick(self) -> int:
@@ -2279,7 +2464,7 @@ def builtin_model_names() -> list[str]:
     """
     Names of the built-in models (safereflex.models.names()).
     """
-def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: DetectionConfig, K_I: float | numpy.typing.ArrayLike = 25.0, *, qd: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, tau: numpy.typing.ArrayLike | None = None, r_low: numpy.typing.ArrayLike | None = None, progress: SimulationProgress = None, classification: ClassifierConfig = None) -> dict:
+def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: DetectionConfig, K_I: float | numpy.typing.ArrayLike = 25.0, *, qd: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, tau: numpy.typing.ArrayLike | None = None, r_low: numpy.typing.ArrayLike | None = None, progress: SimulationProgress = None, classification: ClassifierConfig = None, model: RobotModel = None, q: numpy.typing.ArrayLike | None = None, localization: TrackingConfig = None) -> dict:
     """
     The CollisionDetector over a whole log, in C++ (GIL released): start() on sample 0 (judged
     against r_low; the dynamic part starts at zero), update() with h = t_k - t_k-1 after it.
@@ -2304,6 +2489,12 @@ def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: Detecti
     detector on every sample as in the pipelines; it needs qd (docs/classification.md: without it the
     work and the retreat are zero and only the rise-time rule and the window decide); kind (N,) str:
     the class at each sample ("none", "undecided", "collision", "intended").
+    With a model (RobotModel, n joints, with collision geometry) and q (N, n) [rad] the contact is localised
+    as the pipelines do it (detection/contact_tracker.hpp; localization: a TrackingConfig, default one with
+    enabled = True): at the rise and every `every`-th flagged sample; each episode then has its contact's
+    estimate (the last one made while ||r|| was at least half its largest value in the episode so far): contact_link (-1: none), point (3,) in that link's URDF frame [m], point_world (3,)
+    [m], force (3,) on the arm, world [N], contact_residual [N m], contact_ambiguous, t_contact [s] (None
+    where no estimate).
     """
 def elastic_gravity(model: RobotModel, theta: numpy.typing.ArrayLike, *, max_iterations: typing.SupportsInt | typing.SupportsIndex = 16, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], int, float]:
     """
@@ -2427,6 +2618,8 @@ def simulate_elastic(model: RobotModel, config: SimulationConfig, plant_model: R
       t (S,) [s], tick (S,), q, qd (S, n) the true link state, q_d (S, n) the reference sample given to the
       pipeline, tau_cmd, r, threshold, tau_K (S, n) [N m], state (S,) uint8 (int(OperationState); names in
       state_names), collision (S,) bool, isolated_link (S,) int ((15) link of the episode, -1: none),
+      contact_link (S,) int, contact_point, contact_force (S, 3) [m], [N] world: the pipeline's estimate of the
+      current or last contact (config.pipeline.localization; -1 and NaN: none),
       contacts: list of dicts {label, kind, force (S, 3) [N], probe (S, 3) [m], other (S, 3) [m],
                 penetration (S,) [m] (< 0: gap), touching (S,) bool, tau_K (S, n) [N m]},
       events: list of dicts {tick, from, to (OperationState), cause, status (str), joint, isolated_link, peak_residual},
@@ -2446,6 +2639,8 @@ def simulate_rigid(model: RobotModel, config: RigidSimulationConfig, plant_model
       t (S,) [s], tick (S,), q, qd (S, n) the true link state, q_d (S, n) the reference sample given to the
       pipeline, tau_cmd, r, threshold, tau_K (S, n) [N m], state (S,) uint8 (int(OperationState); names in
       state_names), collision (S,) bool, isolated_link (S,) int ((15) link of the episode, -1: none),
+      contact_link (S,) int, contact_point, contact_force (S, 3) [m], [N] world: the pipeline's estimate of the
+      current or last contact (config.pipeline.localization; -1 and NaN: none),
       contacts: list of dicts {label, kind, force (S, 3) [N], probe (S, 3) [m], other (S, 3) [m],
                 penetration (S,) [m] (< 0: gap), touching (S,) bool, tau_K (S, n) [N m]},
       events: list of dicts {tick, from, to (OperationState), cause, status (str), joint, isolated_link, peak_residual},

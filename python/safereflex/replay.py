@@ -9,8 +9,9 @@ and a per-joint residual-floor report. See docs/replay.md.
 LOG is a CSV (header t, q_1..q_n, qd_1..qd_n, tau_1..tau_n; or theta_j, tau_J_j for elastic
 joints), an NPZ, a ROS 1 / ROS 2 bag or MCAP with sensor_msgs/JointState (needs
 pip install 'safereflex[rosbags]'), or the Panda text folder. Written into --out: traces.npz and
-traces.csv (t, r_j, sigma, collision), events.csv, summary.json and residual.png; the floor
-table and the events are printed, and the output folder last.
+traces.csv (t, r_j, sigma, collision), events.csv, summary.json and residual.png, and
+contacts.png (the arm at each contact, with the estimated point and force) when the model has
+collision geometry; the floor table and the events are printed, and the output folder last.
 
 From Python:
     from safereflex import logs, replay
@@ -32,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
+from . import contact_plot as _contact_plot
 from . import logs as _logs
 from . import models as _models
 from . import outputs as _outputs
@@ -40,7 +42,8 @@ from .progress import Stages, while_running
 
 DEFAULT_THRESHOLDS = "10%"  # the paper's experiments: 10 % of tau_max per joint
 REPLAY_STAGES = 3  # the C++ calls of replay(): the residual, sigma, the detection
-FILES = ("traces.npz", "traces.csv", "events.csv", "summary.json", "residual.png")  # what run() writes
+# what run() writes (contacts.png when an event was localised)
+FILES = ("traces.npz", "traces.csv", "events.csv", "summary.json", "residual.png", "contacts.png")
 
 
 # ---- the detector ------------------------------------------------------------------------------
@@ -53,7 +56,14 @@ class Event:
     the paper's rule (15), the highest joint over threshold at any sample of the episode
     (0-based: the body moved by that joint). peak: the largest |r_j| over the episode [N m], on
     peak_joint at t_peak. kind: "collision" or "intended" (docs/classification.md), "undecided"
-    when the log ended first; kind_rule: why; decided_at: when [s] (None: undecided)."""
+    when the log ended first; kind_rule: why; decided_at: when [s] (None: undecided).
+
+    Where the contact was (docs/localization.md; None when it was not localised: a model without
+    collision geometry, or no estimate within the episode): contact_link, the body it is on
+    (0-based, as isolated_link), point (3,) in that link's URDF frame [m], point_world (3,) [m],
+    force (3,) on the arm, world frame [N]: the last estimate made while ||r|| was at least half its
+    largest value in the episode so far (at t_contact [s]; the residual decays after the contact),
+    with its fit residual [N m] and whether the equations left it ambiguous."""
 
     start: int
     end: int | None
@@ -67,6 +77,13 @@ class Event:
     kind: str = "undecided"
     kind_rule: str = "none"
     decided_at: float | None = None
+    contact_link: int = -1
+    point: np.ndarray | None = None
+    point_world: np.ndarray | None = None
+    force: np.ndarray | None = None
+    contact_residual: float | None = None
+    contact_ambiguous: bool | None = None
+    t_contact: float | None = None
 
     @classmethod
     def from_episode(cls, e: dict) -> "Event":
@@ -82,7 +99,21 @@ class Event:
                 else self.t_end - self.t_start, "joint_index": self.joint, "joint_name": name(self.joint),
                 "isolated_link_index": self.isolated_link, "isolated_joint_name": name(self.isolated_link),
                 "peak_Nm": self.peak, "peak_joint_index": self.peak_joint, "t_peak_s": self.t_peak,
-                "kind": self.kind, "kind_rule": self.kind_rule, "t_decided_s": self.decided_at}
+                "kind": self.kind, "kind_rule": self.kind_rule, "t_decided_s": self.decided_at,
+                "contact_link_index": self.contact_link, "t_contact_s": self.t_contact,
+                **{f"{key}_{axis}{unit}": None if v is None else float(v[i])
+                   for key, v, unit in (("point", self.point, "_m"), ("point_world", self.point_world, "_m"),
+                                        ("force", self.force, "_N"))
+                   for i, axis in enumerate("xyz")},
+                "contact_residual_Nm": self.contact_residual, "contact_ambiguous": self.contact_ambiguous}
+
+
+EVENT_FIELDS = list(Event(0, None, 0.0, None, -1, -1, 0.0, 0, 0.0).as_dict())  # the columns of events.csv
+
+
+def _at(t, when) -> int:
+    """The sample of time `when` [s] in t (N,)."""
+    return int(np.clip(np.searchsorted(t, when), 0, len(t) - 1))
 
 
 @dataclasses.dataclass
@@ -96,7 +127,7 @@ class Detections:
 
 
 def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 0.5, qd=None, classification=None,
-           K_I=_core.defaults.RESIDUAL_GAIN, progress=None) -> Detections:
+           K_I=_core.defaults.RESIDUAL_GAIN, progress=None, model=None, q=None, localization=None) -> Detections:
     """The collision detector of detection/collision_detector.hpp with static thresholds, over a log:
     safereflex.detect (the C++ detector, sample by sample, in C++) with these thresholds.
 
@@ -108,7 +139,9 @@ def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 
     ClassifierConfig, default ClassifierConfig()); without them only its rise-time rule and its
     window decide (docs/classification.md). K_I: the residual's gain(s) [1/s], scalar or (n,): the
     classifier inverts that filter, so give the gain the residual was computed with.
-    progress: a SimulationProgress the C++ loop advances (samples done of total), or None."""
+    progress: a SimulationProgress the C++ loop advances (samples done of total), or None.
+    model, q (N, n) [rad] (the link positions): each episode's contact point and force, localised as
+    the pipelines do it (localization: a TrackingConfig, default enabled; docs/localization.md)."""
     r = np.atleast_2d(np.asarray(r, float))
     th = np.broadcast_to(np.asarray(thresholds, float), (r.shape[1],)).copy()
     if not np.all(np.isfinite(th) & (th > 0)):
@@ -118,7 +151,8 @@ def detect(t, r, thresholds, *, min_samples: int = 1, release_fraction: float = 
     config = _core.DetectionConfig()
     config.r_low, config.min_samples, config.release_fraction = th, int(min_samples), float(release_fraction)
     K = np.broadcast_to(np.asarray(K_I, float), (r.shape[1],)).copy()
-    det = _core.detect(t, r, config, K, qd=qd, classification=classification, progress=progress)
+    det = _core.detect(t, r, config, K, qd=qd, classification=classification, progress=progress, model=model, q=q,
+                       localization=localization)
     return Detections(thresholds=th, over=det["over"], collision=det["collision"],
                       events=[Event.from_episode(e) for e in det["episodes"]])
 
@@ -238,6 +272,17 @@ def thresholds_of(spec, model) -> np.ndarray:
     return np.broadcast_to(np.asarray(spec, float), (model.dof,)).copy()
 
 
+def has_collision_geometry(model) -> bool:
+    """Whether some link of the model has collision geometry (candidate points to localise on)."""
+    return any(len(model.surface(i)["points"]) for i in range(model.dof))
+
+
+def link_positions(log, model, kind) -> np.ndarray:
+    """The link positions (N, n) [rad] the residual of `kind` belongs to: the log's q (rigid), or
+    the link side's (elastic, _link_side)."""
+    return log.q if kind == "rigid" else _link_side(log, model)[0]
+
+
 def link_velocities(log, model, kind) -> np.ndarray:
     """The link velocities (N, n) [rad/s] the contact classifier reads with a residual of `kind`:
     the log's qd (rigid), or the link side's (elastic, _link_side)."""
@@ -285,8 +330,11 @@ def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=_core.
     th = thresholds_of(thresholds, model)
     kind, r, sigma = residuals(log, model, kind=kind, K_I=K_I, k_D=k_D, torque=torque, stages=stages)
     qd = link_velocities(log, model, kind)
+    # the contact point where the model has collision geometry (docs/localization.md)
+    located = has_collision_geometry(model)
     det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction, qd=qd, K_I=K_I,
-                 progress=None if stages is None else stages.counter())
+                 progress=None if stages is None else stages.counter(), model=model if located else None,
+                 q=link_positions(log, model, kind) if located else None)
     return Replay(log=log, kind=kind, r=r, sigma=sigma, detections=det, floor=floor_report(log.t, r, th))
 
 
@@ -303,15 +351,19 @@ def write_outputs(out: Path, res: Replay, model, plots=True, title="") -> dict:
     _logs.save_csv(files["traces_csv"], log.t, {"r": res.r, "sigma": res.sigma,
                                                 "collision": det.collision.astype(float)})
     with _outputs.open_replacing(files["events_csv"], "w", newline="") as f:
-        fields = ["t_start_s", "t_end_s", "duration_s", "joint_index", "joint_name", "isolated_link_index",
-                  "isolated_joint_name", "peak_Nm", "peak_joint_index", "t_peak_s", "kind", "kind_rule", "t_decided_s"]
-        w = csv.DictWriter(f, fieldnames=fields)
+        w = csv.DictWriter(f, fieldnames=EVENT_FIELDS)
         w.writeheader()
         for e in det.events:
             w.writerow(e.as_dict(names))
     if plots:  # matplotlib is a dependency: figures are a main output
         files["plot"] = out / "residual.png"
         _plot(res, model, files["plot"], title or Path(res.log.source).name)
+        located = [e for e in det.events if e.point_world is not None]
+        if located:
+            files["contacts_plot"] = out / "contacts.png"
+            _contact_plot.plot_contacts(model, [(e, _at(log.t, e.t_contact), None) for e in located],
+                                        link_positions(log, model, res.kind), files["contacts_plot"],
+                                        title or Path(res.log.source).name)
     return {k: str(v) for k, v in files.items()}
 
 
@@ -384,10 +436,19 @@ def print_report(res: Replay, model, out=None):
           "over threshold):", file=out)
     rows = [(i, f"{e.t_start:.4f}", "-" if e.t_end is None else f"{e.t_end:.4f}", _text.joint_number(e.joint),
              _text.joint_number(e.isolated_link), f"{e.peak:.3f}", _text.joint_number(e.peak_joint), f"{e.t_peak:.4f}",
-             e.kind, "-" if e.decided_at is None else f"{e.decided_at:.4f}")
+             e.kind, "-" if e.decided_at is None else f"{e.decided_at:.4f}", *_where(e))
             for i, e in enumerate(events, 1)]
     print(_text.table(("#", "start [s]", "end [s]", "joint", "isolated link", "peak [N m]", "on joint", "at t [s]",
-                       "class", "decided [s]"), rows), file=out)
+                       "class", "decided [s]", "contact on link", "point (link frame) [mm]", "|F| [N]"), rows), file=out)
+
+
+def _where(e) -> tuple:
+    """The contact estimate's columns of an event: link number, point [mm], force [N] ('-': none)."""
+    if e.point is None:
+        return "-", "-", "-"
+    p = ", ".join(f"{1000 * x:.0f}" for x in e.point)
+    return (f"{_text.joint_number(e.contact_link)}" + (" (ambiguous)" if e.contact_ambiguous else ""), f"({p})",
+            f"{np.linalg.norm(e.force):.1f}")
 
 
 # ---- the subcommand ----------------------------------------------------------------------------

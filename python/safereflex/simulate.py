@@ -23,6 +23,9 @@ output folder (output.dir, or --out):
                          or after the contact, never negative; with record_every > 1 the contact
                          counts from the earliest tick it could have begun)
   simulation.png         residuals against thresholds, operation state, contact forces
+  contacts.png           the arm at each localised contact, the estimated and the true point and
+                         force (when localization is on: by default on a model with collision
+                         geometry; docs/localization.md)
   effective_config.toml  the configuration with every default filled in (loads back unchanged)
   manifest.json          what this run wrote and whether it completed (docs/outputs.md)
 Before simulating it checks that the output folder can be written and that the trace fits in
@@ -37,12 +40,14 @@ import os
 import sys
 import threading
 import time
+import types
 from pathlib import Path
 
 import numpy as np
 
 from .progress import Progress
 from . import _core
+from . import contact_plot as _contact_plot
 from . import text as _text
 from .delays import detection_delay
 from . import config as _config
@@ -50,7 +55,7 @@ from . import outputs as _outputs
 from . import reproduce as _reproduce
 
 DETECTIONS = ("collision", "renewed_contact")
-FILES = ("traces.npz", "summary.json", "simulation.png", "effective_config.toml")  # what write_outputs writes
+FILES = ("traces.npz", "summary.json", "simulation.png", "contacts.png", "effective_config.toml")  # what write_outputs may write
 
 
 def add_arguments(parser):
@@ -255,9 +260,57 @@ def summarize(cfg, trace, wall_s=None) -> dict:
         "first_contact_s": first_touch,
         "peak_abs_r_Nm": float(np.abs(r).max()), "peak_r_joint": joint(jr),
         "contacts": contacts,
+        "contact_estimates": contact_estimates(model, trace),
         "final_state": names[int(state[-1])], "states_visited": visited,
         "events": events, "events_dropped": int(trace["events_dropped"]),
     }
+
+
+def contact_estimates(model, trace) -> list:
+    """Per episode of the collision flag with a contact estimate (the trace's contact_link,
+    contact_point, contact_force, made by the pipeline): the estimate against the true contact (the
+    simulated contact with the largest force at the sample; its probe centre lies on the force's
+    line of action) over the samples of the episode where a true contact acts: the distance from
+    the estimated point to the true line of action [m] (median, 90th percentile, largest: the
+    largest is at the flag's rise or as the force falls, where the residual lags it) and the force
+    error [N] (median and largest), and the estimate at the last such sample where the true force
+    is at least half its largest (what contacts.png draws). An episode where nothing
+    touched the arm has contact None and its last estimate."""
+    flag = np.asarray(trace["collision"], bool)
+    links = np.asarray(trace["contact_link"])
+    t = np.asarray(trace["t"])
+    forces = [np.asarray(c["force"]) for c in trace["contacts"]]
+    magnitude = np.stack([np.linalg.norm(f, axis=1) for f in forces]) if forces else np.zeros((0, flag.size))
+    rises = np.flatnonzero(flag & ~np.concatenate(([False], flag[:-1])))
+    out = []
+    for k0 in rises:
+        k1 = k0 + (int(np.argmin(flag[k0:])) if not flag[k0:].all() else flag.size - k0)
+        ks = k0 + np.flatnonzero(links[k0:k1] >= 0)
+        if ks.size == 0:
+            continue
+        touched = ks[magnitude[:, ks].max(axis=0) > 0] if magnitude.size else ks[:0]
+        line, force_error, label = [], [], None
+        for k in touched:
+            c = int(np.argmax(magnitude[:, k]))
+            x, G = np.asarray(trace["contacts"][c]["probe"])[k], forces[c][k]
+            u, d = G / np.linalg.norm(G), np.asarray(trace["contact_point"][k]) - x
+            line.append(float(np.linalg.norm(d - d.dot(u) * u)))
+            force_error.append(float(np.linalg.norm(np.asarray(trace["contact_force"][k]) - G)))
+            label = trace["contacts"][c]["label"]
+        # the sample drawn: the last one while the true force is at least half its largest
+        strong = magnitude[:, touched].max(axis=0) if touched.size else None
+        k = int(touched[strong >= 0.5 * strong.max()][-1] if touched.size else ks[-1])
+        e = {"t_s": float(t[k]), "sample": k, "link": {"index": int(links[k]), "name": model.link_names[int(links[k])]},
+             "point_world_m": np.asarray(trace["contact_point"][k], float).tolist(),
+             "force_N": np.asarray(trace["contact_force"][k], float).tolist(), "contact": label}
+        if label is not None:
+            c = int(np.argmax(magnitude[:, k]))
+            e.update(true_point_m=np.asarray(trace["contacts"][c]["probe"])[k].tolist(), true_force_N=forces[c][k].tolist(),
+                     samples_compared=len(line), line_error_median_m=float(np.median(line)),
+                     line_error_p90_m=float(np.percentile(line, 90)), line_error_max_m=float(np.max(line)), force_error_median_N=float(np.median(force_error)),
+                     force_error_max_N=float(np.max(force_error)))
+        out.append(e)
+    return out
 
 
 def _episode_isolation(trace, t_det):
@@ -308,6 +361,7 @@ def print_summary(s, out=None):
                   f"{s['contact_class']['kind']}, decided at {s['contact_class']['decided_s']:.3f} s"
                   + ("" if s["contact_class"]["after_detection_s"] is None else
                      f" ({1e3 * s['contact_class']['after_detection_s']:.0f} ms after the detection)")),
+        ("localised contact", _estimates_text(s["contact_estimates"], who)),
         ("peak |r|", f"{s['peak_abs_r_Nm']:.2f} N m on {who(s['peak_r_joint'])}"),
         ("final state", f"{s['final_state']} (visited: {', '.join(s['states_visited'])})"),
     ]
@@ -324,6 +378,22 @@ def print_summary(s, out=None):
         print("\n  no contacts", file=out)
 
 
+def _estimates_text(estimates, who) -> str:
+    """The first contact estimate as a line: link, point [mm], |F|, and against the truth."""
+    if not estimates:
+        return "–"
+    e = estimates[0]
+    p = ", ".join(f"{1000 * x:.0f}" for x in e["point_world_m"])
+    text = f"on {who(e['link'], 'link')} at ({p}) mm, |F| {np.linalg.norm(e['force_N']):.1f} N (at {e['t_s']:.3f} s)"
+    if e["contact"] is not None:
+        text += (f"; over the contact {1000 * e['line_error_median_m']:.1f} mm (median; 90 %: "
+                 f"{1000 * e['line_error_p90_m']:.1f}) from the true line of action, force off by "
+                 f"{e['force_error_median_N']:.1f} N (largest {e['force_error_max_N']:.1f})")
+    if len(estimates) > 1:
+        text += f" (+{len(estimates) - 1} more episode(s) in summary.json)"
+    return text
+
+
 # ---- the output folder -------------------------------------------------------------------------
 
 def write_outputs(cfg, trace, summary, out: Path):
@@ -335,6 +405,13 @@ def write_outputs(cfg, trace, summary, out: Path):
     _outputs.write_text(out / "effective_config.toml", cfg.to_toml())
     if cfg["output.plot"]:  # matplotlib is a dependency: figures are a main output
         plot(cfg, trace, summary, out / "simulation.png")
+        if summary["contact_estimates"]:
+            items = [(types.SimpleNamespace(contact_link=e["link"]["index"], point_world=e["point_world_m"],
+                                            force=e["force_N"]), e["sample"],
+                      None if e["contact"] is None else (np.asarray(e["true_point_m"]), np.asarray(e["true_force_N"])))
+                     for e in summary["contact_estimates"]]
+            _contact_plot.plot_contacts(cfg.model, items, np.asarray(trace["q"]), out / "contacts.png",
+                                        f"{Path(cfg.source).name}: {cfg.mode} simulation")
 
 
 def plot(cfg, trace, summary, path):

@@ -57,7 +57,7 @@ def test_elastic_simulation_is_bitwise_repeatable_and_the_seed_matters():
     assert set(a) == set(b)
     for key in a:
         if isinstance(a[key], np.ndarray):
-            assert np.array_equal(a[key], b[key]), key
+            assert np.array_equal(a[key], b[key], equal_nan=a[key].dtype.kind == "f"), key  # NaN: no estimate
     assert ns["digest"](a) == ns["digest"](b)
     assert ns["digest"](a) != ns["digest"](other)
     # the run did go through a collision and the reaction

@@ -98,6 +98,9 @@ CALLS = {
     "detect": lambda: (safereflex.detect, {"t": T, "r": np.zeros((N, 2)),
                                            "config": safereflex.DetectionConfig.from_torque_limits(planar())},
                        ["t", "r"]),
+    "detect(localised)": lambda: (safereflex.detect, {"t": T, "r": np.zeros((N, 7)),
+                                                      "config": safereflex.DetectionConfig.from_torque_limits(lwr3()),
+                                                      "model": lwr3(), "q": np.zeros((N, 7))}, ["q"]),
     "elastic_gravity": lambda: (safereflex.elastic_gravity, {"model": lwr3(), "theta": q7(), "max_iterations": 50,
                                                              "tolerance": 1e-9},
                                 ["theta", "max_iterations", "tolerance"]),
@@ -211,9 +214,10 @@ NO_NUMBERS = {
     "SafetyFrameConfig.validate", "RigidPipelineConfig.__init__", "RigidPipelineConfig.defaults",
     "RigidPipelineConfig.validate", "ElasticGains.__init__", "ElasticGains.validate", "ElasticGains.with_zero_stiffness",
     "ElasticPipelineConfig.__init__", "ElasticPipelineConfig.defaults", "ElasticPipelineConfig.validate",
-    "defaults.reflex_gain",
+    "defaults.reflex_gain", "LocalizationOptions.__init__", "TrackingConfig.__init__", "ContactReport.__repr__",
     # no constructor from Python ("No constructor defined!")
     "RobotModel.__init__", "TickOutput.__init__", "ElasticTickOutput.__init__", "defaults.__init__",
+    "ContactReport.__init__",
 }
 
 
@@ -290,6 +294,12 @@ def test_every_bad_kind_is_refused_naming_the_argument(name):
             assert arg in msg, f"{name}: the message for {arg} = {kind} does not name it: {msg}"
 
 
+def _localization_options():
+    o = safereflex.LocalizationOptions()
+    o.residual_noise = np.ones(7)
+    return o
+
+
 def numeric_fields():
     """(class, field, good value) for every read-write field of a number or numbers."""
     model = lwr3()
@@ -299,7 +309,7 @@ def numeric_fields():
                safereflex.RigidPipelineConfig.defaults(model), safereflex.ElasticGains.defaults(model),
                safereflex.ElasticPipelineConfig.defaults(model), safereflex.ContactSpec.balloon(centre=np.zeros(3)),
                safereflex.SensorConfig.typical(model), safereflex.SimulationConfig.defaults(model),
-               safereflex.RigidSimulationConfig.defaults(model)]
+               safereflex.RigidSimulationConfig.defaults(model), _localization_options(), safereflex.TrackingConfig()]
     out = []
     for obj in objects:
         for k, v in vars(type(obj)).items():

@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "../config_checks.hpp"
+
 namespace safereflex {
 namespace {
 
@@ -43,27 +45,31 @@ bool project_to_union(const std::vector<CollisionShape>& shapes, const Vec3& x, 
 
 }  // namespace
 
+void LocalizationOptions::validate(int n) const {
+  using detail::Bound;
+  const auto refuse = [](const char* field, double v, const char* wanted) {
+    throw ConfigError(field, std::string(field) + " = " + detail::number(v) + ": expected " + wanted);
+  };
+  if (!(friction_coefficient >= 0.0)) refuse("friction_coefficient", friction_coefficient, "mu >= 0 (inf: a half-space)");
+  detail::check_scalar("region_radius", region_radius, Bound::positive, "[m]");
+  if (!(std::isfinite(ambiguity_ratio) && ambiguity_ratio >= 1.0)) refuse("ambiguity_ratio", ambiguity_ratio, "a finite ratio >= 1");
+  detail::check_scalar("residual_floor", residual_floor, Bound::nonnegative, "[N m, or sigmas with residual_noise]");
+  detail::check_scalar("relative_floor", relative_floor, Bound::nonnegative, "[-]");
+  if (restarts < 1 || restarts > kMaxRestarts) refuse("restarts", restarts, "a count in [1, 16]");
+  if (refine_iterations < 0) refuse("refine_iterations", refine_iterations, "a count >= 0");
+  if (!(forgetting > 0.0 && forgetting <= 1.0)) refuse("forgetting", forgetting, "a factor in (0, 1]");
+  if (residual_noise.size() != 0) {
+    if (residual_noise.size() != n)
+      throw ConfigError("residual_noise", "residual_noise: expected " + std::to_string(n) +
+                                              " standard deviations (one per joint) or none, got " +
+                                              std::to_string(residual_noise.size()));
+    detail::check_vector("residual_noise", residual_noise, n, Bound::positive, "[N m]");
+  }
+}
+
 ContactLocalizer::ContactLocalizer(std::shared_ptr<const RobotModel> model, const LocalizationOptions& options)
     : options_(options), dyn_(std::move(model)), J_(6, dyn_.dof()), r_(dyn_.dof()) {
-  const auto bad = [](const char* what, double v) {
-    return std::invalid_argument(std::string(what) + ": got " + std::to_string(v));
-  };
-  if (!(options.friction_coefficient >= 0.0))
-    throw bad("friction_coefficient: expected mu >= 0 (inf allowed)", options.friction_coefficient);
-  if (!(std::isfinite(options.region_radius) && options.region_radius > 0.0))
-    throw bad("region_radius: expected a finite distance > 0 [m]", options.region_radius);
-  if (!(std::isfinite(options.ambiguity_ratio) && options.ambiguity_ratio >= 1.0))
-    throw bad("ambiguity_ratio: expected a finite ratio >= 1", options.ambiguity_ratio);
-  if (!(std::isfinite(options.residual_floor) && options.residual_floor >= 0.0))
-    throw bad("residual_floor: expected a finite residual >= 0 [N m]", options.residual_floor);
-  if (!(std::isfinite(options.relative_floor) && options.relative_floor >= 0.0))
-    throw bad("relative_floor: expected a finite value >= 0", options.relative_floor);
-  if (options.restarts < 1 || options.restarts > kMaxRestarts)
-    throw bad("restarts: expected a count in [1, 16]", options.restarts);
-  if (options.refine_iterations < 0)
-    throw bad("refine_iterations: expected a count >= 0", options.refine_iterations);
-  if (!(options.forgetting > 0.0 && options.forgetting <= 1.0))
-    throw bad("forgetting: expected a factor in (0, 1]", options.forgetting);
+  options.validate(dyn_.dof());
   int most = 0;
   offset_.assign(dyn_.dof() + 1, 0);
   for (int i = 0; i < dyn_.dof(); ++i) {
@@ -71,18 +77,7 @@ ContactLocalizer::ContactLocalizer(std::shared_ptr<const RobotModel> model, cons
     offset_[i + 1] = offset_[i] + dyn_.model().surface(i).size();
   }
   whiten_.setOnes(dyn_.dof());
-  if (options.residual_noise.size() != 0) {
-    if (options.residual_noise.size() != dyn_.dof())
-      throw std::invalid_argument("residual_noise: expected " + std::to_string(dyn_.dof()) +
-                                  " standard deviations (one per joint) or none, got " +
-                                  std::to_string(options.residual_noise.size()));
-    for (int j = 0; j < dyn_.dof(); ++j) {
-      if (!(std::isfinite(options.residual_noise[j]) && options.residual_noise[j] > 0.0))
-        throw std::invalid_argument("residual_noise[" + std::to_string(j) + "]: expected a finite sigma > 0 [N m], got " +
-                                    std::to_string(options.residual_noise[j]));
-      whiten_[j] = 1.0 / options.residual_noise[j];
-    }
-  }
+  if (options.residual_noise.size() != 0) whiten_ = options.residual_noise.cwiseInverse();
   cost_.setZero(most);
   total_.setZero(offset_.back());
   weight_.assign(dyn_.dof(), 0.0);

@@ -36,6 +36,7 @@ void SafetyFrameConfig::validate(const RobotModel& model) const {
   detail::nested("classification", [&] { classification.validate(); });
   detail::nested("guidance", [&] { guidance.validate(n, detection.r_low); });
   validate_declared(declared, n);
+  detail::nested("localization", [&] { localization.validate(model); });
 }
 
 SafetyFrame::SafetyFrame(std::shared_ptr<const RobotModel> model_ptr, const SafetyFrameConfig& config, double dt)
@@ -51,6 +52,7 @@ SafetyFrame::SafetyFrame(const RobotModel& model, std::shared_ptr<const RobotMod
       classifier_(config.classification, config.K_I),
       guidance_(config.guidance.resolved(config.detection.r_low)),
       declared_(model_ptr, config.declared),
+      tracker_(model_ptr, config.localization),
       r_low_(config.detection.r_low),
       tau_max_(model.tau_max()),
       rate_step_(config.tau_rate_max * dt) {
@@ -85,6 +87,7 @@ void SafetyFrame::reset_detector() noexcept {
   match_ = DeclaredMatch{};
   declared_tick_ = -1;
   declared_kind_ = ContactClass::none;
+  tracker_.reset();
 }
 
 Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, ConstVec qd, ConstVec qdd_d,
@@ -119,6 +122,7 @@ Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, 
     class_.decided_tick = declared_tick_;
   }
   if (class_.decided_tick >= 0 && class_.decided_tick != decided_before) class_event_ = true;
+  tracker_.update(tick, q, r, d);
   return s;
 }
 
@@ -175,6 +179,7 @@ void SafetyFrame::report(Status status, OperationState state, const Detection& d
   out.over_collision_level = over_level_;
   out.rejoining = guidance_.rejoining();
   out.declared_slot = class_.rule == ClassRule::declared ? match_.slot : -1;
+  out.contact = tracker_.report();
   const Eigen::VectorXd& th = detector_.threshold();
   for (int j = 0; j < n_; ++j) {
     out.tau_cmd[j] = tau[j];

@@ -1,6 +1,7 @@
 #include "safereflex/sim/simulation.hpp"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -134,6 +135,9 @@ SimulationTrace allocate(const std::vector<ContactSpec>& contacts, bool elastic,
   tr.state.assign(samples, OperationState::normal);
   tr.collision.assign(samples, 0);
   tr.isolated_link.assign(samples, -1);
+  tr.contact_link.assign(samples, -1);
+  tr.contact_point.setConstant(samples, 3, std::numeric_limits<double>::quiet_NaN());
+  tr.contact_force.setConstant(samples, 3, std::numeric_limits<double>::quiet_NaN());
   for (const ContactSpec& s : contacts) {
     ContactTrace ct;
     ct.label = s.label;
@@ -159,6 +163,11 @@ void record_output(SimulationTrace& tr, int s, const Output& out) {
   tr.state[s] = out.state;
   tr.collision[s] = out.collision ? 1 : 0;
   tr.isolated_link[s] = out.isolated_link;
+  if (out.contact.found) {
+    tr.contact_link[s] = out.contact.link;
+    put(tr.contact_point, s, Eigen::Map<const Eigen::Vector3d>(out.contact.point_world));
+    put(tr.contact_force, s, Eigen::Map<const Eigen::Vector3d>(out.contact.force));
+  }
 }
 
 // Sample s at tick k: time, the true link state, the reference, and every contact at the plant's

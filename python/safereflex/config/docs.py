@@ -89,6 +89,9 @@ SECTION_DOCS = {
              "the same tick; docs/faults.md says what each fault does.",
     "classification": "Collision or intended contact (detection/contact_classifier.hpp): who does the work, and whether "
                       "the force falls when the reflex backs the arm off (docs/classification.md).",
+    "localization": "Where the contact is and with what force (detection/contact_tracker.hpp): while a contact is "
+                    "flagged the pipeline localises it on the collision geometry of the URDF's <collision> elements "
+                    "(docs/localization.md); on by default when the model has collision geometry.",
     "guidance": "The collision level, and the reaction to an intended contact (control/guidance.hpp): the arm yields to "
                 "it with bounded speed (GUIDED), goes back to its task when it is released, and gets the reflex the "
                 "moment the contact crosses the collision level or stops looking intended (docs/classification.md).",

@@ -38,6 +38,8 @@ _CPP_KEYS = {
     "gains.D_theta": "control.D_theta",
     **{f"input.{k}": f"input.{k}" for k in _INPUT_KEYS},
     **{f"classification.{k}": f"classification.{k}" for k in _CLASSIFIER_KEYS},
+    **{f"localization.{k}": f"localization.{k}" for k in ("enabled", "every", "temporal")},
+    "localization.options.friction_coefficient": "localization.friction_coefficient",
     **{f"guidance.{k}": f"guidance.{k}" for k in ("enabled", "r_collision", "speed_max", "rejoin_time",
                                                                 "force_collision", "moment_collision", "tool_point")},
     "joint_rate_hz": "simulation.joint_rate_hz", "divider": "simulation.divider", "dt": "simulation.rate_hz",
@@ -115,6 +117,19 @@ def _guidance(base, v):
     return g
 
 
+def _localization(model, base, v):
+    """TrackingConfig from the [localization] table (enabled: as given, else whether the model has
+    collision geometry)."""
+    c = base
+    c.enabled = v.get("localization.enabled", any(len(model.surface(i)["points"]) for i in range(model.dof)))
+    c.every = v["localization.every"]
+    c.temporal = v["localization.temporal"]
+    o = c.options
+    o.friction_coefficient = v["localization.friction_coefficient"]
+    c.options = o
+    return c
+
+
 def _section(obj, v, section, fields):
     """obj with each field set from the key <section>.<field>."""
     for attr in fields:
@@ -140,6 +155,7 @@ def _elastic_config(model, v, specs, declared=()):
     p.input = _section(p.input, v, "input", _INPUT_KEYS)
     p.classification = _section(p.classification, v, "classification", _CLASSIFIER_KEYS)
     p.guidance = _guidance(p.guidance, v)
+    p.localization = _localization(model, p.localization, v)
     p.tau_rate_max = _arr(v["control.tau_rate_max"])
     p.declared = list(declared)
     _set_if(p, "K_R", v, "reaction.K_R")
@@ -176,6 +192,7 @@ def _set_run(c, v, specs):
 
 def _read_back_elastic(c, v):
     p = c.pipeline
+    v.setdefault("localization.enabled", p.localization.enabled)
     v.setdefault("reaction.K_R", _tuple(p.K_R))
     for attr in ("B_theta", "D_s", "K_theta", "D_theta"):
         v.setdefault(f"control.{attr}", _tuple(getattr(p.gains, attr)))
@@ -192,6 +209,7 @@ def _rigid_config(model, v, declared=()):
     c.input = _section(c.input, v, "input", _INPUT_KEYS)
     c.classification = _section(c.classification, v, "classification", _CLASSIFIER_KEYS)
     c.guidance = _guidance(c.guidance, v)
+    c.localization = _localization(model, c.localization, v)
     c.tau_rate_max = _arr(v["control.tau_rate_max"])
     c.declared = list(declared)
     _set_if(c, "tau_dissipation", v, "reaction.tau_dissipation")
@@ -220,6 +238,7 @@ def _rigid_simulation_config(model, v, specs, declared=()):
 
 
 def _read_back_rigid(c, v):
+    v.setdefault("localization.enabled", c.localization.enabled)
     v.setdefault("reaction.K_R", _tuple(c.K_R))
     v.setdefault("reaction.tau_dissipation", _tuple(c.tau_dissipation))
     v.setdefault("reaction.D_reflex", _tuple(c.D_reflex))

@@ -110,6 +110,7 @@ _GUIDANCE = _core.GuidanceConfig()
 _ELASTIC = _core.ElasticPipelineConfig()
 _RIGID = _core.RigidPipelineConfig()
 _DECLARED = _core.DeclaredContact()
+_TRACKING = _core.TrackingConfig()
 
 FIELDS: tuple[Field, ...] = (
     # ---- robot
@@ -208,6 +209,15 @@ FIELDS: tuple[Field, ...] = (
       "seen for a collision", FRACTION),
     F("classification.derivative_samples", "int", "", _CLASSIFIER.derivative_samples, "samples of the residual filter's "
       "inversion", Check(1.0, 64.0)),
+    # ---- where the contact is (detection/contact_tracker.hpp, docs/localization.md)
+    F("localization.enabled", "bool", "", DERIVED, "localise each flagged contact on the collision geometry (the point "
+      "and the force, in the trace, the summary and contacts.png)", derived="true when the model has collision geometry"),
+    F("localization.every", "int", "", _TRACKING.every, "ticks between localisations while a contact is flagged "
+      "(one costs tens to hundreds of us: docs/performance.md)", AT_LEAST_1),
+    F("localization.temporal", "bool", "", _TRACKING.temporal, "accumulate the fits over the contact (the proximal "
+      "links need it); false: each sample alone"),
+    F("localization.friction_coefficient", "float", "", _TRACKING.options.friction_coefficient, "the friction cone "
+      "the contact force must lie in (inf: any force pushing into the surface)", NONNEGATIVE, allow_inf=True),
     # ---- the collision level and the reaction to an intended contact (control/guidance.hpp, docs/classification.md)
     F("guidance.enabled", "bool", "", _GUIDANCE.enabled, "an intended contact is guided (the arm yields with bounded speed "
       "and returns to its task on release); false: every contact gets the reflex, as in the paper"),
@@ -359,7 +369,7 @@ MAX_DECLARED = 4  # the declared-contact slots of a pipeline (C++ kMaxDeclaredCo
 ARRAYS = {"contacts": None, "declared": (MAX_DECLARED, "the declared-contact slots of a pipeline")}
 ARRAY_PREFIXES = tuple(f"{a}[]." for a in ARRAYS)
 CONTACT_PREFIX = ARRAY_PREFIXES[0]
-SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "input", "classification", "guidance", "reaction", "control", "trajectory",
+SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "input", "classification", "localization", "guidance", "reaction", "control", "trajectory",
             "sensors", "contacts", "declared", "output", "tune")
 # Tables that hold keys (a dotted prefix of some field), and every known name for suggestions.
 TABLES = sorted({f.path.rsplit(".", 1)[0] for f in FIELDS} | {"robot.friction"})

@@ -31,8 +31,8 @@
 // ||r||. Over time (update): only the second-region test, on the accumulated scores
 // (second_residual is then their RMS per sample).
 //
-// ContactLocalizer is a workspace: the constructor allocates (and throws std::invalid_argument
-// for bad options); localize(), update() and reset() are real-time safe: no allocation, no
+// ContactLocalizer is a workspace: the constructor allocates (and throws ConfigError, a
+// std::invalid_argument, for bad options); localize(), update() and reset() are real-time safe: no allocation, no
 // exception, no lock. The work is bounded: the link's candidates (a 3 x 3 solve each), plus
 // restarts x refine_iterations x up to 6 damping tries, each a projection onto the union of S
 // shapes (S projections and S^2 inside tests; a mesh costs O(triangles) per projection and per
@@ -66,6 +66,9 @@ struct LocalizationOptions {
   int refine_iterations = 60;         // >= 0, per start
   int restarts = 4;                   // in [1, kMaxRestarts]: refinements from the best starts
   double forgetting = 1.0;            // in (0, 1]: update()'s weight of the past per tick
+
+  // Throws ConfigError naming the field and the value (n: the model's joints, for residual_noise).
+  void validate(int n) const;
 };
 
 // One estimate. Point and normal in the link frame (URDF), everything else world frame.

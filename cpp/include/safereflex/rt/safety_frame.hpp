@@ -10,7 +10,9 @@
 //                class (detection/contact_classifier.hpp: collision or intended; while a
 //                declared contact is active, detection/declared_contact.hpp decides it)
 //                and whether a residual is above its collision level, per joint or per axis
-//                of the wrench it implies at the tool (control/guidance.hpp)
+//                of the wrench it implies at the tool (control/guidance.hpp); then, when
+//                localisation is on, where the contact is and with what force
+//                (detection/contact_tracker.hpp: at the rise and every m-th flagged tick)
 //   step()       the supervisor (supervisor/supervisor.hpp): Fig. 1's states, GUIDED for an
 //                intended contact, and the event log (plus a `classified` event when the class
 //                was decided at this tick)
@@ -26,7 +28,8 @@
 // is added here once and both pipelines have it.
 //
 // Real-time: the constructor validates and allocates; every other member allocates nothing,
-// throws nothing and does bounded work (O(N) plus the detector's O(N)).
+// throws nothing and does bounded work (O(N) plus the detector's O(N), plus one localisation on
+// a localising tick: contact_tracker.hpp states its cost).
 #pragma once
 
 #include <Eigen/Core>
@@ -40,6 +43,7 @@
 #include "safereflex/control/guidance.hpp"
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/detection/contact_classifier.hpp"
+#include "safereflex/detection/contact_tracker.hpp"
 #include "safereflex/detection/declared_contact.hpp"
 #include "safereflex/detection/identification.hpp"
 #include "safereflex/model/robot_model.hpp"
@@ -68,6 +72,7 @@ struct TickReport {
   bool over_collision_level = false; // a residual above its collision level, or the tool wrench above its own (guidance.hpp)
   bool rejoining = false;            // NORMAL on the way back to the task after a guided contact
   int declared_slot = -1;            // the declared contact (slot) the contact is inside, or -1
+  ContactReport contact;             // where the current or last contact is, and its force (localisation on)
   double tau_cmd[kMaxDof] = {};      // torque command for the next period [N m] (elastic: motor torque)
   double r[kMaxDof] = {};            // the residual (rigid r (13), elastic r_EJ (22)) [N m]
   double threshold[kMaxDof] = {};    // detection thresholds in force [N m]
@@ -84,6 +89,7 @@ struct SafetyFrameConfig {
   ClassifierConfig classification;   // collision or intended contact
   GuidanceConfig guidance;           // the collision level, and GUIDED for an intended contact
   std::vector<DeclaredContact> declared;  // the contacts the task expects from the start (at most kMaxDeclaredContacts)
+  TrackingConfig localization;       // the contact point and force while flagged (off by default)
 
   // The library's defaults (defaults.hpp): K_I = 25, thresholds 10 % tau_max, r_stop a quarter
   // of the smallest, no torque-rate limit, the InputMonitorConfig defaults. Throws
@@ -163,6 +169,9 @@ class SafetyFrame {
   DeclaredContacts& declared() noexcept { return declared_; }
   const DeclaredContacts& declared() const noexcept { return declared_; }
 
+  // The localisation of the current or last contact (contact_tracker.hpp)
+  const ContactTracker& tracker() const noexcept { return tracker_; }
+
   EventLog& events() noexcept { return supervisor_.events(); }
   OperationState state() const noexcept { return supervisor_.state(); }
   const Eigen::VectorXd& threshold() const noexcept { return detector_.threshold(); }
@@ -182,6 +191,7 @@ class SafetyFrame {
   Classification class_;
   Guidance guidance_;
   DeclaredContacts declared_;
+  ContactTracker tracker_;
   Eigen::VectorXd r_low_;       // the contact level's static part [N m]
   bool over_level_ = false;     // a residual above its collision level at the last detect()
   std::optional<ContactIdentifier> tool_;  // the wrench at the tool, when a Cartesian level is set

@@ -154,6 +154,10 @@ struct SimulationTrace {
   std::vector<OperationState> state;    // S
   std::vector<std::uint8_t> collision;  // S collision flag
   std::vector<int> isolated_link;       // S (15) colliding link of the episode, or -1
+  // the pipeline's contact estimate (localization on; rt/safety_frame.hpp ContactReport)
+  std::vector<int> contact_link;        // S body of the current or last estimate, -1: none
+  RowMatrix contact_point;              // S x 3 its point, world [m] (NaN: none)
+  RowMatrix contact_force;              // S x 3 its force on the arm, world [N] (NaN: none)
   std::vector<ContactTrace> contacts;   // one per config contact, same order
   std::vector<Event> events;            // the supervisor's event log, oldest first
   std::uint64_t events_dropped = 0;
