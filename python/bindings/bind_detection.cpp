@@ -159,6 +159,10 @@ py::dict detection_dict(const Batch& b, const Eigen::VectorXd& t) {
     d["force"] = vec(e.where.force);
     d["contact_residual"] = found ? py::object(py::float_(e.where.fit_residual)) : py::object(py::none());
     d["contact_ambiguous"] = found ? py::object(py::bool_(e.where.ambiguous)) : py::object(py::none());
+    py::list candidates;
+    for (int l = 0; found && l < 32; ++l)
+      if (e.where.candidate_links >> l & 1u) candidates.append(l);
+    d["candidate_links"] = py::tuple(candidates);
     d["t_contact"] = found ? py::object(py::float_(t[e.where_sample])) : py::object(py::none());
     episodes.append(d);
   }
@@ -328,7 +332,8 @@ as the pipelines do it (detection/contact_tracker.hpp; localization: a TrackingC
 enabled = True): at the rise and every `every`-th flagged sample; each episode then has its contact's
 estimate (the last one made while ||r|| was at least half its largest value in the episode so far): contact_link (-1: none), point (3,) in that link's URDF frame [m], point_world (3,)
 [m], force (3,) on the arm, world [N], contact_residual [N m], contact_ambiguous, t_contact [s] (None
-where no estimate).)doc");
+where no estimate), candidate_links (a tuple of the links that fit as well; the answer is the most
+proximal, docs/localization.md).)doc");
 }
 
 }  // namespace safereflex::python

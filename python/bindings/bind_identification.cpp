@@ -144,10 +144,13 @@ unit joint velocity; columns after the link are zero.)doc");
           opt.residual_floor = floor_.is_none() ? (noise_.is_none() ? 0.02 : 3.0) : real_arg(floor_, "residual_floor");
           const double nan = std::numeric_limits<double>::quiet_NaN();
           Eigen::VectorXi links = Eigen::VectorXi::Constant(N, -1);
+          Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> candidates =
+              Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>::Constant(N, n, false);
           RowMatrix point = RowMatrix::Constant(N, 3, nan), world = point, force = point, normal = point;
           Eigen::VectorXd residual = Eigen::VectorXd::Constant(N, nan), relative = residual, second = residual,
                           distance = residual, condition = residual;
-          Eigen::Matrix<bool, Eigen::Dynamic, 1> ambiguous = Eigen::Matrix<bool, Eigen::Dynamic, 1>::Constant(N, false);
+          Eigen::Matrix<bool, Eigen::Dynamic, 1> ambiguous = Eigen::Matrix<bool, Eigen::Dynamic, 1>::Constant(N, false),
+                                                 link_ambiguous = ambiguous;
           ContactLocalizer loc(model, opt);  // checks the options (ValueError naming the field)
           {
             py::gil_scoped_release release;
@@ -177,6 +180,8 @@ unit joint velocity; columns after the link are zero.)doc");
               distance[k] = out.second_distance;
               condition[k] = out.condition;
               ambiguous[k] = out.ambiguous;
+              for (int l = 0; l < n; ++l) candidates(k, l) = (out.candidate_links >> l & 1u) != 0;
+              link_ambiguous[k] = out.link_ambiguous;
             }
           }
           py::dict d;
@@ -191,6 +196,8 @@ unit joint velocity; columns after the link are zero.)doc");
           d["second_residual"] = second;
           d["second_distance"] = distance;
           d["condition"] = condition;
+          d["candidate_links"] = candidates;
+          d["link_ambiguous"] = link_ambiguous;
           return d;
         },
         py::arg("model"), py::arg("q"), py::arg("r"), py::arg("link") = py::none(), py::kw_only(),
@@ -222,7 +229,10 @@ frame [N]; "residual" (N,) |r - J_p^T F| [N m]; and "normal" (N, 3) (outward, li
 joints carry the contact, or another region fits nearly as well; temporal: the latter only), "second_residual" (N,) [N m, or sigmas with
 residual_noise] and
 "second_distance" (N,) [m] of the best fit farther than 5 cm (temporal: accumulated, RMS per
-sample), "condition" (N,) of A(p) (weighted with residual_noise). For localisation, isolate
+sample), "condition" (N,) of A(p) (weighted with residual_noise); "candidate_links" (N, n)
+bool, the links whose fit is within residual_floor of the best (with link=None; "link" is the
+most proximal of them; a forced link: only it), and "link_ambiguous" (N,) bool, more than one:
+the residual cannot tell those links apart. For localisation, isolate
 well below the detection threshold (docs/localization.md): the default is the detector's.)doc");
 }
 

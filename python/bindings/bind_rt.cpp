@@ -225,6 +225,17 @@ void bind_rt(py::module_& m) {
       .def_readonly("found", &ContactReport::found, "an estimate of the current or last contact")
       .def_readonly("ambiguous", &ContactReport::ambiguous, "the equations leave the point undetermined (docs/localization.md)")
       .def_readonly("link", &ContactReport::link, "0-based body index (as isolated_link), -1: none")
+      .def_property_readonly("candidate_links",
+                             [](const ContactReport& c) {
+                               std::vector<int> links;
+                               for (int l = 0; l < 32; ++l)
+                                 if (c.candidate_links >> l & 1u) links.push_back(l);
+                               return links;
+                             },
+                             "the links (0-based) whose fit is as good as the best (within residual_floor); link is "
+                             "the most proximal of them")
+      .def_readonly("link_ambiguous", &ContactReport::link_ambiguous,
+                    "more than one candidate link: the residual cannot tell them apart")
       .def_readonly("tick", &ContactReport::tick, "the tick the estimate was made at, -1: none")
       .def_readonly("samples", &ContactReport::samples, "samples accumulated into it")
       .def_property_readonly("point", [](const ContactReport& c) { return Eigen::Vector3d(c.point); },

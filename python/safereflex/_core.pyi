@@ -797,6 +797,11 @@ class ContactReport:
         the equations leave the point undetermined (docs/localization.md)
         """
     @property
+    def candidate_links(self) -> list[int]:
+        """
+        the links (0-based) whose fit is as good as the best (within residual_floor); link is the most proximal of them
+        """
+    @property
     def fit_residual(self) -> float:
         """
         ||r - J_p^T F|| [N m]
@@ -815,6 +820,11 @@ class ContactReport:
     def link(self) -> int:
         """
         0-based body index (as isolated_link), -1: none
+        """
+    @property
+    def link_ambiguous(self) -> bool:
+        """
+        more than one candidate link: the residual cannot tell them apart
         """
     @property
     def point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
@@ -2494,7 +2504,8 @@ def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: Detecti
     enabled = True): at the rise and every `every`-th flagged sample; each episode then has its contact's
     estimate (the last one made while ||r|| was at least half its largest value in the episode so far): contact_link (-1: none), point (3,) in that link's URDF frame [m], point_world (3,)
     [m], force (3,) on the arm, world [N], contact_residual [N m], contact_ambiguous, t_contact [s] (None
-    where no estimate).
+    where no estimate), candidate_links (a tuple of the links that fit as well; the answer is the most
+    proximal, docs/localization.md).
     """
 def elastic_gravity(model: RobotModel, theta: numpy.typing.ArrayLike, *, max_iterations: typing.SupportsInt | typing.SupportsIndex = 16, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], int, float]:
     """
@@ -2580,7 +2591,10 @@ def localize_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typi
     joints carry the contact, or another region fits nearly as well; temporal: the latter only), "second_residual" (N,) [N m, or sigmas with
     residual_noise] and
     "second_distance" (N,) [m] of the best fit farther than 5 cm (temporal: accumulated, RMS per
-    sample), "condition" (N,) of A(p) (weighted with residual_noise). For localisation, isolate
+    sample), "condition" (N,) of A(p) (weighted with residual_noise); "candidate_links" (N, n)
+    bool, the links whose fit is within residual_floor of the best (with link=None; "link" is the
+    most proximal of them; a forced link: only it), and "link_ambiguous" (N,) bool, more than one:
+    the residual cannot tell those links apart. For localisation, isolate
     well below the detection threshold (docs/localization.md): the default is the detector's.
     """
 def momentum_residual(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, torque: str = 'sampled', progress: SimulationProgress = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:

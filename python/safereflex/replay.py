@@ -63,7 +63,9 @@ class Event:
     (0-based, as isolated_link), point (3,) in that link's URDF frame [m], point_world (3,) [m],
     force (3,) on the arm, world frame [N]: the last estimate made while ||r|| was at least half its
     largest value in the episode so far (at t_contact [s]; the residual decays after the contact),
-    with its fit residual [N m] and whether the equations left it ambiguous."""
+    with its fit residual [N m] and whether the equations left it ambiguous; candidate_links: the
+    links that fit as well (contact_link is the most proximal; more than one: the residual cannot
+    tell them apart)."""
 
     start: int
     end: int | None
@@ -84,6 +86,7 @@ class Event:
     contact_residual: float | None = None
     contact_ambiguous: bool | None = None
     t_contact: float | None = None
+    candidate_links: tuple = ()
 
     @classmethod
     def from_episode(cls, e: dict) -> "Event":
@@ -105,7 +108,8 @@ class Event:
                    for key, v, unit in (("point", self.point, "_m"), ("point_world", self.point_world, "_m"),
                                         ("force", self.force, "_N"))
                    for i, axis in enumerate("xyz")},
-                "contact_residual_Nm": self.contact_residual, "contact_ambiguous": self.contact_ambiguous}
+                "contact_residual_Nm": self.contact_residual, "contact_ambiguous": self.contact_ambiguous,
+                "candidate_link_indices": " ".join(str(l) for l in self.candidate_links)}
 
 
 EVENT_FIELDS = list(Event(0, None, 0.0, None, -1, -1, 0.0, 0, 0.0).as_dict())  # the columns of events.csv
@@ -443,11 +447,14 @@ def print_report(res: Replay, model, out=None):
 
 
 def _where(e) -> tuple:
-    """The contact estimate's columns of an event: link number, point [mm], force [N] ('-': none)."""
+    """The contact estimate's columns of an event: link number (and the others that fit as well:
+    "4 or 5"), point [mm], force [N] ('-': none)."""
     if e.point is None:
         return "-", "-", "-"
     p = ", ".join(f"{1000 * x:.0f}" for x in e.point)
-    return (f"{_text.joint_number(e.contact_link)}" + (" (ambiguous)" if e.contact_ambiguous else ""), f"({p})",
+    others = [l for l in e.candidate_links if l != e.contact_link]
+    link = f"{_text.joint_number(e.contact_link)}" + ("".join(f" or {_text.joint_number(l)}" for l in others))
+    return (link + (" (point not fixed)" if e.contact_ambiguous else ""), f"({p})",
             f"{np.linalg.norm(e.force):.1f}")
 
 

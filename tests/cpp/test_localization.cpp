@@ -192,6 +192,7 @@ TEST(ContactLocalizer, APersistentContactSeenFromChangingConfigurationsNarrowsAP
 
 // Isolation names the last joint over threshold; a contact on a distal link whose distal joints
 // stay under theirs must still be found there, and a proximal contact must not move distally.
+// (A wrong link must be flagged link_ambiguous, with the right one among candidate_links.)
 TEST(ContactLocalizer, FromTheIsolatedLinkOnTheContactsOwnLinkIsChosen) {
   const auto model = panda();
   Dynamics dyn(model);
@@ -214,6 +215,9 @@ TEST(ContactLocalizer, FromTheIsolatedLinkOnTheContactsOwnLinkIsChosen) {
         ASSERT_EQ(loc.localize(q, r, i, own), Status::ok);
         std::printf("  contact on %d chosen %d: relative residual there %.2e, on %d %.2e\n", i, out.link,
                     out.relative_residual, i, own.relative_residual);
+        // a wrong link is one the residual cannot tell from the right one: it says so, and names it
+        EXPECT_TRUE(out.link_ambiguous) << "contact on " << i << " taken for " << out.link << " without a flag";
+        EXPECT_TRUE(out.candidate_links >> i & 1u) << "the right link " << i << " is not among the candidates";
       }
       if (i + 1 >= 6) {
         ++distal;

@@ -26,8 +26,10 @@ accumulated over the samples with a joint over threshold since the onset, on the
 (15) gives; the truth is MuJoCo's contact point at that sample (or the last one in contact, for
 an impact that has ended), moved from the middle of the penetration onto the arm's surface, in
 the link frame. Reported per link: the point error (median, 90th percentile), the correct-link
-rate, the force error against the contact force low-passed as the residual sees it (K_I), and
-the same with the sensor noise (1e-5 rad, 1e-3 rad/s).
+rate, how often the right link is among the candidate links (those that fit as well: the
+residual cannot tell them apart) and how often the answer is flagged link-ambiguous, the force
+error against the contact force low-passed as the residual sees it (K_I), and the same with the
+sensor noise (1e-5 rad, 1e-3 rad/s).
 
     .venv/bin/python tests/python/localization_eval.py                 # clean and noisy, the table
     .venv/bin/python tests/python/localization_eval.py --clean --per-link 4
@@ -380,10 +382,11 @@ def run(sc, noise=False, seed=0):
     for kk in range(k + 1):
         f_lp += a * (truth_f[kk] - f_lp)
     row.update(found=True, link_est=link_est + 1, correct_link=link_est == i,
+               link_ambiguous=bool(est["link_ambiguous"][j]), among_candidates=bool(est["candidate_links"][j][i]),
                error=float(np.linalg.norm(est["point"][j] - p_true)) if link_est == i else np.nan,
                force_error=float(np.linalg.norm(est["force"][j] - f_lp) / max(np.linalg.norm(f_lp), 1e-9)),
                force=float(np.linalg.norm(f_lp)), ambiguous=bool(est["ambiguous"][j]),
-               samples_used=int(j + 1), seconds_after=float((k - onset) * trace.dt))
+               samples_used=int(j + 1), seconds_after=float((k - onset) * trace.dt), p_true=p_true)
     return row
 
 
@@ -416,6 +419,8 @@ def table(rows):
         err = np.array([r["error"] for r in rs if r["correct_link"]])
         ferr = np.array([r["force_error"] for r in rs if r["correct_link"]])
         out[link] = dict(runs=len(all_rs), found=len(rs), correct=sum(r["correct_link"] for r in rs),
+                         among=sum(r["among_candidates"] for r in rs),
+                         flagged=sum(r["link_ambiguous"] for r in rs),
                          median=float(np.median(err)) if err.size else np.nan,
                          p90=float(np.percentile(err, 90)) if err.size else np.nan,
                          force_median=float(np.median(ferr)) if ferr.size else np.nan)
@@ -425,14 +430,17 @@ def table(rows):
 def print_table(rows, title, out=sys.stdout):
     t = table(rows)
     print(f"\n{title}", file=out)
-    print("| link | runs | correct link | point error median | p90 | force error median |", file=out)
-    print("|---|---|---|---|---|---|", file=out)
+    print("| link | runs | correct link | among the candidate links | link ambiguous | point error median | p90 | "
+          "force error median |", file=out)
+    print("|---|---|---|---|---|---|---|---|", file=out)
     for link, v in t.items():
-        print(f"| {link} | {v['runs']} | {v['correct']}/{v['runs']} | {100 * v['median']:.2f} cm | "
-              f"{100 * v['p90']:.2f} cm | {100 * v['force_median']:.0f} % |", file=out)
+        print(f"| {link} | {v['runs']} | {v['correct']}/{v['runs']} | {v['among']}/{v['runs']} | {v['flagged']}/{v['runs']} | "
+              f"{100 * v['median']:.2f} cm | {100 * v['p90']:.2f} cm | {100 * v['force_median']:.0f} % |", file=out)
     n = sum(v["runs"] for v in t.values())
     c = sum(v["correct"] for v in t.values())
-    print(f"correct link: {c}/{n} = {100 * c / max(n, 1):.1f} %", file=out)
+    a = sum(v["among"] for v in t.values())
+    print(f"correct link: {c}/{n} = {100 * c / max(n, 1):.1f} %; the right link among the candidates (the links that fit "
+          f"as well): {a}/{n} = {100 * a / max(n, 1):.1f} %", file=out)
     for kind in KINDS:
         e = np.array([r["error"] for r in rows if r["kind"] == kind and r.get("found") and r["correct_link"]])
         if e.size:

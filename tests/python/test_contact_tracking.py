@@ -88,7 +88,7 @@ def test_every_tick_reports_the_push_where_it_acts(pushed_run):
     errors, force_errors = [], []
     for o, (x, F) in list(zip(outs, truth))[rise + 100:]:
         c = o.contact
-        assert c.found and c.link == LINK, c
+        assert c.found and c.link == LINK and LINK in c.candidate_links, c
         assert o.tick - 5 < c.tick <= o.tick, "localised every 5th flagged tick"
         errors.append(np.linalg.norm(c.point_world - x))
         force_errors.append(np.linalg.norm(c.force - F) / np.linalg.norm(F))
@@ -104,7 +104,7 @@ def test_a_replayed_log_has_the_point_and_force_on_its_event(pushed_run, tmp_pat
     model, outs, truth, log, point = pushed_run
     res = replay.replay(log, model, thresholds=1.0, torque="held")
     (e,) = res.detections.events
-    assert e.contact_link == LINK
+    assert e.contact_link == LINK and LINK in e.candidate_links
     k = int(np.searchsorted(log.t, e.t_contact))
     x, F = truth[k]
     print(f"event at {e.t_start:.3f} s: point {1e3 * np.linalg.norm(e.point - point):.2f} mm from the pushed one, force "

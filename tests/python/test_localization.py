@@ -169,6 +169,20 @@ def test_mujoco_pushes_and_impacts_on_the_wrist_are_found_to_a_centimetre(mujoco
     assert correct >= 0.95 * runs, table
 
 
+def test_mujoco_a_wrong_link_is_one_the_residual_cannot_tell_from_the_right_one(mujoco_rows):
+    """Where the answer's link is wrong, the right one is among the candidate links (those that fit
+    as well) and the answer is flagged link-ambiguous; over the subset the right link is among
+    the candidates in at least 95 % of the runs (the full set: docs/localization.md)."""
+    found = [r for r in mujoco_rows if r.get("found")]
+    wrong = [r for r in found if not r["correct_link"]]
+    among = sum(r["among_candidates"] for r in found)
+    print(f"the right link among the candidates in {among}/{len(found)}; {len(wrong)} wrong, "
+          f"{sum(r['link_ambiguous'] for r in wrong)} of them flagged")
+    assert among >= 0.95 * len(found)
+    assert all(r["correct_link"] or r["link_ambiguous"] or not r["among_candidates"] for r in found)
+    assert sum(r["link_ambiguous"] for r in wrong) >= 0.5 * len(wrong)
+
+
 def test_mujoco_contacts_on_the_proximal_links_are_narrowed_to_centimetres(mujoco_rows):
     """Links 2 and 4: median <= 5 cm with the temporal method (link 3, whose shell is coaxial
     with its own joint, misses it: docs/localization.md)."""

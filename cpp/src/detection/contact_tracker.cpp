@@ -49,6 +49,8 @@ bool ContactTracker::update(std::int64_t tick, ConstVec q, ConstVec r, const Det
   report_.found = loc.found;
   report_.ambiguous = loc.ambiguous;
   report_.link = loc.found ? loc.link : -1;
+  report_.candidate_links = loc.candidate_links;
+  report_.link_ambiguous = loc.link_ambiguous;
   report_.tick = tick;
   report_.samples = loc.samples;
   for (int k = 0; k < 3; ++k) {

@@ -270,6 +270,7 @@ void ContactLocalizer::finish(const double* score, bool refine_it, ContactLocati
   out.condition = link_ + 1 >= 3 && ev[0] > 0.0 ? std::sqrt(ev[2] / ev[0]) : kInf;
   out.found = true;
   out.link = link_;
+  out.candidate_links = std::uint32_t{1} << link_;
   out.candidate = best;
   out.point = p;
   out.normal = nl;
@@ -372,13 +373,18 @@ Status ContactLocalizer::localize(In q, In r, int link, ContactLocation& out) {
 // residuals at noise level, which a point on a distal link can match as well, while a distal
 // contact shows in the distal joints above the noise.
 template <class FitOf>
-int ContactLocalizer::most_proximal_fit(int first, FitOf fit) const {
+int ContactLocalizer::most_proximal_fit(int first, FitOf fit, std::uint32_t& within) const {
   double best = kInf;
   for (int l = first; l < dyn_.dof(); ++l)
     if (fit(l) >= 0.0) best = std::min(best, fit(l));
+  int chosen = -1;
+  within = 0;
   for (int l = first; l < dyn_.dof(); ++l)
-    if (fit(l) >= 0.0 && fit(l) <= best + options_.residual_floor) return l;
-  return first;
+    if (fit(l) >= 0.0 && fit(l) <= best + options_.residual_floor) {
+      if (chosen < 0) chosen = l;
+      within |= std::uint32_t{1} << l;
+    }
+  return chosen < 0 ? first : chosen;
 }
 
 Status ContactLocalizer::localize_from(In q, In r, int first_link, ContactLocation& out) {
@@ -387,7 +393,11 @@ Status ContactLocalizer::localize_from(In q, In r, int first_link, ContactLocati
     prepare(q, r, l);
     locate_prepared(tried_[l]);
   }
-  out = tried_[most_proximal_fit(first_link, [&](int l) { return tried_[l].found ? tried_[l].weighted_residual : -1.0; })];
+  std::uint32_t within = 0;
+  const int chosen = most_proximal_fit(
+      first_link, [&](int l) { return tried_[l].found ? tried_[l].weighted_residual : -1.0; }, within);
+  out = tried_[chosen];
+  out.candidate_links = within, out.link_ambiguous = (within & (within - 1)) != 0;
   return Status::ok;
 }
 
@@ -406,10 +416,12 @@ Status ContactLocalizer::update_from(In q, In r, int first_link, ContactLocation
     accumulate_prepared();
   }
   // the links' best accumulated fits as RMS residuals per sample
+  std::uint32_t within = 0;
   const int chosen = most_proximal_fit(
-      first_link, [&](int l) { return samples_[l] > 0 ? std::sqrt(best_score(l) / weight_[l]) : -1.0; });
+      first_link, [&](int l) { return samples_[l] > 0 ? std::sqrt(best_score(l) / weight_[l]) : -1.0; }, within);
   prepare(q, r, chosen);
   answer_prepared(out);
+  out.candidate_links = within, out.link_ambiguous = (within & (within - 1)) != 0;
   return Status::ok;
 }
 

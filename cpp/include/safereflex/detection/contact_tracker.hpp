@@ -50,6 +50,8 @@ struct ContactReport {
   bool found = false;          // an estimate of the current or last contact
   bool ambiguous = true;       // ContactLocation::ambiguous
   int link = -1;               // 0-based body index (as isolated_link), -1: none
+  std::uint32_t candidate_links = 0;  // bit l: link l fits as well (localization.hpp), the answer the most proximal
+  bool link_ambiguous = false;  // more than one: the residual cannot tell those links apart
   std::int64_t tick = -1;      // the tick it was made at, -1: none since the start / the last rise
   int samples = 0;             // samples accumulated into it
   double point[3] = {};        // in the link's URDF frame [m]

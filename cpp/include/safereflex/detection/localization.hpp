@@ -41,6 +41,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -87,6 +88,11 @@ struct ContactLocation {
   double second_distance = 0.0;  // its distance from the answer [m]
   double condition = 0.0;        // of A(p) (3 columns; inf when fewer than 3 joints)
   bool ambiguous = true;
+  // *_from only (else just `link` / false): bit l set for every link tried whose fit is within
+  // residual_floor of the best (the answer is the most proximal of them), and whether there is
+  // more than one: then the residual cannot tell those links apart
+  std::uint32_t candidate_links = 0;
+  bool link_ambiguous = false;
   int samples = 0;               // ticks accumulated (update), 1 for localize
 };
 
@@ -136,8 +142,10 @@ class ContactLocalizer {
   void accumulate_prepared();
   void answer_prepared(ContactLocation& out);
   double best_score(int link) const;
+  // The most proximal link from `first` whose fit is within residual_floor of the best (fit(l) < 0:
+  // no fit); into `within` the bit of every link within it.
   template <class FitOf>
-  int most_proximal_fit(int first, FitOf fit) const;
+  int most_proximal_fit(int first, FitOf fit, std::uint32_t& within) const;
 
   LocalizationOptions options_;
   Dynamics dyn_;
