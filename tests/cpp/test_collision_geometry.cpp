@@ -98,6 +98,33 @@ TEST(CollisionGeometry, SamplingIsDeterministicAndRefusesABadSpacing) {
   EXPECT_THROW(sample_surface({shape(CollisionShape::Kind::sphere, {-1, 0, 0})}, 0.01), std::invalid_argument);
 }
 
+// A shape far too large for the spacing (a URDF in millimetres read as metres; the fuzzer's
+// 600 m sphere, whose point count overflowed an int) is refused, naming it, before any point is
+// made; so is a box whose count along one edge alone would overflow, though its area is small.
+TEST(CollisionGeometry, AShapeTooLargeToSampleIsRefused) {
+  const auto refused = [](const CollisionShape& s, const std::string& what) {
+    try {
+      sample_surface({s}, 0.02);
+      ADD_FAILURE() << what << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("check the URDF's sizes and scale"), std::string::npos) << e.what();
+    }
+  };
+  refused(shape(CollisionShape::Kind::sphere, {600.5, 0, 0}), "a 600 m sphere");
+  refused(shape(CollisionShape::Kind::box, {1e9, 1e-12, 1e-12}), "a 1e9 m needle");
+  refused(shape(CollisionShape::Kind::cylinder, {0.05, 1e8, 0}), "a 1e8 m cylinder");
+  // the largest that passes: about 1e6 points; two of them (2e6 points, each tested against both
+  // shapes: 4e6) too; twenty small ones whose points times shapes exceed 1e7 do not
+  EXPECT_GT(sample_surface({shape(CollisionShape::Kind::sphere, {5.0, 0, 0})}, 0.02).size(), 700000);
+  std::vector<CollisionShape> many(20, shape(CollisionShape::Kind::sphere, {1.0, 0, 0}));  // 31416 points each
+  try {
+    sample_surface(many, 0.02);
+    ADD_FAILURE() << "20 one-metre spheres accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("tested against every shape"), std::string::npos) << e.what();
+  }
+}
+
 // A binary STL of the box [-a/2, a/2] x [-b/2, b/2] x [-c/2, c/2], outward winding.
 void write_box_stl(const std::string& path, double a, double b, double c) {
   const float h[3] = {static_cast<float>(a / 2), static_cast<float>(b / 2), static_cast<float>(c / 2)};

@@ -85,13 +85,50 @@ bool ray_crosses(const Vec3& x, const Vec3& d, const Vec3& a, const Vec3& b, con
   return f * e2.dot(qv) > 0.0;
 }
 
-// Points and outward normals of one shape, in its own frame.
+// The most candidate points one shape may take (a shape in mm read as m, or a spacing far too
+// fine, would otherwise exhaust memory or overflow the counts), and the most work of one body's
+// sampling: its points times its shapes (each point is tested against every other shape).
+constexpr double kMaxSamplesPerShape = 1e6;
+constexpr double kMaxSurfaceWork = 1e7;
+
+// The shape's surface area [m^2] (a mesh: its triangles').
+double surface_area(const CollisionShape& s) {
+  switch (s.kind) {
+    case CollisionShape::Kind::sphere: return 4.0 * kPi * s.size[0] * s.size[0];
+    case CollisionShape::Kind::cylinder: return 2.0 * kPi * s.size[0] * (s.size[1] + s.size[0]);
+    case CollisionShape::Kind::box: return 2.0 * (s.size[0] * s.size[1] + s.size[1] * s.size[2] + s.size[2] * s.size[0]);
+    case CollisionShape::Kind::mesh: {
+      double total = 0.0;
+      for (int t = 0; t < s.triangles.cols(); ++t) {
+        const Vec3 a = s.vertices.col(s.triangles(0, t)), b = s.vertices.col(s.triangles(1, t)),
+                   c = s.vertices.col(s.triangles(2, t));
+        total += 0.5 * (b - a).cross(c - a).norm();
+      }
+      return total;
+    }
+  }
+  return 0.0;
+}
+
+// Points and outward normals of one shape, in its own frame. std::invalid_argument when the
+// shape would take more than kMaxSamplesPerShape points, in all or along one direction.
 void sample_shape(const CollisionShape& s, double h, std::vector<Vec3>& pts, std::vector<Vec3>& nrm) {
   const auto add = [&](const Vec3& p, const Vec3& n) { pts.push_back(p); nrm.push_back(n); };
+  const auto too_many = [&](double count) {
+    return std::invalid_argument(std::string(to_string(s.kind)) + " of link '" + s.source_link + "': sampling it " +
+                                 fmt(h) + " m apart would take " + fmt(count) + " points (at most " +
+                                 fmt(kMaxSamplesPerShape) + " per shape): check the URDF's sizes and scale (metres), "
+                                 "or sample more coarsely (RobotModel::with_surface_spacing)");
+  };
+  const auto steps = [&](double x) {  // a count along one direction, checked before it is an int
+    if (!(x <= kMaxSamplesPerShape)) throw too_many(x);
+    return static_cast<int>(x);
+  };
+  if (const double area = surface_area(s) / (h * h); !(area <= kMaxSamplesPerShape)) throw too_many(area);
   switch (s.kind) {
     case CollisionShape::Kind::sphere: {  // a Fibonacci lattice: near-uniform, deterministic
       const double r = s.size[0];
-      const int N = std::max(8, static_cast<int>(std::ceil(4.0 * kPi * r * r / (h * h))));
+      const int N = std::max(8, steps(std::ceil(4.0 * kPi * r * r / (h * h))));
       const double golden = kPi * (3.0 - std::sqrt(5.0));
       for (int i = 0; i < N; ++i) {
         const double z = 1.0 - (2.0 * i + 1.0) / N, rho = std::sqrt(std::max(0.0, 1.0 - z * z));
@@ -102,8 +139,8 @@ void sample_shape(const CollisionShape& s, double h, std::vector<Vec3>& pts, std
     }
     case CollisionShape::Kind::cylinder: {
       const double r = s.size[0], L = s.size[1];
-      const int n_theta = std::max(8, static_cast<int>(std::ceil(2.0 * kPi * r / h)));
-      const int n_z = std::max(1, static_cast<int>(std::lround(L / h)));
+      const int n_theta = std::max(8, steps(std::ceil(2.0 * kPi * r / h)));
+      const int n_z = std::max(1, steps(std::round(L / h)));
       for (int j = 0; j < n_z; ++j) {  // the side: staggered rings
         const double z = -0.5 * L + (j + 0.5) * L / n_z;
         for (int i = 0; i < n_theta; ++i) {
@@ -112,11 +149,11 @@ void sample_shape(const CollisionShape& s, double h, std::vector<Vec3>& pts, std
           add(Vec3(r * n.x(), r * n.y(), z), n);
         }
       }
-      const int n_r = std::max(1, static_cast<int>(std::lround(r / h)));
+      const int n_r = std::max(1, steps(std::round(r / h)));
       for (const double side : {-1.0, 1.0}) {  // the caps: rings
         for (int m = 0; m < n_r; ++m) {
           const double rho = (m + 0.5) * r / n_r;
-          const int k = std::max(1, static_cast<int>(std::ceil(2.0 * kPi * rho / h)));
+          const int k = std::max(1, steps(std::ceil(2.0 * kPi * rho / h)));
           for (int i = 0; i < k; ++i) {
             const double t = 2.0 * kPi * (i + 0.5 * (m % 2)) / k;
             add(Vec3(rho * std::cos(t), rho * std::sin(t), side * 0.5 * L), Vec3(0.0, 0.0, side));
@@ -128,8 +165,9 @@ void sample_shape(const CollisionShape& s, double h, std::vector<Vec3>& pts, std
     case CollisionShape::Kind::box: {
       for (int axis = 0; axis < 3; ++axis) {
         const int a = (axis + 1) % 3, b = (axis + 2) % 3;
-        const int na = std::max(1, static_cast<int>(std::lround(s.size[a] / h)));
-        const int nb = std::max(1, static_cast<int>(std::lround(s.size[b] / h)));
+        const int na = std::max(1, steps(std::round(s.size[a] / h)));
+        const int nb = std::max(1, steps(std::round(s.size[b] / h)));
+        if (static_cast<double>(na) * nb > kMaxSamplesPerShape) throw too_many(static_cast<double>(na) * nb);
         for (const double side : {-1.0, 1.0}) {
           for (int i = 0; i < na; ++i)
             for (int j = 0; j < nb; ++j) {
@@ -154,7 +192,7 @@ void sample_shape(const CollisionShape& s, double h, std::vector<Vec3>& pts, std
         total += 0.5 * (b - a).cross(c - a).norm();
         cdf[t] = total;
       }
-      const int N = std::max(1, static_cast<int>(std::ceil(total / (h * h))));
+      const int N = std::max(1, steps(std::ceil(total / (h * h))));
       const double g1 = 0.7548776662466927, g2 = 0.5698402909980532;  // R2 sequence (plastic number)
       for (int k = 0; k < N; ++k) {
         const double u = (k + 0.5) / N * total;
@@ -323,10 +361,19 @@ void project_to_surface(const CollisionShape& s, const Eigen::Vector3d& point, E
 SurfaceSamples sample_surface(const std::vector<CollisionShape>& shapes, double spacing) {
   if (!(std::isfinite(spacing) && spacing > 0.0))
     throw std::invalid_argument("surface spacing: expected a finite distance > 0 [m], got " + fmt(spacing));
+  double points = 0.0;
+  for (const CollisionShape& s : shapes) {
+    check_shape(s);
+    points += surface_area(s) / (spacing * spacing);
+  }
+  if (const double work = points * static_cast<double>(shapes.size()); !(work <= kMaxSurfaceWork))
+    throw std::invalid_argument("link '" + shapes[0].source_link + "': its " + std::to_string(shapes.size()) +
+                                " collision shapes sampled " + fmt(spacing) + " m apart would take " + fmt(points) +
+                                " points, each tested against every shape (at most " + fmt(kMaxSurfaceWork) +
+                                " tests): check the URDF's sizes and scale (metres), or sample more coarsely");
   std::vector<Vec3> P, N;
   std::vector<int> S;
   for (size_t k = 0; k < shapes.size(); ++k) {
-    check_shape(shapes[k]);
     std::vector<Vec3> pts, nrm;
     sample_shape(shapes[k], spacing, pts, nrm);
     for (size_t i = 0; i < pts.size(); ++i) {
