@@ -41,7 +41,7 @@ struct Episode {
   int joint = -1, isolated_link = -1, peak_joint = 0;
   double peak = -1.0;
   Classification cls;  // its class (contact_classifier.hpp); decided_tick the sample, -1: undecided
-  ContactLocation where;      // the last localisation within the episode (found = false: none)
+  ContactLocation where;      // the contact's estimate: ContactTracker::strongest() (found = false: none)
   Eigen::Index where_sample = -1;
 };
 
@@ -60,7 +60,8 @@ struct Batch {
 // The classifier after the detector on every sample but the first, as the pipelines run it; a
 // class decided at sample k goes to the episode it belongs to (the open one, or the last one when
 // decided as it ended). tracker (optional): the contact localised as the pipelines do it, on q
-// (N, n); the episode keeps its last estimate. progress (optional): advanced after each sample.
+// (N, n); the episode keeps the tracker's strongest() estimate. progress (optional): advanced
+// after each sample.
 Batch run(CollisionDetector& det, ContactClassifier& cls, ContactTracker* tracker, const RowMatrix& q,
           const Eigen::VectorXd& h, const RowMatrix& r, const RowMatrix& qd, const RowMatrix& qdd_d,
           const RowMatrix& tau, const RowMatrix& r_low, SimulationProgress* progress) {

@@ -210,8 +210,8 @@ void bind_rt(py::module_& m) {
       .def_property(SAFEREFLEX_FIELD(LocalizationOptions, forgetting), "the past's weight per localisation over time, (0, 1]");
 
   py::class_<TrackingConfig>(m, "TrackingConfig",
-                             "The contact point and force in the pipelines (detection/contact_tracker.hpp): localised at "
-                             "the flag's rise and every `every`-th tick while the flag is up")
+                             "The contact point and force in the pipelines (detection/contact_tracker.hpp): localised on "
+                             "the tick after the flag's rise and every `every`-th tick while the flag is up")
       .def(py::init<>())
       .def_property(SAFEREFLEX_FIELD(TrackingConfig, enabled),
                      "localise (False by default: a localising tick costs tens to hundreds of us, docs/performance.md)")

@@ -749,7 +749,7 @@ class LocalizationOptions:
         ...
 class TrackingConfig:
     """
-    The contact point and force in the pipelines (detection/contact_tracker.hpp): localised at the flag's rise and every `every`-th tick while the flag is up
+    The contact point and force in the pipelines (detection/contact_tracker.hpp): localised on the tick after the flag's rise and every `every`-th tick while the flag is up
     """
     def __init__(self) -> None:
         ...

@@ -10,8 +10,8 @@ LOG is a CSV (header t, q_1..q_n, qd_1..qd_n, tau_1..tau_n; or theta_j, tau_J_j 
 joints), an NPZ, a ROS 1 / ROS 2 bag or MCAP with sensor_msgs/JointState (needs
 pip install 'safereflex[rosbags]'), or the Panda text folder. Written into --out: traces.npz and
 traces.csv (t, r_j, sigma, collision), events.csv, summary.json and residual.png, and
-contacts.png (the arm at each contact, with the estimated point and force) when the model has
-collision geometry; the floor table and the events are printed, and the output folder last.
+contacts.png (the arm at each contact, with the estimated point and force) when an event was
+localised (the model needs collision geometry); the floor table and the events are printed, and the output folder last.
 
 From Python:
     from safereflex import logs, replay
@@ -58,8 +58,9 @@ class Event:
     peak_joint at t_peak. kind: "collision" or "intended" (docs/classification.md), "undecided"
     when the log ended first; kind_rule: why; decided_at: when [s] (None: undecided).
 
-    Where the contact was (docs/localization.md; None when it was not localised: a model without
-    collision geometry, or no estimate within the episode): contact_link, the body it is on
+    Where the contact was (docs/localization.md; when it was not localised, a model without
+    collision geometry or no estimate within the episode, contact_link is -1, candidate_links ()
+    and the others None): contact_link, the body it is on
     (0-based, as isolated_link), point (3,) in that link's URDF frame [m], point_world (3,) [m],
     force (3,) on the arm, world frame [N]: the last estimate made while ||r|| was at least half its
     largest value in the episode so far (at t_contact [s]; the residual decays after the contact),

@@ -113,6 +113,8 @@ TEST(CollisionGeometry, AShapeTooLargeToSampleIsRefused) {
   refused(shape(CollisionShape::Kind::sphere, {600.5, 0, 0}), "a 600 m sphere");
   refused(shape(CollisionShape::Kind::box, {1e9, 1e-12, 1e-12}), "a 1e9 m needle");
   refused(shape(CollisionShape::Kind::cylinder, {0.05, 1e8, 0}), "a 1e8 m cylinder");
+  // a hair: its area is nothing, but every ring of the side takes 8 points (4e6 in all)
+  refused(shape(CollisionShape::Kind::cylinder, {1e-9, 1e4, 0}), "a 10 km hair");
   // the largest that passes: about 1e6 points; two of them (2e6 points, each tested against both
   // shapes: 4e6) too; twenty small ones whose points times shapes exceed 1e7 do not
   EXPECT_GT(sample_surface({shape(CollisionShape::Kind::sphere, {5.0, 0, 0})}, 0.02).size(), 700000);

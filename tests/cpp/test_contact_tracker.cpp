@@ -1,6 +1,7 @@
 // The contact tracker (detection/contact_tracker.hpp) and the pipelines running it: it localises
-// at the flag's rise and every `every`-th flagged tick, holds the estimate in between and after
-// the flag drops, and starts over at the next rise; in closed loop (the rigid pipeline with its
+// on the tick after the flag's rise (never on the rise: that tick sends the reaction) and every
+// `every`-th flagged tick, holds the estimate in between and after the flag drops, and starts
+// over at the next rise; in closed loop (the rigid pipeline with its
 // plant, the elastic simulator) a push at a known surface point is found where it acts, every
 // tick allocation-free.
 #include "safereflex/detection/contact_tracker.hpp"
@@ -59,7 +60,7 @@ Detection flagged(int link, bool rising) {
   return d;
 }
 
-TEST(ContactTracker, LocalisesAtTheRiseAndEveryMthTickThenHolds) {
+TEST(ContactTracker, LocalisesAfterTheRiseAndEveryMthTickThenHolds) {
   const auto model = testing::builtin("lwr3");
   Dynamics dyn(model);
   TrackingConfig c;
@@ -72,25 +73,32 @@ TEST(ContactTracker, LocalisesAtTheRiseAndEveryMthTickThenHolds) {
   std::vector<std::int64_t> localised;
   for (int k = 0; k < 13; ++k) {
     if (tracker.update(100 + k, q0(), r, flagged(6, k == 0))) localised.push_back(100 + k);
+    if (k == 0) {
+      EXPECT_FALSE(tracker.report().found) << "the rise tick localises nothing: it sends the reaction";
+      continue;
+    }
     ASSERT_TRUE(tracker.report().found);
     EXPECT_EQ(tracker.report().tick, localised.back()) << "the estimate between localisations is the last one";
   }
-  EXPECT_EQ(localised, (std::vector<std::int64_t>{100, 104, 108, 112}));
+  EXPECT_EQ(localised, (std::vector<std::int64_t>{101, 105, 109}));
   const ContactReport& rep = tracker.report();
   EXPECT_EQ(rep.link, 6);
-  EXPECT_EQ(rep.samples, 4);  // update_from accumulated the four
+  EXPECT_EQ(rep.samples, 3);  // update_from accumulated the three
   EXPECT_LT((Eigen::Map<const Vector3d>(rep.point) - p.point).norm(), 1e-3);
   EXPECT_LT((Eigen::Map<const Vector3d>(rep.point_world) - x).norm(), 1e-3);
   EXPECT_LT((Eigen::Map<const Vector3d>(rep.force) - F).norm(), 1e-2 * F.norm());
   // the flag drops: nothing new, the last estimate is held
   EXPECT_FALSE(tracker.update(113, q0(), r, Detection{}));
   EXPECT_TRUE(tracker.report().found);
-  EXPECT_EQ(tracker.report().tick, 112);
-  // the next rise starts over: a new contact elsewhere, localised at once and alone
+  EXPECT_EQ(tracker.report().tick, 109);
+  // the next rise starts over: the old estimate is gone; a new contact elsewhere, localised on
+  // the next tick, alone
   const SurfacePoint p2 = surface_point(*model, 5, 3);
   const VectorXd r2 = push_torque(dyn, q0(), 5, p2, 10.0);
-  ASSERT_TRUE(tracker.update(200, q0(), r2, flagged(5, true)));
-  EXPECT_EQ(tracker.report().tick, 200);
+  EXPECT_FALSE(tracker.update(200, q0(), r2, flagged(5, true)));
+  EXPECT_FALSE(tracker.report().found);
+  ASSERT_TRUE(tracker.update(201, q0(), r2, flagged(5, false)));
+  EXPECT_EQ(tracker.report().tick, 201);
   EXPECT_EQ(tracker.report().samples, 1);
   EXPECT_EQ(tracker.report().link, 5);
   tracker.reset();

@@ -37,18 +37,20 @@ bool ContactTracker::update(std::int64_t tick, ConstVec q, ConstVec r, const Det
   if (!d.collision || d.isolated_link < 0) return false;
   const double norm = r.norm();
   peak_norm_ = std::max(peak_norm_, norm);
-  const bool now = since_rise_ % config_.every == 0;
+  // never at the rise itself: that tick sends the reaction, and nothing may delay it
+  const bool now = since_rise_ >= 1 && (since_rise_ - 1) % config_.every == 0;
   ++since_rise_;
   if (!now) return false;
   ContactLocation loc;
   const Status s = config_.temporal ? localizer_->update_from(q, r, d.isolated_link, loc)
                                     : localizer_->localize_from(q, r, d.isolated_link, loc);
-  if (s != Status::ok) return false;  // sizes and values were the tick's to check
+  if (s != Status::ok || !loc.found) return false;  // sizes and values were the tick's to check; an
+                                                     // answer that finds nothing keeps the last one
   location_ = loc;
-  if (loc.found && norm >= 0.5 * peak_norm_) strongest_ = loc, strongest_tick_ = tick;
-  report_.found = loc.found;
+  if (norm >= 0.5 * peak_norm_) strongest_ = loc, strongest_tick_ = tick;
+  report_.found = true;
   report_.ambiguous = loc.ambiguous;
-  report_.link = loc.found ? loc.link : -1;
+  report_.link = loc.link;
   report_.candidate_links = loc.candidate_links;
   report_.link_ambiguous = loc.link_ambiguous;
   report_.tick = tick;

@@ -69,6 +69,9 @@ void LocalizationOptions::validate(int n) const {
 
 ContactLocalizer::ContactLocalizer(std::shared_ptr<const RobotModel> model, const LocalizationOptions& options)
     : options_(options), dyn_(std::move(model)), J_(6, dyn_.dof()), r_(dyn_.dof()) {
+  if (dyn_.dof() > kMaxLocalizedJoints)
+    throw std::invalid_argument("ContactLocalizer: model " + dyn_.model().name() + " has " + std::to_string(dyn_.dof()) +
+                                " joints; at most " + std::to_string(kMaxLocalizedJoints) + " (candidate_links is a 32-bit set)");
   options.validate(dyn_.dof());
   int most = 0;
   offset_.assign(dyn_.dof() + 1, 0);
@@ -372,6 +375,11 @@ Status ContactLocalizer::localize(In q, In r, int link, ContactLocation& out) {
 // within residual_floor of the best one: a contact on a proximal link leaves the later joints'
 // residuals at noise level, which a point on a distal link can match as well, while a distal
 // contact shows in the distal joints above the noise.
+void ContactLocalizer::set_candidates(std::uint32_t within, ContactLocation& out) {
+  out.candidate_links = within;
+  out.link_ambiguous = (within & (within - 1)) != 0;  // more than one bit
+}
+
 template <class FitOf>
 int ContactLocalizer::most_proximal_fit(int first, FitOf fit, std::uint32_t& within) const {
   double best = kInf;
@@ -397,7 +405,7 @@ Status ContactLocalizer::localize_from(In q, In r, int first_link, ContactLocati
   const int chosen = most_proximal_fit(
       first_link, [&](int l) { return tried_[l].found ? tried_[l].weighted_residual : -1.0; }, within);
   out = tried_[chosen];
-  out.candidate_links = within, out.link_ambiguous = (within & (within - 1)) != 0;
+  set_candidates(within, out);
   return Status::ok;
 }
 
@@ -421,7 +429,7 @@ Status ContactLocalizer::update_from(In q, In r, int first_link, ContactLocation
       first_link, [&](int l) { return samples_[l] > 0 ? std::sqrt(best_score(l) / weight_[l]) : -1.0; }, within);
   prepare(q, r, chosen);
   answer_prepared(out);
-  out.candidate_links = within, out.link_ambiguous = (within & (within - 1)) != 0;
+  set_candidates(within, out);
   return Status::ok;
 }
 

@@ -88,24 +88,39 @@ bool ray_crosses(const Vec3& x, const Vec3& d, const Vec3& a, const Vec3& b, con
 // The most candidate points one shape may take (a shape in mm read as m, or a spacing far too
 // fine, would otherwise exhaust memory or overflow the counts), and the most work of one body's
 // sampling: its points times its shapes (each point is tested against every other shape).
-constexpr double kMaxSamplesPerShape = 1e6;
+constexpr double kMaxSamplesPerShape = 1e6;  // also per body
 constexpr double kMaxSurfaceWork = 1e7;
 
-// The shape's surface area [m^2] (a mesh: its triangles').
-double surface_area(const CollisionShape& s) {
+// A mesh's surface area [m^2], and the cumulative areas of its triangles into cdf (optional).
+double mesh_area(const CollisionShape& s, std::vector<double>* cdf = nullptr) {
+  double total = 0.0;
+  for (int t = 0; t < s.triangles.cols(); ++t) {
+    const Vec3 a = s.vertices.col(s.triangles(0, t)), b = s.vertices.col(s.triangles(1, t)),
+               c = s.vertices.col(s.triangles(2, t));
+    total += 0.5 * (b - a).cross(c - a).norm();
+    if (cdf) cdf->push_back(total);
+  }
+  return total;
+}
+
+// How many points sample_shape makes of the shape at spacing h (an upper bound, in floating
+// point: it is checked before any count becomes an int). The sampler's own counts, below.
+double sample_count(const CollisionShape& s, double h) {
+  const auto at_least = [](double lo, double x) { return std::max(lo, x); };
   switch (s.kind) {
-    case CollisionShape::Kind::sphere: return 4.0 * kPi * s.size[0] * s.size[0];
-    case CollisionShape::Kind::cylinder: return 2.0 * kPi * s.size[0] * (s.size[1] + s.size[0]);
-    case CollisionShape::Kind::box: return 2.0 * (s.size[0] * s.size[1] + s.size[1] * s.size[2] + s.size[2] * s.size[0]);
-    case CollisionShape::Kind::mesh: {
-      double total = 0.0;
-      for (int t = 0; t < s.triangles.cols(); ++t) {
-        const Vec3 a = s.vertices.col(s.triangles(0, t)), b = s.vertices.col(s.triangles(1, t)),
-                   c = s.vertices.col(s.triangles(2, t));
-        total += 0.5 * (b - a).cross(c - a).norm();
-      }
-      return total;
+    case CollisionShape::Kind::sphere: return at_least(8.0, std::ceil(4.0 * kPi * s.size[0] * s.size[0] / (h * h)));
+    case CollisionShape::Kind::cylinder: {
+      const double r = s.size[0], ring = at_least(1.0, std::ceil(2.0 * kPi * r / h));
+      return at_least(8.0, ring) * at_least(1.0, std::round(s.size[1] / h)) +
+             2.0 * at_least(1.0, std::round(r / h)) * ring;  // side rings, cap rings (each at most `ring`)
     }
+    case CollisionShape::Kind::box: {
+      double n = 0.0;
+      for (int axis = 0; axis < 3; ++axis)
+        n += 2.0 * at_least(1.0, std::round(s.size[(axis + 1) % 3] / h)) * at_least(1.0, std::round(s.size[(axis + 2) % 3] / h));
+      return n;
+    }
+    case CollisionShape::Kind::mesh: return at_least(1.0, std::ceil(mesh_area(s) / (h * h)));
   }
   return 0.0;
 }
@@ -124,7 +139,7 @@ void sample_shape(const CollisionShape& s, double h, std::vector<Vec3>& pts, std
     if (!(x <= kMaxSamplesPerShape)) throw too_many(x);
     return static_cast<int>(x);
   };
-  if (const double area = surface_area(s) / (h * h); !(area <= kMaxSamplesPerShape)) throw too_many(area);
+  if (const double count = sample_count(s, h); !(count <= kMaxSamplesPerShape)) throw too_many(count);
   switch (s.kind) {
     case CollisionShape::Kind::sphere: {  // a Fibonacci lattice: near-uniform, deterministic
       const double r = s.size[0];
@@ -167,7 +182,6 @@ void sample_shape(const CollisionShape& s, double h, std::vector<Vec3>& pts, std
         const int a = (axis + 1) % 3, b = (axis + 2) % 3;
         const int na = std::max(1, steps(std::round(s.size[a] / h)));
         const int nb = std::max(1, steps(std::round(s.size[b] / h)));
-        if (static_cast<double>(na) * nb > kMaxSamplesPerShape) throw too_many(static_cast<double>(na) * nb);
         for (const double side : {-1.0, 1.0}) {
           for (int i = 0; i < na; ++i)
             for (int j = 0; j < nb; ++j) {
@@ -184,14 +198,9 @@ void sample_shape(const CollisionShape& s, double h, std::vector<Vec3>& pts, std
     }
     case CollisionShape::Kind::mesh: {  // area-uniform: the CDF of triangle areas, an R2 sequence inside
       const int T = static_cast<int>(s.triangles.cols());
-      std::vector<double> cdf(T);
-      double total = 0.0;
-      for (int t = 0; t < T; ++t) {
-        const Vec3 a = s.vertices.col(s.triangles(0, t)), b = s.vertices.col(s.triangles(1, t)),
-                   c = s.vertices.col(s.triangles(2, t));
-        total += 0.5 * (b - a).cross(c - a).norm();
-        cdf[t] = total;
-      }
+      std::vector<double> cdf;
+      cdf.reserve(T);
+      const double total = mesh_area(s, &cdf);
       const int N = std::max(1, steps(std::ceil(total / (h * h))));
       const double g1 = 0.7548776662466927, g2 = 0.5698402909980532;  // R2 sequence (plastic number)
       for (int k = 0; k < N; ++k) {
@@ -364,12 +373,14 @@ SurfaceSamples sample_surface(const std::vector<CollisionShape>& shapes, double 
   double points = 0.0;
   for (const CollisionShape& s : shapes) {
     check_shape(s);
-    points += surface_area(s) / (spacing * spacing);
+    points += sample_count(s, spacing);
   }
-  if (const double work = points * static_cast<double>(shapes.size()); !(work <= kMaxSurfaceWork))
+  if (const double work = points * static_cast<double>(shapes.size());
+      !(points <= kMaxSamplesPerShape && work <= kMaxSurfaceWork))
     throw std::invalid_argument("link '" + shapes[0].source_link + "': its " + std::to_string(shapes.size()) +
                                 " collision shapes sampled " + fmt(spacing) + " m apart would take " + fmt(points) +
-                                " points, each tested against every shape (at most " + fmt(kMaxSurfaceWork) +
+                                " points, each tested against every shape (at most " + fmt(kMaxSamplesPerShape) +
+                                " points and " + fmt(kMaxSurfaceWork) +
                                 " tests): check the URDF's sizes and scale (metres), or sample more coarsely");
   std::vector<Vec3> P, N;
   std::vector<int> S;

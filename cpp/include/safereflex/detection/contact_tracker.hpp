@@ -2,19 +2,23 @@
 // run it (rt/safety_frame.hpp), and as the batch detection over a log does.
 //
 // While the collision flag is up, the contact on the isolated link (15) or a more distal one is
-// localised at the flag's rise and then every `every`-th tick (ContactLocalizer::update_from:
+// localised on the tick after the flag's rise and then every `every`-th tick (never on the rise
+// itself: that tick sends the reaction, which nothing may delay) (ContactLocalizer::update_from:
 // the candidates' fits accumulated since the rise, so a persistent contact seen from changing
 // configurations narrows down; temporal = false: localize_from, the current sample alone). The
-// rise resets the accumulation. Between localisations, and after the flag has dropped, the
-// report holds the last estimate (its tick says when it was made), until the next rise.
+// rise resets the accumulation. Between localisations, after one that finds nothing, and after
+// the flag has dropped, the report holds the last estimate (its tick says when it was made),
+// until the next rise.
 // strongest() is the contact's estimate for an event: the last one made while ||r|| was at least
 // half its largest value since the rise (after a contact ends the residual decays through its
 // filter, and so does the force it implies).
 //
 // Cost: a localising tick costs what update_from costs (docs/performance.md, bench parts
 // ContactLocalizer::*; tens to hundreds of us on a 7-joint arm, more the more proximal the
-// isolated link); the others cost nothing. `every` spreads it: at 1 kHz, every = 10 localises
-// at 100 Hz.
+// isolated link); the others cost nothing. `every` lowers the rate, not the cost of a localising
+// tick: at 1 kHz, every = 10 localises at 100 Hz. On the elastic pipeline the high level runs
+// inside a joint tick, so a localising tick must fit the joint-level period (333 us at 3 kHz):
+// today it does not (docs/performance.md).
 //
 // Real-time: the constructor validates and allocates (the localiser's workspace, only when
 // enabled); update() and reset() allocate nothing, throw nothing, lock nothing, and do bounded
@@ -35,8 +39,8 @@ namespace safereflex {
 
 struct TrackingConfig {
   bool enabled = false;        // off by default: a localising tick costs far more than a tick
-  int every = 10;              // >= 1: localise at the rise and every `every`-th detection while flagged
-                               // (rigid: every tick; elastic: every high-level tick)
+  int every = 10;              // >= 1: localise the detection after the rise and every `every`-th one
+                               // while flagged (rigid: every tick; elastic: every high-level tick)
   bool temporal = true;        // accumulate over the contact (true) or one sample at a time
   LocalizationOptions options;  // the localiser's (localization.hpp)
 

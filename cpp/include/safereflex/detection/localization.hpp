@@ -32,7 +32,8 @@
 // (second_residual is then their RMS per sample).
 //
 // ContactLocalizer is a workspace: the constructor allocates (and throws ConfigError, a
-// std::invalid_argument, for bad options); localize(), update() and reset() are real-time safe: no allocation, no
+// std::invalid_argument, for bad options; std::invalid_argument for a model of more than
+// kMaxLocalizedJoints joints); localize(), update() and reset() are real-time safe: no allocation, no
 // exception, no lock. The work is bounded: the link's candidates (a 3 x 3 solve each), plus
 // restarts x refine_iterations x up to 6 damping tries, each a projection onto the union of S
 // shapes (S projections and S^2 inside tests; a mesh costs O(triangles) per projection and per
@@ -52,6 +53,7 @@
 namespace safereflex {
 
 inline constexpr int kMaxRestarts = 16;
+inline constexpr int kMaxLocalizedJoints = 32;  // ContactLocation::candidate_links is a 32-bit set
 
 struct LocalizationOptions {
   double friction_coefficient = 0.6;  // mu >= 0 of the friction cone (inf: a half-space)
@@ -146,6 +148,7 @@ class ContactLocalizer {
   // no fit); into `within` the bit of every link within it.
   template <class FitOf>
   int most_proximal_fit(int first, FitOf fit, std::uint32_t& within) const;
+  static void set_candidates(std::uint32_t within, ContactLocation& out);
 
   LocalizationOptions options_;
   Dynamics dyn_;

@@ -49,9 +49,10 @@ CollisionShape read_mesh(const std::string& path, const Eigen::Vector3d& scale);
 
 // Sample the outer surface of the union of `shapes` about `spacing` [m] apart (> 0;
 // deterministic: the same shapes and spacing give the same points). std::invalid_argument for a
-// spacing that is not finite and > 0, a shape with a size that is not finite and > 0, a shape
-// that would take more than 10^6 points, or a body whose points times shapes exceed 10^7 (a URDF
-// in millimetres read as metres, or a spacing far too fine).
+// spacing that is not finite and > 0, a shape with a size that is not finite and > 0, a shape or
+// a body that would take more than 10^6 points, or a body whose points times shapes exceed 10^7
+// (a URDF in millimetres read as metres, or a spacing far too fine). A mesh's inside test costs
+// O(triangles) per point and is not in that bound: meshes come from the user's files.
 SurfaceSamples sample_surface(const std::vector<CollisionShape>& shapes, double spacing);
 
 // True when the point (link frame) lies strictly inside the shape (more than `margin` [m]
