@@ -53,6 +53,12 @@ def from_urdf(path, *, base_link: str, tip_link: str, gravity=(0.0, 0.0, -9.81),
                                           drive_file=drive_file)
 
 
+def has_collision_geometry(model) -> bool:
+    """Whether some link of the model has collision geometry (candidate points to localise on,
+    docs/localization.md)."""
+    return any(len(model.surface(i)["points"]) for i in range(model.dof))
+
+
 def posture_units(model) -> list:
     """Per joint, the unit of a posture a person reads or writes: 'deg' (revolute) or 'm' (prismatic)."""
     return ["deg" if k == "revolute" else "m" for k in model.joint_types]

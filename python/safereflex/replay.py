@@ -277,11 +277,6 @@ def thresholds_of(spec, model) -> np.ndarray:
     return np.broadcast_to(np.asarray(spec, float), (model.dof,)).copy()
 
 
-def has_collision_geometry(model) -> bool:
-    """Whether some link of the model has collision geometry (candidate points to localise on)."""
-    return any(len(model.surface(i)["points"]) for i in range(model.dof))
-
-
 def link_positions(log, model, kind) -> np.ndarray:
     """The link positions (N, n) [rad] the residual of `kind` belongs to: the log's q (rigid), or
     the link side's (elastic, _link_side)."""
@@ -336,7 +331,7 @@ def replay(log, model, *, thresholds=DEFAULT_THRESHOLDS, kind="auto", K_I=_core.
     kind, r, sigma = residuals(log, model, kind=kind, K_I=K_I, k_D=k_D, torque=torque, stages=stages)
     qd = link_velocities(log, model, kind)
     # the contact point where the model has collision geometry (docs/localization.md)
-    located = has_collision_geometry(model)
+    located = _models.has_collision_geometry(model)
     det = detect(log.t, r, th, min_samples=min_samples, release_fraction=release_fraction, qd=qd, K_I=K_I,
                  progress=None if stages is None else stages.counter(), model=model if located else None,
                  q=link_positions(log, model, kind) if located else None)

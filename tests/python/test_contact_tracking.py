@@ -121,7 +121,7 @@ def test_a_replayed_log_has_the_point_and_force_on_its_event(pushed_run, tmp_pat
     urdf = (safereflex.models.MODEL_DIR / "lwr3.urdf").read_text()
     bare = safereflex.RobotModel.from_urdf_string(re.sub(r"<collision>.*?</collision>", "", urdf, flags=re.S),
                                                   base_link="lwr3_base", tip_link="lwr3_flange")
-    assert not replay.has_collision_geometry(bare)
+    assert not safereflex.models.has_collision_geometry(bare)
     res = replay.replay(log, bare, thresholds=1.0, torque="held")
     assert res.detections.events[0].point is None
     assert "contacts_plot" not in replay.write_outputs(tmp_path / "bare", res, bare, plots=True)

@@ -121,7 +121,7 @@ def _localization(model, base, v):
     """TrackingConfig from the [localization] table (enabled: as given, else whether the model has
     collision geometry)."""
     c = base
-    c.enabled = v.get("localization.enabled", any(len(model.surface(i)["points"]) for i in range(model.dof)))
+    c.enabled = v.get("localization.enabled", _models.has_collision_geometry(model))
     c.every = v["localization.every"]
     c.temporal = v["localization.temporal"]
     o = c.options
