@@ -607,23 +607,26 @@ int main(int argc, char** argv) {
       check(tool.identify(st.q[i], st.qdd[i], 6, Eigen::Vector3d::Zero(), ContactModel::wrench, wrench));
     });
     // contact localisation (detection/localization.hpp) on a flagged tick: a 20 N push at a
-    // point of link 7's collision surface, r = J_p^T F on every state; one sample on the isolated
-    // link, and the temporal update over links 4..7 (what a pipeline would run every tick)
+    // point of a link's collision surface, r = J_p^T F on every state; one sample on link 7, the
+    // temporal update over links 4..7 for that contact (what a pipeline runs on a localising
+    // tick), and the same for a push on link 3 (3 joints: the window refinement runs)
     ContactLocalizer localizer(lwr3);
-    std::vector<VectorXd> r_contact(S);
-    {
+    const auto pushes_on = [&](int link) {
+      std::vector<VectorXd> r(S);
       Dynamics kin(lwr3);
       Eigen::Matrix<double, 6, Eigen::Dynamic> Jp(6, n7);
-      const Eigen::Vector3d p = lwr3->surface(6).points.col(lwr3->surface(6).size() / 3);
-      const Eigen::Vector3d nrm = lwr3->surface(6).normals.col(lwr3->surface(6).size() / 3);
+      const SurfaceSamples& surface = lwr3->surface(link);
+      const Eigen::Vector3d p = surface.points.col(surface.size() / 3), nrm = surface.normals.col(surface.size() / 3);
       for (int i = 0; i < S; ++i) {
         Eigen::Matrix3d R;
         Eigen::Vector3d o;
-        check(kin.link_pose(st.q[i], 6, R, o));
-        check(kin.point_jacobian(st.q[i], 6, p, Jp));
-        r_contact[i] = Jp.bottomRows<3>().transpose() * (-20.0 * (R * nrm));
+        check(kin.link_pose(st.q[i], link, R, o));
+        check(kin.point_jacobian(st.q[i], link, p, Jp));
+        r[i] = Jp.bottomRows<3>().transpose() * (-20.0 * (R * nrm));
       }
-    }
+      return r;
+    };
+    const std::vector<VectorXd> r_contact = pushes_on(6), r_proximal = pushes_on(2);
     ContactLocation where;
     part("part/ContactLocalizer::localize (lwr3 link 7, one sample)", [&](int i) {
       check(localizer.localize(st.q[i], r_contact[i], 6, where));
@@ -631,6 +634,10 @@ int main(int argc, char** argv) {
     part("part/ContactLocalizer::update_from (lwr3, links 4-7)", [&](int i) {
       if (i % S == 0) localizer.reset();
       check(localizer.update_from(st.q[i], r_contact[i], 3, where));
+    });
+    part("part/ContactLocalizer::update_from (lwr3 link 3, links 3-7, window)", [&](int i) {
+      if (i % S == 0) localizer.reset();
+      check(localizer.update_from(st.q[i], r_proximal[i], 2, where));
     });
     ElasticController ectrl(lwr3);
     VectorXd a(n7), b(n7), c(n7), d(n7);
@@ -743,7 +750,8 @@ int main(int argc, char** argv) {
     std::printf("tool wrench level median / Pinocchio rnea median of the lwr3: %.2fx (p99 %.0f ns)\n",
                 tw->all.median / y->all.median, tw->all.p99);
   for (const char* name : {"part/ContactLocalizer::localize (lwr3 link 7, one sample)",
-                           "part/ContactLocalizer::update_from (lwr3, links 4-7)"})
+                           "part/ContactLocalizer::update_from (lwr3, links 4-7)",
+                           "part/ContactLocalizer::update_from (lwr3 link 3, links 3-7, window)"})
     if (const Result* lr = find(name); lr)
       if (const Result* y = find("yardstick/pinocchio rnea/lwr3"); y)
         std::printf("%s median / Pinocchio rnea median of the lwr3: %.2fx (%.1f us, p99 %.1f us)\n", name + 5,

@@ -207,7 +207,10 @@ void bind_rt(py::module_& m) {
                      "(n,) sigma of the residual without contact [N m]: the fit weighs joint j by 1/sigma_j (empty: equal)")
       .def_property(SAFEREFLEX_FIELD(LocalizationOptions, refine_iterations), "Levenberg-Marquardt steps per start, >= 0")
       .def_property(SAFEREFLEX_FIELD(LocalizationOptions, restarts), "refinements from the best candidates, 1..16")
-      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, forgetting), "the past's weight per localisation over time, (0, 1]");
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, forgetting), "the past's weight per localisation over time, (0, 1]")
+      .def_property(SAFEREFLEX_FIELD(LocalizationOptions, window),
+                     "samples kept over a contact to refine a point that one sample cannot fix (3 or 4 joints "
+                     "carry it), 0 (off) or 2..64");
 
   py::class_<TrackingConfig>(m, "TrackingConfig",
                              "The contact point and force in the pipelines (detection/contact_tracker.hpp): localised on "

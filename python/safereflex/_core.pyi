@@ -747,6 +747,14 @@ class LocalizationOptions:
     @restarts.setter
     def restarts(self, arg1: typing.Any) -> None:
         ...
+    @property
+    def window(self) -> int:
+        """
+        samples kept over a contact to refine a point that one sample cannot fix (3 or 4 joints carry it), 0 (off) or 2..64
+        """
+    @window.setter
+    def window(self, arg1: typing.Any) -> None:
+        ...
 class TrackingConfig:
     """
     The contact point and force in the pipelines (detection/contact_tracker.hpp): localised on the tick after the flag's rise and every `every`-th tick while the flag is up

@@ -190,6 +190,44 @@ TEST(ContactLocalizer, APersistentContactSeenFromChangingConfigurationsNarrowsAP
   }
 }
 
+// The window refinement: on the default 2 cm grid the accumulated answer is a grid point; refined
+// over the stored samples the point is continuous, so a persistent contact on a proximal link seen
+// from changing configurations is found well inside a grid spacing. Window 0 is the grid answer.
+TEST(ContactLocalizer, TheWindowRefinesAProximalPointBetweenTheGridPoints) {
+  const auto model = panda();  // default spacing
+  Dynamics dyn(model);
+  LocalizationOptions grid_only;
+  grid_only.window = 0;
+  ContactLocalizer windowed(model), grid(model, grid_only);
+  std::mt19937 rng(11);
+  for (int i : {2, 3}) {
+    std::vector<double> with, without;
+    for (int trial = 0; trial < 12; ++trial) {
+      const TrueContact t = surface_point(*model, i, rng);
+      const Eigen::VectorXd q0 = random_q(*model, rng), dq = random_vector(rng, model->dof(), 0.6);
+      windowed.reset();
+      grid.reset();
+      ContactLocation a, b;
+      for (int k = 0; k < 100; ++k) {  // more samples than the window holds: it thins itself out
+        const Eigen::VectorXd q = q0 + dq * (k / 99.0);
+        Eigen::Vector3d F;
+        const Eigen::VectorXd r = residual_of(dyn, q, i, t, rng, F);
+        ASSERT_EQ(windowed.update(q, r, i, a), Status::ok);
+        ASSERT_EQ(grid.update(q, r, i, b), Status::ok);
+      }
+      with.push_back((a.point - t.point).norm());
+      without.push_back((b.point - t.point).norm());
+    }
+    std::sort(with.begin(), with.end());
+    std::sort(without.begin(), without.end());
+    const double med = with[with.size() / 2], med0 = without[without.size() / 2];
+    std::printf("Panda link %d (%d joints), 2 cm grid, 100 samples: grid answer median %.1f mm; window median %.2f mm, worst %.1f mm\n",
+                i + 1, i + 1, 1e3 * med0, 1e3 * med, 1e3 * with.back());
+    EXPECT_LT(med, 0.25 * med0) << "link " << i;
+    EXPECT_LT(med, 1e-3) << "link " << i;
+  }
+}
+
 // Isolation names the last joint over threshold; a contact on a distal link whose distal joints
 // stay under theirs must still be found there, and a proximal contact must not move distally.
 // (A wrong link must be flagged link_ambiguous, with the right one among candidate_links.)
@@ -290,6 +328,8 @@ TEST(ContactLocalizer, ATickAllocatesNothing) {
   Eigen::Vector3d F;
   const Eigen::VectorXd r = residual_of(dyn, q, 5, t, rng, F);
   ContactLocation out;
+  std::vector<Eigen::VectorXd> motion(3 * kMaxWindow);
+  for (size_t k = 0; k < motion.size(); ++k) motion[k] = q + 0.01 * static_cast<double>(k) * Eigen::VectorXd::Ones(7);
   testing::AllocationGuard guard;
   for (int k = 0; k < 3; ++k) {
     ASSERT_EQ(loc.localize(q, r, 5, out), Status::ok);
@@ -299,6 +339,8 @@ TEST(ContactLocalizer, ATickAllocatesNothing) {
     ASSERT_EQ(loc.update_from(q, r, 2, out), Status::ok);
     loc.reset();
   }
+  for (const Eigen::VectorXd& qk : motion)  // the window fills, thins out, refines
+    ASSERT_EQ(loc.update(qk, r, 2, out), Status::ok);
   EXPECT_EQ(guard.count(), 0u);
 }
 
@@ -325,6 +367,14 @@ TEST(ContactLocalizer, RefusesBadInputAndOptions) {
   o = {};
   o.region_radius = -1.0;
   EXPECT_THROW(ContactLocalizer(model, o), std::invalid_argument);
+  for (int w : {1, -1, kMaxWindow + 1}) {
+    o = {};
+    o.window = w;
+    EXPECT_THROW(ContactLocalizer(model, o), std::invalid_argument) << "window " << w;
+  }
+  o = {};
+  o.window = 0;
+  EXPECT_NO_THROW(ContactLocalizer(model, o));
 }
 
 }  // namespace

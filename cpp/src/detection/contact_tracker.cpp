@@ -24,7 +24,7 @@ ContactTracker::ContactTracker(std::shared_ptr<const RobotModel> model, const Tr
 
 void ContactTracker::reset() noexcept {
   if (localizer_) localizer_->reset();
-  location_ = strongest_ = ContactLocation{};
+  strongest_ = ContactLocation{};
   report_ = ContactReport{};
   strongest_tick_ = -1;
   peak_norm_ = 0.0;
@@ -46,7 +46,6 @@ bool ContactTracker::update(std::int64_t tick, ConstVec q, ConstVec r, const Det
                                     : localizer_->localize_from(q, r, d.isolated_link, loc);
   if (s != Status::ok || !loc.found) return false;  // sizes and values were the tick's to check; an
                                                      // answer that finds nothing keeps the last one
-  location_ = loc;
   if (norm >= 0.5 * peak_norm_) strongest_ = loc, strongest_tick_ = tick;
   report_.found = true;
   report_.ambiguous = loc.ambiguous;

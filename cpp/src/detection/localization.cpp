@@ -18,6 +18,8 @@ using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kDeterminedJoints = 5;  // joints carrying the contact for one sample to fix the point
+constexpr double kWindowStep = 5e-4;  // [m] the window refinement's last step
+constexpr int kWindowSteps = 12;      // the window refinement's steps per call
 
 // Two unit vectors spanning the plane normal to n.
 void tangents(const Vec3& n, Vec3& t1, Vec3& t2) {
@@ -58,6 +60,7 @@ void LocalizationOptions::validate(int n) const {
   if (restarts < 1 || restarts > kMaxRestarts) refuse("restarts", restarts, "a count in [1, 16]");
   if (refine_iterations < 0) refuse("refine_iterations", refine_iterations, "a count >= 0");
   if (!(forgetting > 0.0 && forgetting <= 1.0)) refuse("forgetting", forgetting, "a factor in (0, 1]");
+  if (window != 0 && (window < 2 || window > kMaxWindow)) refuse("window", window, "0 (off) or a count in [2, 64]");
   if (residual_noise.size() != 0) {
     if (residual_noise.size() != n)
       throw ConfigError("residual_noise", "residual_noise: expected " + std::to_string(n) +
@@ -86,6 +89,13 @@ ContactLocalizer::ContactLocalizer(std::shared_ptr<const RobotModel> model, cons
   weight_.assign(dyn_.dof(), 0.0);
   samples_.assign(dyn_.dof(), 0);
   tried_.assign(dyn_.dof(), ContactLocation{});
+  const int n = dyn_.dof(), slots = options.window + 1;  // the stored samples and the current one
+  win_q_.setZero(n, options.window);
+  win_r_.setZero(n, options.window);
+  win_J_.setZero(6, n * slots);
+  win_R_.setZero(3, 3 * slots);
+  win_rw_.setZero(n, slots);
+  win_tail2_.setZero(slots);
   J_.setZero();
   r_.setZero();
 }
@@ -94,6 +104,11 @@ void ContactLocalizer::reset() {
   total_.setZero();
   std::fill(weight_.begin(), weight_.end(), 0.0);
   std::fill(samples_.begin(), samples_.end(), 0);
+  win_count_ = 0;
+  win_seen_ = 0;
+  win_stride_ = 1;
+  win_current_stored_ = false;
+  warm_link_ = -1;
 }
 
 void ContactLocalizer::prepare(In q, In r, int link) {
@@ -119,15 +134,15 @@ bool ContactLocalizer::in_cone(const Vec3& F, const Vec3& n) const {
 }
 
 // min || r_{0..link} - A(d) F ||^2 over F in the friction cone around -n (see the header).
-ContactLocalizer::Fit ContactLocalizer::fit_at(const Vec3& d, const Vec3& n) const {
+ContactLocalizer::Fit ContactLocalizer::fit_at(const JRef& J, In r, const Vec3& d, const Vec3& n) const {
   Mat3 H = Mat3::Zero();
   Vec3 g = Vec3::Zero();
   double rr = 0.0;
   for (int j = 0; j <= link_; ++j) {
-    const Vec3 a = row(j, d);
+    const Vec3 a = J.col(j).tail<3>() + J.col(j).head<3>().cross(d);
     H.noalias() += a * a.transpose();
-    g.noalias() += a * r_[j];
-    rr += r_[j] * r_[j];
+    g.noalias() += a * r[j];
+    rr += r[j] * r[j];
   }
   const double lambda2 = 1e-12 * H.trace() + 1e-300;
   const Vec3 F0 = (H + lambda2 * Mat3::Identity()).llt().solve(g);
@@ -231,9 +246,101 @@ void ContactLocalizer::refine(int candidate, Vec3& p, Vec3& nl, Fit& fit) const 
   }
 }
 
+// The sample into the window, kept evenly spread over the contact: every win_stride_-th sample
+// since the reset; when the window is full, every other one is dropped and the stride doubles.
+void ContactLocalizer::remember(In q, In r) {
+  win_current_stored_ = false;
+  const int W = options_.window;
+  if (W == 0) return;
+  const std::int64_t seen = win_seen_++;
+  if (seen % win_stride_ != 0) return;
+  if (win_count_ == W) {
+    for (int k = 1; 2 * k < W; ++k) win_q_.col(k) = win_q_.col(2 * k), win_r_.col(k) = win_r_.col(2 * k);
+    win_count_ = (W + 1) / 2;
+    win_stride_ *= 2;
+    if (seen % win_stride_ != 0) return;
+  }
+  win_q_.col(win_count_) = q;
+  win_r_.col(win_count_) = r;
+  ++win_count_;
+  win_current_stored_ = true;
+}
+
+// The window's stored samples, and the current (prepared) one unless it is the last stored, on
+// link_: J at the link frame origin, R, r and the tail beyond the link, weighted as prepare().
+int ContactLocalizer::prepare_window() {
+  const int n = dyn_.dof();
+  const auto weigh = [&](int k, In r) {
+    for (int j = 0; j <= link_; ++j) win_J_.col(k * n + j) *= whiten_[j];
+    win_rw_.col(k) = r.cwiseProduct(whiten_);
+    win_tail2_[k] = win_rw_.col(k).tail(n - link_ - 1).squaredNorm();
+  };
+  int count = 0;
+  for (; count < win_count_; ++count) {
+    Mat3 R;
+    Vec3 o;
+    (void)dyn_.link_pose(win_q_.col(count), link_, R, o, win_J_.middleCols(count * n, n));  // checked when stored
+    win_R_.middleCols<3>(3 * count) = R;
+    weigh(count, win_r_.col(count));
+  }
+  if (!win_current_stored_) {  // J_ and r_ are weighted already
+    win_J_.middleCols(count * n, n) = J_;
+    win_R_.middleCols<3>(3 * count) = R_;
+    win_rw_.col(count) = r_;
+    win_tail2_[count] = tail2_;
+    ++count;
+  }
+  return count;
+}
+
+// The window's summed fit at the point p with the outward normal nl (link frame), each sample's
+// force in its friction cone.
+double ContactLocalizer::window_cost(int count, const Vec3& p, const Vec3& nl) const {
+  const int n = dyn_.dof();
+  double e = 0.0;
+  for (int k = 0; k < count; ++k) {
+    const Mat3 R = win_R_.middleCols<3>(3 * k);
+    e += fit_at(win_J_.middleCols(k * n, n), win_rw_.col(k), R * p, R * nl).cost + win_tail2_[k];
+  }
+  return e;
+}
+
+// A compass search over the window from (p, nl) with the first step h: the summed friction-cone
+// fit (window_cost, `cost` in and out) of the point moved by h along 8 directions of its tangent
+// plane and projected back onto the surface; the best move that lowers it is taken (and the
+// next step may double, up to half a spacing: along a valley), else h halves, down to
+// kWindowStep, for at most kWindowSteps steps per call (the search continues on the next call
+// from where it stopped: finish()). Derivative-free on purpose: with 3 joints each sample's
+// 3 x 3 least squares fits any point exactly, so the cone is all that tells points apart, and
+// it has no useful gradient.
+void ContactLocalizer::refine_window(int count, Vec3& p, Vec3& nl, double& cost, double h) const {
+  const RobotModel& m = dyn_.model();
+  const std::vector<CollisionShape>& shapes = m.collision(link_);
+  const double h_max = 0.5 * m.surface_spacing();
+  for (int it = 0; it < kWindowSteps && h >= kWindowStep; ++it) {
+    Vec3 t1, t2;
+    tangents(nl, t1, t2);
+    const Vec3 a = (t1 + t2) * std::sqrt(0.5), b = (t1 - t2) * std::sqrt(0.5);
+    Vec3 best_p = p, best_n = nl;
+    double best = cost;
+    for (const Vec3& dir : {t1, Vec3(-t1), t2, Vec3(-t2), a, Vec3(-a), b, Vec3(-b)}) {
+      Vec3 pn, nn;
+      if (!project_to_union(shapes, p + h * dir, pn, nn)) continue;
+      if (const double e = window_cost(count, pn, nn); e < best) best = e, best_p = pn, best_n = nn;
+    }
+    if (best < cost) {
+      p = best_p, nl = best_n, cost = best;
+      h = std::min(2.0 * h, h_max);
+    } else {
+      h *= 0.5;
+    }
+  }
+}
+
 // The answer from the candidates' scores: the best, refined from the `restarts` best starts at
-// least two spacings apart (a start near a shape's edge can stall in a local minimum).
-void ContactLocalizer::finish(const double* score, bool refine_it, ContactLocation& out) {
+// least two spacings apart (a start near a shape's edge can stall in a local minimum), on the
+// current sample or over the window.
+void ContactLocalizer::finish(const double* score, Refinement how, ContactLocation& out) {
   const RobotModel& m = dyn_.model();
   const SurfaceSamples& s = m.surface(link_);
   const double apart = 2.0 * m.surface_spacing();
@@ -242,7 +349,9 @@ void ContactLocalizer::finish(const double* score, bool refine_it, ContactLocati
     if (score[c] < score[best]) best = c;
   Vec3 p = s.points.col(best), nl = s.normals.col(best);
   Fit fit = fit_at(R_ * p, R_ * nl);
-  if (refine_it) {
+  const int window = how == Refinement::window ? prepare_window() : 0;
+  if (how == Refinement::window && window < 2) how = Refinement::none;  // nothing to refine over
+  if (how != Refinement::none) {
     int starts[kMaxRestarts];
     int count = 0;
     for (; count < options_.restarts; ++count) {  // the next best start away from the ones taken
@@ -255,12 +364,26 @@ void ContactLocalizer::finish(const double* score, bool refine_it, ContactLocati
       if (next < 0) break;
       starts[count] = next;
     }
-    double best_cost = kInf;
-    for (int k = 0; k < count; ++k) {
-      Vec3 pk, nk;
-      Fit fk;
-      refine(starts[k], pk, nk, fk);
-      if (fk.cost < best_cost) best_cost = fk.cost, p = pk, nl = nk, fit = fk, best = starts[k];
+    if (how == Refinement::sample) {
+      double best_cost = kInf;
+      for (int k = 0; k < count; ++k) {
+        Vec3 pk, nk;
+        Fit fk;
+        refine(starts[k], pk, nk, fk);
+        if (fk.cost < best_cost) best_cost = fk.cost, p = pk, nl = nk, fit = fk, best = starts[k];
+      }
+    } else {  // the compass search from the best over the window of the grid starts and the last answer
+      const double h_first = 0.5 * m.surface_spacing();
+      double cost = kInf, h = h_first;
+      for (int k = 0; k < count; ++k)
+        if (const double e = window_cost(window, s.points.col(starts[k]), s.normals.col(starts[k])); e < cost)
+          cost = e, p = s.points.col(starts[k]), nl = s.normals.col(starts[k]), best = starts[k];
+      if (warm_link_ == link_)
+        if (const double e = window_cost(window, warm_point_, warm_normal_); e < cost)
+          cost = e, p = warm_point_, nl = warm_normal_, h = 0.25 * h_first;
+      refine_window(window, p, nl, cost, h);
+      warm_point_ = p, warm_normal_ = nl, warm_link_ = link_;
+      fit = fit_at(R_ * p, R_ * nl);  // the force now
     }
   }
   // conditioning of A(p) at the answer
@@ -308,7 +431,7 @@ void ContactLocalizer::locate_prepared(ContactLocation& out) {
   out.link = link_;
   if (s.size() == 0 || r2_ == 0.0) return;
   scan();
-  finish(cost_.data(), true, out);
+  finish(cost_.data(), Refinement::sample, out);
   const auto [second, dist] = second_region(s, cost_.data(), out.point, options_.region_radius);
   out.second_residual = std::sqrt(second);
   out.second_distance = dist;
@@ -341,7 +464,11 @@ void ContactLocalizer::answer_prepared(ContactLocation& out) {
   out.link = link_;
   if (s.size() == 0 || samples_[link_] == 0 || r2_ == 0.0) return;
   const double* total = total_.data() + offset_[link_];
-  finish(total, link_ + 1 >= kDeterminedJoints, out);
+  // the window needs each sample's force determined (3 joints or more) to judge a point by its cone
+  const Refinement how = link_ + 1 >= kDeterminedJoints               ? Refinement::sample
+                         : options_.window > 0 && link_ + 1 >= 3 ? Refinement::window
+                                                                 : Refinement::none;
+  finish(total, how, out);
   // the accumulated scores are weighted sums of squared residuals: their RMS per sample [N m]
   const double weight = weight_[link_], first = std::sqrt(best_score(link_) / weight);
   const auto [second, dist] = second_region(s, total, out.point, options_.region_radius);
@@ -411,6 +538,7 @@ Status ContactLocalizer::localize_from(In q, In r, int first_link, ContactLocati
 
 Status ContactLocalizer::update(In q, In r, int link, ContactLocation& out) {
   if (Status st = check(q, r, link); st != Status::ok) return st;
+  remember(q, r);
   prepare(q, r, link);
   accumulate_prepared();
   answer_prepared(out);
@@ -419,6 +547,7 @@ Status ContactLocalizer::update(In q, In r, int link, ContactLocation& out) {
 
 Status ContactLocalizer::update_from(In q, In r, int first_link, ContactLocation& out) {
   if (Status st = check(q, r, first_link); st != Status::ok) return st;
+  remember(q, r);
   for (int l = first_link; l < dyn_.dof(); ++l) {
     prepare(q, r, l);
     accumulate_prepared();

@@ -40,6 +40,7 @@ _CPP_KEYS = {
     **{f"classification.{k}": f"classification.{k}" for k in _CLASSIFIER_KEYS},
     **{f"localization.{k}": f"localization.{k}" for k in ("enabled", "every", "temporal")},
     "localization.options.friction_coefficient": "localization.friction_coefficient",
+    "localization.options.window": "localization.window",
     **{f"guidance.{k}": f"guidance.{k}" for k in ("enabled", "r_collision", "speed_max", "rejoin_time",
                                                                 "force_collision", "moment_collision", "tool_point")},
     "joint_rate_hz": "simulation.joint_rate_hz", "divider": "simulation.divider", "dt": "simulation.rate_hz",
@@ -126,6 +127,7 @@ def _localization(model, base, v):
     c.temporal = v["localization.temporal"]
     o = c.options
     o.friction_coefficient = v["localization.friction_coefficient"]
+    o.window = v["localization.window"]
     c.options = o
     return c
 

@@ -218,6 +218,8 @@ FIELDS: tuple[Field, ...] = (
       "links need it); false: each sample alone"),
     F("localization.friction_coefficient", "float", "", _TRACKING.options.friction_coefficient, "the friction cone "
       "the contact force must lie in (inf: any force pushing into the surface)", NONNEGATIVE, allow_inf=True),
+    F("localization.window", "int", "", _TRACKING.options.window, "samples kept over a contact to refine a point that "
+      "one sample cannot fix (a link of 3 or 4 joints): 0 (off) or 2..64", Check(0.0, 64.0)),
     # ---- the collision level and the reaction to an intended contact (control/guidance.hpp, docs/classification.md)
     F("guidance.enabled", "bool", "", _GUIDANCE.enabled, "an intended contact is guided (the arm yields with bounded speed "
       "and returns to its task on release); false: every contact gets the reflex, as in the paper"),

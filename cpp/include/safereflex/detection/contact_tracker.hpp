@@ -78,14 +78,13 @@ class ContactTracker {
   void reset() noexcept;
 
   const ContactReport& report() const noexcept { return report_; }
-  const ContactLocation& location() const noexcept { return location_; }  // the full last estimate
   const ContactLocation& strongest() const noexcept { return strongest_; }  // see the header
   std::int64_t strongest_tick() const noexcept { return strongest_tick_; }  // -1: none
 
  private:
   TrackingConfig config_;
   std::optional<ContactLocalizer> localizer_;
-  ContactLocation location_, strongest_;
+  ContactLocation strongest_;
   ContactReport report_;
   std::int64_t strongest_tick_ = -1;
   double peak_norm_ = 0.0;       // the largest ||r|| since the rise [N m]

@@ -22,7 +22,15 @@
 // candidates' fits e(p) [N m^2] over the ticks of a persistent contact (an exponential
 // forgetting factor, 1 = none): as the configuration changes, only the true point keeps
 // fitting; this is the contact particle filter's log-likelihood (a fixed Gaussian residual
-// noise) on a fixed grid of particles.
+// noise) on a fixed grid of particles. Where one sample cannot fix the point but fixes the force
+// (3 or 4 joints), the grid's answer is then refined over a window of stored samples (`window`,
+// kept evenly spread over the contact: when it is full every other sample is dropped and the
+// stride doubles): a compass search on the surface for the point whose summed friction-cone fit
+// over the window is lowest, from the best (over the window) of the `restarts` best grid starts
+// and the last call's answer: a bounded number of steps per call, the search continuing over the
+// calls as the contact lasts. (With 3 joints each sample's
+// least squares fits any point; only the cone, seen from changing configurations, tells points
+// apart. With 1 or 2 the force is not determined either, so the window cannot judge a point.)
 //
 // Ambiguity: the second-best candidate farther than region_radius from the best (its fit
 // residual and distance), and the conditioning of A(p) (weighted, with residual_noise) at the
@@ -38,7 +46,9 @@
 // restarts x refine_iterations x up to 6 damping tries, each a projection onto the union of S
 // shapes (S projections and S^2 inside tests; a mesh costs O(triangles) per projection and per
 // inside test: keep meshes coarse, or use primitives, on the real-time path); the *_from calls
-// repeat it for every link tried.
+// repeat it for every link tried. The window refinement (update on a link of 3 or 4 joints) adds
+// a kinematics pass per stored sample and at most restarts + 1 + 12 x 8 evaluations of the
+// window's fit, each (window + 1) 3 x 3 fits and one projection onto the union of shapes.
 #pragma once
 
 #include <Eigen/Core>
@@ -53,7 +63,8 @@
 namespace safereflex {
 
 inline constexpr int kMaxRestarts = 16;
-inline constexpr int kMaxLocalizedJoints = 32;  // ContactLocation::candidate_links is a 32-bit set
+inline constexpr int kMaxLocalizedJoints = 32;
+inline constexpr int kMaxWindow = 64;  // ContactLocation::candidate_links is a 32-bit set
 
 struct LocalizationOptions {
   double friction_coefficient = 0.6;  // mu >= 0 of the friction cone (inf: a half-space)
@@ -69,6 +80,9 @@ struct LocalizationOptions {
   int refine_iterations = 60;         // >= 0, per start
   int restarts = 4;                   // in [1, kMaxRestarts]: refinements from the best starts
   double forgetting = 1.0;            // in (0, 1]: update()'s weight of the past per tick
+  // update(): samples kept over a contact to refine an answer one sample cannot determine (3 or 4
+  // joints carry it), 0 (off: the best accumulated candidate) or in [2, kMaxWindow]
+  int window = 16;
 
   // Throws ConfigError naming the field and the value (n: the model's joints, for residual_noise).
   void validate(int n) const;
@@ -121,7 +135,8 @@ class ContactLocalizer {
   // update / update_from: the same, accumulating every candidate's fit e since the last reset()
   // (per link, with the forgetting factor): the answer is the best accumulated candidate (links
   // compared by the RMS accumulated residual of their best candidate), refined on the
-  // current sample only where one sample determines the point (5 or more joints carry it).
+  // current sample where one sample determines the point (5 or more joints carry it), over the
+  // window where it fixes the force (3 or 4 joints).
   // Reset at each new contact.
   [[nodiscard]] Status update(In q, In r, int link, ContactLocation& out);
   [[nodiscard]] Status update_from(In q, In r, int first_link, ContactLocation& out);
@@ -134,12 +149,20 @@ class ContactLocalizer {
   };
   Status check(In q, In r, int link) const;
   void prepare(In q, In r, int link);                       // J, pose, r at the link frame origin
-  Fit fit_at(const Eigen::Vector3d& d, const Eigen::Vector3d& n) const;  // d, n world, from the origin
+  using JRef = Eigen::Ref<const Eigen::Matrix<double, 6, Eigen::Dynamic>>;
+  // On the sample (J at the link frame origin and r, both weighted): d, n world, from the origin
+  Fit fit_at(const JRef& J, In r, const Eigen::Vector3d& d, const Eigen::Vector3d& n) const;
+  Fit fit_at(const Eigen::Vector3d& d, const Eigen::Vector3d& n) const { return fit_at(J_, r_, d, n); }
   Eigen::Vector3d row(int j, const Eigen::Vector3d& d) const;  // row j of A(d)
   bool in_cone(const Eigen::Vector3d& F, const Eigen::Vector3d& n) const;
   void scan();                                              // every candidate's cost into cost_
   void refine(int candidate, Eigen::Vector3d& p, Eigen::Vector3d& nl, Fit& fit) const;
-  void finish(const double* score, bool refine, ContactLocation& out);
+  void remember(In q, In r);                                // into the window (update)
+  int prepare_window();                                     // the window's samples on link_: their count
+  double window_cost(int count, const Eigen::Vector3d& p, const Eigen::Vector3d& nl) const;  // p, nl link frame
+  void refine_window(int count, Eigen::Vector3d& p, Eigen::Vector3d& nl, double& cost, double h) const;
+  enum class Refinement { none, sample, window };
+  void finish(const double* score, Refinement how, ContactLocation& out);
   void locate_prepared(ContactLocation& out);
   void accumulate_prepared();
   void answer_prepared(ContactLocation& out);
@@ -165,7 +188,21 @@ class ContactLocalizer {
   std::vector<int> offset_;           // link l's candidates start at offset_[l] in total_
   std::vector<double> weight_;        // per link: sum of the forgetting weights
   std::vector<int> samples_;          // per link: samples accumulated
-  std::vector<ContactLocation> tried_;  // localize_from's per-link answers
+  std::vector<ContactLocation> tried_;  // the *_from calls' per-link answers
+  // the window (update): raw q and r of the stored samples, and the samples seen since the reset
+  Eigen::MatrixXd win_q_, win_r_;
+  int win_count_ = 0;
+  bool win_current_stored_ = false;  // the last remember() stored its sample
+  std::int64_t win_seen_ = 0, win_stride_ = 1;
+  // the stored samples and the current one on link_ (prepare_window), weighted: J (6 x n each),
+  // R (3 x 3 each), r, tail2
+  Eigen::Matrix<double, 6, Eigen::Dynamic> win_J_;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> win_R_;
+  Eigen::MatrixXd win_rw_;
+  Eigen::VectorXd win_tail2_;
+  // the window refinement's last answer (link frame), where the next call's search may continue
+  Eigen::Vector3d warm_point_ = Eigen::Vector3d::Zero(), warm_normal_ = Eigen::Vector3d::Zero();
+  int warm_link_ = -1;
 };
 
 }  // namespace safereflex
