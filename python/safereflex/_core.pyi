@@ -2587,7 +2587,9 @@ def localize_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typi
     whose J_p^T F, with F in the friction cone (friction_coefficient) pushing into the surface,
     explains r best, then the point is refined on the surface (docs/localization.md).
     temporal=True accumulates the fits of consecutive samples (a persistent contact seen from
-    changing configurations: needed on the proximal links, where one sample cannot fix the point).
+    changing configurations: needed on the proximal links, where one sample cannot fix the point);
+    on a link of 3 or 4 joints the answer is then refined over a window of 16 of the contact's
+    samples (LocalizationOptions.window; docs/localization.md, "Over time").
     With link=None a sample with no joint over threshold ends the contact and the next one starts
     anew; a forced link accumulates over all N samples (give one contact's samples).
     

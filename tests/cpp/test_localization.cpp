@@ -186,7 +186,7 @@ TEST(ContactLocalizer, APersistentContactSeenFromChangingConfigurationsNarrowsAP
     std::printf("Panda link %d (1-based, %d joints): one sample median %.1f mm; 30 samples median %.1f mm, worst %.1f mm\n", i + 1,
                 i + 1, 1e3 * med1, 1e3 * med, 1e3 * temporal.back());
     EXPECT_LT(med, 0.5 * med1) << "link " << i;
-    EXPECT_LT(med, 0.03) << "link " << i;
+    EXPECT_LT(med, 0.01) << "link " << i;  // the window (default): 3.4 and 0.3 mm; the grid alone 1.4 and 1.0 cm
   }
 }
 
@@ -201,30 +201,36 @@ TEST(ContactLocalizer, TheWindowRefinesAProximalPointBetweenTheGridPoints) {
   ContactLocalizer windowed(model), grid(model, grid_only);
   std::mt19937 rng(11);
   for (int i : {2, 3}) {
-    std::vector<double> with, without;
+    std::vector<double> with, without, force;
     for (int trial = 0; trial < 12; ++trial) {
       const TrueContact t = surface_point(*model, i, rng);
       const Eigen::VectorXd q0 = random_q(*model, rng), dq = random_vector(rng, model->dof(), 0.6);
       windowed.reset();
       grid.reset();
       ContactLocation a, b;
+      Eigen::Vector3d F;
       for (int k = 0; k < 100; ++k) {  // more samples than the window holds: it thins itself out
         const Eigen::VectorXd q = q0 + dq * (k / 99.0);
-        Eigen::Vector3d F;
         const Eigen::VectorXd r = residual_of(dyn, q, i, t, rng, F);
         ASSERT_EQ(windowed.update(q, r, i, a), Status::ok);
         ASSERT_EQ(grid.update(q, r, i, b), Status::ok);
       }
       with.push_back((a.point - t.point).norm());
       without.push_back((b.point - t.point).norm());
+      force.push_back((a.force - F).norm() / F.norm());  // the last sample's force at the refined point
     }
     std::sort(with.begin(), with.end());
     std::sort(without.begin(), without.end());
-    const double med = with[with.size() / 2], med0 = without[without.size() / 2];
-    std::printf("Panda link %d (%d joints), 2 cm grid, 100 samples: grid answer median %.1f mm; window median %.2f mm, worst %.1f mm\n",
-                i + 1, i + 1, 1e3 * med0, 1e3 * med, 1e3 * with.back());
+    std::sort(force.begin(), force.end());
+    const double med = with[with.size() / 2], med0 = without[without.size() / 2], medF = force[force.size() / 2];
+    std::printf("Panda link %d (%d joints), 2 cm grid, 100 samples: grid answer median %.1f mm; window median %.2f mm, worst %.1f mm; "
+                "force error median %.2g\n",
+                i + 1, i + 1, 1e3 * med0, 1e3 * med, 1e3 * with.back(), medF);
     EXPECT_LT(med, 0.25 * med0) << "link " << i;
     EXPECT_LT(med, 1e-3) << "link " << i;
+    // the force: to 5 % with 4 joints; with 3, A(p) is square and a point half a millimetre off
+    // moves F by tens of per cent (measured: 43 % median on link 3), so only a bound there
+    EXPECT_LT(medF, i + 1 >= 4 ? 0.05 : 1.0) << "link " << i;
   }
 }
 
@@ -330,6 +336,9 @@ TEST(ContactLocalizer, ATickAllocatesNothing) {
   ContactLocation out;
   std::vector<Eigen::VectorXd> motion(3 * kMaxWindow);
   for (size_t k = 0; k < motion.size(); ++k) motion[k] = q + 0.01 * static_cast<double>(k) * Eigen::VectorXd::Ones(7);
+  LocalizationOptions widest;
+  widest.window = kMaxWindow;
+  ContactLocalizer wide(model, widest);
   testing::AllocationGuard guard;
   for (int k = 0; k < 3; ++k) {
     ASSERT_EQ(loc.localize(q, r, 5, out), Status::ok);
@@ -339,8 +348,10 @@ TEST(ContactLocalizer, ATickAllocatesNothing) {
     ASSERT_EQ(loc.update_from(q, r, 2, out), Status::ok);
     loc.reset();
   }
-  for (const Eigen::VectorXd& qk : motion)  // the window fills, thins out, refines
+  for (const Eigen::VectorXd& qk : motion) {  // the windows fill, thin out, refine (3 and 4 joints)
     ASSERT_EQ(loc.update(qk, r, 2, out), Status::ok);
+    ASSERT_EQ(wide.update(qk, r, 3, out), Status::ok);
+  }
   EXPECT_EQ(guard.count(), 0u);
 }
 

@@ -99,8 +99,8 @@ def test_isolation_finds_the_link_and_a_sample_without_contact_is_nan(panda):
 
 def test_a_persistent_proximal_contact_is_narrowed_down_over_time(panda):
     """Link 4 of the Panda (4 joints): one sample leaves a family of points; 40 samples along a
-    motion, with the force changing a little, narrow it down (on a 1 cm grid: without a single
-    sample fixing the point, the temporal answer is a grid point)."""
+    motion, with the force changing a little, narrow it down (on a 1 cm grid; the window refines
+    the point between the grid points)."""
     rng = np.random.default_rng(3)
     fine = panda.with_surface_spacing(0.01)
     single, temporal = [], []

@@ -28,9 +28,9 @@
 // stride doubles): a compass search on the surface for the point whose summed friction-cone fit
 // over the window is lowest, from the best (over the window) of the `restarts` best grid starts
 // and the last call's answer: a bounded number of steps per call, the search continuing over the
-// calls as the contact lasts. (With 3 joints each sample's
-// least squares fits any point; only the cone, seen from changing configurations, tells points
-// apart. With 1 or 2 the force is not determined either, so the window cannot judge a point.)
+// calls as the contact lasts. (With 3 joints each sample's least squares fits any point; only
+// the cone, seen from changing configurations, tells points apart. With 1 or 2 the force is not
+// determined either, so the window cannot judge a point.)
 //
 // Ambiguity: the second-best candidate farther than region_radius from the best (its fit
 // residual and distance), and the conditioning of A(p) (weighted, with residual_noise) at the
@@ -63,8 +63,8 @@
 namespace safereflex {
 
 inline constexpr int kMaxRestarts = 16;
-inline constexpr int kMaxLocalizedJoints = 32;
-inline constexpr int kMaxWindow = 64;  // ContactLocation::candidate_links is a 32-bit set
+inline constexpr int kMaxLocalizedJoints = 32;  // ContactLocation::candidate_links is a 32-bit set
+inline constexpr int kMaxWindow = 64;
 
 struct LocalizationOptions {
   double friction_coefficient = 0.6;  // mu >= 0 of the friction cone (inf: a half-space)
@@ -81,7 +81,9 @@ struct LocalizationOptions {
   int restarts = 4;                   // in [1, kMaxRestarts]: refinements from the best starts
   double forgetting = 1.0;            // in (0, 1]: update()'s weight of the past per tick
   // update(): samples kept over a contact to refine an answer one sample cannot determine (3 or 4
-  // joints carry it), 0 (off: the best accumulated candidate) or in [2, kMaxWindow]
+  // joints carry it), 0 (off: the best accumulated candidate) or in [2, kMaxWindow]. One sample
+  // per update / update_from call, spread over the calls since the reset (forgetting does not
+  // apply: the window spans the whole contact).
   int window = 16;
 
   // Throws ConfigError naming the field and the value (n: the model's joints, for residual_noise).
@@ -92,7 +94,9 @@ struct LocalizationOptions {
 struct ContactLocation {
   bool found = false;      // false: no candidate (link without collision geometry) or r = 0
   int link = -1;           // 0-based body index
-  int candidate = -1;      // best candidate in model.surface(link) before refinement
+  int candidate = -1;      // best candidate in model.surface(link) before refinement (the window
+                           // refinement: the best start over the window, where the search began
+                           // unless it continued from the last call's answer)
   Eigen::Vector3d point = Eigen::Vector3d::Zero();        // link frame [m]
   Eigen::Vector3d normal = Eigen::Vector3d::Zero();       // outward, link frame
   Eigen::Vector3d point_world = Eigen::Vector3d::Zero();  // [m]
