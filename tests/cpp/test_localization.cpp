@@ -186,7 +186,8 @@ TEST(ContactLocalizer, APersistentContactSeenFromChangingConfigurationsNarrowsAP
     std::printf("Panda link %d (1-based, %d joints): one sample median %.1f mm; 30 samples median %.1f mm, worst %.1f mm\n", i + 1,
                 i + 1, 1e3 * med1, 1e3 * med, 1e3 * temporal.back());
     EXPECT_LT(med, 0.5 * med1) << "link " << i;
-    EXPECT_LT(med, 0.03) << "link " << i;  // gcc -O3 with the window: 3.4 and 0.3 mm (the grid alone: 1.4 and 1.0 cm)
+    EXPECT_LT(med, 0.01) << "link " << i;  // with the window 3.4 and 0.3 mm (gcc -O3 and clang -O1 ASan alike;
+                                           // the grid alone: 1.4 and 1.0 cm)
   }
 }
 
