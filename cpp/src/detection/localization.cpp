@@ -45,6 +45,23 @@ bool project_to_union(const std::vector<CollisionShape>& shapes, const Vec3& x, 
   return best < kInf;
 }
 
+// Row j of A(d) = J_p,v^T: the linear Jacobian column j at the offset d from the link frame
+// origin, J_v,j + J_w,j x d (J at that origin, 6 x n, angular rows first).
+template <class Jacobian>
+Vec3 row_of(const Jacobian& J, int j, const Vec3& d) {
+  return J.col(j).template tail<3>() + J.col(j).template head<3>().cross(d);
+}
+
+// One sample weighted for the fit: J's columns 0..link and r scaled by 1 / sigma_j (whiten),
+// r into rw; returns the weighted squared residual beyond the link.
+template <class Jacobian, class Out>
+double weigh_sample(Jacobian&& J, const Eigen::Ref<const Eigen::VectorXd>& r, const Eigen::VectorXd& whiten, int link,
+                    Out&& rw) {
+  for (int j = 0; j <= link; ++j) J.col(j) *= whiten[j];
+  rw = r.cwiseProduct(whiten);
+  return rw.tail(r.size() - link - 1).squaredNorm();
+}
+
 }  // namespace
 
 void LocalizationOptions::validate(int n) const {
@@ -113,11 +130,9 @@ void ContactLocalizer::reset() {
 
 void ContactLocalizer::prepare(In q, In r, int link) {
   (void)dyn_.link_pose(q, link, R_, o_, J_);  // checked by the caller
-  // whitening: every row j of r ~ J_p^T F weighed by 1 / sigma_j (weight_of_)
-  r_ = r.cwiseProduct(whiten_);
-  for (int j = 0; j <= link; ++j) J_.col(j) *= whiten_[j];
+  // whitening: every row j of r ~ J_p^T F weighed by 1 / sigma_j
+  tail2_ = weigh_sample(J_, r, whiten_, link, r_);
   link_ = link;
-  tail2_ = r_.tail(r.size() - link - 1).squaredNorm();
   r2_ = r_.squaredNorm();
   raw_tail2_ = r.tail(r.size() - link - 1).squaredNorm();
   raw_r2_ = r.squaredNorm();
@@ -125,7 +140,7 @@ void ContactLocalizer::prepare(In q, In r, int link) {
 
 // Row j of A(d) = J_p,v^T (weighted): the linear Jacobian column j at the offset d from the link
 // frame origin, J_v,j + J_w,j x d.
-Vec3 ContactLocalizer::row(int j, const Vec3& d) const { return J_.col(j).tail<3>() + J_.col(j).head<3>().cross(d); }
+Vec3 ContactLocalizer::row(int j, const Vec3& d) const { return row_of(J_, j, d); }
 
 // Inside the friction cone around -n: pushing into the surface (F.a >= 0, a = -n) within mu.
 bool ContactLocalizer::in_cone(const Vec3& F, const Vec3& n) const {
@@ -139,7 +154,7 @@ ContactLocalizer::Fit ContactLocalizer::fit_at(const JRef& J, In r, const Vec3& 
   Vec3 g = Vec3::Zero();
   double rr = 0.0;
   for (int j = 0; j <= link_; ++j) {
-    const Vec3 a = J.col(j).tail<3>() + J.col(j).head<3>().cross(d);
+    const Vec3 a = row_of(J, j, d);
     H.noalias() += a * a.transpose();
     g.noalias() += a * r[j];
     rr += r[j] * r[j];
@@ -270,18 +285,13 @@ void ContactLocalizer::remember(In q, In r) {
 // link_: J at the link frame origin, R, r and the tail beyond the link, weighted as prepare().
 int ContactLocalizer::prepare_window() {
   const int n = dyn_.dof();
-  const auto weigh = [&](int k, In r) {
-    for (int j = 0; j <= link_; ++j) win_J_.col(k * n + j) *= whiten_[j];
-    win_rw_.col(k) = r.cwiseProduct(whiten_);
-    win_tail2_[k] = win_rw_.col(k).tail(n - link_ - 1).squaredNorm();
-  };
   int count = 0;
   for (; count < win_count_; ++count) {
     Mat3 R;
     Vec3 o;
     (void)dyn_.link_pose(win_q_.col(count), link_, R, o, win_J_.middleCols(count * n, n));  // checked when stored
     win_R_.middleCols<3>(3 * count) = R;
-    weigh(count, win_r_.col(count));
+    win_tail2_[count] = weigh_sample(win_J_.middleCols(count * n, n), win_r_.col(count), whiten_, link_, win_rw_.col(count));
   }
   if (!win_current_stored_) {  // J_ and r_ are weighted already
     win_J_.middleCols(count * n, n) = J_;
