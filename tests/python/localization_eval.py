@@ -14,7 +14,11 @@ of link L (2..7), off the 2 cm candidate grid, moving against the outward normal
 Every force is at least what makes 2 x the contact level on some joint (detected) and 2 x the
 isolation level (0.3 % of tau_max) on the contact link's own joint; points that would need over
 60 N are not used (a force nearly through that joint's axis: no method can then tell the link
-from the one before); scenarios.unobservable counts them per link. Isolation (15) for localisation
+from the one before); scenarios.unobservable counts them per link. That is judged before the run,
+for the force the probe plans; what the contact holds can be far less on the joint (own_joint_torque),
+so a run whose own joint never carries its isolation level in MuJoCo's contact force is left out
+of the set after it ran and replaced by the next usable draw of the same link and kind (the table
+reports how many, and how they fared). Isolation (15) for localisation
 uses that lower level: the detection threshold decides that a contact happened (above the
 model's error), the joints that carry it show far below it.
 
@@ -178,8 +182,8 @@ def _first_hit(m, d, start, direction):
     return m.body(m.geom_bodyid[geomid[0]]).name, dist
 
 
-def scenarios(per_link=8, seed=SEED):
-    """per_link runs of each kind on each of links 2..7, deterministic."""
+def scenarios(per_link=8, seed=SEED, first=0):
+    """per_link runs of each kind on each of links 2..7, deterministic (numbered from first)."""
     import mujoco
     rng = np.random.default_rng(seed)
     m = _bare()
@@ -243,7 +247,7 @@ def scenarios(per_link=8, seed=SEED):
                     speed, force, rise = rng.uniform(0.3, 1.0), max(rng.uniform(10.0, 30.0), need), 0.01
                 t0 = 0.05
                 onset = t0 + 0.02 / speed
-                out.append(Scenario(f"panda-{kind}-L{link}-{made:02d}", kind, link, p, n, q0, start, direction,
+                out.append(Scenario(f"panda-{kind}-L{link}-{first + made:02d}", kind, link, p, n, q0, start, direction,
                                     speed, force, rise, t0, onset + AFTER + 0.02))
                 made += 1
     scenarios.unobservable = unobservable
@@ -364,7 +368,9 @@ def run(sc, noise=False, seed=0):
     est = safereflex.localize_contact(sm, q_used[onset:at + 1], trace.r[onset:at + 1], temporal=True,
                                       **{**localization_settings(noise), **SETTINGS})
     found = np.flatnonzero(est["link"] >= 0)
-    row = dict(name=sc.name, kind=sc.kind, link=sc.link, touched=True, detected=bool(trace.collision.any()))
+    own = own_joint_torque(sm, trace.q, truth_p, truth_f, sc.link - 1, 1.0 - np.exp(-K_I * trace.dt), onset, at)
+    row = dict(name=sc.name, kind=sc.kind, link=sc.link, touched=True, detected=bool(trace.collision.any()),
+               own_torque=own, observable=own >= ISOLATION * sm.tau_max[sc.link - 1])
     if found.size == 0:
         row.update(found=False)
         return row
@@ -390,28 +396,93 @@ def run(sc, noise=False, seed=0):
     return row
 
 
+def own_joint_torque(sm, q, truth_p, truth_f, i, a, onset, last):
+    """The largest torque [N m] that MuJoCo's contact force puts on the contact link's own joint
+    i over onset..last, low-passed as the residual sees it (a = 1 - exp(-K_I dt)): J_p^T f at
+    MuJoCo's contact point. The scenario's filter asks 2 x the isolation level of the force it
+    plans, along the probe's tilted path; what the contact holds can be far less. A cylinder about
+    that joint's own axis takes a force through the axis unless friction turns it, and the
+    reaction yields the joint to a tangential push until it is gone. Then no method can tell
+    the link from the one before: evaluate leaves such a run out of the set and replaces it."""
+    tau, peak = 0.0, 0.0
+    for kk in range(last + 1):
+        t = 0.0
+        if kk >= onset and np.isfinite(truth_p[kk, 0]):
+            R = rotation(q[kk], i)
+            pl = R.T @ (truth_p[kk] - safereflex.point_position(sm, q[kk], i, np.zeros(3)))
+            t = float(safereflex.point_jacobian(sm, q[kk], i, pl)[3:, i] @ truth_f[kk])
+        tau += a * (t - tau)
+        peak = max(peak, abs(tau))
+    return peak
+
+
 def _run(args):
     sc, noise, seed = args
     return run(sc, noise, seed)
 
 
-def evaluate(per_link=8, noise=False, seed=0, processes=2, progress=True):
-    scs = scenarios(per_link)
-    jobs = [(sc, noise, seed + k) for k, sc in enumerate(scs)]
-    rows = []
-    t = time.time()
+def evaluate(per_link=8, noise=False, seed=0, processes=2, progress=True, like=None):
+    """The set's rows: per_link runs of each kind on each link whose own joint carries its
+    isolation level in MuJoCo's contact force (row["observable"]), the others replaced by spare
+    draws (kept in the list with row["in_set"] False); like: the rows of an earlier pass, whose
+    runs (in the set or not) are run again instead (the noisy pass on the clean pass's set)."""
+    by_name = {}
+
+    def draws(round_):  # the set (round 0), then spare draws of every link and kind
+        scs = scenarios(per_link, seed=SEED + round_, first=per_link * round_)
+        by_name.update((sc.name, sc) for sc in scs)
+        return scs
+
+    rows, t, done = [], time.time(), [0]
     with multiprocessing.get_context("fork").Pool(processes) as pool:
-        for k, row in enumerate(pool.imap(_run, jobs)):
-            rows.append(row)
-            if progress and ((k + 1) % 10 == 0 or k + 1 == len(jobs)):
-                print(f"  {k + 1}/{len(jobs)} runs ({time.time() - t:.0f} s)", file=sys.stderr, flush=True)
+        def run_all(scs):
+            jobs = [(sc, noise, seed + len(rows) + k) for k, sc in enumerate(scs)]
+            for row in pool.imap(_run, jobs):
+                rows.append(row)
+                done[0] += 1
+                if progress and done[0] % 10 == 0:
+                    print(f"  {done[0]} runs ({time.time() - t:.0f} s)", file=sys.stderr, flush=True)
+        if like is not None:
+            wanted = [r["name"] for r in like]
+            rounds = 1 + max(int(n.rsplit("-", 1)[1]) // per_link for n in wanted)
+            for k in range(rounds):
+                draws(k)
+            run_all([by_name[n] for n in wanted])
+            keep = {r["name"]: r.get("in_set", True) for r in like}
+            for row in rows:
+                row["in_set"] = keep[row["name"]]
+        else:
+            run_all(draws(0))
+            for row in rows:
+                row["in_set"] = bool(row.get("observable", True))
+            for round_ in range(1, 11):
+                kept = {}
+                for row in rows:
+                    if row["in_set"]:
+                        kept[row["link"], row["kind"]] = kept.get((row["link"], row["kind"]), 0) + 1
+                need = {g: per_link - kept.get(g, 0) for g in ((link, kind) for link in range(2, 8) for kind in KINDS)}
+                if not any(need.values()):
+                    break
+                # as many spares of each group as it lacks, the next ones in their order
+                spares = [sc for sc in draws(round_) if need[sc.link, sc.kind] > 0]
+                todo = []
+                for sc in spares:
+                    if need[sc.link, sc.kind] > 0:
+                        todo.append(sc)
+                        need[sc.link, sc.kind] -= 1
+                start = len(rows)
+                run_all(todo)
+                for row in rows[start:]:
+                    row["in_set"] = bool(row.get("observable", True))
     if progress:
-        print(file=sys.stderr)
+        print(f"  {done[0]} runs ({time.time() - t:.0f} s)\n", file=sys.stderr)
     return rows
 
 
 def table(rows):
-    """Per link: runs, correct link, point error median / p90 [cm], force error median."""
+    """Per link, over the set (rows in_set): runs, correct link, point error median / p90 [cm],
+    force error median."""
+    rows = [r for r in rows if r.get("in_set", True)]
     out = {}
     for link in range(2, 8):
         rs = [r for r in rows if r["link"] == link and r.get("found")]
@@ -441,6 +512,13 @@ def print_table(rows, title, out=sys.stdout):
     a = sum(v["among"] for v in t.values())
     print(f"correct link: {c}/{n} = {100 * c / max(n, 1):.1f} %; the right link among the candidates (the links that fit "
           f"as well): {a}/{n} = {100 * a / max(n, 1):.1f} %", file=out)
+    out_ = [r for r in rows if not r.get("in_set", True)]
+    if out_:
+        print(f"left out and replaced: {len(out_)} runs whose own joint never carried its isolation level in MuJoCo's "
+              f"contact force ({sum(r.get('correct_link', False) for r in out_)} of them given the right link, "
+              f"{sum(r.get('among_candidates', False) for r in out_)} with the right link among the candidates): "
+              + ", ".join(f"{r['name'][6:]} ({r['own_torque']:.3f} N m)" for r in out_), file=out)
+    rows = [r for r in rows if r.get("in_set", True)]
     for kind in KINDS:
         e = np.array([r["error"] for r in rows if r["kind"] == kind and r.get("found") and r["correct_link"]])
         if e.size:
@@ -454,9 +532,11 @@ def main(argv=None):
     ap.add_argument("--clean", action="store_true", help="only the runs without sensor noise")
     ap.add_argument("--processes", type=int, default=2)
     a = ap.parse_args(argv)
+    clean = None
     for noise in ([False] if a.clean else [False, True]):
-        rows = evaluate(a.per_link, noise=noise, processes=a.processes)
-        print_table(rows, "with sensor noise (1e-5 rad, 1e-3 rad/s)" if noise else "clean")
+        rows = evaluate(a.per_link, noise=noise, processes=a.processes, like=clean)
+        clean = clean or rows
+        print_table(rows, "with sensor noise (1e-5 rad, 1e-3 rad/s), the same runs" if noise else "clean")
     return 0
 
 

@@ -156,6 +156,23 @@ def mujoco_rows():
     return le.evaluate(per_link=4, noise=False, progress=False)
 
 
+def test_mujoco_the_set_is_the_runs_whose_own_joint_carries_the_force(mujoco_rows):
+    """The set keeps 4 runs of each kind per link whose own joint carries its isolation level in
+    MuJoCo's contact force (J_p^T f from MuJoCo's contact data); the runs left out stay in the
+    list, marked."""
+    import localization_eval as le
+    kept = [r for r in mujoco_rows if r["in_set"]]
+    assert len(kept) == 4 * 2 * 6
+    for link in range(2, 8):
+        for kind in le.KINDS:
+            assert sum(r["link"] == link and r["kind"] == kind for r in kept) == 4
+    for r in mujoco_rows:
+        assert r["in_set"] == r.get("observable", True), r["name"]
+    assert len({r["name"] for r in mujoco_rows}) == len(mujoco_rows)
+    # issue 15: the correct link in at least 95 % of the set's runs
+    assert sum(r.get("correct_link", False) for r in kept) >= 0.95 * len(kept)
+
+
 def test_mujoco_pushes_and_impacts_on_the_wrist_are_found_to_a_centimetre(mujoco_rows):
     """Links 5-7 of the Panda, MuJoCo's contact point as the truth, K_I = 50, 200 ms after the
     onset (issue 15: median <= 1 cm, 90th percentile <= 3 cm, the correct link)."""
@@ -172,13 +189,16 @@ def test_mujoco_pushes_and_impacts_on_the_wrist_are_found_to_a_centimetre(mujoco
 def test_mujoco_a_wrong_link_is_one_the_residual_cannot_tell_from_the_right_one(mujoco_rows):
     """Where the answer's link is wrong, the right one is among the candidate links (those that fit
     as well) and the answer is flagged link-ambiguous; over the subset the right link is among
-    the candidates in at least 95 % of the runs (the full set: docs/localization.md)."""
+    the candidates in at least 95 % of the runs (the full set: docs/localization.md). The flags
+    are checked over the runs left out of the set too: the wrong links are mostly theirs, where
+    the residual cannot tell the link from the one before."""
     found = [r for r in mujoco_rows if r.get("found")]
     wrong = [r for r in found if not r["correct_link"]]
-    among = sum(r["among_candidates"] for r in found)
-    print(f"the right link among the candidates in {among}/{len(found)}; {len(wrong)} wrong, "
-          f"{sum(r['link_ambiguous'] for r in wrong)} of them flagged")
-    assert among >= 0.95 * len(found)
+    kept = [r for r in found if r["in_set"]]
+    among = sum(r["among_candidates"] for r in kept)
+    print(f"the right link among the candidates in {among}/{len(kept)} of the set; over it and the runs left out, "
+          f"{len(wrong)} wrong, {sum(r['link_ambiguous'] for r in wrong)} of them flagged")
+    assert among >= 0.95 * len(kept)
     assert all(r["correct_link"] or r["link_ambiguous"] or not r["among_candidates"] for r in found)
     assert sum(r["link_ambiguous"] for r in wrong) >= 0.5 * len(wrong)
 
