@@ -126,6 +126,30 @@ def test_a_persistent_proximal_contact_is_narrowed_down_over_time(panda):
     assert np.median(temporal) < 0.03, (np.round(single, 3), np.round(temporal, 3))
 
 
+def test_two_contacts_are_told_from_one_where_the_distal_one_has_joints_to_spare(panda):
+    """Issue 15's stretch goal, its reachable part: one point does not explain the residual of two
+    contacts. A contact on link 7 (7 joints: 7 equations, 5 unknowns) fits to 1e-9 of |r|; with a
+    second contact on link 3, 4 or 5 added, the best single point leaves over 1 % of |r| (exact
+    data, one sample each; docs/localization.md, "Two contacts")."""
+    rng = np.random.default_rng(7)
+    th = np.full(7, 1e-6)
+    one, two = [], []
+    for k in range(60):
+        q, r, _, _ = contact(panda, rng, 6)
+        one.append(safereflex.localize_contact(panda, q, r, threshold=th)["relative_residual"][0])
+        other = 2 + k % 3
+        S = panda.with_surface_spacing(0.007).surface(other)
+        j = rng.integers(len(S["points"]))
+        nw = rotation(panda, q, other) @ S["normals"][j]
+        r2 = r + safereflex.point_jacobian(panda, q, other, S["points"][j])[3:].T @ (-20.0 * nw)
+        two.append(safereflex.localize_contact(panda, q, r2, threshold=th)["relative_residual"][0])
+    one, two = np.array(one), np.array(two)
+    print(f"relative residual: one contact median {np.median(one):.1e}, two contacts median {np.median(two):.1e}, "
+          f"{np.mean(two > 1e-2):.0%} over 1e-2")
+    assert np.mean(one < 1e-9) >= 0.9, np.round(one, 4)
+    assert np.mean(two > 1e-2) >= 0.9, np.round(two, 4)
+
+
 def test_bad_options_are_refused_naming_them(panda):
     q, r = np.zeros(7), np.ones(7)
     with pytest.raises(ValueError, match="threshold"):
