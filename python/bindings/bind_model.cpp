@@ -67,6 +67,16 @@ Raises ValueError naming the file, element and value for bad input.)doc")
            }, py::arg("path"), "A copy with drive and friction parameters from a drive TOML file.")
       .def("with_gravity", [](const RobotModel& self, const py::object& g) { return share(self.with_gravity(gravity_arg(g))); },
            py::arg("gravity"), "A copy with another gravity vector (3,) [m/s^2].")
+      .def("with_payload", [](const RobotModel& self, const Real& mass, const py::object& com, const py::object& inertia) {
+             const Eigen::Vector3d c = vector_arg(com, "com", 3);
+             const Eigen::Matrix3d I = inertia.is_none() ? Eigen::Matrix3d::Zero()
+                                                         : Eigen::Matrix3d(matrix_arg(inertia, "inertia", 3, 3));
+             return share(self.with_payload(real_arg(mass, "mass"), c, I));
+           }, py::arg("mass"), py::arg("com"), py::arg("inertia") = py::none(),
+           "A new model carrying a payload rigidly fixed to the tip link (a tool, a grasped object): mass [kg]\n"
+           ">= 0, its centre of mass com (3,) [m] and its inertia about com (3, 3) [kg m^2], both in the tip\n"
+           "link's URDF frame; inertia None is a point mass. Payloads add up. ValueError naming a bad value\n"
+           "(a negative mass, an inertia no rigid body has).")
       .def("with_surface_spacing", [](const RobotModel& self, const Real& s) {
              return share(self.with_surface_spacing(real_arg(s, "spacing")));
            }, py::arg("spacing"),

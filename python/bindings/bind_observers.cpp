@@ -2,7 +2,10 @@
 // functions momentum_residual() / energy_signal() for logs (loops in C++, GIL released).
 #include <pybind11/stl.h>
 
+#include <cstdio>
+
 #include "bind_common.hpp"
+#include "safereflex/dynamics/payload_estimator.hpp"
 #include "safereflex/observers/elastic_residual.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
 #include "safereflex/progress.hpp"
@@ -134,6 +137,109 @@ was measured at t_k (a torque sensor, a motor current: what a log records at its
 The discretisation is exact for a piecewise-constant tau_K (observers/momentum_residual.hpp).
 progress: a SimulationProgress that another thread may read while this one runs (samples done of N,
 its fraction), or None.)doc");
+
+  m.def("estimate_payload",
+        [](const ModelArg& model_, const py::object& q, const py::object& qd, const py::object& tau,
+           const py::object& dt, const py::object& t, const Arg<std::string>& torque, const Real& still_, const Real& settle_) {
+          const ModelPtr model = model_arg(model_);
+          const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
+          const bool held = torque_mode_arg(object_arg(torque, "torque")) == TorqueMode::held;
+          const double still = real_arg(still_, "still_speed"), settle = real_arg(settle_, "settle");
+          if (!(still > 0.0) || !std::isfinite(still))
+            throw py::value_error("still_speed: expected a finite speed > 0 [rad/s], got " + std::to_string(still));
+          if (!(settle >= 0.0) || !std::isfinite(settle))
+            throw py::value_error("settle: expected a finite time >= 0 [s], got " + std::to_string(settle));
+          const int n = model->dof();
+          PayloadEstimator est(model);
+          PayloadEstimate out;
+          int poses = 0, used = 0;
+          {
+            py::gil_scoped_release release;
+            // Still segments: runs of samples with every |qd_j| <= still_speed (held: the sample
+            // before too, whose torque acted up to this one), each used from `settle` after it
+            // began (a reversal of a moving arm is still for an instant only) and averaged into
+            // one pose, so that the uncertainty comes from the spread between poses.
+            Eigen::VectorXd q_sum = Eigen::VectorXd::Zero(n), tau_sum = Eigen::VectorXd::Zero(n);
+            int count = 0;
+            double time = 0.0, since = -1.0;
+            const auto flush = [&] {
+              if (count > 0) {
+                throw_on_error(est.add_still(q_sum / count, tau_sum / count), "add_still");
+                ++poses;
+                used += count;
+              }
+              q_sum.setZero();
+              tau_sum.setZero();
+              count = 0;
+              since = -1.0;
+            };
+            const auto slow = [&](Eigen::Index k) { return tr.qd.row(k).cwiseAbs().maxCoeff() <= still; };
+            for (Eigen::Index k = 0; k < tr.q.rows(); ++k) {
+              if (k > 0) time += tr.h[k - 1];
+              // q jumping between two samples (poses recorded apart and joined) starts another pose
+              if (k > 0 && (tr.q.row(k) - tr.q.row(k - 1)).cwiseAbs().maxCoeff() > still * tr.h[k - 1] + 1e-4) flush();
+              if (!slow(k) || (held && (k == 0 || !slow(k - 1)))) {
+                flush();
+                continue;
+              }
+              if (since < 0.0) since = time;
+              if (time - since < settle - 1e-9) continue;  // the 1e-9 s: time is a sum of steps
+              // held: tau[k-1] acted over [t_k-1, t_k); sampled: tau[k] was measured at t_k
+              q_sum += tr.q.row(k).transpose();
+              tau_sum += tr.tau.row(held ? k - 1 : k).transpose();
+              ++count;
+            }
+            flush();
+            throw_on_error(est.estimate(out), "estimate");
+          }
+          const auto g3 = [](double x) {  // a number as %.3g
+            char buf[32];
+            std::snprintf(buf, sizeof buf, "%.3g", x);
+            return std::string(buf);
+          };
+          if (poses == 0)
+            throw py::value_error("no still pose: no run of samples with every |qd_j| <= still_speed = " + g3(still) +
+                                  " rad/s lasts longer than settle = " + g3(settle) +
+                                  " s; the estimate needs the arm held still in a few poses");
+          if (!out.valid)
+            throw py::value_error("the " + std::to_string(poses) +
+                                  " still pose(s) do not fix the mass and the centre of mass (normal matrix condition " +
+                                  g3(out.condition) +
+                                  "): hold poses that tilt the tip link to gravity at different angles");
+          py::dict d;
+          d["mass"] = out.mass;
+          d["com"] = Eigen::VectorXd(out.com);
+          d["inertia"] = py::none();
+          d["mass_std"] = out.mass_std;
+          d["com_std"] = Eigen::VectorXd(out.com_std);
+          d["inertia_std"] = py::none();
+          d["poses"] = poses;
+          d["samples"] = used;
+          d["rms"] = out.rms;
+          d["condition"] = out.condition;
+          return d;
+        },
+        py::arg("model"), py::arg("q"), py::arg("qd"), py::arg("tau"), py::arg("dt") = py::none(),
+        py::arg("t") = py::none(), py::arg("torque") = "sampled", py::kw_only(), py::arg("still_speed") = 0.01,
+        py::arg("settle") = 0.05,
+        R"doc(The payload fixed to the tip link that the model lacks, from the poses where the arm is still.
+
+q, qd, tau: (N, n) [rad, rad/s, N m], the measured joint torques of a log in which the arm holds
+a few poses with the load (dynamics/payload_estimator.hpp: at rest tau - g(q) is the load's
+gravity torque, linear in the mass m and m c). dt [s] or t (N,) [s] (give one) and torque
+("sampled": tau[k] measured at t_k; "held": tau[k] applied over [t_k, t_k+1)), as for
+momentum_residual. A still pose is a run of samples with every |qd_j| <= still_speed [rad/s]
+(a jump of q by more than still_speed x the step + 1e-4 rad between two samples starts another),
+used from settle [s] after it began (a reversal is still only for an instant) and averaged; the
+poses are fitted by least squares. model: the arm without the load.
+Returns a dict: "mass" [kg], "com" (3,) [m] in the tip link's URDF frame (NaN when the mass is <= 0:
+no load, within the noise), "inertia" None (it needs motion: not estimated yet), their standard
+deviations "mass_std", "com_std" (3,) (from the spread of the poses about the fit),
+"inertia_std" None, and "poses", "samples" (still samples used), "rms" (the poses' torque left
+unexplained [N m]), "condition" (of the normal equations). ValueError when no pose is still, or
+when the poses do not fix the mass and the centre of mass (the component of c along gravity shows
+only when the tip link meets gravity at another angle). The result goes to
+model.with_payload(mass, com).)doc");
 
   m.def("energy_signal",
         [](const ModelArg& model_, const py::object& q, const py::object& qd, const py::object& tau,

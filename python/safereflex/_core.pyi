@@ -8,7 +8,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactReport', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'LocalizationOptions', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrackingConfig', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'friction_torque', 'identify_contact', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactReport', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'LocalizationOptions', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrackingConfig', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'estimate_payload', 'friction_torque', 'identify_contact', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -191,6 +191,13 @@ class RobotModel:
     def with_gravity(self, gravity: numpy.typing.ArrayLike) -> RobotModel:
         """
         A copy with another gravity vector (3,) [m/s^2].
+        """
+    def with_payload(self, mass: typing.SupportsFloat | typing.SupportsIndex, com: typing.Any, inertia: typing.Any = None) -> RobotModel:
+        """
+        A new model carrying a payload rigidly fixed to the tip link (a tool, a grasped object): mass [kg]
+        >= 0, its centre of mass com (3,) [m] and its inertia about com (3, 3) [kg m^2], both in the tip
+        link's URDF frame; inertia None is a point mass. Payloads add up. ValueError naming a bad value
+        (a negative mass, an inertia no rigid body has).
         """
     def with_surface_spacing(self, spacing: typing.SupportsFloat | typing.SupportsIndex) -> RobotModel:
         """
@@ -2545,6 +2552,27 @@ def energy_signal(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing
     
     Arguments as momentum_residual (progress too); returns sigma of shape (N,) [W], sigma[0] = 0.
     Blind spots: sigma sees nothing when qd = 0 or when the contact velocity is orthogonal to the force.
+    """
+def estimate_payload(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, torque: str = 'sampled', *, still_speed: typing.SupportsFloat | typing.SupportsIndex = 0.01, settle: typing.SupportsFloat | typing.SupportsIndex = 0.05) -> dict:
+    """
+    The payload fixed to the tip link that the model lacks, from the poses where the arm is still.
+    
+    q, qd, tau: (N, n) [rad, rad/s, N m], the measured joint torques of a log in which the arm holds
+    a few poses with the load (dynamics/payload_estimator.hpp: at rest tau - g(q) is the load's
+    gravity torque, linear in the mass m and m c). dt [s] or t (N,) [s] (give one) and torque
+    ("sampled": tau[k] measured at t_k; "held": tau[k] applied over [t_k, t_k+1)), as for
+    momentum_residual. A still pose is a run of samples with every |qd_j| <= still_speed [rad/s]
+    (a jump of q by more than still_speed x the step + 1e-4 rad between two samples starts another),
+    used from settle [s] after it began (a reversal is still only for an instant) and averaged; the
+    poses are fitted by least squares. model: the arm without the load.
+    Returns a dict: "mass" [kg], "com" (3,) [m] in the tip link's URDF frame (NaN when the mass is <= 0:
+    no load, within the noise), "inertia" None (it needs motion: not estimated yet), their standard
+    deviations "mass_std", "com_std" (3,) (from the spread of the poses about the fit),
+    "inertia_std" None, and "poses", "samples" (still samples used), "rms" (the poses' torque left
+    unexplained [N m]), "condition" (of the normal equations). ValueError when no pose is still, or
+    when the poses do not fix the mass and the centre of mass (the component of c along gravity shows
+    only when the tip link meets gravity at another angle). The result goes to
+    model.with_payload(mass, com).
     """
 @typing.overload
 def friction_torque(model: RobotModel, qd: numpy.typing.ArrayLike) -> numpy.typing.NDArray[numpy.float64]:

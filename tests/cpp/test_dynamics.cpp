@@ -294,5 +294,91 @@ TEST(SingularMassMatrix, ThePlantThrowsAndTheBrakingLawFaultsWithoutNaN) {
   EXPECT_EQ(tau, VectorXd::Constant(3, 7.0));
 }
 
+// A payload (RobotModel::with_payload) is a rigid body fixed to the tip link: M and g change by
+// its closed forms, m J_v^T J_v + J_w^T I_world J_w and -m J_v^T gravity, with J the point
+// Jacobian of the unloaded model at the payload's centre of mass (test_helpers' payload is off
+// the tip link's axes, its inertia's principal axes too). The loaded Panda also runs every
+// EachModel test above (KDL's solvers on its chain, the energy identities).
+TEST(Payload, ChangesMAndGByARigidBodysClosedForms) {
+  const std::shared_ptr<const RobotModel> models[] = {
+      std::make_shared<const RobotModel>(RobotModel::from_urdf(testing::robot_urdf("panda"), "panda_link0", "panda_link8")),
+      testing::builtin("lwr3")};
+  const double m = testing::kTestPayloadMass;
+  const Eigen::Matrix3d I = testing::test_payload_inertia();
+  for (const auto& base : models) {
+    const auto loaded = std::make_shared<const RobotModel>(testing::with_test_payload(*base));
+    Dynamics d0(base), d1(loaded);
+    const int n = base->dof(), last = n - 1;
+    const Body& b = base->bodies().back();
+    // the payload's centre of mass in the last body's link frame, as point_jacobian takes it
+    const Eigen::Vector3d c_body = base->tip_rotation() * testing::test_payload_com() + base->tip_translation();
+    const Eigen::Vector3d c_link = b.R_link.transpose() * (c_body - b.p_link);
+    double worst_M = 0.0, worst_g = 0.0;
+    for (const State& s : random_states(*base, 10, 5)) {
+      MatrixXd M0(n, n), M1(n, n);
+      VectorXd g0(n), g1(n);
+      Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, n);
+      Eigen::Matrix3d R;
+      Eigen::Vector3d o;
+      ASSERT_EQ(d0.mass_matrix(s.q, M0), Status::ok);
+      ASSERT_EQ(d1.mass_matrix(s.q, M1), Status::ok);
+      ASSERT_EQ(d0.gravity(s.q, g0), Status::ok);
+      ASSERT_EQ(d1.gravity(s.q, g1), Status::ok);
+      ASSERT_EQ(d0.point_jacobian(s.q, last, c_link, J), Status::ok);
+      ASSERT_EQ(d0.link_pose(s.q, last, R, o), Status::ok);
+      const Eigen::Matrix3d R_tip = R * b.R_link.transpose() * base->tip_rotation();  // tip link in the world
+      const Eigen::Matrix3d I_world = R_tip * I * R_tip.transpose();
+      const MatrixXd Jv = J.bottomRows(3), Jw = J.topRows(3);
+      const MatrixXd dM = m * Jv.transpose() * Jv + Jw.transpose() * I_world * Jw;
+      const VectorXd dg = -m * Jv.transpose() * base->gravity();
+      worst_M = std::max(worst_M, rel_err(M1 - M0, dM));
+      worst_g = std::max(worst_g, rel_err(g1 - g0, dg));
+    }
+    EXPECT_LT(worst_M, 1e-10) << base->name();
+    EXPECT_LT(worst_g, 1e-10) << base->name();
+  }
+}
+
+// Payloads add up, a zero payload changes nothing, and a bad one is refused naming the value.
+TEST(Payload, AddsUpAndRefusesWhatNoRigidBodyIs) {
+  const auto base = testing::builtin("lwr3");
+  const int n = base->dof();
+  const Eigen::Vector3d c = testing::test_payload_com();
+  const Eigen::Matrix3d I = testing::test_payload_inertia();
+  // two halves at the same centre of mass are the whole payload
+  const auto whole = std::make_shared<const RobotModel>(base->with_payload(1.5, c, I));
+  const auto halves = std::make_shared<const RobotModel>(base->with_payload(0.75, c, 0.5 * I).with_payload(0.75, c, 0.5 * I));
+  const auto none = std::make_shared<const RobotModel>(base->with_payload(0.0, c));
+  Dynamics dw(whole), dh(halves), dn(none), d0(base);
+  for (const State& s : random_states(*base, 5, 6)) {
+    MatrixXd Mw(n, n), Mh(n, n), Mn(n, n), M0(n, n);
+    ASSERT_EQ(dw.mass_matrix(s.q, Mw), Status::ok);
+    ASSERT_EQ(dh.mass_matrix(s.q, Mh), Status::ok);
+    ASSERT_EQ(dn.mass_matrix(s.q, Mn), Status::ok);
+    ASSERT_EQ(d0.mass_matrix(s.q, M0), Status::ok);
+    EXPECT_LT(rel_err(Mh, Mw), 1e-12);
+    EXPECT_EQ(Mn, M0);
+    EXPECT_GT((Mw - M0).norm(), 1e-3);
+  }
+  const auto refusal = [&](double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& inertia) {
+    try {
+      (void)base->with_payload(mass, com, inertia);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string tip = base->kdl_chain().getSegment(base->kdl_chain().getNrOfSegments() - 1).getName();
+  std::string msg = refusal(-1.0, c, I);
+  EXPECT_NE(msg.find("payload on link '" + tip + "': mass must be finite and >= 0 kg, got -1"), std::string::npos) << msg;
+  msg = refusal(1.0, Eigen::Vector3d(0.0, NAN, 0.0), I);
+  EXPECT_NE(msg.find("centre of mass must be finite"), std::string::npos) << msg;
+  msg = refusal(1.0, c, Eigen::Vector3d(1.0, 0.1, 0.1).asDiagonal());  // 0.1 + 0.1 < 1
+  EXPECT_NE(msg.find("triangle inequality"), std::string::npos) << msg;
+  msg = refusal(1.0, c, -I);
+  EXPECT_NE(msg.find("not positive definite"), std::string::npos) << msg;
+  EXPECT_EQ(refusal(1.0, c, Eigen::Matrix3d::Zero()), "");  // a point mass
+}
+
 }  // namespace
 }  // namespace safereflex

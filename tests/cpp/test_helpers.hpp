@@ -48,8 +48,21 @@ inline const char* kObliqueChainUrdf = R"(<robot name="oblique_4">
     <limit lower="-2.9" upper="2.9" effort="30" velocity="3"/></joint>
 </robot>)";
 
-// The robots every dynamics test runs on: the built-ins, three real arms (tests/data/robots)
-// and the oblique chain above.
+// A payload for the tests (RobotModel::with_payload): 1.5 kg off the tip link's axes, with an
+// inertia about its centre of mass whose principal axes are not the link's.
+inline constexpr double kTestPayloadMass = 1.5;                                   // [kg]
+inline Eigen::Vector3d test_payload_com() { return Eigen::Vector3d(0.02, -0.03, 0.08); }  // tip link frame [m]
+inline Eigen::Matrix3d test_payload_inertia() {                                    // about the COM [kg m^2]
+  Eigen::Matrix3d I;
+  I << 0.006, 0.0008, -0.0005, 0.0008, 0.004, 0.0003, -0.0005, 0.0003, 0.003;
+  return I;
+}
+inline RobotModel with_test_payload(const RobotModel& m) {
+  return m.with_payload(kTestPayloadMass, test_payload_com(), test_payload_inertia());
+}
+
+// The robots every dynamics test runs on: the built-ins, three real arms (tests/data/robots),
+// the oblique chain above and the Panda carrying the test payload.
 struct NamedModel {
   std::string name;
   std::shared_ptr<const RobotModel> model;
@@ -66,6 +79,8 @@ inline std::vector<NamedModel> all_test_models() {
                           RobotModel::from_urdf(robot_urdf(n), links.first, links.second))});
   out.push_back({"oblique_4", std::make_shared<const RobotModel>(
                                   RobotModel::from_urdf_string(kObliqueChainUrdf, "base", "l4"))});
+  for (std::size_t k = 0, size = out.size(); k < size; ++k)
+    if (out[k].name == "panda") out.push_back({"panda_payload", std::make_shared<const RobotModel>(with_test_payload(*out[k].model))});
   return out;
 }
 

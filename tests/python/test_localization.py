@@ -223,6 +223,8 @@ def test_mujoco_a_wrong_link_is_one_the_residual_cannot_tell_from_the_right_one(
     print(f"the right link among the candidates in {among}/{len(kept)} of the set; over it and the runs left out, "
           f"{len(wrong)} wrong, {sum(r['link_ambiguous'] for r in wrong)} of them flagged")
     assert among >= 0.95 * len(kept)
+    # the runs left out are not unguarded: over every run the right link is a candidate in >= 90 %
+    assert sum(r["among_candidates"] for r in found) >= 0.9 * len(found)
     assert all(r["correct_link"] or r["link_ambiguous"] or not r["among_candidates"] for r in found)
     assert sum(r["link_ambiguous"] for r in wrong) >= 0.5 * len(wrong)
 

@@ -60,6 +60,13 @@ def q7():
     return np.linspace(-0.5, 0.5, 7)
 
 
+def _still_poses():
+    """q, qd, tau of the lwr3 holding three poses for 80 ms each with a 1 kg load (estimate_payload)."""
+    loaded = safereflex.Dynamics(lwr3().with_payload(1.0, [0.0, 0.0, 0.05]))
+    q = np.repeat(np.random.default_rng(5).uniform(-1.0, 1.0, (3, 7)), 80, axis=0)
+    return {"q": q, "qd": np.zeros_like(q), "tau": np.array([loaded.gravity(x) for x in q])}
+
+
 # name -> () -> (callable, {argument: good value}, [the numeric arguments to break])
 CALLS = {
     "Dynamics.mass_matrix": lambda: (safereflex.Dynamics(lwr3()).mass_matrix, {"q": q7()}, ["q"]),
@@ -124,6 +131,11 @@ CALLS = {
                                      {"path": safereflex.models.MODEL_DIR / "planar_2r.urdf", "base_link": "base",
                                       "tip_link": "link_2", "gravity": np.array([0, 0, -9.81])}, ["gravity"]),
     "RobotModel.with_gravity": lambda: (lwr3().with_gravity, {"gravity": np.array([0, 0, -9.81])}, ["gravity"]),
+    "RobotModel.with_payload": lambda: (lwr3().with_payload, {"mass": 1.0, "com": np.array([0.0, 0.0, 0.05]),
+                                                              "inertia": 0.01 * np.eye(3)}, ["mass", "com", "inertia"]),
+    "estimate_payload": lambda: (safereflex.estimate_payload, {"model": lwr3(), **_still_poses(), "dt": 1e-3,
+                                                               "still_speed": 0.01, "settle": 0.05},
+                                 ["q", "qd", "tau", "dt", "still_speed", "settle"]),
     "CollisionDetector.__init__": lambda: (safereflex.CollisionDetector,
                                            {"config": safereflex.DetectionConfig.from_torque_limits(planar()),
                                             "K_I": 25.0}, ["K_I"]),
@@ -287,7 +299,7 @@ def test_every_bad_kind_is_refused_naming_the_argument(name):
     for arg in numeric:
         for kind, bad in bad_values(good[arg]).items():
             if kind == "None" and arg in ("qd", "qdd_d", "tau", "tau_K", "theta_dot", "q_d", "qd_d", "damping", "threshold", "t",
-                                          "dt"):
+                                          "dt", "inertia"):
                 continue  # None is a documented default there
             fn, good, _ = CALLS[name]()  # fresh objects: a refused call must not depend on an earlier one
             msg = check_refused(lambda: fn(**{**good, arg: bad}), f"{name}({arg}=...)", kind)

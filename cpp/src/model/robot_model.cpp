@@ -194,9 +194,9 @@ void check_mass_matrix(const RobotModel& m) {
 
 Eigen::Vector3d RobotModel::default_gravity() { return {0.0, 0.0, -9.81}; }
 
-void check_inertia(const std::string& link, double mass, const Eigen::Vector3d& com,
-                   const Eigen::Matrix3d& I) {
-  const std::string where = "link '" + link + "': ";
+namespace {
+// check_inertia's test, its message prefixed with `where`
+void check_rigid_body(const std::string& where, double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& I) {
   if (!std::isfinite(mass) || mass < 0.0)
     throw std::invalid_argument(where + "mass must be finite and >= 0 kg, got " + fmt(mass));
   if (!com.allFinite() || !I.allFinite())
@@ -215,6 +215,12 @@ void check_inertia(const std::string& link, double mass, const Eigen::Vector3d& 
   if (lambda[0] + lambda[1] < lambda[2] - tol)
     throw std::invalid_argument(where + "inertia breaks the triangle inequality " + eig +
                                 ": no rigid body has these moments");
+}
+}  // namespace
+
+void check_inertia(const std::string& link, double mass, const Eigen::Vector3d& com,
+                   const Eigen::Matrix3d& I) {
+  check_rigid_body("link '" + link + "': ", mass, com, I);
 }
 
 RobotModel RobotModel::from_kdl_chain(const KDL::Chain& chain, const std::string& name,
@@ -340,6 +346,25 @@ RobotModel RobotModel::with_gravity(const Eigen::Vector3d& gravity) const {
   check_gravity(gravity);
   RobotModel m = *this;
   m.gravity_ = gravity;
+  return m;
+}
+
+RobotModel RobotModel::with_payload(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& I_com) const {
+  const std::string where = "payload on link '" + chain_.getSegment(chain_.getNrOfSegments() - 1).getName() + "': ";
+  if (!std::isfinite(mass) || mass < 0.0)
+    throw std::invalid_argument(where + "mass must be finite and >= 0 kg, got " + fmt(mass));
+  if (!com.allFinite())
+    throw std::invalid_argument(where + "centre of mass must be finite [m], got (" + fmt(com[0]) + ", " + fmt(com[1]) +
+                                ", " + fmt(com[2]) + ")");
+  if (!I_com.isZero(0.0) || mass == 0.0) check_rigid_body(where, mass, com, I_com);
+  RobotModel m = *this;
+  merge_inertia(m.bodies_.back(), Transform{R_tip_, p_tip_}, mass, com, I_com);
+  // the KDL chain's tip segment: its inertia is about (and in) its tip frame, the tip link's frame
+  KDL::Segment& seg = m.chain_.segments.back();
+  KDL::RotationalInertia Ic;
+  Eigen::Map<Eigen::Matrix3d>(Ic.data) = I_com;
+  const KDL::RigidBodyInertia load(mass, KDL::Vector(com[0], com[1], com[2]), Ic);
+  seg = KDL::Segment(seg.getName(), seg.getJoint(), seg.getFrameToTip(), seg.getInertia() + load);
   return m;
 }
 

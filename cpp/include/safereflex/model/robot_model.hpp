@@ -111,6 +111,14 @@ class RobotModel {
   RobotModel with_friction(const FrictionParameters& friction) const;
   // A copy with another gravity vector (base frame, m/s^2).
   RobotModel with_gravity(const Eigen::Vector3d& gravity) const;
+  // A copy carrying a payload rigidly fixed to the tip link (a tool, a grasped object): mass
+  // [kg] >= 0, its centre of mass com [m] and its inertia about com I_com [kg m^2], both in the
+  // tip link's frame (the URDF frame of the chain's last link). I_com zero is a point mass;
+  // otherwise it must be a rigid body's (check_inertia). Both the last body and the KDL chain's
+  // tip segment carry it, so every solver sees the same robot. Payloads add up: with_payload on
+  // a model with a payload adds another. std::invalid_argument naming the bad value.
+  RobotModel with_payload(double mass, const Eigen::Vector3d& com,
+                          const Eigen::Matrix3d& I_com = Eigen::Matrix3d::Zero()) const;
   // A copy with this collision geometry: one list of shapes per body (dof() lists), each in
   // that body's link frame; the surface is sampled again. std::invalid_argument for a wrong
   // count or a bad shape.
