@@ -402,7 +402,7 @@ def own_joint_torque(sm, q, truth_p, truth_f, i, a, onset, last):
     MuJoCo's contact point. The scenario's filter asks 2 x the isolation level of the force it
     plans, along the probe's tilted path; what the contact holds can be far less. A cylinder about
     that joint's own axis takes a force through the axis unless friction turns it, and the
-    reaction yields the joint to a tangential push until it is gone. Below the isolation level
+    friction MuJoCo holds need not lie across the axis (docs/localization.md). Below the isolation level
     on its own joint, isolation (15) at that level never names the link, and the residual tells it
     from the one before only through the other joints: evaluate leaves such a run out of the set
     and replaces it (a criterion on MuJoCo's truth alone, not on the localiser's answer; the
