@@ -372,7 +372,7 @@ TEST(Payload, AddsUpAndRefusesWhatNoRigidBodyIs) {
   std::string msg = refusal(-1.0, c, I);
   EXPECT_NE(msg.find("payload on link '" + tip + "': mass must be finite and >= 0 kg, got -1"), std::string::npos) << msg;
   msg = refusal(1.0, Eigen::Vector3d(0.0, NAN, 0.0), I);
-  EXPECT_NE(msg.find("centre of mass must be finite"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("centre of mass and inertia must be finite"), std::string::npos) << msg;
   msg = refusal(1.0, c, Eigen::Vector3d(1.0, 0.1, 0.1).asDiagonal());  // 0.1 + 0.1 < 1
   EXPECT_NE(msg.find("triangle inequality"), std::string::npos) << msg;
   msg = refusal(1.0, c, -I);

@@ -51,13 +51,18 @@ StillLog still_log(const std::shared_ptr<const RobotModel>& bare, int poses, int
   return log;
 }
 
+// Every sample of the log into est, then its estimate.
+PayloadEstimate estimate_from(PayloadEstimator& est, const StillLog& log) {
+  for (std::size_t k = 0; k < log.q.size(); ++k) EXPECT_EQ(est.add_still(log.q[k], log.tau[k]), Status::ok);
+  PayloadEstimate out;
+  EXPECT_EQ(est.estimate(out), Status::ok);
+  return out;
+}
+
 TEST(PayloadEstimator, ExactStillPosesGiveThePayloadExactly) {
   for (const auto& bare : {panda(), testing::builtin("lwr3")}) {
     PayloadEstimator est(bare);
-    const StillLog log = still_log(bare, 6, 1, 0.0, 1);
-    for (std::size_t k = 0; k < log.q.size(); ++k) ASSERT_EQ(est.add_still(log.q[k], log.tau[k]), Status::ok);
-    PayloadEstimate out;
-    ASSERT_EQ(est.estimate(out), Status::ok);
+    const PayloadEstimate out = estimate_from(est, still_log(bare, 6, 1, 0.0, 1));
     ASSERT_TRUE(out.valid) << bare->name() << " condition " << out.condition;
     EXPECT_NEAR(out.mass, testing::kTestPayloadMass, 1e-9 * testing::kTestPayloadMass) << bare->name();
     EXPECT_LT((out.com - testing::test_payload_com()).norm(), 1e-9) << bare->name();
@@ -70,10 +75,7 @@ TEST(PayloadEstimator, NoisyPosesLandWithinTheirReportedUncertainty) {
   // 20 poses held for 50 samples each, 0.05 N m of torque noise per joint and sample
   const auto bare = panda();
   PayloadEstimator est(bare);
-  const StillLog log = still_log(bare, 20, 50, 0.05, 2);
-  for (std::size_t k = 0; k < log.q.size(); ++k) ASSERT_EQ(est.add_still(log.q[k], log.tau[k]), Status::ok);
-  PayloadEstimate out;
-  ASSERT_EQ(est.estimate(out), Status::ok);
+  const PayloadEstimate out = estimate_from(est, still_log(bare, 20, 50, 0.05, 2));
   ASSERT_TRUE(out.valid);
   const double dm = out.mass - testing::kTestPayloadMass;
   const Eigen::Vector3d dc = out.com - testing::test_payload_com();
@@ -89,10 +91,7 @@ TEST(PayloadEstimator, NoisyPosesLandWithinTheirReportedUncertainty) {
 TEST(PayloadEstimator, OnePoseDoesNotFixTheCentreOfMassAlongGravity) {
   const auto bare = panda();
   PayloadEstimator est(bare);
-  const StillLog log = still_log(bare, 1, 3, 0.0, 3);
-  for (std::size_t k = 0; k < log.q.size(); ++k) ASSERT_EQ(est.add_still(log.q[k], log.tau[k]), Status::ok);
-  PayloadEstimate out;
-  ASSERT_EQ(est.estimate(out), Status::ok);
+  PayloadEstimate out = estimate_from(est, still_log(bare, 1, 3, 0.0, 3));
   EXPECT_FALSE(out.valid);
   EXPECT_GT(out.condition, 1e10);
   EXPECT_EQ(out.samples, 3);

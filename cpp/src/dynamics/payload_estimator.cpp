@@ -6,14 +6,6 @@
 
 namespace safereflex {
 
-namespace {
-Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d S;
-  S << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
-  return S;
-}
-}  // namespace
-
 PayloadEstimator::PayloadEstimator(std::shared_ptr<const RobotModel> model)
     : dyn_(std::move(model)), g_(dyn_.dof()), y_(dyn_.dof()), J_(6, dyn_.dof()), A_(dyn_.dof(), 4) {
   const RobotModel& m = dyn_.model();
@@ -38,12 +30,17 @@ Status PayloadEstimator::add_still(In q, In tau) {
   Eigen::Matrix3d R;
   Eigen::Vector3d o;
   if (Status st = dyn_.gravity(q, g_); st != Status::ok) return st;
-  if (Status st = dyn_.link_pose(q, n - 1, R, o); st != Status::ok) return st;
-  if (Status st = dyn_.point_jacobian(q, n - 1, tip_in_link_, J_); st != Status::ok) return st;
+  // the last link's pose and the Jacobian of its frame origin from one kinematics pass, the
+  // linear rows then moved to the tip link's origin d away: J_v + J_w x d, column by column
+  if (Status st = dyn_.link_pose(q, n - 1, R, o, J_); st != Status::ok) return st;
+  const Eigen::Vector3d d = R * tip_in_link_;
+  for (int j = 0; j < n; ++j) J_.col(j).tail<3>() += J_.col(j).head<3>().cross(d);
   const Eigen::Vector3d& gravity = dyn_.model().gravity();
   const Eigen::Matrix3d R_tip = R * tip_axes_;  // the tip link's axes in the world
+  Eigen::Matrix3d gx_R;  // [gravity]x R_tip, a column at a time
+  for (int i = 0; i < 3; ++i) gx_R.col(i) = gravity.cross(R_tip.col(i));
   A_.col(0).noalias() = -J_.bottomRows<3>().transpose() * gravity;
-  A_.rightCols<3>().noalias() = J_.topRows<3>().transpose() * (skew(gravity) * R_tip);
+  A_.rightCols<3>().noalias() = J_.topRows<3>().transpose() * gx_R;
   y_ = tau - g_;
   AtA_.noalias() += A_.transpose() * A_;
   Aty_.noalias() += A_.transpose() * y_;

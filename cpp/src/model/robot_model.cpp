@@ -195,8 +195,10 @@ void check_mass_matrix(const RobotModel& m) {
 Eigen::Vector3d RobotModel::default_gravity() { return {0.0, 0.0, -9.81}; }
 
 namespace {
-// check_inertia's test, its message prefixed with `where`
-void check_rigid_body(const std::string& where, double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& I) {
+// check_inertia's test, its message prefixed with `where`; point_mass: a zero inertia is allowed
+// with any mass (a payload small against its distance from the joints), not only with none
+void check_rigid_body(const std::string& where, double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& I,
+                      bool point_mass = false) {
   if (!std::isfinite(mass) || mass < 0.0)
     throw std::invalid_argument(where + "mass must be finite and >= 0 kg, got " + fmt(mass));
   if (!com.allFinite() || !I.allFinite())
@@ -204,7 +206,7 @@ void check_rigid_body(const std::string& where, double mass, const Eigen::Vector
   const double scale = std::max(I.cwiseAbs().maxCoeff(), 1e-300);
   if ((I - I.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale)
     throw std::invalid_argument(where + "inertia matrix is not symmetric");
-  if (mass == 0.0 && I.isZero(0.0)) return;  // a massless link
+  if ((mass == 0.0 || point_mass) && I.isZero(0.0)) return;  // a massless link, or a point mass
   const Eigen::Vector3d lambda = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(I).eigenvalues();
   const double tol = 1e-9 * lambda.cwiseAbs().sum();
   const std::string eig = "(principal moments " + fmt(lambda[0]) + ", " + fmt(lambda[1]) + ", " +
@@ -351,12 +353,7 @@ RobotModel RobotModel::with_gravity(const Eigen::Vector3d& gravity) const {
 
 RobotModel RobotModel::with_payload(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& I_com) const {
   const std::string where = "payload on link '" + chain_.getSegment(chain_.getNrOfSegments() - 1).getName() + "': ";
-  if (!std::isfinite(mass) || mass < 0.0)
-    throw std::invalid_argument(where + "mass must be finite and >= 0 kg, got " + fmt(mass));
-  if (!com.allFinite())
-    throw std::invalid_argument(where + "centre of mass must be finite [m], got (" + fmt(com[0]) + ", " + fmt(com[1]) +
-                                ", " + fmt(com[2]) + ")");
-  if (!I_com.isZero(0.0) || mass == 0.0) check_rigid_body(where, mass, com, I_com);
+  check_rigid_body(where, mass, com, I_com, /*point_mass=*/true);
   RobotModel m = *this;
   merge_inertia(m.bodies_.back(), Transform{R_tip_, p_tip_}, mass, com, I_com);
   // the KDL chain's tip segment: its inertia is about (and in) its tip frame, the tip link's frame

@@ -23,8 +23,8 @@
 // certainty; give a few samples per pose, or average each pose first.
 //
 // PayloadEstimator is a workspace: the constructor allocates; add_still, estimate and reset are
-// real-time safe (no allocation, no exception, no lock; add_still does three kinematics passes (the
-// gravity, the tip link's pose, its Jacobian), estimate a 4 x 4 eigendecomposition).
+// real-time safe (no allocation, no exception, no lock; add_still does two passes over the chain,
+// the gravity and the last link's pose with its Jacobian; estimate a 4 x 4 eigendecomposition).
 #pragma once
 
 #include <Eigen/Core>
