@@ -45,7 +45,7 @@ GROUPS = [
       "ContactSpec", "ContactKind", "SensorConfig"]),
 ]
 # The Python modules documented, in order; one that is not installed is left out.
-MODULES = ["models", "logs", "replay", "simulate", "config", "tune", "classifier_fit", "reproduce", "mujoco_plant", "bench"]
+MODULES = ["models", "logs", "replay", "simulate", "config", "tune", "fit", "classifier_fit", "reproduce", "mujoco_plant", "bench"]
 CLI_HOOKS = {"add_arguments", "run"}  # a subcommand module's plumbing (cli.py calls them)
 
 INTRO = """\

@@ -1,10 +1,13 @@
-// Python bindings of dynamics/: the Dynamics workspace and the friction law (friction.hpp). Inputs
-// are validated here (ValueError naming the argument); the C++ status then can only be ok.
+// Python bindings of dynamics/: the Dynamics workspace, the friction law (friction.hpp), and the
+// inertial parameters with their consistency (model/inertial_parameters.hpp, for fit_model).
+// Inputs are validated here (ValueError naming the argument); the C++ status then can only be ok.
 #include <string>
 
 #include "bind_common.hpp"
 #include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/dynamics/friction.hpp"
+#include "safereflex/model/inertial_parameters.hpp"
+#include "safereflex/observers/residual_regressor.hpp"
 
 namespace safereflex::python {
 namespace {
@@ -45,6 +48,15 @@ FrictionParameters friction_arg(const py::object& viscous, const py::object& cou
     if (!(f.velocity_scale[i] > 0.0)) throw bad("velocity_scale", f.velocity_scale[i], "> 0 [rad/s]");
   }
   return f;
+}
+
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// (10,) or (B, 10) inertial vectors in, f applied to each row: one result per row
+RowMatrix inertial_rows(const py::object& x, const char* name) {
+  const py::array a = py::array::ensure(x);
+  if (a && a.ndim() == 1) return RowMatrix(vector_arg(x, name, kInertialParameters).transpose());
+  return matrix_arg(x, name, -1, kInertialParameters);
 }
 
 }  // namespace
@@ -118,13 +130,53 @@ tau [N m], and return new arrays. Bad shapes or non-finite values raise ValueErr
              out["U"] = t.U;
              return out;
            }, py::arg("q"), py::arg("qd"), "The fused O(n) pass at q (n,) [rad], qd (n,) [rad/s]: dict with p = M qd (n,) [N m s], "
-           "ct_qd = C^T qd (n,) [N m], g (n,) [N m], T [J], U [J].");
+           "ct_qd = C^T qd (n,) [N m], g (n,) [N m], T [J], U [J].")
+      .def("observer_regressor", [](Dynamics& d, const py::object& q, const py::object& qd) {
+             const int n = d.dof();
+             Eigen::MatrixXd Y_p(n, 10 * n), Y_h(n, 10 * n);
+             throw_on_error(d.observer_regressor(vector_arg(q, "q", n), vector_arg(qd, "qd", n), Y_p, Y_h),
+                            "observer_regressor");
+             return py::make_tuple(Y_p, Y_h);
+           }, py::arg("q"), py::arg("qd"),
+           "(Y_p, Y_h), each (n, 10 n): p = M qd = Y_p @ pi and C^T qd - g = Y_h @ pi for the inertial parameters "
+           "pi = inertial_parameters(model) (10 per body: m, m c, I about the body origin, body frame).");
+
+  m.def("inertial_parameters", [](const ModelArg& model) { return inertial_parameters(*model_arg(model)); },
+        py::arg("model"),
+        "(10 n,) the bodies' inertial parameters in body order, each (m [kg], m c (3) [kg m], I_xx, I_xy, I_xz, I_yy, "
+        "I_yz, I_zz [kg m^2]) with the inertia about the body frame's origin, in the body frame "
+        "(model/inertial_parameters.hpp). Dynamics.observer_regressor multiplies them.");
+  m.def("residual_parameters", [](const ModelArg& model) { return ResidualRegressor::parameters_of(*model_arg(model)); },
+        py::arg("model"),
+        "(13 n,) theta of residual_regression: inertial_parameters(model), then the friction's viscous, Coulomb and "
+        "offset per joint.");
+  m.def("consistency_margin",
+        [](const py::object& pi) {
+          const RowMatrix P = inertial_rows(pi, "pi");
+          Eigen::VectorXd out(P.rows());
+          for (Eigen::Index k = 0; k < P.rows(); ++k) out[k] = consistency_margin(P.row(k).transpose());
+          return out;
+        },
+        py::arg("pi"),
+        "The smallest eigenvalue of the pseudo-inertia of pi (10,) or each row of (B, 10) [kg m^2]: > 0 exactly for a "
+        "real body (positive mass, positive definite inertia, the triangle inequalities). Returns (B,) ((1,) for one).");
+  m.def("pseudo_inertia",
+        [](const py::object& pi) { return Eigen::Matrix4d(pseudo_inertia(vector_arg(pi, "pi", kInertialParameters))); },
+        py::arg("pi"),
+        "The pseudo-inertia J (4, 4) of one inertial vector (10,): [[Sigma, m c], [m c^T, m]], Sigma = tr(I)/2 1 - I, the "
+        "mass's second moment. Linear in pi; positive definite exactly for a real body.");
+  m.def("rigid_body_inertia",
+        [](const py::object& pi) {
+          const RigidBodyInertia b = rigid_body_inertia(vector_arg(pi, "pi", kInertialParameters));
+          return py::make_tuple(b.mass, Eigen::Vector3d(b.com), Eigen::Matrix3d(b.I_com));
+        },
+        py::arg("pi"), "(mass [kg], com (3,) [m], inertia about the com (3, 3) [kg m^2]) of one inertial vector (10,).");
 
   m.def("friction_torque",
         [](const ModelArg& model, const py::object& qd) { return friction_of(model_arg(model)->friction(), qd); },
         py::arg("model"), py::arg("qd"),
         "Joint friction of the model's parameters (dynamics/friction.hpp): tau_f = viscous qd + coulomb "
-        "tanh(qd / velocity_scale) [N m], opposing motion (M qdd + C qd + g = tau - tau_f + tau_K). "
+        "tanh(qd / velocity_scale) + offset [N m], opposing motion (M qdd + C qd + g = tau - tau_f + tau_K). "
         "qd: (n,) or (N, n) [rad/s]; returns the same shape.");
   m.def("friction_torque",
         [](const py::object& qd, const py::object& viscous, const py::object& coulomb, const py::object& velocity_scale) {

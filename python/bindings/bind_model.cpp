@@ -151,6 +151,36 @@ for a mesh "mesh_file", "vertices" (V, 3) [m, shape frame] and "triangles" (T, 3
       .def_property_readonly("friction_viscous", [](const RobotModel& s) { return s.friction().viscous; }, "(dof,) viscous coefficient of tau_f = viscous qd + coulomb tanh(qd / velocity_scale) [N m s/rad]")
       .def_property_readonly("friction_coulomb", [](const RobotModel& s) { return s.friction().coulomb; }, "(dof,) Coulomb level of the friction law [N m]")
       .def_property_readonly("friction_velocity_scale", [](const RobotModel& s) { return s.friction().velocity_scale; }, "(dof,) tanh smoothing velocity of the Coulomb term [rad/s]")
+      .def("with_friction", [](const RobotModel& self, const py::object& viscous, const py::object& coulomb,
+                               const py::object& velocity_scale, const py::object& offset) {
+             const int n = self.dof();
+             FrictionParameters f{vector_arg(viscous, "viscous", n), vector_arg(coulomb, "coulomb", n),
+                                  vector_arg(velocity_scale, "velocity_scale", n),
+                                  offset.is_none() ? Eigen::VectorXd::Zero(n) : vector_arg(offset, "offset", n)};
+             return share(self.with_friction(f));
+           }, py::kw_only(), py::arg("viscous"), py::arg("coulomb"), py::arg("velocity_scale"), py::arg("offset") = py::none(),
+           "A new model with this joint friction, (dof,) each: tau_f = viscous qd + coulomb tanh(qd / velocity_scale) + "
+           "offset; viscous, coulomb >= 0 [N m s/rad, N m], velocity_scale > 0 [rad/s], offset [N m] (None: 0). "
+           "ValueError naming the joint and value otherwise.")
+      .def("with_inertial_parameters", [](const RobotModel& self, const py::object& pi) {
+             return share(self.with_inertial_parameters(vector_arg(pi, "pi", 10 * self.dof())));
+           }, py::arg("pi"),
+           "A new model with other inertias: pi (10 dof,) as inertial_parameters(model) orders them (per body m, m c, I "
+           "about the body origin, body frame). Each body must be real and M(q) positive definite (ValueError naming the "
+           "body). What fit_model returns is built with it.")
+      .def("link_inertia", [](const RobotModel& self, const py::object& body_) {
+             const long long body = int_arg(body_, "body");
+             if (body < 0 || body >= self.dof())
+               throw py::value_error("body: expected 0 <= body < " + std::to_string(self.dof()) + ", got " + std::to_string(body));
+             double mass;
+             Eigen::Vector3d c;
+             Eigen::Matrix3d I;
+             self.link_inertia(static_cast<int>(body), mass, c, I);
+             return py::make_tuple(mass, c, I);
+           }, py::arg("body"),
+           "(mass [kg], com (3,) [m], inertia about the com (3, 3) [kg m^2]) of body `body` (0-based, with the links merged "
+           "into it), in the frame of the link its joint moves: what that URDF link's <inertial> holds.")
+      .def_property_readonly("friction_offset", [](const RobotModel& s) { return s.friction().offset; }, "(dof,) constant torque of the friction law, e.g. a torque sensor's bias [N m]")
       .def("__repr__", [](const RobotModel& self) {
         return "<RobotModel '" + self.name() + "' dof=" + std::to_string(self.dof()) +
                (self.has_drive() ? " with drive parameters>" : ">");

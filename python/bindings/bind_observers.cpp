@@ -8,6 +8,7 @@
 #include "safereflex/dynamics/payload_estimator.hpp"
 #include "safereflex/observers/elastic_residual.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
+#include "safereflex/observers/residual_regressor.hpp"
 #include "safereflex/progress.hpp"
 
 namespace safereflex::python {
@@ -110,6 +111,38 @@ The model needs drive parameters (model.K, model.D). q = theta - K^-1 tau_J and 
 r[0] = r[1] = r[2] = 0. progress: a SimulationProgress that another thread may read while this one
 runs (samples done of N, its fraction), or None.
 Returns r of shape (N, n) [N m] ~ K_I/(s + K_I) tau_K (observers/elastic_residual.hpp).)doc");
+
+  m.def("residual_regression",
+        [](const ModelArg& model_, const py::object& q, const py::object& qd, const py::object& tau,
+           const py::object& dt, const py::object& t, const py::object& K_I, const Arg<std::string>& torque,
+           const py::object& velocity_scale, const Arg<SimulationProgress*>& progress) {
+          const ModelPtr model = model_arg(model_);
+          const int n = model->dof();
+          const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
+          const Eigen::VectorXd scale = velocity_scale.is_none() ? Eigen::VectorXd(model->friction().velocity_scale)
+                                                                 : gains_arg(velocity_scale, "velocity_scale", n);
+          ResidualRegressor reg(model, gains_arg(K_I, "K_I", n), torque_mode_arg(object_arg(torque, "torque")), scale);
+          const py::ssize_t T = tr.q.rows(), P = reg.parameters();
+          py::array_t<double> Phi({T, py::ssize_t(n), P});
+          RowMatrix y(T, n);
+          double* out = Phi.mutable_data();
+          run_batch(reg, tr, object_or_none(progress, "progress"), [&](Eigen::Index k) {
+            Eigen::Map<RowMatrix>(out + k * n * P, n, P) = reg.Phi();
+            y.row(k) = reg.y().transpose();
+          });
+          return py::make_tuple(Phi, y);
+        },
+        py::arg("model"), py::arg("q"), py::arg("qd"), py::arg("tau"), py::kw_only(), py::arg("dt") = py::none(),
+        py::arg("t") = py::none(), py::arg("K_I") = 25.0, py::arg("torque") = "sampled",
+        py::arg("velocity_scale") = py::none(), py::arg("progress") = py::none(),
+        R"doc(The momentum residual as a linear function of the model's parameters: r[k] = Phi[k] @ theta - y[k].
+
+theta = [inertial parameters (10 per body, inertial_parameters(model)), friction viscous (n),
+Coulomb (n), offset (n)], the Coulomb column tanh(qd / velocity_scale) (default: the model's
+friction_velocity_scale). Arguments as momentum_residual. Returns Phi (N, n, 13 n) and y (N, n)
+[N m]: for a model whose parameters are theta (residual_parameters(model)) and this velocity_scale,
+Phi @ theta - y is momentum_residual(model, ...) to rounding (observers/residual_regressor.hpp).
+What fit_model minimises; no acceleration is formed.)doc");
 
   py::enum_<TorqueMode>(m, "TorqueMode", "How a logged torque relates to its sample time (the torque= argument takes the names)")
       .value("held", TorqueMode::held, "tau with sample k+1 was applied over [t_k, t_k+1)")

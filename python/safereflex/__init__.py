@@ -49,6 +49,7 @@ from ._core import (
     TorqueMode,
     TrackingConfig,
     TrapezoidProfile,
+    consistency_margin,
     detect,
     elastic_gravity,
     elastic_residual,
@@ -56,19 +57,31 @@ from ._core import (
     estimate_payload,
     friction_torque,
     identify_contact,
+    inertial_parameters,
     localize_contact,
     momentum_residual,
     point_jacobian,
     point_position,
+    pseudo_inertia,
+    residual_parameters,
+    residual_regression,
+    rigid_body_inertia,
     defaults,
     simulate_elastic,
     simulate_rigid,
 )
 from . import models, reproduce
 from .classifier_fit import fit_classifier
+from .fit import fit_model
 
 __all__ = [
     "ConfigError",
+    "consistency_margin",
+    "inertial_parameters",
+    "pseudo_inertia",
+    "residual_parameters",
+    "residual_regression",
+    "rigid_body_inertia",
     "ContactKind",
     "CollisionDetector",
     "ContactReport",
@@ -109,6 +122,7 @@ __all__ = [
     "energy_signal",
     "estimate_payload",
     "fit_classifier",
+    "fit_model",
     "friction_torque",
     "identify_contact",
     "localize_contact",

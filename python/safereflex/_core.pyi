@@ -8,7 +8,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactReport', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'LocalizationOptions', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrackingConfig', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'estimate_payload', 'friction_torque', 'identify_contact', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactReport', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'LocalizationOptions', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrackingConfig', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'consistency_margin', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'estimate_payload', 'friction_torque', 'identify_contact', 'inertial_parameters', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'pseudo_inertia', 'residual_parameters', 'residual_regression', 'rigid_body_inertia', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -179,6 +179,10 @@ class RobotModel:
         "source_link" (the URDF link it came from: fixed links merge into the body before them), and
         for a mesh "mesh_file", "vertices" (V, 3) [m, shape frame] and "triangles" (T, 3).
         """
+    def link_inertia(self, body: typing.Any) -> tuple[float, typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]]:
+        """
+        (mass [kg], com (3,) [m], inertia about the com (3, 3) [kg m^2]) of body `body` (0-based, with the links merged into it), in the frame of the link its joint moves: what that URDF link's <inertial> holds.
+        """
     def surface(self, link: int | str) -> dict:
         """
         The candidate contact points of a body: a dict with "points" (K, 3) [m] and outward unit
@@ -188,9 +192,17 @@ class RobotModel:
         """
         A copy with drive and friction parameters from a drive TOML file.
         """
+    def with_friction(self, *, viscous: typing.Any, coulomb: typing.Any, velocity_scale: typing.Any, offset: typing.Any = None) -> RobotModel:
+        """
+        A new model with this joint friction, (dof,) each: tau_f = viscous qd + coulomb tanh(qd / velocity_scale) + offset; viscous, coulomb >= 0 [N m s/rad, N m], velocity_scale > 0 [rad/s], offset [N m] (None: 0). ValueError naming the joint and value otherwise.
+        """
     def with_gravity(self, gravity: numpy.typing.ArrayLike) -> RobotModel:
         """
         A copy with another gravity vector (3,) [m/s^2].
+        """
+    def with_inertial_parameters(self, pi: typing.Any) -> RobotModel:
+        """
+        A new model with other inertias: pi (10 dof,) as inertial_parameters(model) orders them (per body m, m c, I about the body origin, body frame). Each body must be real and M(q) positive definite (ValueError naming the body). What fit_model returns is built with it.
         """
     def with_payload(self, mass: typing.SupportsFloat | typing.SupportsIndex, com: typing.Any, inertia: typing.Any = None) -> RobotModel:
         """
@@ -227,6 +239,11 @@ class RobotModel:
     def friction_coulomb(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         (dof,) Coulomb level of the friction law [N m]
+        """
+    @property
+    def friction_offset(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (dof,) constant torque of the friction law, e.g. a torque sensor's bias [N m]
         """
     @property
     def friction_velocity_scale(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -343,6 +360,10 @@ class Dynamics:
     def momentum(self, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         p = M(q) qd [N m s]
+        """
+    def observer_regressor(self, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]]:
+        """
+        (Y_p, Y_h), each (n, 10 n): p = M qd = Y_p @ pi and C^T qd - g = Y_h @ pi for the inertial parameters pi = inertial_parameters(model) (10 per body: m, m c, I about the body origin, body frame).
         """
     def observer_terms(self, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike) -> dict:
         """
@@ -2489,6 +2510,10 @@ def builtin_model_names() -> list[str]:
     """
     Names of the built-in models (safereflex.models.names()).
     """
+def consistency_margin(pi: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+    """
+    The smallest eigenvalue of the pseudo-inertia of pi (10,) or each row of (B, 10) [kg m^2]: > 0 exactly for a real body (positive mass, positive definite inertia, the triangle inequalities). Returns (B,) ((1,) for one).
+    """
 def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: DetectionConfig, K_I: float | numpy.typing.ArrayLike = 25.0, *, qd: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, tau: numpy.typing.ArrayLike | None = None, r_low: numpy.typing.ArrayLike | None = None, progress: SimulationProgress = None, classification: ClassifierConfig = None, model: RobotModel = None, q: numpy.typing.ArrayLike | None = None, localization: TrackingConfig = None) -> dict:
     """
     The CollisionDetector over a whole log, in C++ (GIL released): start() on sample 0 (judged
@@ -2577,7 +2602,7 @@ def estimate_payload(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typ
 @typing.overload
 def friction_torque(model: RobotModel, qd: numpy.typing.ArrayLike) -> numpy.typing.NDArray[numpy.float64]:
     """
-    Joint friction of the model's parameters (dynamics/friction.hpp): tau_f = viscous qd + coulomb tanh(qd / velocity_scale) [N m], opposing motion (M qdd + C qd + g = tau - tau_f + tau_K). qd: (n,) or (N, n) [rad/s]; returns the same shape.
+    Joint friction of the model's parameters (dynamics/friction.hpp): tau_f = viscous qd + coulomb tanh(qd / velocity_scale) + offset [N m], opposing motion (M qdd + C qd + g = tau - tau_f + tau_K). qd: (n,) or (N, n) [rad/s]; returns the same shape.
     """
 @typing.overload
 def friction_torque(qd: numpy.typing.ArrayLike, *, viscous: typing.Any, coulomb: typing.Any, velocity_scale: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
@@ -2598,6 +2623,10 @@ def identify_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typi
     sigma_min (the singular values of the J_K^T rows used; sigma_min = 0 with fewer joints up to
     the link than unknowns), condition (inf when sigma_min = 0), ill_conditioned, fit_residual
     = |J_K^T F - r| over all joints [N m] (large for a wrong link or point), damping.
+    """
+def inertial_parameters(model: RobotModel) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+    """
+    (10 n,) the bodies' inertial parameters in body order, each (m [kg], m c (3) [kg m], I_xx, I_xy, I_xz, I_yy, I_yz, I_zz [kg m^2]) with the inertia about the body frame's origin, in the body frame (model/inertial_parameters.hpp). Dynamics.observer_regressor multiplies them.
     """
 def localize_contact(model: RobotModel, q: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, link: int | str | None = None, *, threshold: typing.Any = None, temporal: bool = False, friction_coefficient: typing.SupportsFloat | typing.SupportsIndex = 0.6, residual_floor: typing.Any = None, residual_noise: typing.Any = None) -> dict:
     """
@@ -2658,6 +2687,29 @@ def point_jacobian(model: RobotModel, q: numpy.typing.ArrayLike, link: int | str
 def point_position(model: RobotModel, q: numpy.typing.ArrayLike, link: int | str, point: numpy.typing.ArrayLike = ...) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
     """
     World position (3,) [m] of a point (3,) fixed on a link (in its URDF link frame), at q (n,) [rad].
+    """
+def pseudo_inertia(pi: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
+    """
+    The pseudo-inertia J (4, 4) of one inertial vector (10,): [[Sigma, m c], [m c^T, m]], Sigma = tr(I)/2 1 - I, the mass's second moment. Linear in pi; positive definite exactly for a real body.
+    """
+def residual_parameters(model: RobotModel) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+    """
+    (13 n,) theta of residual_regression: inertial_parameters(model), then the friction's viscous, Coulomb and offset per joint.
+    """
+def residual_regression(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, *, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, K_I: float | numpy.typing.ArrayLike = 25.0, torque: str = 'sampled', velocity_scale: typing.Any = None, progress: SimulationProgress = None) -> tuple[numpy.typing.NDArray[numpy.float64], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]]:
+    """
+    The momentum residual as a linear function of the model's parameters: r[k] = Phi[k] @ theta - y[k].
+    
+    theta = [inertial parameters (10 per body, inertial_parameters(model)), friction viscous (n),
+    Coulomb (n), offset (n)], the Coulomb column tanh(qd / velocity_scale) (default: the model's
+    friction_velocity_scale). Arguments as momentum_residual. Returns Phi (N, n, 13 n) and y (N, n)
+    [N m]: for a model whose parameters are theta (residual_parameters(model)) and this velocity_scale,
+    Phi @ theta - y is momentum_residual(model, ...) to rounding (observers/residual_regressor.hpp).
+    What fit_model minimises; no acceleration is formed.
+    """
+def rigid_body_inertia(pi: typing.Any) -> tuple[float, typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]]:
+    """
+    (mass [kg], com (3,) [m], inertia about the com (3, 3) [kg m^2]) of one inertial vector (10,).
     """
 def simulate_elastic(model: RobotModel, config: SimulationConfig, plant_model: RobotModel = None, progress: SimulationProgress = None) -> dict:
     """

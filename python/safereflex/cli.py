@@ -131,6 +131,7 @@ _PLUGGED = {
     "simulate": "run a simulation described by a TOML configuration",
     "replay": "replay a recorded joint log: residual, sigma, detected events, floor report",
     "tune": "Monte Carlo threshold tuning: false alarms against detection delay",
+    "fit": "fit inertial parameters, friction and torque offsets to a no-contact log; write URDF + drive file",
     "tune-classifier": "fit the contact classifier's parameters from labelled logs (held-out accuracy, delay)",
     "bench": "loop-latency and throughput benchmarks",
 }

@@ -468,9 +468,9 @@ def add_model_arguments(p):
                         "residual, its K and D the elastic one")
 
 
-def add_arguments(p):
+def add_log_arguments(p):
+    """The log and how to read it (read_log() reads them): the positional LOG, --columns, units, ..."""
     p.add_argument("log", help="the log: .csv, .npz, .bag, .mcap, a ROS 2 bag folder or the Panda text folder")
-    add_model_arguments(p)
     i = p.add_argument_group("log input")
     i.add_argument("--columns", help="map quantities to your column names: QUANTITY=NAME,... with {j} (1-based) "
                                      "or {i} (0-based), e.g. 't=time,q=pos{i},qd=vel{i},tau=eff{i}'")
@@ -484,6 +484,20 @@ def add_arguments(p):
                    help="a non-finite value: an error (default) or drop its rows (warned)")
     i.add_argument("--gap-factor", type=float, default=5.0,
                    help="a step over this many median steps is reported as a gap (default 5)")
+
+
+def read_log(args):
+    """The log named by add_log_arguments' options."""
+    columns = _logs.parse_columns(args.columns)
+    # a MissingExtra (rosbags not installed) is a ValueError: exit code 2 with the pip hint
+    return _logs.load_log(args.log, columns=columns or None, time_unit=args.time_unit, topic=args.topic,
+                          time_source=args.time_source, nan=args.nan, gap_factor=args.gap_factor,
+                          angle_unit=args.angle_unit)
+
+
+def add_arguments(p):
+    add_log_arguments(p)
+    add_model_arguments(p)
     o = p.add_argument_group("residual and detection")
     o.add_argument("--residual", default="auto", choices=("auto", "rigid", "elastic"),
                    help="rigid r from q, qd, tau; elastic r_EJ from theta, tau_J (auto: rigid when q, qd, tau exist)")
@@ -531,15 +545,11 @@ def run(args) -> int:
     start = time.monotonic()
     model, model_source = load_model(args)
     K_I = _per_joint(args.K_I, model.dof, "--K-I", "[1/s]")
-    columns = _logs.parse_columns(args.columns)
     out = _outputs.check_folder(args.out if args.out else Path("results") / "replay" / (Path(args.log).stem or "log"))
     print(f"safereflex replay: {args.log}", file=sys.stderr)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        # a MissingExtra (rosbags not installed) is a ValueError: exit code 2 with the pip hint
-        log = _logs.load_log(args.log, columns=columns or None, time_unit=args.time_unit, topic=args.topic,
-                             time_source=args.time_source, nan=args.nan, gap_factor=args.gap_factor,
-                             angle_unit=args.angle_unit)
+        log = read_log(args)
         # replay() matches the columns to the model and checks the positions against its limits
         stages = Stages(REPLAY_STAGES)  # C++, GIL released: the fraction from its counters
         with while_running(f"computing the residual and sigma over {log.samples} samples", fraction=stages.fraction):

@@ -1,6 +1,11 @@
 """Shared fixtures: the robots every dynamics test runs on, and random states."""
 
+import os
 from pathlib import Path
+
+if "PYTEST_XDIST_WORKER" in os.environ:  # one BLAS thread per worker: -n workers already fill the cores,
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # and oversubscribed
+        os.environ.setdefault(_var, "1")  # OpenBLAS threads spin: the fit tests ran 10x slower
 
 import numpy as np
 import pytest

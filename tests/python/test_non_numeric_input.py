@@ -133,6 +133,23 @@ CALLS = {
     "RobotModel.with_gravity": lambda: (lwr3().with_gravity, {"gravity": np.array([0, 0, -9.81])}, ["gravity"]),
     "RobotModel.with_payload": lambda: (lwr3().with_payload, {"mass": 1.0, "com": np.array([0.0, 0.0, 0.05]),
                                                               "inertia": 0.01 * np.eye(3)}, ["mass", "com", "inertia"]),
+    "Dynamics.observer_regressor": lambda: (safereflex.Dynamics(lwr3()).observer_regressor, {"q": q7(), "qd": q7()},
+                                            ["q", "qd"]),
+    "RobotModel.with_friction": lambda: (lwr3().with_friction, {"viscous": np.full(7, 0.1), "coulomb": np.full(7, 0.2),
+                                                                "velocity_scale": np.full(7, 0.05),
+                                                                "offset": np.zeros(7)},
+                                         ["viscous", "coulomb", "velocity_scale", "offset"]),
+    "RobotModel.with_inertial_parameters": lambda: (lwr3().with_inertial_parameters,
+                                                    {"pi": safereflex.inertial_parameters(lwr3())}, ["pi"]),
+    "RobotModel.link_inertia": lambda: (lwr3().link_inertia, {"body": 2}, ["body"]),
+    "consistency_margin": lambda: (safereflex.consistency_margin, {"pi": safereflex.inertial_parameters(lwr3())[:10]},
+                                   ["pi"]),
+    "pseudo_inertia": lambda: (safereflex.pseudo_inertia, {"pi": safereflex.inertial_parameters(lwr3())[:10]}, ["pi"]),
+    "rigid_body_inertia": lambda: (safereflex.rigid_body_inertia, {"pi": safereflex.inertial_parameters(lwr3())[:10]},
+                                   ["pi"]),
+    "residual_regression": lambda: (safereflex.residual_regression, {"model": lwr3(), **_still_poses(), "dt": 1e-3,
+                                                                     "K_I": 25.0, "velocity_scale": np.full(7, 0.05)},
+                                    ["q", "qd", "tau", "dt", "K_I", "velocity_scale"]),
     "estimate_payload": lambda: (safereflex.estimate_payload, {"model": lwr3(), **_still_poses(), "dt": 1e-3,
                                                                "still_speed": 0.01, "settle": 0.05},
                                  ["q", "qd", "tau", "dt", "still_speed", "settle"]),
@@ -216,7 +233,7 @@ CALLS = {
 NO_NUMBERS = {
     "Detection.__init__", "Detection.__repr__", "CollisionDetector.reset", "Dynamics.__init__", "RobotModel.__repr__",
     "SimulationProgress.__init__",
-    "RobotModel.with_drive_file", "RobotModel.collision", "RobotModel.surface", "builtin_model", "builtin_model_names", "RigidPipeline.__init__",
+    "RobotModel.with_drive_file", "inertial_parameters", "residual_parameters", "RobotModel.collision", "RobotModel.surface", "builtin_model", "builtin_model_names", "RigidPipeline.__init__",
     "RigidPipeline.events", "ElasticPipeline.__init__", "ElasticPipeline.events", "ContactSpec.__init__",
     "ContactSpec.validate", "ContactSpec.__repr__", "SensorConfig.__init__", "SensorConfig.typical",
     "SensorConfig.validate", "SimulationConfig.__init__", "SimulationConfig.defaults", "SimulationConfig.validate",
@@ -299,7 +316,7 @@ def test_every_bad_kind_is_refused_naming_the_argument(name):
     for arg in numeric:
         for kind, bad in bad_values(good[arg]).items():
             if kind == "None" and arg in ("qd", "qdd_d", "tau", "tau_K", "theta_dot", "q_d", "qd_d", "damping", "threshold", "t",
-                                          "dt", "inertia"):
+                                          "dt", "inertia", "offset", "velocity_scale"):
                 continue  # None is a documented default there
             fn, good, _ = CALLS[name]()  # fresh objects: a refused call must not depend on an earlier one
             msg = check_refused(lambda: fn(**{**good, arg: bad}), f"{name}({arg}=...)", kind)

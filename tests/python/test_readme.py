@@ -23,6 +23,7 @@ import pytest
 
 import safereflex
 from safereflex import _core, cli, logs, replay
+from safereflex.fit import fit_model
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared"
@@ -32,7 +33,7 @@ PANDA_LOG = SHARED / "data" / "panda-exciting-trajectory"
 PANDA = ("tests/data/robots/panda.urdf", "panda_link0", "panda_link8")
 FRICTION = ROOT / "tests" / "data" / "robots" / "panda_friction.drive.toml"
 
-RUN = {"model", "replay", "simulate"}  # subcommands cheap enough to run here (< 1 s each)
+RUN = {"model", "replay", "simulate", "fit"}  # subcommands cheap enough to run here (< 5 s each)
 NOT_RUN = {  # every other shell command in the two pages, and why it is not run here
     "bash scripts/quickstart.sh main": "the quick start itself: sets up the machine and runs the main job",
     "bash scripts/quickstart.sh test": "the quick start itself: runs every test, this one included",
@@ -45,6 +46,7 @@ EXPECT = {  # a command (by a part of it) -> what its output must contain
     "panda_rigid.toml": "(35.0 ms after the first contact)",
     "replay ../shared": "residual floor",
     "model tests/data": "moving mass 16.062 kg",
+    "fit ../shared": "58 % lower on average",
 }
 
 
@@ -155,6 +157,12 @@ def test_shell_command(page, cmd, tmp_path, monkeypatch, capsys):
         return
     if "../shared" in cmd and not PANDA_LOG.is_dir():
         pytest.skip("the shared Panda log is not beside the project")
+    fitted = "results/fit/panda/"
+    if args[0] != "fit" and any(fitted in a for a in args):  # the guide's replay of the fitted model: fit it first
+        urdf, base, tip = PANDA
+        assert cli.main(["fit", str(PANDA_LOG), "--urdf", urdf, "--base", base, "--tip", tip, "--no-plot",
+                         "--out", str(tmp_path / "fit")]) == 0
+        args = [a.replace(fitted, f"{tmp_path / 'fit'}/") for a in args]
     if "--out" in args:
         args[args.index("--out") + 1] = str(tmp_path / "out")
     elif args[0] != "model":
@@ -194,6 +202,12 @@ def test_guide_floor_numbers_are_those_of_a_fresh_replay():
         j = f["joint_index"] + 1  # the guide numbers joints from 1
         assert _table_row(text, str(j)) == [round(f["max_abs_r_Nm"], 3), round(f["t_max_s"], 3), round(f["rms_r_Nm"], 3),
                                             round(f["threshold_Nm"], 1), round(f["ratio"], 3)]
+    # the fitted model's whole-log floor (step 4, "Or fit the model"): lower than both on every joint
+    fitted, _ = fit_model(plain, log.t, log.q, log.qd, log.tau, holdout=0.4)
+    floor = replay.replay(log, fitted).floor
+    assert _table_row(text, "max \\|r\\| fitted model, N·m") == [round(f["max_abs_r_Nm"], 2) for f in floor]
+    assert _table_row(text, "rms fitted model, N·m") == [round(f["rms_r_Nm"], 2) for f in floor]
+    assert all(f["max_abs_r_Nm"] < w["max_abs_r_Nm"] for f, w in zip(floor, rows["with"]))
     # friction lowers every joint's floor; joint 2 at 3.0 N m is under its floor (step 5)
     assert all(w["max_abs_r_Nm"] < o["max_abs_r_Nm"] for w, o in zip(rows["with"], rows["without"]))
     assert rows["with"][1]["max_abs_r_Nm"] > 3.0

@@ -19,10 +19,13 @@ struct Key {
   bool required;
   double fallback;
 };
+// the first four (the drive) go together: every joint has all four, or no joint has any (a
+// friction-only file, for a rigid model)
+constexpr int kDriveKeys = 4;
 constexpr Key kKeys[] = {{"gear_ratio", true, 0.0},        {"B", true, 0.0},
                          {"K", true, 0.0},                 {"D", true, 0.0},
                          {"friction_viscous", false, 0.0}, {"friction_coulomb", false, 0.0},
-                         {"friction_velocity_scale", false, 0.01}};
+                         {"friction_velocity_scale", false, 0.01}, {"friction_offset", false, 0.0}};
 
 [[noreturn]] void fail(const std::string& path, const std::string& msg) {
   throw std::invalid_argument(path + ": " + msg);
@@ -79,6 +82,11 @@ DriveFile drive_file_from_string(std::string_view toml_text, const std::vector<s
   }
 
   std::vector<Eigen::VectorXd> values(std::size(kKeys), Eigen::VectorXd(n));
+  // whether the file gives drive parameters: the first joint's table decides, the rest must agree
+  bool has_drive = false;
+  if (n > 0)
+    if (const toml::table* t = (*joints)[joint_names[0]].as_table())
+      for (int k = 0; k < kDriveKeys; ++k) has_drive |= t->contains(kKeys[k].name);
   for (int i = 0; i < n; ++i) {
     const std::string where = "joints." + joint_names[i];
     const toml::table* t = (*joints)[joint_names[i]].as_table();
@@ -94,19 +102,24 @@ DriveFile drive_file_from_string(std::string_view toml_text, const std::vector<s
       const toml::node* node = t->get(kKeys[k].name);
       const std::string key = where + "." + kKeys[k].name;
       if (!node) {
-        if (kKeys[k].required) fail(path, "missing key '" + key + "'");
+        if (kKeys[k].required && has_drive)
+          fail(path, "missing key '" + key + "' (gear_ratio, B, K and D go together: give all four on every joint, or "
+                     "none for a friction-only file)");
         values[k][i] = kKeys[k].fallback;
         continue;
       }
       const auto x = node->value<double>();  // accepts integers and floats
       if (!x || !(node->is_integer() || node->is_floating_point()) || !std::isfinite(*x))
         fail(path, "key '" + key + "' must be a finite number");
+      if (kKeys[k].required && !has_drive)
+        fail(path, "key '" + key + "': joints." + joint_names[0] + " has no drive parameters, so this is a "
+                   "friction-only file (gear_ratio, B, K and D go together: give all four on every joint, or none)");
       values[k][i] = *x;
     }
   }
   DriveFile out;
-  out.drive = {values[0], values[1], values[2], values[3]};
-  out.friction = {values[4], values[5], values[6]};
+  if (has_drive) out.drive = DriveParameters{values[0], values[1], values[2], values[3]};
+  out.friction = {values[4], values[5], values[6], values[7]};
   return out;
 }
 

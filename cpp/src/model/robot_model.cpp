@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "safereflex/dynamics/dynamics.hpp"  // factor_mass_matrix, kMassMatrixFloor
+#include "safereflex/model/inertial_parameters.hpp"
 #include "safereflex/model/drive_parameters.hpp"
 
 namespace safereflex {
@@ -298,7 +299,8 @@ RobotModel RobotModel::from_kdl_chain(const KDL::Chain& chain, const std::string
       throw std::invalid_argument(j + "velocity and torque limits must be > 0, got " +
                                   fmt(m.limits_.qd_max[i]) + " and " + fmt(m.limits_.tau_max[i]));
   }
-  m.friction_ = {Eigen::VectorXd::Zero(n), Eigen::VectorXd::Zero(n), Eigen::VectorXd::Constant(n, 0.01)};  // as a drive file's default
+  m.friction_ = {Eigen::VectorXd::Zero(n), Eigen::VectorXd::Zero(n), Eigen::VectorXd::Constant(n, 0.01),
+                 Eigen::VectorXd::Zero(n)};  // as a drive file's default
   m.collision_.assign(n, {});
   m.surface_.assign(n, {});
   check_mass_matrix(m);
@@ -333,14 +335,20 @@ RobotModel RobotModel::with_friction(const FrictionParameters& f) const {
   check_vector(f.viscous, n, "friction viscous");
   check_vector(f.coulomb, n, "friction coulomb");
   check_vector(f.velocity_scale, n, "friction velocity_scale");
+  if (f.offset.size() != 0) check_vector(f.offset, n, "friction offset");
   for (int i = 0; i < n; ++i)
     if (!(f.viscous[i] >= 0.0) || !(f.coulomb[i] >= 0.0) || !(f.velocity_scale[i] > 0.0) ||
         !std::isfinite(f.viscous[i] + f.coulomb[i] + f.velocity_scale[i]))
       throw std::invalid_argument("joint '" + joint_names_[i] +
                                   "': friction needs viscous >= 0, coulomb >= 0, velocity_scale > 0 (finite), got " +
                                   fmt(f.viscous[i]) + ", " + fmt(f.coulomb[i]) + ", " + fmt(f.velocity_scale[i]));
+  for (int i = 0; i < f.offset.size(); ++i)
+    if (!std::isfinite(f.offset[i]))
+      throw std::invalid_argument("joint '" + joint_names_[i] + "': friction offset must be finite [N m], got " +
+                                  fmt(f.offset[i]));
   RobotModel m = *this;
   m.friction_ = f;
+  if (m.friction_.offset.size() == 0) m.friction_.offset = Eigen::VectorXd::Zero(n);
   return m;
 }
 
@@ -363,6 +371,51 @@ RobotModel RobotModel::with_payload(double mass, const Eigen::Vector3d& com, con
   const KDL::RigidBodyInertia load(mass, KDL::Vector(com[0], com[1], com[2]), Ic);
   seg = KDL::Segment(seg.getName(), seg.getJoint(), seg.getFrameToTip(), seg.getInertia() + load);
   return m;
+}
+
+RobotModel RobotModel::with_inertial_parameters(const Eigen::VectorXd& pi) const {
+  const int n = dof();
+  check_vector(pi, n * kInertialParameters, "inertial parameters");
+  RobotModel m = *this;
+  for (int k = 0; k < n; ++k) {
+    const InertialVector p = pi.segment<kInertialParameters>(kInertialParameters * k);
+    const std::string where = "body " + std::to_string(k) + " ('" + bodies_[k].link_name + "'): ";
+    if (!p.allFinite()) throw std::invalid_argument(where + "inertial parameters must be finite");
+    if (!p.isZero(0.0) && !(consistency_margin(p) > 0.0))
+      throw std::invalid_argument(where + "the inertial parameters are not a real body (pseudo-inertia's smallest "
+                                  "eigenvalue " + fmt(consistency_margin(p)) + " kg m^2, expected > 0)");
+    const RigidBodyInertia b = rigid_body_inertia(p);
+    Body& body = m.bodies_[k];
+    body.mass = b.mass;
+    body.com = b.mass > 0.0 ? b.com : Eigen::Vector3d::Zero();
+    body.I_com = 0.5 * (b.I_com + b.I_com.transpose());
+  }
+  // KDL: the moving segment of body k holds it (in its tip frame, the link frame), fixed ones none
+  int k = -1;
+  for (KDL::Segment& seg : m.chain_.segments) {
+    KDL::RigidBodyInertia inertia = KDL::RigidBodyInertia::Zero();
+    if (seg.getJoint().getType() != KDL::Joint::None) {
+      double mass;
+      Eigen::Vector3d c;
+      Eigen::Matrix3d Ic;
+      m.link_inertia(++k, mass, c, Ic);
+      KDL::RotationalInertia I;
+      Eigen::Map<Eigen::Matrix3d>(I.data) = Ic;
+      inertia = KDL::RigidBodyInertia(mass, KDL::Vector(c[0], c[1], c[2]), I);
+    } else if (k < 0) {
+      continue;  // before the first joint: the base, which no joint moves
+    }
+    seg = KDL::Segment(seg.getName(), seg.getJoint(), seg.getFrameToTip(), inertia);
+  }
+  check_mass_matrix(m);
+  return m;
+}
+
+void RobotModel::link_inertia(int body, double& mass, Eigen::Vector3d& com, Eigen::Matrix3d& I_com) const {
+  const Body& b = bodies_.at(body);
+  mass = b.mass;
+  com = b.R_link.transpose() * (b.com - b.p_link);
+  I_com = b.R_link.transpose() * b.I_com * b.R_link;
 }
 
 RobotModel RobotModel::with_collision(std::vector<std::vector<CollisionShape>> shapes) const {
@@ -422,7 +475,7 @@ RobotModel RobotModel::with_collision_of_segments(const std::vector<std::vector<
 RobotModel RobotModel::with_drive_file(const std::string& drive_file) const {
   const DriveFile f = load_drive_file(drive_file, joint_names_);
   try {
-    return with_drive(f.drive).with_friction(f.friction);
+    return f.drive ? with_drive(*f.drive).with_friction(f.friction) : with_friction(f.friction);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(drive_file + ": " + e.what());
   }

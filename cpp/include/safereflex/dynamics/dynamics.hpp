@@ -109,6 +109,16 @@ class Dynamics {
   Status forward_dynamics(In q, In qd, In tau, Out qdd);     // qdd from (1) [rad/s^2]
                                                              // singular: M(q) below kMassMatrixFloor
 
+  // The observer terms as linear functions of the inertial parameters pi (the regressor of
+  // (5), (6); inertial_parameters.hpp orders pi, 10 per body):
+  //     p = M(q) qd = Y_p(q, qd) pi,     C^T(q, qd) qd - g(q) = Y_h(q, qd) pi
+  // Both dof() x 10 dof(); Y_h is dT/dq - dU/dq, the Lagrangian's gradient. Row i has zeros in
+  // the blocks of the bodies before i. The same spatial algebra as the fused pass above, with
+  // each body momentum h_k and gravity wrench written as a 6 x 10 matrix times pi_k in the body
+  // frame: no acceleration is needed, which is what the momentum-based fit (residual_regressor.hpp)
+  // rests on. O(N^2) work, real-time safe; wrong_size for a wrong output size.
+  Status observer_regressor(In q, In qd, Eigen::Ref<Eigen::MatrixXd> Y_p, Eigen::Ref<Eigen::MatrixXd> Y_h);
+
   // Kinematics of a point fixed on a moving body, for tau_K = J_K^T(q) F_K (9), (10).
   // body: 0-based index into model().bodies(), the body moved by joint `body`; point: the
   // point in the frame of the link that joint moves (for a model read from a URDF, that URDF

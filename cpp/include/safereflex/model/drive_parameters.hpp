@@ -11,12 +11,17 @@
 //     friction_viscous = 0.0          # optional [N m s/rad], default 0
 //     friction_coulomb = 0.0          # optional [N m], default 0
 //     friction_velocity_scale = 0.01  # optional [rad/s], default 0.01 (tanh smoothing)
+//     friction_offset = 0.0           # optional [N m], default 0 (a torque sensor's bias)
+//
+// gear_ratio, B, K and D go together: every joint has all four, or no joint has any (a
+// friction-only file, for a rigid model: what `safereflex fit` writes).
 //
 // Unknown keys, missing joints, joints not in the model, and values of the wrong type or
 // range are refused with a message naming the file, the key path and the value.
 // Not real-time (parses a file, allocates, throws std::invalid_argument).
 #pragma once
 
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -26,7 +31,7 @@
 namespace safereflex {
 
 struct DriveFile {
-  DriveParameters drive;
+  std::optional<DriveParameters> drive;  // none in a friction-only file
   FrictionParameters friction;
 };
 

@@ -70,11 +70,14 @@ struct DriveParameters {
   Eigen::VectorXd D;           // joint viscous damping [N m s/rad]
 };
 
-// Joint friction: tau_f = viscous * qd + coulomb * tanh(qd / velocity_scale).
+// Joint friction: tau_f = viscous * qd + coulomb * tanh(qd / velocity_scale) + offset.
+// The offset is a constant torque the joint shows with no load, a torque sensor's bias: it is
+// subtracted from the measured torque with the friction (a model fitted to a log finds it).
 struct FrictionParameters {
   Eigen::VectorXd viscous;         // [N m s/rad]
   Eigen::VectorXd coulomb;         // [N m]
   Eigen::VectorXd velocity_scale;  // [rad/s], > 0
+  Eigen::VectorXd offset;          // [N m]; empty means zero
 };
 
 struct UrdfChain;  // urdf_loader.hpp
@@ -119,6 +122,16 @@ class RobotModel {
   // a model with a payload adds another. std::invalid_argument naming the bad value.
   RobotModel with_payload(double mass, const Eigen::Vector3d& com,
                           const Eigen::Matrix3d& I_com = Eigen::Matrix3d::Zero()) const;
+  // A copy with other inertias: pi (10 dof() entries) the bodies' inertial parameters in body
+  // order, each (m, m c, I about the body frame's origin) in its body frame
+  // (inertial_parameters.hpp; what a fit returns). Each must be a real body (its pseudo-inertia
+  // positive definite, or all zero for a massless body) and M(q) must stay positive definite;
+  // std::invalid_argument naming the body otherwise. In the KDL chain, the segment that carries
+  // each joint takes its body's inertia and the fixed segments merged into it take none.
+  RobotModel with_inertial_parameters(const Eigen::VectorXd& pi) const;
+  // Body k's inertia in the frame of the link its joint moves (struct Body, R_link): mass [kg],
+  // centre of mass [m] and inertia about it [kg m^2], as a URDF <inertial> of that link gives them.
+  void link_inertia(int body, double& mass, Eigen::Vector3d& com, Eigen::Matrix3d& I_com) const;
   // A copy with this collision geometry: one list of shapes per body (dof() lists), each in
   // that body's link frame; the surface is sampled again. std::invalid_argument for a wrong
   // count or a bad shape.
