@@ -329,6 +329,10 @@ class Dynamics:
     """
     def __init__(self, model: RobotModel) -> None:
         ...
+    def clear_payload(self) -> None:
+        """
+        Back to the model's own bodies.
+        """
     def coriolis(self, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         C(q, qd) qd [N m]
@@ -373,10 +377,19 @@ class Dynamics:
         """
         U_g(q) [J], zero with every COM at the base origin height
         """
+    def set_payload(self, mass: typing.Any, com: typing.Any, inertia: typing.Any = None) -> None:
+        """
+        Switch a payload on the tip link at run time (the workspace, not the shared model): from the next call on every term is that of model.with_payload(mass, com, inertia). mass [kg], com (3,) [m] and inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point mass); replaces the load set before. Real-time safe in C++.
+        """
     @property
     def dof(self) -> int:
         """
         number of joints n
+        """
+    @property
+    def payload_mass(self) -> float:
+        """
+        the load set by set_payload [kg] (0: none)
         """
 class TorqueMode:
     """

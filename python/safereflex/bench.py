@@ -211,8 +211,9 @@ def pinocchio_momentum_residual(pm, pd, q, qd, tau, *, dt, K_I=K_I, torque="held
                                                   - dt/2 (tau_{k-1} + tau_k)   (torque="sampled")
         r_k  = r_{k-1} + (1 - e^{-K_I dt}) (dz_k / dt - r_{k-1}),   r_0 = 0,
     the exact step of r' = K_I (dz/dt - r) for a piecewise-constant tau_K. friction: None or
-    (viscous, coulomb, velocity_scale), tau_f = viscous qd + coulomb tanh(qd / scale) by the
-    library's law (safereflex.friction_torque); the rest of the peer is independent of it.
+    (viscous, coulomb, velocity_scale[, offset]), tau_f = viscous qd + coulomb tanh(qd / scale)
+    (+ offset) by the library's law (safereflex.friction_torque); the rest of the peer is
+    independent of it.
     q, qd, tau: (N, n); returns r (N, n) [N m]."""
     q, qd, tau = (np.ascontiguousarray(x, dtype=float) for x in (q, qd, tau))
     if torque not in ("held", "sampled"):
@@ -220,9 +221,11 @@ def pinocchio_momentum_residual(pm, pd, q, qd, tau, *, dt, K_I=K_I, torque="held
     p, ct, g = pinocchio_terms(pm, pd, q, qd)
     b = ct - g
     if friction is not None:
-        viscous, coulomb, scale = (np.asarray(x, dtype=float) for x in friction)
+        viscous, coulomb, scale = (np.asarray(x, dtype=float) for x in friction[:3])
         if viscous.any() or coulomb.any():
             b -= _core.friction_torque(qd, viscous=viscous, coulomb=coulomb, velocity_scale=scale)
+        if len(friction) > 3:
+            b -= np.asarray(friction[3], dtype=float)
     h = float(dt)
     dz = p[1:] - p[:-1] - 0.5 * h * (b[:-1] + b[1:])
     dz -= h * tau[:-1] if torque == "held" else 0.5 * h * (tau[:-1] + tau[1:])
@@ -448,7 +451,7 @@ def _batch_row(label, model, urdf, samples, timing, peer_repeats, peer_missing, 
     if peer_missing:
         return row
     pm, pd = pinocchio_model(model, urdf)
-    friction = (model.friction_viscous, model.friction_coulomb, model.friction_velocity_scale)
+    friction = (model.friction_viscous, model.friction_coulomb, model.friction_velocity_scale, model.friction_offset)
     row["agreement"] = _agree(model, urdf, pm, pd, friction, q, qd, tau, r)
     step()
     if not row["agreement"]["ok"]:

@@ -173,7 +173,9 @@ def _barrier_newton(A, b, base, T, n, max_steps, anchor):
     the duality gap mu * (barrier terms) of the constrained optimum. The barrier alone would pull
     what the data do not see toward ever heavier bodies (log det J grows with the mass), so it
     carries mu |z - anchor|^2 / 2 too: the central path stays near the anchor and the term
-    vanishes with mu."""
+    vanishes with mu (so mu * terms bounds the gap only up to mu (z - anchor).(z* - z), small as
+    mu falls). Converged: the last centring ended on its Newton decrement (not on a step limit) and
+    the gap is within FTOL of the cost."""
     z = np.zeros(A.shape[1])
     rows = lambda z: A @ z - b
     cost = lambda z: 0.5 * np.sum(rows(z) ** 2)
@@ -181,8 +183,9 @@ def _barrier_newton(A, b, base, T, n, max_steps, anchor):
     scale = max(np.linalg.norm(A, 2) ** 2, 1e-300)
     mu = max(cost(z), 1e-12 * scale) / terms
     gap_ok = lambda z, mu: mu * terms <= FTOL * cost(z) + 1e-30 * scale
-    steps = 0
+    steps, centred = 0, False
     while steps < max_steps:
+        centred = False
         for _ in range(50):  # centring: Newton on cost + mu phi
             value, grad, hess = _barrier(base + T @ z, n)
             value += 0.5 * np.sum((z - anchor) ** 2)
@@ -196,6 +199,7 @@ def _barrier_newton(A, b, base, T, n, max_steps, anchor):
             steps += 1
             decrement = -(A.T @ rows(z) + mu * g_phi) @ step
             if decrement < 1e-12 * max(cost(z), mu):
+                centred = True
                 break
             total = cost(z) + mu * value
             t = 1.0
@@ -206,13 +210,16 @@ def _barrier_newton(A, b, base, T, n, max_steps, anchor):
                         total - 0.25 * t * decrement:
                     break
                 t *= 0.5
+            else:  # no step lowers the objective any more: as centred as rounding allows
+                centred = True
+                break
             z = z + t * step
             if steps >= max_steps:
                 break
-        if gap_ok(z, mu):
+        if not centred or gap_ok(z, mu):
             break
         mu *= 0.1
-    return z, {"steps": steps, "converged": bool(gap_ok(z, mu)), "gap": float(mu * terms)}
+    return z, {"steps": steps, "converged": bool(centred and gap_ok(z, mu)), "gap": float(mu * terms)}
 
 
 def _solve(Rm, c, theta0, sizes, V0, n, max_steps, noise):
@@ -224,8 +231,14 @@ def _solve(Rm, c, theta0, sizes, V0, n, max_steps, noise):
     unidentifiable one (theta moving along V0) as close to the given model's as the bodies allow."""
     P = len(theta0)
     x0 = theta0 / sizes
-    start = theta0.copy()
-    start[10 * n:12 * n] = np.maximum(start[10 * n:12 * n], 1e-3 * sizes[10 * n:12 * n])  # strictly inside
+    start = theta0.copy()  # strictly inside: friction > 0, and every body strictly real
+    start[10 * n:12 * n] = np.maximum(start[10 * n:12 * n], 1e-3 * sizes[10 * n:12 * n])
+    margin = _core.consistency_margin(start[:10 * n].reshape(n, 10))
+    for k in np.flatnonzero(margin <= 1e-6 * sizes[10 * np.arange(n) + 4]):  # against the inertia's size
+        # a massless link, or one on the edge (a flat disk): add a small ball at the body origin,
+        # 1e-3 of the body's typical mass, radius 1 cm (pi of a ball at the origin: m, 0, 2/5 m r^2 1)
+        m, inertia = 1e-3 * sizes[10 * k], 0.4 * 1e-3 * sizes[10 * k] * 0.01 ** 2
+        start[10 * k:10 * k + 10] += [m, 0, 0, 0, inertia, 0, 0, inertia, 0, inertia]
     Rs = Rm * sizes
     ridge = max(noise, RIDGE * np.linalg.norm(Rs, 2))
     A = np.vstack([Rs, ridge * np.eye(P)])
@@ -274,7 +287,7 @@ def fit_model(model, t, q, qd, tau, torque: str = "sampled", *, K_I=25.0, holdou
     frame, before and after); "friction"; "consistency_margin" per body [kg m^2]; "solver".
     """
     t = np.asarray(t, dtype=float).reshape(-1)
-    if not (isinstance(holdout, (int, float)) and 0.0 <= holdout < 1.0):
+    if not (isinstance(holdout, (int, float, np.floating, np.integer)) and 0.0 <= holdout < 1.0):
         raise ValueError(f"holdout: expected a fraction 0 <= holdout < 1 of the log, got {holdout!r}")
     N = len(t)
     split = N - int(round(holdout * N))
@@ -286,21 +299,27 @@ def fit_model(model, t, q, qd, tau, torque: str = "sampled", *, K_I=25.0, holdou
     for name, x in (("q", q), ("qd", qd), ("tau", tau)):
         if x.ndim != 2 or x.shape != (N, n):
             raise ValueError(f"{name}: expected shape ({N}, {n}) (t has {N} samples, the model {n} joints), got {x.shape}")
+    if N - split == 1:
+        split = N  # one sample is no hold-out: fit on it too
     train = (t[:split], q[:split], qd[:split], tau[:split])
-    test = (t[split:], q[split:], qd[split:], tau[split:]) if split < N and N - split >= 2 else None
+    test = (t[split:], q[split:], qd[split:], tau[split:]) if split < N else None
 
     stages = _progress.Stages(len(VELOCITY_SCALES) + 1 if velocity_scale is None else 1)
     with _progress.while_running("fit", stages.fraction):
         if velocity_scale is None:
             velocity_scale = _choose_velocity_scale(model, train, K_I, torque, stages)
-        velocity_scale = np.broadcast_to(np.asarray(velocity_scale, dtype=float), (n,)).copy()
+        velocity_scale = np.asarray(velocity_scale, dtype=float)
+        if velocity_scale.shape not in ((), (n,)):
+            raise ValueError(f"velocity_scale: expected one value or {n} (one per joint) [rad/s], got shape "
+                             f"{velocity_scale.shape}")
+        velocity_scale = np.broadcast_to(velocity_scale, (n,)).copy()
         Phi, y = _core.residual_regression(model, *train[1:], t=train[0], K_I=K_I, torque=torque,
                                            velocity_scale=velocity_scale, progress=stages.counter())
         Rm, c, rest = _reduce(*_stack(Phi, y))
         # the unconstrained fit's noise, counting the residual's samples as independent only once per
         # correlation time: r is low-passed at K_I, so a joint's log of duration D holds about
         # D K_I / 2 independent values
-        independent = n * (train[0][-1] - train[0][0]) * float(np.mean(K_I)) / 2
+        independent = min(n * (train[0][-1] - train[0][0]) * float(np.mean(K_I)) / 2, Phi.shape[0] * n)
         noise = math.sqrt(rest / max(independent - Phi.shape[2], 1.0))
         names = parameter_names(model)
         sizes = parameter_sizes(model)
@@ -351,8 +370,10 @@ def fitted_urdf(urdf_text: str, fitted, base_link: str, tip_link: str) -> str:
     """The URDF text with the fitted inertias: each moving body's inertia on the link its joint
     moves (origin at the centre of mass, no rotation, the full inertia tensor), and the <inertial>
     of the fixed links merged into a body removed (their share is in the body's). Everything else
-    is kept as it was."""
-    root = ET.fromstring(urdf_text)
+    is kept (comments too; the XML declaration and attribute quoting are rewritten). Links off the
+    base-tip chain keep their inertias, which the fitted body has absorbed: a tool that reads the
+    whole tree would count them twice."""
+    root = ET.fromstring(urdf_text, parser=ET.XMLParser(target=ET.TreeBuilder(insert_comments=True)))
     links = {l.get("name"): l for l in root.findall("link")}
     parent_joint = {j.find("child").get("link"): j for j in root.findall("joint")}
     chain = [tip_link]
@@ -386,7 +407,8 @@ def fitted_urdf(urdf_text: str, fitted, base_link: str, tip_link: str) -> str:
                 element.insert(0, new)
         elif body >= 0 and old is not None:
             element.remove(old)
-    return ET.tostring(root, encoding="unicode")
+    start = urdf_text.find("<robot")  # what ElementTree drops before the root: the declaration, comments
+    return (urdf_text[:start] if start > 0 else "") + ET.tostring(root, encoding="unicode")
 
 
 def drive_toml(fitted, report) -> str:
@@ -421,8 +443,9 @@ def add_arguments(p):
     f = p.add_argument_group("fit")
     f.add_argument("--holdout", type=float, default=0.4,
                    help="the last fraction of the log left out of the fit and used to judge it (default 0.4)")
-    f.add_argument("--K-I", dest="K_I", type=float, default=25.0,
-                   help="residual gain [1/s] the fit minimises the residual at, as replay uses it (default 25)")
+    f.add_argument("--K-I", dest="K_I", default="25",
+                   help="residual gain(s) [1/s] the fit minimises the residual at, one value or one per joint, "
+                        "as replay takes it (default 25)")
     f.add_argument("--torque", default="sampled", choices=("sampled", "held"),
                    help="tau[k] measured at t_k (default) or held over [t_k, t_k+1)")
     p.add_argument("--out", help="output folder (default results/fit/<log name>)")
@@ -498,12 +521,16 @@ def run(args) -> int:
     model = _models.from_urdf(urdf, base_link=args.base, tip_link=args.tip)
     if args.drive:
         model = model.with_drive_file(args.drive)
+        if model.has_drive:
+            print(f"safereflex fit: note: {args.drive}'s drive parameters (gear_ratio, B, K, D) are not in the "
+                  "friction-only fitted.drive.toml; add them to it for an elastic model", file=sys.stderr)
+    K_I = _replay._per_joint(args.K_I, model.dof, "--K-I", "[1/s]")
     out = _outputs.check_folder(args.out if args.out else Path("results") / "fit" / (Path(args.log).stem or "log"))
     print(f"safereflex fit: {args.log}", file=sys.stderr)
     log = _replay.match_joints(_replay.read_log(args), model)
     if log.q is None or log.qd is None or log.tau is None:
         raise ValueError(f"{log.source}: the fit needs q, qd and tau (a rigid log); it has {', '.join(log.channels)}")
-    fitted, report = fit_model(model, log.t, log.q, log.qd, log.tau, args.torque, K_I=args.K_I,
+    fitted, report = fit_model(model, log.t, log.q, log.qd, log.tau, args.torque, K_I=K_I,
                                holdout=args.holdout)
     print(f"log: {log.samples} samples over {log.t[-1] - log.t[0]:.3f} s; fitted on the first "
           f"{report['samples']['train']}, judged on the last {report['samples']['holdout']}")
@@ -515,7 +542,7 @@ def run(args) -> int:
         if not args.no_plot and report["holdout"]:
             split = report["samples"]["train"]
             part = (log.t[split:], log.q[split:], log.qd[split:], log.tau[split:])
-            r0, r1 = (_core.momentum_residual(m, *part[1:], t=part[0], K_I=args.K_I, torque=args.torque)
+            r0, r1 = (_core.momentum_residual(m, *part[1:], t=part[0], K_I=K_I, torque=args.torque)
                       for m in (model, fitted))
             plot(out / "fit.png", part[0], r0, r1, list(model.joint_names), report["t_split"])
     print(f"\noutput: {out}\nreplay with it: safereflex replay {args.log} --urdf {out / 'fitted.urdf'} "

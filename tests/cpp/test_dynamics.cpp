@@ -339,6 +339,57 @@ TEST(Payload, ChangesMAndGByARigidBodysClosedForms) {
   }
 }
 
+// A payload switched at run time in the workspace gives every term of the model that carries
+// it (RobotModel::with_payload, checked against Pinocchio in tests/python/test_payload.py), on
+// every test model; switching allocates nothing, clearing restores the bare model, and a load
+// no rigid body is is refused with the previous one left in force.
+TEST(Payload, SwitchedAtRunTimeIsTheLoadedModel) {
+  const Eigen::Vector3d c = testing::test_payload_com();
+  const Eigen::Matrix3d I = testing::test_payload_inertia();
+  for (const auto& [name, model] : testing::all_test_models()) {
+    SCOPED_TRACE(name);
+    const int n = model->dof();
+    Dynamics loaded(std::make_shared<const RobotModel>(model->with_payload(testing::kTestPayloadMass, c, I)));
+    Dynamics bare(model), switched(model);
+    {
+      testing::AllocationGuard guard;
+      ASSERT_EQ(switched.set_payload(testing::kTestPayloadMass, c, I), Status::ok);
+      EXPECT_EQ(guard.count(), 0u);
+    }
+    EXPECT_EQ(switched.payload_mass(), testing::kTestPayloadMass);
+    for (const State& s : random_states(*model, 3, 8)) {
+      MatrixXd Ma(n, n), Mb(n, n);
+      VectorXd a(n), b(n);
+      ASSERT_EQ(loaded.mass_matrix(s.q, Ma), Status::ok);
+      ASSERT_EQ(switched.mass_matrix(s.q, Mb), Status::ok);
+      EXPECT_LT(rel_err(Mb, Ma), 1e-12);
+      ASSERT_EQ(loaded.inverse_dynamics(s.q, s.qd, s.qdd, a), Status::ok);
+      ASSERT_EQ(switched.inverse_dynamics(s.q, s.qd, s.qdd, b), Status::ok);
+      EXPECT_LT(rel_err(b, a), 1e-12);
+      ObserverTerms ta(n), tb(n);
+      ASSERT_EQ(loaded.observer_terms(s.q, s.qd, ta), Status::ok);
+      ASSERT_EQ(switched.observer_terms(s.q, s.qd, tb), Status::ok);
+      EXPECT_LT(rel_err(tb.p, ta.p), 1e-12);
+      EXPECT_LT(rel_err(tb.ct_qd, ta.ct_qd), 1e-12);
+      EXPECT_LT(rel_err(tb.g, ta.g), 1e-12);
+      EXPECT_NEAR(tb.T, ta.T, 1e-12 * (1.0 + std::abs(ta.T)));
+      EXPECT_NEAR(tb.U, ta.U, 1e-12 * (1.0 + std::abs(ta.U)));
+    }
+    // a bad load leaves the good one in force; clearing gives the bare model back
+    EXPECT_EQ(switched.set_payload(-1.0, c, I), Status::bad_value);
+    EXPECT_EQ(switched.set_payload(1.0, c, Eigen::Vector3d(1.0, 0.1, 0.1).asDiagonal()), Status::bad_value);
+    EXPECT_EQ(switched.set_payload(1.0, Eigen::Vector3d(0.0, NAN, 0.0), I), Status::not_finite);
+    EXPECT_EQ(switched.payload_mass(), testing::kTestPayloadMass);
+    switched.clear_payload();
+    const VectorXd q = VectorXd::Constant(n, 0.3);
+    VectorXd g0(n), g1(n);
+    ASSERT_EQ(bare.gravity(q, g0), Status::ok);
+    ASSERT_EQ(switched.gravity(q, g1), Status::ok);
+    EXPECT_EQ(g0, g1);
+    EXPECT_EQ(switched.set_payload(1.0, c, Eigen::Matrix3d::Zero()), Status::ok);  // a point mass
+  }
+}
+
 // Payloads add up, a zero payload changes nothing, and a bad one is refused naming the value.
 TEST(Payload, AddsUpAndRefusesWhatNoRigidBodyIs) {
   const auto base = testing::builtin("lwr3");

@@ -236,3 +236,46 @@ def test_the_command_writes_a_model_that_replays_with_a_lower_floor(tmp_path):
     r1 = safereflex.momentum_residual(fitted, q, qd, tau, t=t, K_I=25.0)
     assert np.all(np.abs(r1).max(axis=0) < np.abs(r0).max(axis=0))  # over the whole log, every joint
     assert cli.main(["fit", str(log), "--urdf", str(tmp_path / "none.urdf"), "--base", base, "--tip", tip]) == 2
+
+
+def test_a_body_on_the_edge_of_the_real_set_and_a_step_limit_are_handled():
+    """A flat disk (ixx + iyy = izz, which the loader accepts) in the starting model: the fit starts
+    strictly inside anyway and ends with a real body. A step limit too low to finish is reported
+    as not converged."""
+    path, base, tip = REAL_ROBOTS["panda"]
+    root = ET.parse(path).getroot()
+    inertia = next(l for l in root.findall("link") if l.get("name") == "panda_link6").find("inertial/inertia")
+    for key, value in (("ixx", "0.01"), ("iyy", "0.01"), ("izz", "0.02"), ("ixy", "0"), ("ixz", "0"), ("iyz", "0")):
+        inertia.set(key, value)
+    disk = safereflex.RobotModel.from_urdf_string(ET.tostring(root, encoding="unicode"), base_link=base, tip_link=tip)
+    assert safereflex.consistency_margin(safereflex.inertial_parameters(disk).reshape(-1, 10))[5] <= 1e-12
+    t, q, qd, tau = load_log()
+    part = slice(0, 1500)
+    fitted, report = fit_model(disk, t[part], q[part], qd[part], tau[part], holdout=0.0)
+    assert report["solver"]["converged"]
+    assert np.all(np.array(report["consistency_margin"]) > 0)
+    _, cut = fit_model(load("panda"), t[part], q[part], qd[part], tau[part], holdout=0.0, velocity_scale=0.05,
+                       max_steps=10)
+    assert not cut["solver"]["converged"] and cut["solver"]["message"].startswith("step limit")
+
+
+def test_the_urdf_writer_moves_a_fixed_childs_share_onto_its_body(tmp_path):
+    """UR5 with 0.5 kg on tool0 (a fixed child behind a turned joint, merged into wrist 3): other
+    inertias written and read back give the same bodies, and tool0 loses its <inertial>."""
+    path, base, tip = REAL_ROBOTS["ur5"]
+    root = ET.fromstring(path.read_text(), parser=ET.XMLParser(target=ET.TreeBuilder(insert_comments=True)))
+    tool = next(l for l in root.findall("link") if l.get("name") == "tool0").find("inertial")
+    tool.find("mass").set("value", "0.5")
+    tool.find("origin").set("xyz", "0.01 -0.02 0.05")
+    for key, value in (("ixx", "0.002"), ("iyy", "0.003"), ("izz", "0.004")):
+        tool.find("inertia").set(key, value)
+    text = ET.tostring(root, encoding="unicode")
+    model = safereflex.RobotModel.from_urdf_string(text, base_link=base, tip_link=tip)
+    pi = safereflex.inertial_parameters(model)
+    pi[10:] *= 1.1  # other (still real) bodies: every parameter but the first body's scaled alike
+    other = model.with_inertial_parameters(pi)
+    written = fitted_urdf(text, other, base, tip)
+    again = safereflex.RobotModel.from_urdf_string(written, base_link=base, tip_link=tip)
+    assert np.abs(safereflex.inertial_parameters(again) - pi).max() <= 1e-12 * np.abs(pi).max()
+    assert next(l for l in ET.fromstring(written).findall("link") if l.get("name") == "tool0").find("inertial") is None
+    assert "<!-- cut from ur_description" in written  # comments kept

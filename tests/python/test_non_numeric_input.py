@@ -133,6 +133,9 @@ CALLS = {
     "RobotModel.with_gravity": lambda: (lwr3().with_gravity, {"gravity": np.array([0, 0, -9.81])}, ["gravity"]),
     "RobotModel.with_payload": lambda: (lwr3().with_payload, {"mass": 1.0, "com": np.array([0.0, 0.0, 0.05]),
                                                               "inertia": 0.01 * np.eye(3)}, ["mass", "com", "inertia"]),
+    "Dynamics.set_payload": lambda: (safereflex.Dynamics(lwr3()).set_payload,
+                                     {"mass": 1.0, "com": np.array([0.0, 0.0, 0.05]), "inertia": 0.01 * np.eye(3)},
+                                     ["mass", "com", "inertia"]),
     "Dynamics.observer_regressor": lambda: (safereflex.Dynamics(lwr3()).observer_regressor, {"q": q7(), "qd": q7()},
                                             ["q", "qd"]),
     "RobotModel.with_friction": lambda: (lwr3().with_friction, {"viscous": np.full(7, 0.1), "coulomb": np.full(7, 0.2),
@@ -231,7 +234,7 @@ CALLS = {
 
 # Bound callables whose arguments are no numbers (models, configurations, names, paths), or none.
 NO_NUMBERS = {
-    "Detection.__init__", "Detection.__repr__", "CollisionDetector.reset", "Dynamics.__init__", "RobotModel.__repr__",
+    "Detection.__init__", "Detection.__repr__", "CollisionDetector.reset", "Dynamics.__init__", "Dynamics.clear_payload", "RobotModel.__repr__",
     "SimulationProgress.__init__",
     "RobotModel.with_drive_file", "inertial_parameters", "residual_parameters", "RobotModel.collision", "RobotModel.surface", "builtin_model", "builtin_model_names", "RigidPipeline.__init__",
     "RigidPipeline.events", "ElasticPipeline.__init__", "ElasticPipeline.events", "ContactSpec.__init__",

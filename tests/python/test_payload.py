@@ -146,3 +146,28 @@ def test_a_moving_arm_s_reversal_is_not_a_still_pose():
     assert a["mass"] == b["mass"] and a["poses"] == b["poses"] == 8
     c = safereflex.estimate_payload(model, q, qd2, tau2, dt=1e-3, settle=0.0)
     assert c["poses"] == 9 and abs(c["mass"] - MASS) > 1e-3
+
+
+@pytest.mark.parametrize("name", list(REAL_ROBOTS))
+def test_a_payload_switched_at_run_time_gives_pinocchios_loaded_dynamics(name):
+    """Dynamics.set_payload (the workspace, C++ Dynamics::set_payload, for the pipelines' switch)
+    against Pinocchio with the load; clear_payload gives the bare model back; a load no body is,
+    refused with the one before kept."""
+    model = load(name)
+    dyn = safereflex.Dynamics(model)
+    dyn.set_payload(MASS, COM, INERTIA)
+    assert dyn.payload_mass == MASS
+    pm, pd = pinocchio_with_payload(name, MASS, COM, INERTIA)
+    worst = 0.0
+    for q, qd, qdd in random_states(model, 6, 9):
+        M = pin.crba(pm, pd, q).copy()
+        M = np.triu(M) + np.triu(M, 1).T
+        worst = max(worst, rel_err(dyn.mass_matrix(q), M), rel_err(dyn.gravity(q), pin.computeGeneralizedGravity(pm, pd, q)),
+                    rel_err(dyn.inverse_dynamics(q, qd, qdd), pin.rnea(pm, pd, q, qd, qdd)))
+    assert worst < 1e-9
+    with pytest.raises(ValueError, match="no rigid body"):
+        dyn.set_payload(1.0, COM, np.diag([1.0, 0.1, 0.1]))
+    assert dyn.payload_mass == MASS
+    dyn.clear_payload()
+    q = np.full(model.dof, 0.3)
+    assert np.array_equal(dyn.gravity(q), safereflex.Dynamics(model).gravity(q))

@@ -1,5 +1,7 @@
 #include "safereflex/dynamics/dynamics.hpp"
 
+#include "safereflex/model/inertial_parameters.hpp"
+
 #include <Eigen/Geometry>
 #include <cmath>
 
@@ -41,7 +43,39 @@ Dynamics::Dynamics(std::shared_ptr<const RobotModel> model)
       bias_(n_),
       M_(n_, n_),
       llt_(n_) {
-  for (const Body& b : model_->bodies()) shapes_.push_back(classify(b));
+  for (const Body& b : model_->bodies()) {
+    shapes_.push_back(classify(b));
+    inertia_.push_back({b.mass, b.com, b.I_com});
+  }
+}
+
+Status Dynamics::set_payload(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& I_com) {
+  if (!std::isfinite(mass) || !com.allFinite() || !I_com.allFinite()) return Status::not_finite;
+  // a real body or a point mass: its pseudo-inertia positive semidefinite (inertial_parameters.hpp),
+  // the inertia symmetric
+  const double scale = std::max(I_com.cwiseAbs().maxCoeff(), 1e-300);
+  if (mass < 0.0 || (I_com - I_com.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale) return Status::bad_value;
+  const InertialVector load = inertial_parameters(mass, com, I_com);
+  if (consistency_margin(load) < -1e-12 * std::max(mass, 1e-300) * (1.0 + com.squaredNorm()) - 1e-12 * scale)
+    return Status::bad_value;
+  // into the last body: its inertial vector plus the load's, moved from the tip link frame to the body frame
+  const Body& b = model_->bodies().back();
+  const Eigen::Matrix3d& R = model_->tip_rotation();
+  const InertialVector sum = inertial_parameters(b) +
+                             inertial_parameters(mass, R * com + model_->tip_translation(), R * I_com * R.transpose());
+  const RigidBodyInertia merged = rigid_body_inertia(sum);
+  BodyInertia& last = inertia_.back();
+  last.mass = merged.mass;
+  last.com = merged.mass > 0.0 ? merged.com : Vec3::Zero();
+  last.I_com = 0.5 * (merged.I_com + merged.I_com.transpose());
+  payload_mass_ = mass;
+  return Status::ok;
+}
+
+void Dynamics::clear_payload() {
+  const Body& b = model_->bodies().back();
+  inertia_.back() = {b.mass, b.com, b.I_com};
+  payload_mass_ = 0.0;
 }
 
 Dynamics::JointShape Dynamics::classify(const Body& b) {
@@ -109,7 +143,7 @@ void Dynamics::kinematics(In q) {
       S_[i] = {Vec3::Zero(), z};
     }
     c_[i] = o_[i];
-    c_[i].noalias() += R * b.com;
+    c_[i].noalias() += R * inertia_[i].com;
     R_prev = R;
     o_prev = o_[i];
   }
@@ -117,13 +151,12 @@ void Dynamics::kinematics(In q) {
 
 // g_i = -S_i . W_i with the subtree's gravity wrench W_i = (mc_sub x g, m_sub g)
 void Dynamics::gravity_pass(Out g) {
-  const auto& bodies = model_->bodies();
   const Vec3& gvec = model_->gravity();
   double m_sub = 0.0;
   Vec3 mc_sub = Vec3::Zero();
   for (int i = n_ - 1; i >= 0; --i) {
-    m_sub += bodies[i].mass;
-    mc_sub += bodies[i].mass * c_[i];
+    m_sub += inertia_[i].mass;
+    mc_sub += inertia_[i].mass * c_[i];
     g[i] = -(S_[i].a.dot(mc_sub.cross(gvec)) + S_[i].l.dot(m_sub * gvec));
   }
 }
@@ -140,14 +173,13 @@ void Dynamics::velocities(In qd) {
 
 // I_k m for a motion m = (w, v_O): linear P = m_k (v_O + w x c), angular L_O = R Ic R^T w + c x P.
 Dynamics::Vec6 Dynamics::apply_inertia(int k, const Vec6& m) const {
-  const Body& b = model_->bodies()[k];
+  const BodyInertia& b = inertia_[k];
   const Vec3 P = b.mass * (m.l + m.a.cross(c_[k]));
   const Vec3 L = R_[k] * (b.I_com * (R_[k].transpose() * m.a)) + c_[k].cross(P);
   return {L, P};
 }
 
 void Dynamics::observer_pass(ObserverTerms& out) {
-  const auto& bodies = model_->bodies();
   const Vec3& gvec = model_->gravity();
   Vec6 H{Vec3::Zero(), Vec3::Zero()};  // subtree momentum
   double m_sub = 0.0;                  // subtree mass
@@ -159,8 +191,8 @@ void Dynamics::observer_pass(ObserverTerms& out) {
     T2 += v_[i].a.dot(h.a) + v_[i].l.dot(h.l);
     H.a += h.a;
     H.l += h.l;
-    m_sub += bodies[i].mass;
-    mc_sub += bodies[i].mass * c_[i];
+    m_sub += inertia_[i].mass;
+    mc_sub += inertia_[i].mass * c_[i];
     const Vec6& S = S_[i];
     // p_i = S_i . H_i
     out.p[i] = S.a.dot(H.a) + S.l.dot(H.l);
@@ -201,11 +233,10 @@ void Dynamics::rnea(In qd, In qdd, bool with_gravity, Out tau) {
 // CRBA: composite inertia Ic_i = sum_{k>=i} I_k (6x6, world frame at O);
 // M_ij = S_j . (Ic_i S_i) for j <= i.
 void Dynamics::crba(Eigen::Ref<Eigen::MatrixXd> M) {
-  const auto& bodies = model_->bodies();
   Eigen::Matrix<double, 6, 6> Ic = Eigen::Matrix<double, 6, 6>::Zero();
   for (int i = n_ - 1; i >= 0; --i) {
     // world spatial inertia of body i: [[Ic - m [c]x[c]x, m [c]x], [-m [c]x, m 1]]
-    const Body& b = bodies[i];
+    const BodyInertia& b = inertia_[i];
     const Eigen::Matrix3d cx = skew(c_[i]);
     Ic.topLeftCorner<3, 3>().noalias() += R_[i] * b.I_com * R_[i].transpose() - b.mass * cx * cx;
     Ic.topRightCorner<3, 3>() += b.mass * cx;

@@ -90,7 +90,7 @@ DriveFile drive_file_from_string(std::string_view toml_text, const std::vector<s
   for (int i = 0; i < n; ++i) {
     const std::string where = "joints." + joint_names[i];
     const toml::table* t = (*joints)[joint_names[i]].as_table();
-    if (!t) fail(path, "missing table [" + where + "]: every moving joint needs drive parameters");
+    if (!t) fail(path, "missing table [" + where + "]: every moving joint needs a table (an empty one for no friction)");
     std::set<std::string> seen;
     for (auto&& [key, node] : *t) {
       bool known = false;

@@ -93,6 +93,17 @@ class Dynamics {
   const RobotModel& model() const { return *model_; }
   int dof() const { return n_; }
 
+  // --- a payload switched at run time (a grasp, a tool change), real-time safe ---
+  // From the next call on, every term is that of the model carrying this load on its tip link,
+  // as RobotModel::with_payload gives it: mass [kg] >= 0, com [m] and the inertia about it
+  // [kg m^2] in the tip link's frame (zero: a point mass). It replaces the load set here before
+  // (not the model's own); the shared model does not change. not_finite / bad_value (a negative
+  // mass, an unsymmetric inertia, or no rigid body: pseudo-inertia not positive semidefinite)
+  // leave the previous load in force. O(1), no allocation.
+  Status set_payload(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& I_com);
+  void clear_payload();                                    // back to the model's own bodies
+  double payload_mass() const { return payload_mass_; }    // [kg] the load set here, 0 for none
+
   // --- all below: real-time safe ---
   // {p, C^T qd, g, T, U} in one O(N) pass; out must be sized dof() (ObserverTerms(dof())).
   Status observer_terms(In q, In qd, ObserverTerms& out);
@@ -181,6 +192,14 @@ class Dynamics {
   std::shared_ptr<const RobotModel> model_;
   int n_;
   std::vector<JointShape> shapes_;
+  // the bodies' inertias every pass reads: the model's, the last one with the payload merged
+  struct BodyInertia {
+    double mass;
+    Eigen::Vector3d com;    // body frame [m]
+    Eigen::Matrix3d I_com;  // about com, body axes [kg m^2]
+  };
+  std::vector<BodyInertia> inertia_;
+  double payload_mass_ = 0.0;
   // per body, world frame
   std::vector<Eigen::Matrix3d> R_;  // body rotation
   std::vector<Eigen::Vector3d> o_;  // body origin
