@@ -24,8 +24,8 @@ triangle, so the solve costs the same for any log length.
   bodies at every step, with the given model as a Gaussian prior of one typical size per parameter
   (it moves nothing the data fix). A fit over the log-Cholesky parameters (Rucker & Wensing, RA-L
   2022) is the other common route; its Gauss-Newton crawled on these ill-conditioned problems
-  (thousands of evaluations, exact data not recovered to 1e-6) where the barrier converges in a
-  few hundred least-squares steps.
+  (thousands of evaluations, exact data not recovered to 1e-6) where the barrier converges in
+  140-210 least-squares steps.
 - The Coulomb law is tanh(qd / s); s per joint is taken from VELOCITY_SCALES by the training
   residual (an unconstrained fit per candidate), unless given.
 - Judged on data it did not see: the last `holdout` fraction of the log is left out of the fit,
