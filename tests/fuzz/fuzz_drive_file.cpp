@@ -43,7 +43,8 @@ RobotModel load(const RobotModel& base, const std::uint8_t* data, std::size_t si
 #ifdef SAFEREFLEX_FUZZ_DRIVE_FROM_STRING
   const DriveFile d = drive_file_from_string(std::string(reinterpret_cast<const char*>(data), size),
                                              base.joint_names(), "<fuzz>");
-  return base.with_drive(d.drive).with_friction(d.friction);
+  // as RobotModel::with_drive_file: a friction-only file keeps the base model's drive parameters
+  return d.drive ? base.with_drive(*d.drive).with_friction(d.friction) : base.with_friction(d.friction);
 #else
   static RemoveAtExit cleanup;
   std::FILE* f = std::fopen(temp_path().c_str(), "wb");
@@ -57,7 +58,7 @@ RobotModel load(const RobotModel& base, const std::uint8_t* data, std::size_t si
 void check_drive(const RobotModel& m) {
   const DriveParameters& d = m.drive();
   const FrictionParameters& f = m.friction();
-  for (const Eigen::VectorXd* v : {&d.gear_ratio, &d.B, &d.K, &d.D, &f.viscous, &f.coulomb, &f.velocity_scale}) {
+  for (const Eigen::VectorXd* v : {&d.gear_ratio, &d.B, &d.K, &d.D, &f.viscous, &f.coulomb, &f.velocity_scale, &f.offset}) {
     require(v->size() == m.dof(), "drive parameter vector of the wrong size", -1, -1, static_cast<double>(v->size()));
     require(v->allFinite(), "drive parameter not finite");
   }
