@@ -52,7 +52,7 @@ FrictionParameters friction_arg(const py::object& viscous, const py::object& cou
 
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-// (10,) or (B, 10) inertial vectors in, f applied to each row: one result per row
+// (10,) or (B, 10) inertial vectors in, as rows
 RowMatrix inertial_rows(const py::object& x, const char* name) {
   const py::array a = py::array::ensure(x);
   if (a && a.ndim() == 1) return RowMatrix(vector_arg(x, name, kInertialParameters).transpose());

@@ -337,7 +337,6 @@ def fit_model(model, t, q, qd, tau, torque: str = "sampled", *, K_I=25.0, holdou
         "torque": torque,
         "samples": {"train": split, "holdout": N - split},
         "t_split": float(t[split]) if split < N else None,
-        "velocity_scale": velocity_scale.tolist(),
         "train": {"before": _figures(judge(model, train)), "after": _figures(judge(fitted, train))},
         "holdout": None if test is None else {"before": _figures(judge(model, test)), "after": _figures(judge(fitted, test))},
         "identifiable": ident,

@@ -1,7 +1,5 @@
 #include "safereflex/dynamics/dynamics.hpp"
 
-#include "safereflex/model/inertial_parameters.hpp"
-
 #include <Eigen/Geometry>
 #include <cmath>
 
@@ -45,7 +43,7 @@ Dynamics::Dynamics(std::shared_ptr<const RobotModel> model)
       llt_(n_) {
   for (const Body& b : model_->bodies()) {
     shapes_.push_back(classify(b));
-    inertia_.push_back({b.mass, b.com, b.I_com});
+    inertia_.push_back({b.mass, b.com, b.I_com});  // what every pass reads
   }
 }
 
@@ -58,16 +56,10 @@ Status Dynamics::set_payload(double mass, const Eigen::Vector3d& com, const Eige
   const InertialVector load = inertial_parameters(mass, com, I_com);
   if (consistency_margin(load) < -1e-12 * std::max(mass, 1e-300) * (1.0 + com.squaredNorm()) - 1e-12 * scale)
     return Status::bad_value;
-  // into the last body: its inertial vector plus the load's, moved from the tip link frame to the body frame
+  // into the model's last body, moved from the tip link frame to the body frame, as with_payload does
   const Body& b = model_->bodies().back();
   const Eigen::Matrix3d& R = model_->tip_rotation();
-  const InertialVector sum = inertial_parameters(b) +
-                             inertial_parameters(mass, R * com + model_->tip_translation(), R * I_com * R.transpose());
-  const RigidBodyInertia merged = rigid_body_inertia(sum);
-  BodyInertia& last = inertia_.back();
-  last.mass = merged.mass;
-  last.com = merged.mass > 0.0 ? merged.com : Vec3::Zero();
-  last.I_com = 0.5 * (merged.I_com + merged.I_com.transpose());
+  inertia_.back() = merged({b.mass, b.com, b.I_com}, mass, R * com + model_->tip_translation(), R * I_com * R.transpose());
   payload_mass_ = mass;
   return Status::ok;
 }
@@ -173,7 +165,7 @@ void Dynamics::velocities(In qd) {
 
 // I_k m for a motion m = (w, v_O): linear P = m_k (v_O + w x c), angular L_O = R Ic R^T w + c x P.
 Dynamics::Vec6 Dynamics::apply_inertia(int k, const Vec6& m) const {
-  const BodyInertia& b = inertia_[k];
+  const RigidBodyInertia& b = inertia_[k];
   const Vec3 P = b.mass * (m.l + m.a.cross(c_[k]));
   const Vec3 L = R_[k] * (b.I_com * (R_[k].transpose() * m.a)) + c_[k].cross(P);
   return {L, P};
@@ -236,7 +228,7 @@ void Dynamics::crba(Eigen::Ref<Eigen::MatrixXd> M) {
   Eigen::Matrix<double, 6, 6> Ic = Eigen::Matrix<double, 6, 6>::Zero();
   for (int i = n_ - 1; i >= 0; --i) {
     // world spatial inertia of body i: [[Ic - m [c]x[c]x, m [c]x], [-m [c]x, m 1]]
-    const BodyInertia& b = inertia_[i];
+    const RigidBodyInertia& b = inertia_[i];
     const Eigen::Matrix3d cx = skew(c_[i]);
     Ic.topLeftCorner<3, 3>().noalias() += R_[i] * b.I_com * R_[i].transpose() - b.mass * cx * cx;
     Ic.topRightCorner<3, 3>() += b.mass * cx;

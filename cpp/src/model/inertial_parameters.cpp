@@ -45,6 +45,16 @@ RigidBodyInertia rigid_body_inertia(const InertialVector& pi) {
   return b;
 }
 
+RigidBodyInertia merged(const RigidBodyInertia& body, double m, const Eigen::Vector3d& c, const Eigen::Matrix3d& Ic) {
+  if (m == 0.0 && Ic.isZero(0.0)) return body;
+  const double M = body.mass + m;
+  const Eigen::Vector3d com = M > 0.0 ? Eigen::Vector3d((body.mass * body.com + m * c) / M) : body.com;
+  auto shift = [](double mass, const Eigen::Vector3d& d) {  // m (d.d 1 - d d^T)
+    return Eigen::Matrix3d(mass * (d.squaredNorm() * Eigen::Matrix3d::Identity() - d * d.transpose()));
+  };
+  return {M, com, body.I_com + shift(body.mass, body.com - com) + Ic + shift(m, c - com)};
+}
+
 Eigen::Matrix4d pseudo_inertia(const InertialVector& pi) {
   const Eigen::Matrix3d I = inertia_of(pi);
   Eigen::Matrix4d J;

@@ -46,21 +46,13 @@ struct Transform {
 Transform to_transform(const KDL::Frame& F) { return {to_eigen(F.M), to_eigen(F.p)}; }
 
 // Add a rigid body (mass m, COM c, inertia Ic about COM, all in frame X relative to the body)
-// into body b: combined mass, COM, and inertia about the new COM (parallel-axis theorem).
+// into body b (inertial_parameters.hpp: merged).
 void merge_inertia(Body& b, const Transform& X, double m, const Eigen::Vector3d& c,
                    const Eigen::Matrix3d& Ic) {
-  if (m == 0.0 && Ic.isZero(0.0)) return;
-  const Eigen::Vector3d c_new = X.R * c + X.p;
-  const Eigen::Matrix3d I_new = X.R * Ic * X.R.transpose();
-  const double M = b.mass + m;
-  const Eigen::Vector3d com = M > 0.0 ? Eigen::Vector3d((b.mass * b.com + m * c_new) / M)
-                                      : Eigen::Vector3d(b.com);
-  auto shift = [](double mass, const Eigen::Vector3d& d) {  // m (d.d 1 - d d^T)
-    return Eigen::Matrix3d(mass * (d.squaredNorm() * Eigen::Matrix3d::Identity() - d * d.transpose()));
-  };
-  b.I_com = b.I_com + shift(b.mass, b.com - com) + I_new + shift(m, c_new - com);
-  b.com = com;
-  b.mass = M;
+  const RigidBodyInertia sum = merged({b.mass, b.com, b.I_com}, m, X.R * c + X.p, X.R * Ic * X.R.transpose());
+  b.mass = sum.mass;
+  b.com = sum.com;
+  b.I_com = sum.I_com;
 }
 
 // Joint axis and the point it passes through, in the segment root frame; checks that the KDL

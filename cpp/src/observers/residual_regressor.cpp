@@ -23,8 +23,6 @@ ResidualRegressor::ResidualRegressor(std::shared_ptr<const RobotModel> model, co
   };
   check(K_I, "K_I", "[1/s]");
   check(velocity_scale, "velocity_scale", "[rad/s]");
-  Y_p_.setZero(n, 10 * n);
-  Y_h_.setZero(n, 10 * n);
   for (Eigen::MatrixXd* m : {&A_, &B_, &A_prev_, &B_prev_, &Phi_}) m->setZero(n, p);
   y_.setZero(n);
   tau_prev_.setZero(n);
@@ -41,9 +39,8 @@ Eigen::VectorXd ResidualRegressor::parameters_of(const RobotModel& model) {
 
 Status ResidualRegressor::rows_at(In q, In qd) {
   const int n = dyn_.dof();
-  if (Status s = dyn_.observer_regressor(q, qd, Y_p_, Y_h_); s != Status::ok) return s;
-  A_.leftCols(10 * n) = Y_p_;
-  B_.leftCols(10 * n) = -Y_h_;
+  if (Status s = dyn_.observer_regressor(q, qd, A_.leftCols(10 * n), B_.leftCols(10 * n)); s != Status::ok) return s;
+  B_.leftCols(10 * n) *= -1.0;
   for (int i = 0; i < n; ++i) {
     B_(i, 10 * n + i) = qd[i];
     B_(i, 11 * n + i) = std::tanh(qd[i] / scale_[i]);

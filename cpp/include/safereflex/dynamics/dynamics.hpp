@@ -55,6 +55,7 @@
 #include <memory>
 #include <vector>
 
+#include "safereflex/model/inertial_parameters.hpp"
 #include "safereflex/model/robot_model.hpp"
 #include "safereflex/status.hpp"
 
@@ -192,13 +193,8 @@ class Dynamics {
   std::shared_ptr<const RobotModel> model_;
   int n_;
   std::vector<JointShape> shapes_;
-  // the bodies' inertias every pass reads: the model's, the last one with the payload merged
-  struct BodyInertia {
-    double mass;
-    Eigen::Vector3d com;    // body frame [m]
-    Eigen::Matrix3d I_com;  // about com, body axes [kg m^2]
-  };
-  std::vector<BodyInertia> inertia_;
+  // the bodies' inertias every pass reads (body frame): the model's, the last with the payload merged
+  std::vector<RigidBodyInertia> inertia_;
   double payload_mass_ = 0.0;
   // per body, world frame
   std::vector<Eigen::Matrix3d> R_;  // body rotation

@@ -37,6 +37,11 @@ struct RigidBodyInertia {
 };
 // The inverse of inertial_parameters(mass, com, I_com).
 RigidBodyInertia rigid_body_inertia(const InertialVector& pi);
+// `body` with a second rigid body added, mass m, centre of mass c and inertia about it Ic, both in
+// body's frame: the combined mass, centre of mass and inertia about it (parallel-axis theorem).
+// The one merge of the library: fixed URDF links into their body, a payload into the last one
+// (RobotModel::with_payload, Dynamics::set_payload). Real-time safe (fixed-size work).
+RigidBodyInertia merged(const RigidBodyInertia& body, double m, const Eigen::Vector3d& c, const Eigen::Matrix3d& Ic);
 
 Eigen::Matrix4d pseudo_inertia(const InertialVector& pi);
 // The smallest eigenvalue of the pseudo-inertia [kg m^2]: > 0 exactly for a real body.

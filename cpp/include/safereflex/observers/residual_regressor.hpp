@@ -48,12 +48,12 @@ class ResidualRegressor {
   const Eigen::VectorXd& y() const { return y_; }      // N [N m]
 
  private:
-  Status rows_at(In q, In qd);  // A_ = [Y_p 0], B_ = [-Y_h F] at this sample
+  Status rows_at(In q, In qd);  // A_ = [Y_p 0], B_ = [-Y_h F] at this sample, written in place
 
   Dynamics dyn_;
   Eigen::VectorXd K_I_, scale_;
   TorqueMode mode_;
-  Eigen::MatrixXd Y_p_, Y_h_, A_, B_, A_prev_, B_prev_, Phi_;
+  Eigen::MatrixXd A_, B_, A_prev_, B_prev_, Phi_;
   Eigen::VectorXd y_, tau_prev_;
   bool started_ = false;
 };
