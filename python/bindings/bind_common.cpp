@@ -282,7 +282,32 @@ py::dict event_dict(const Event& e) {
   d["isolated_link"] = e.isolated_link;
   d["peak_residual"] = e.peak_residual;
   d["kind"] = std::string(to_string(e.kind));
+  d["payload_mass"] = e.payload_mass;
   return d;
+}
+
+Payload payload_arg(const py::handle& mass, const py::handle& com, const py::handle& inertia) {
+  Payload p;
+  p.mass = real_arg(mass, "mass");
+  p.com = vector_arg(com, "com", 3);
+  p.I_com = inertia.is_none() ? Eigen::Matrix3d::Zero() : Eigen::Matrix3d(matrix_arg(inertia, "inertia", 3, 3));
+  return p;
+}
+
+py::dict payload_dict(const Payload& p) {
+  py::dict d;
+  d["mass"] = p.mass;
+  d["com"] = Eigen::VectorXd(p.com);
+  d["inertia"] = Eigen::MatrixXd(p.I_com);
+  return d;
+}
+
+void check_payload_status(Status s, const Payload& p, const char* what) {
+  if (s == Status::bad_value)
+    throw py::value_error(std::string(what) + ": mass " + std::to_string(p.mass) +
+                          " kg with this inertia is no rigid body (expected mass >= 0 and a symmetric inertia about "
+                          "the com that a body can have, or None)");
+  throw_on_error(s, what);
 }
 
 int link_arg(const RobotModel& m, const py::object& link) {

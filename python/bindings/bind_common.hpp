@@ -21,6 +21,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "safereflex/model/inertial_parameters.hpp"
 #include "safereflex/status.hpp"
 #include "safereflex/supervisor/supervisor.hpp"
 
@@ -275,8 +276,17 @@ Eigen::VectorXd intervals_arg(const py::object& dt, const py::object& t, Eigen::
 void throw_on_error(Status s, const char* what);
 
 // A supervisor event as a dict: tick, from, to (OperationState), cause, status (str), joint,
-// isolated_link, peak_residual, kind (the class decided, for cause "classified"; else "none").
+// isolated_link, peak_residual, kind (the class decided, for cause "classified"; else "none"),
+// payload_mass (for cause "payload": the load from that tick on [kg]).
 py::dict event_dict(const Event& e);
+
+// A payload from Python arguments: mass [kg], com (3,) [m], inertia (3, 3) [kg m^2] or None (a
+// point mass), named in errors as the arguments are.
+Payload payload_arg(const py::handle& mass, const py::handle& com, const py::handle& inertia);
+// {"mass": float, "com": (3,), "inertia": (3, 3)}
+py::dict payload_dict(const Payload& p);
+// A set_payload status as Python errors: ValueError for a load no rigid body is, else throw_on_error.
+void check_payload_status(Status s, const Payload& p, const char* what);
 
 }  // namespace safereflex::python
 

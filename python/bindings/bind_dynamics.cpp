@@ -72,19 +72,13 @@ tau [N m], and return new arrays. Bad shapes or non-finite values raise ValueErr
            py::arg("model"))
       .def_property_readonly("dof", &Dynamics::dof, "number of joints n")
       .def("set_payload", [](Dynamics& d, const py::object& mass, const py::object& com, const py::object& inertia) {
-             const double m = real_arg(mass, "mass");
-             const Eigen::Vector3d c = vector_arg(com, "com", 3);
-             const Eigen::Matrix3d I = inertia.is_none() ? Eigen::Matrix3d::Zero() : Eigen::Matrix3d(matrix_arg(inertia, "inertia", 3, 3));
-             const Status s = d.set_payload(m, c, I);
-             if (s == Status::bad_value)
-               throw py::value_error("payload: mass " + std::to_string(m) + " kg with this inertia is no rigid body (expected "
-                                     "mass >= 0 and a symmetric inertia about the com that a body can have, or None)");
-             throw_on_error(s, "set_payload");
+             const Payload p = payload_arg(mass, com, inertia);
+             check_payload_status(d.set_payload(p), p, "set_payload");
            }, py::arg("mass"), py::arg("com"), py::arg("inertia") = py::none(),
            "Switch a payload on the tip link at run time (the workspace, not the shared model): from the next call on every "
            "term is that of model.with_payload(mass, com, inertia). mass [kg], com (3,) [m] and inertia (3, 3) about it "
            "[kg m^2] in the tip link frame (None: a point mass); replaces the load set before. Real-time safe in C++.")
-      .def("clear_payload", &Dynamics::clear_payload, "Back to the model's own bodies.")
+      .def("clear_payload", &Dynamics::clear_payload, "Back to the model's own bodies (as set_payload(0, (0, 0, 0))).")
       .def_property_readonly("payload_mass", &Dynamics::payload_mass, "the load set by set_payload [kg] (0: none)")
       .def("mass_matrix", [](Dynamics& d, const py::object& q) {
              Eigen::MatrixXd M(d.dof(), d.dof());

@@ -103,6 +103,21 @@ void def_pipeline(py::class_<P>& c) {
       .def_property_readonly("state", &P::state, "the current OperationState")
       .def_property_readonly("dof", &P::dof, "number of joints n")
       .def(
+          "set_payload",
+          [](P& p, const py::object& mass, const py::object& com, const py::object& inertia) {
+            const Payload load = payload_arg(mass, com, inertia);
+            check_payload_status(p.set_payload(load), load, "set_payload");
+          },
+          py::arg("mass"), py::arg("com"), py::arg("inertia") = py::none(),
+          "Switch the payload on the tip link between ticks (a grasp, a tool change; mass 0: none): every model "
+          "term is then that of model.with_payload(mass, com, inertia); the observers take it as on since the last "
+          "tick's sample (no step in the residual), the laws from the next command on. mass [kg], com (3,) [m] and "
+          "inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point mass). Logged as a \"payload\" "
+          "event; set before the first tick, the pipeline runs as one on model.with_payload bit for bit. ValueError "
+          "for a load no rigid body is (the previous one stays).")
+      .def_property_readonly("payload", [](const P& p) { return payload_dict(p.payload()); },
+                             "the payload set by set_payload: {\"mass\" [kg], \"com\" (3,) [m], \"inertia\" (3, 3) [kg m^2]}")
+      .def(
           "declare_contact",
           [](P& p, const Int& slot_, const Arg<DeclaredContact>& contact_) {
             const int slot = slot_arg(slot_);

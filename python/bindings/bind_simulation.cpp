@@ -234,6 +234,32 @@ Build one with ContactSpec.balloon(...), .human_arm(...) or .push(...).)doc")
       });
 }
 
+void bind_payload_switch(py::module_& m) {
+  py::class_<PayloadSwitch>(m, "PayloadSwitch", R"doc(A load the arm picks up, puts down or changes during a
+simulated run (sim/simulation.hpp): from the first tick at or after t, the plant carries it on its tip link
+and, when announced, the pipeline is told (set_payload) in the same tick; unannounced, the pipeline does not
+know of it. mass 0: no load (a put-down).)doc")
+      .def(py::init([](const Real& t, const py::object& mass, const py::object& com, const py::object& inertia,
+                       const Bool& announced) {
+             PayloadSwitch s;
+             s.t = real_arg(t, "t");
+             s.load = payload_arg(mass, com, inertia);
+             s.announced = field_value<bool>(announced.value, "announced");
+             return s;
+           }),
+           py::arg("t"), py::arg("mass"), py::arg("com"), py::arg("inertia") = py::none(), py::arg("announced") = true,
+           "t [s], mass [kg], com (3,) [m] and inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point "
+           "mass), announced: the pipeline is told")
+      .def_property(SAFEREFLEX_FIELD(PayloadSwitch, t), "when [s]")
+      .def_property(SAFEREFLEX_FIELD(PayloadSwitch, announced), "the pipeline is told (set_payload) in the same tick")
+      .def_property_readonly("load", [](const PayloadSwitch& s) { return payload_dict(s.load); },
+                             "{\"mass\" [kg], \"com\" (3,) [m], \"inertia\" (3, 3) [kg m^2]}, tip link frame")
+      .def("__repr__", [](const PayloadSwitch& s) {
+        return "PayloadSwitch(t=" + std::to_string(s.t) + ", mass=" + std::to_string(s.load.mass) +
+               ", announced=" + (s.announced ? "True" : "False") + ")";
+      });
+}
+
 void bind_sensors(py::module_& m) {
   py::class_<SensorConfig>(m, "SensorConfig", R"doc(Simulated joint sensors (sim/sensors.hpp):
 encoder quantization theta_meas = round(theta*G*c/(2 pi)) * 2 pi/(c G), torque noise N(0, sigma^2)
@@ -255,6 +281,7 @@ plus bias, a measurement delay in joint ticks, and the plant-side clamp of the m
 
 void bind_simulation(py::module_& m) {
   bind_contacts(m);
+  bind_payload_switch(m);
   bind_sensors(m);
 
   py::class_<SimulationConfig>(m, "SimulationConfig", R"doc(Configuration of simulate_elastic (sim/simulation.hpp).
@@ -275,6 +302,7 @@ Assign whole values (cfg.contacts = [...], cfg.theta_fin = ...): element writes 
       .def_property(SAFEREFLEX_FIELD(SimulationConfig, t_start), "when the motion begins [s]")
       .def_property(SAFEREFLEX_FIELD(SimulationConfig, sensors), "SensorConfig")
       .def_property(SAFEREFLEX_FIELD(SimulationConfig, contacts), "list of ContactSpec")
+      .def_property(SAFEREFLEX_FIELD(SimulationConfig, payloads), "list of PayloadSwitch, in time order")
       .def_property(SAFEREFLEX_FIELD(SimulationConfig, duration), "simulated time [s]")
       .def_property(SAFEREFLEX_FIELD(SimulationConfig, record_every), "record every k-th joint tick")
       .def_property(SAFEREFLEX_FIELD(SimulationConfig, substeps), "RK4 sub-steps per joint tick (0: automatic)")
@@ -313,6 +341,7 @@ Assign whole values (cfg.contacts = [...], cfg.q_fin = ...): element writes act 
           [](RigidSimulationConfig& c, const py::object& v) { c.friction.velocity_scale = field_value<Eigen::VectorXd>(v, "RigidSimulationConfig.friction_velocity_scale"); },
           "(n,) tanh smoothing velocity of the unmodelled Coulomb term [rad/s] (required with friction_coulomb)")
       .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, contacts), "list of ContactSpec")
+      .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, payloads), "list of PayloadSwitch, in time order")
       .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, duration), "simulated time [s]")
       .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, record_every), "record every k-th tick")
       .def_property(SAFEREFLEX_FIELD(RigidSimulationConfig, substeps), "RK4 sub-steps per period (0: 8)")

@@ -27,6 +27,7 @@ from ._core import (
     ElasticPipeline,
     ElasticPipelineConfig,
     ElasticPlant,
+    PayloadSwitch,
     ClassifierConfig,
     GuidanceConfig,
     DeclaredContact,

@@ -8,7 +8,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactReport', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'LocalizationOptions', 'OperationState', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrackingConfig', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'consistency_margin', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'estimate_payload', 'friction_torque', 'identify_contact', 'inertial_parameters', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'pseudo_inertia', 'residual_parameters', 'residual_regression', 'rigid_body_inertia', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactReport', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'LocalizationOptions', 'OperationState', 'PayloadSwitch', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrackingConfig', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'consistency_margin', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'estimate_payload', 'friction_torque', 'identify_contact', 'inertial_parameters', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'pseudo_inertia', 'residual_parameters', 'residual_regression', 'rigid_body_inertia', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -331,7 +331,7 @@ class Dynamics:
         ...
     def clear_payload(self) -> None:
         """
-        Back to the model's own bodies.
+        Back to the model's own bodies (as set_payload(0, (0, 0, 0))).
         """
     def coriolis(self, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
@@ -1358,6 +1358,10 @@ class RigidPipeline:
         """
         The events since the last call (oldest first), as dicts; drains the log.
         """
+    def set_payload(self, mass: typing.Any, com: typing.Any, inertia: typing.Any = None) -> None:
+        """
+        Switch the payload on the tip link between ticks (a grasp, a tool change; mass 0: none): every model term is then that of model.with_payload(mass, com, inertia); the observers take it as on since the last tick's sample (no step in the residual), the laws from the next command on. mass [kg], com (3,) [m] and inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point mass). Logged as a "payload" event; set before the first tick, the pipeline runs as one on model.with_payload bit for bit. ValueError for a load no rigid body is (the previous one stays).
+        """
     def tick(self, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau_applied: numpy.typing.ArrayLike, *, q_d: numpy.typing.ArrayLike | None = None, qd_d: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, request: str = 'none', sequence: typing.SupportsInt | typing.SupportsIndex = -1, deadline_missed: bool = False) -> TickOutput:
         """
         One period. q, qd [rad, rad/s]; tau_applied: the torque that acted over the previous period [N m];
@@ -1380,6 +1384,11 @@ class RigidPipeline:
     def events_dropped(self) -> int:
         """
         events lost because the log was full (SupervisorConfig.event_capacity)
+        """
+    @property
+    def payload(self) -> dict:
+        """
+        the payload set by set_payload: {"mass" [kg], "com" (3,) [m], "inertia" (3, 3) [kg m^2]}
         """
     @property
     def state(self) -> OperationState:
@@ -1729,6 +1738,10 @@ class ElasticPipeline:
         """
         The events since the last call (oldest first), as dicts; drains the log.
         """
+    def set_payload(self, mass: typing.Any, com: typing.Any, inertia: typing.Any = None) -> None:
+        """
+        Switch the payload on the tip link between ticks (a grasp, a tool change; mass 0: none): every model term is then that of model.with_payload(mass, com, inertia); the observers take it as on since the last tick's sample (no step in the residual), the laws from the next command on. mass [kg], com (3,) [m] and inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point mass). Logged as a "payload" event; set before the first tick, the pipeline runs as one on model.with_payload bit for bit. ValueError for a load no rigid body is (the previous one stays).
+        """
     def tick(self, theta: numpy.typing.ArrayLike, tau_J: numpy.typing.ArrayLike, *, q_d: numpy.typing.ArrayLike, qd_d: numpy.typing.ArrayLike | None = None, qdd_d: numpy.typing.ArrayLike | None = None, qddd_d: numpy.typing.ArrayLike | None = None, theta_dot: numpy.typing.ArrayLike | None = None, request: str = 'none', sequence: typing.SupportsInt | typing.SupportsIndex = -1, deadline_missed: bool = False) -> ElasticTickOutput:
         """
         One joint tick. theta (n,): motor positions through the gear (link side) [rad]; tau_J (n,): joint
@@ -1751,6 +1764,11 @@ class ElasticPipeline:
     def joint_dt(self) -> float:
         """
         joint period 1 / joint_rate_hz [s]
+        """
+    @property
+    def payload(self) -> dict:
+        """
+        the payload set by set_payload: {"mass" [kg], "com" (3,) [m], "inertia" (3, 3) [kg m^2]}
         """
     @property
     def state(self) -> OperationState:
@@ -2200,6 +2218,40 @@ class ContactSpec:
     @t1.setter
     def t1(self, arg1: typing.Any) -> None:
         ...
+class PayloadSwitch:
+    """
+    A load the arm picks up, puts down or changes during a
+    simulated run (sim/simulation.hpp): from the first tick at or after t, the plant carries it on its tip link
+    and, when announced, the pipeline is told (set_payload) in the same tick; unannounced, the pipeline does not
+    know of it. mass 0: no load (a put-down).
+    """
+    def __init__(self, t: typing.SupportsFloat | typing.SupportsIndex, mass: typing.Any, com: typing.Any, inertia: typing.Any = None, announced: bool = True) -> None:
+        """
+        t [s], mass [kg], com (3,) [m] and inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point mass), announced: the pipeline is told
+        """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def announced(self) -> bool:
+        """
+        the pipeline is told (set_payload) in the same tick
+        """
+    @announced.setter
+    def announced(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def load(self) -> dict:
+        """
+        {"mass" [kg], "com" (3,) [m], "inertia" (3, 3) [kg m^2]}, tip link frame
+        """
+    @property
+    def t(self) -> float:
+        """
+        when [s]
+        """
+    @t.setter
+    def t(self, arg1: typing.Any) -> None:
+        ...
 class SensorConfig:
     """
     Simulated joint sensors (sim/sensors.hpp):
@@ -2313,6 +2365,14 @@ class SimulationConfig:
         """
     @duration.setter
     def duration(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def payloads(self) -> list[PayloadSwitch]:
+        """
+        list of PayloadSwitch, in time order
+        """
+    @payloads.setter
+    def payloads(self, arg1: typing.Any) -> None:
         ...
     @property
     def pipeline(self) -> ElasticPipelineConfig:
@@ -2442,6 +2502,14 @@ class RigidSimulationConfig:
         """
     @friction_viscous.setter
     def friction_viscous(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def payloads(self) -> list[PayloadSwitch]:
+        """
+        list of PayloadSwitch, in time order
+        """
+    @payloads.setter
+    def payloads(self, arg1: typing.Any) -> None:
         ...
     @property
     def pipeline(self) -> RigidPipelineConfig:

@@ -254,6 +254,9 @@ def summarize(cfg, trace, wall_s=None) -> dict:
         "isolated_link_episode": link(episode_link),
         "detections": len(detections),
         "declared_contacts": [{"t_s": float(e["t_s"]), "isolated_link": link(e["isolated_link"])} for e in declared],
+        # the loads of [[payloads]] (an unannounced one is in no event: the pipeline never knew of it)
+        "payloads": [{"t_s": float(p["t"]), "mass_kg": float(p["mass"]), "announced": bool(p["announced"])}
+                     for p in cfg.payloads],
         "contact_class": None if cls is None else {
             "kind": cls["kind"], "decided_s": float(cls["t_s"]),
             "after_detection_s": None if det is None else float(cls["t_s"] - det["t_s"])},
@@ -357,6 +360,9 @@ def print_summary(s, out=None):
         ("declared contacts", "–" if not s["declared_contacts"] else
                               ", ".join(f"at {d['t_s']:.3f} s on {who(d['isolated_link'], 'link')}"
                                         for d in s["declared_contacts"]) + " (expected: the task went on)"),
+        ("payloads", "–" if not s["payloads"] else
+                     ", ".join(f"{p['mass_kg']:g} kg at {p['t_s']:.3f} s ({'told' if p['announced'] else 'NOT told'})"
+                               for p in s["payloads"])),
         ("class", "–" if s["contact_class"] is None else
                   f"{s['contact_class']['kind']}, decided at {s['contact_class']['decided_s']:.3f} s"
                   + ("" if s["contact_class"]["after_detection_s"] is None else
@@ -451,6 +457,11 @@ def plot(cfg, trace, summary, path):
         ax.grid(alpha=0.3)
         if summary["detected"]:
             ax.axvline(summary["detection_time_s"], color="r", ls=":", lw=1)
+    # the payload switches: the plant's load from then on (dashed: the pipeline was not told)
+    for p in summary["payloads"]:
+        ax_r.axvline(p["t_s"], color="0.35", ls="-" if p["announced"] else "--", lw=1)
+        ax_r.text(p["t_s"], 0.98, f" payload {p['mass_kg']:g} kg" + ("" if p["announced"] else " (not told)"),
+                  transform=ax_r.get_xaxis_transform(), fontsize=7, color="0.35", ha="left", va="top")
     # each contact's class at its decision (the `classified` events)
     for e in summary["events"]:
         if e["cause"] == "classified":

@@ -353,7 +353,7 @@ TEST(Payload, SwitchedAtRunTimeIsTheLoadedModel) {
     Dynamics bare(model), switched(model);
     {
       testing::AllocationGuard guard;
-      ASSERT_EQ(switched.set_payload(testing::kTestPayloadMass, c, I), Status::ok);
+      ASSERT_EQ(switched.set_payload({testing::kTestPayloadMass, c, I}), Status::ok);
       EXPECT_EQ(guard.count(), 0u);
     }
     EXPECT_EQ(switched.payload_mass(), testing::kTestPayloadMass);
@@ -376,9 +376,9 @@ TEST(Payload, SwitchedAtRunTimeIsTheLoadedModel) {
       EXPECT_NEAR(tb.U, ta.U, 1e-12 * (1.0 + std::abs(ta.U)));
     }
     // a bad load leaves the good one in force; clearing gives the bare model back
-    EXPECT_EQ(switched.set_payload(-1.0, c, I), Status::bad_value);
-    EXPECT_EQ(switched.set_payload(1.0, c, Eigen::Vector3d(1.0, 0.1, 0.1).asDiagonal()), Status::bad_value);
-    EXPECT_EQ(switched.set_payload(1.0, Eigen::Vector3d(0.0, NAN, 0.0), I), Status::not_finite);
+    EXPECT_EQ(switched.set_payload({-1.0, c, I}), Status::bad_value);
+    EXPECT_EQ(switched.set_payload({1.0, c, Eigen::Vector3d(1.0, 0.1, 0.1).asDiagonal()}), Status::bad_value);
+    EXPECT_EQ(switched.set_payload({1.0, Eigen::Vector3d(0.0, NAN, 0.0), I}), Status::not_finite);
     EXPECT_EQ(switched.payload_mass(), testing::kTestPayloadMass);
     switched.clear_payload();
     const VectorXd q = VectorXd::Constant(n, 0.3);
@@ -386,7 +386,7 @@ TEST(Payload, SwitchedAtRunTimeIsTheLoadedModel) {
     ASSERT_EQ(bare.gravity(q, g0), Status::ok);
     ASSERT_EQ(switched.gravity(q, g1), Status::ok);
     EXPECT_EQ(g0, g1);
-    EXPECT_EQ(switched.set_payload(1.0, c, Eigen::Matrix3d::Zero()), Status::ok);  // a point mass
+    EXPECT_EQ(switched.set_payload({1.0, c, Eigen::Matrix3d::Zero()}), Status::ok);  // a point mass
   }
 }
 

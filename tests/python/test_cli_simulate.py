@@ -107,6 +107,38 @@ def test_rigid_push_is_detected_after_onset_on_the_pushed_link(tmp_path):
     assert not s["detected"] and s["events"] == [] and s["final_state"] == "normal" and ratio < 0.7
 
 
+def test_a_grasp_during_motion_told_raises_nothing_untold_is_a_false_collision(tmp_path, capsys):
+    """examples/configs/lwr3_rigid_grasp.toml: a 3 kg load taken on at 0.5 s while the arm swings,
+    a push on link 4 at 1.0 s. Told ([[payloads]] announced), the residual stays at the noise floor
+    of an exact model through the grasp and the push is the only detection; untold, the load's
+    weight is a collision flagged at the grasp, before any contact."""
+    path = ROOT / "examples" / "configs" / "lwr3_rigid_grasp.toml"
+    out = {}
+    for told in (True, False):
+        text = path.read_text().replace("announced = true", f"announced = {str(told).lower()}")
+        cfg = C.loads_config(text, source=str(path))
+        trace = S.simulate(cfg)
+        s = S.summarize(cfg, trace)
+        t = np.asarray(trace["t"])
+        grasp = (t >= 0.5) & (t < 1.0)  # after the grasp, before the push
+        ratio = float(np.max(np.abs(np.asarray(trace["r"])[grasp]) / np.asarray(trace["threshold"])[grasp]))
+        moving = float(np.abs(np.asarray(trace["qd"])[np.searchsorted(t, 0.5)]).max())
+        out[told] = (s, ratio)
+        print(f"grasp {'told' if told else 'untold'}: max |r|/threshold between grasp and push {ratio:.3f}, "
+              f"detection at {s['detection_time_s']} s, |qd| at the grasp {moving:.2f} rad/s")
+        assert moving > 0.2
+    told, untold = out[True][0], out[False][0]
+    assert out[True][1] < 0.3 and told["false_alarms"] == 0
+    assert told["detections"] == 1 and 1.0 < told["detection_time_s"] < 1.05  # the push, on the loaded model
+    assert told["isolated_link_episode"]["index"] == 3
+    assert told["events"][0]["cause"] == "payload" and told["events"][0]["payload_mass"] == 3.0
+    assert told["payloads"] == [{"t_s": 0.5, "mass_kg": 3.0, "announced": True}]
+    assert out[False][1] > 1.0 and untold["false_alarms"] >= 1 and 0.5 <= untold["detection_time_s"] < 1.0
+    # the command line prints the load
+    cli.main(["simulate", str(path), "--out", str(tmp_path / "cli")])
+    assert "3 kg at 0.500 s (told)" in capsys.readouterr().out
+
+
 def test_elastic_balloon_is_detected_after_touch_and_released(tmp_path):
     cfg = C.load_config(BALLOON)
     trace = S.simulate(cfg)

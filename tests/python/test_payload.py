@@ -171,3 +171,38 @@ def test_a_payload_switched_at_run_time_gives_pinocchios_loaded_dynamics(name):
     dyn.clear_payload()
     q = np.full(model.dof, 0.3)
     assert np.array_equal(dyn.gravity(q), safereflex.Dynamics(model).gravity(q))
+
+
+def test_the_pipelines_switch_a_payload_and_log_it():
+    """RigidPipeline / ElasticPipeline.set_payload (C++ SafetyFrame::switch_payload): the load is
+    reported back, logged as a "payload" event with its mass, a load no body is refused with the
+    one before kept; in a simulated grasp during motion, told, nothing is raised, untold, the load
+    is a false collision (tests/cpp/test_payload_switch.cpp checks the bit-for-bit equality)."""
+    model = load("lwr3")
+    for pipe in (safereflex.RigidPipeline(model, safereflex.RigidPipelineConfig.defaults(model)),
+                 safereflex.ElasticPipeline(model, safereflex.ElasticPipelineConfig.defaults(model))):
+        pipe.set_payload(MASS, COM, INERTIA)
+        assert pipe.payload["mass"] == MASS and np.array_equal(pipe.payload["com"], COM)
+        assert np.array_equal(pipe.payload["inertia"], INERTIA)
+        with pytest.raises(ValueError, match="no rigid body"):
+            pipe.set_payload(-1.0, COM)
+        with pytest.raises(ValueError, match="com"):
+            pipe.set_payload(1.0, [0.0, 0.1])
+        assert pipe.payload["mass"] == MASS
+        (event,) = pipe.events()
+        assert event["cause"] == "payload" and event["payload_mass"] == MASS and event["tick"] == 0
+        pipe.set_payload(0.0, np.zeros(3))  # put down
+        assert pipe.payload["mass"] == 0.0 and pipe.events()[0]["payload_mass"] == 0.0
+
+    cfg = safereflex.RigidSimulationConfig.defaults(model)
+    cfg.cruise_speed, cfg.duration = np.radians(30.0), 2.0
+    causes = {}
+    for told in (True, False):
+        cfg.payloads = [safereflex.PayloadSwitch(0.6, 4.0, [0.0, 0.0, 0.06], np.diag([0.01, 0.01, 0.006]), announced=told)]
+        tr = safereflex.simulate_rigid(model, cfg)
+        causes[told] = [e["cause"] for e in tr["events"]]
+    assert causes[True] == ["payload"]
+    assert "collision" in causes[False] and "payload" not in causes[False]
+    cfg.payloads = [safereflex.PayloadSwitch(0.6, 1.0, COM), safereflex.PayloadSwitch(0.2, 0.0, COM)]
+    with pytest.raises(ValueError, match=r"payloads\[1\]\.t"):
+        safereflex.simulate_rigid(model, cfg)

@@ -47,27 +47,31 @@ Dynamics::Dynamics(std::shared_ptr<const RobotModel> model)
   }
 }
 
-Status Dynamics::set_payload(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& I_com) {
+Status Dynamics::set_payload(const Payload& load) {
+  const double mass = load.mass;
+  const Eigen::Vector3d& com = load.com;
+  const Eigen::Matrix3d& I_com = load.I_com;
   if (!std::isfinite(mass) || !com.allFinite() || !I_com.allFinite()) return Status::not_finite;
+  if (mass == 0.0 && I_com.isZero(0.0)) return clear_payload(), Status::ok;
   // a real body or a point mass: its pseudo-inertia positive semidefinite (inertial_parameters.hpp),
   // the inertia symmetric
   const double scale = std::max(I_com.cwiseAbs().maxCoeff(), 1e-300);
   if (mass < 0.0 || (I_com - I_com.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale) return Status::bad_value;
-  const InertialVector load = inertial_parameters(mass, com, I_com);
-  if (consistency_margin(load) < -1e-12 * std::max(mass, 1e-300) * (1.0 + com.squaredNorm()) - 1e-12 * scale)
+  const InertialVector pi = inertial_parameters(mass, com, I_com);
+  if (consistency_margin(pi) < -1e-12 * std::max(mass, 1e-300) * (1.0 + com.squaredNorm()) - 1e-12 * scale)
     return Status::bad_value;
   // into the model's last body, moved from the tip link frame to the body frame, as with_payload does
   const Body& b = model_->bodies().back();
   const Eigen::Matrix3d& R = model_->tip_rotation();
   inertia_.back() = merged({b.mass, b.com, b.I_com}, mass, R * com + model_->tip_translation(), R * I_com * R.transpose());
-  payload_mass_ = mass;
+  payload_ = load;
   return Status::ok;
 }
 
 void Dynamics::clear_payload() {
   const Body& b = model_->bodies().back();
   inertia_.back() = {b.mass, b.com, b.I_com};
-  payload_mass_ = 0.0;
+  payload_ = Payload{};
 }
 
 Dynamics::JointShape Dynamics::classify(const Body& b) {

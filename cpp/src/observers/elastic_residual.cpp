@@ -121,4 +121,14 @@ Status ElasticResidual::step_at_centre() {
   return Status::ok;
 }
 
+Status ElasticResidual::set_payload(const Payload& load) noexcept {
+  if (Status s = dyn_.set_payload(load); s != Status::ok) return s;
+  if (!have_centre_) return Status::ok;
+  // the last centre sample's momentum and bias in the loaded model
+  if (Status s = dyn_.observer_terms(q_c_, qd_c_, terms_); s != Status::ok) return s;
+  p_prev_ = terms_.p;
+  b_prev_ = terms_.ct_qd - terms_.g;
+  return Status::ok;
+}
+
 }  // namespace safereflex

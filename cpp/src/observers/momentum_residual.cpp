@@ -30,7 +30,7 @@ MomentumResidual::MomentumResidual(std::shared_ptr<const RobotModel> model, cons
   for (int i = 0; i < n; ++i)
     if (!(K_I[i] > 0.0) || !std::isfinite(K_I[i]))
       throw std::invalid_argument("K_I[" + std::to_string(i) + "] must be finite and > 0 [1/s], got " + std::to_string(K_I[i]));
-  for (Eigen::VectorXd* v : {&r_, &b_, &b_prev_, &p_prev_, &tau_prev_, &tau_f_, &dz_}) v->setZero(n);
+  for (Eigen::VectorXd* v : {&r_, &b_, &b_prev_, &p_prev_, &q_prev_, &qd_prev_, &tau_prev_, &tau_f_, &dz_}) v->setZero(n);
 }
 
 Status MomentumResidual::terms_at(In q, In qd) {
@@ -46,6 +46,7 @@ Status MomentumResidual::reset(In q, In qd, In tau) {
   if (Status s = terms_at(q, qd); s != Status::ok) return s;
   p_prev_ = terms_.p;
   b_prev_ = b_;
+  q_prev_ = q, qd_prev_ = qd;
   tau_prev_ = tau;
   r_.setZero();
   started_ = true;
@@ -70,7 +71,18 @@ Status MomentumResidual::update(double h, In q, In qd, In tau) {
   }
   p_prev_ = terms_.p;
   b_prev_ = b_;
+  q_prev_ = q, qd_prev_ = qd;
   tau_prev_ = tau;
+  return Status::ok;
+}
+
+Status MomentumResidual::set_payload(const Payload& load) noexcept {
+  if (Status s = dyn_.set_payload(load); s != Status::ok) return s;
+  if (!started_) return Status::ok;
+  // the last sample's momentum and bias in the loaded model (a state that passed before: ok)
+  if (Status s = terms_at(q_prev_, qd_prev_); s != Status::ok) return s;
+  p_prev_ = terms_.p;
+  b_prev_ = b_;
   return Status::ok;
 }
 
@@ -80,7 +92,7 @@ EnergySignal::EnergySignal(std::shared_ptr<const RobotModel> model, double k_D, 
     : dyn_(std::move(model)), k_D_(k_D), mode_(mode), terms_(dyn_.dof()) {
   if (!(k_D > 0.0) || !std::isfinite(k_D))
     throw std::invalid_argument("k_D must be finite and > 0 [1/s], got " + std::to_string(k_D));
-  for (Eigen::VectorXd* v : {&q_prev_, &tau_prev_, &tau_f_}) v->setZero(dyn_.dof());
+  for (Eigen::VectorXd* v : {&q_prev_, &qd_prev_, &tau_prev_, &tau_f_}) v->setZero(dyn_.dof());
 }
 
 void EnergySignal::energy_of(const ObserverTerms& terms, In qd, double& E, double& friction_power) {
@@ -104,7 +116,7 @@ Status EnergySignal::reset(In q, In qd, In tau, const ObserverTerms& terms) {
   if (Status s = check_vector(q, dyn_.dof()); s != Status::ok) return s;
   if (Status s = check_vector(qd, dyn_.dof()); s != Status::ok) return s;
   energy_of(terms, qd, E_prev_, friction_power_prev_);
-  q_prev_ = q;
+  q_prev_ = q, qd_prev_ = qd;
   tau_prev_ = tau;
   sigma_ = 0.0;
   started_ = true;
@@ -126,8 +138,17 @@ Status EnergySignal::update(double h, In q, In qd, In tau, const ObserverTerms& 
   sigma_ += -std::expm1(-k_D_ * h) * (dz / h - sigma_);
   E_prev_ = E;
   friction_power_prev_ = friction_power;
-  q_prev_ = q;
+  q_prev_ = q, qd_prev_ = qd;
   tau_prev_ = tau;
+  return Status::ok;
+}
+
+Status EnergySignal::set_payload(const Payload& load) noexcept {
+  if (Status s = dyn_.set_payload(load); s != Status::ok) return s;
+  if (!started_) return Status::ok;
+  // the last sample's energy T + U in the loaded model (its friction power does not change)
+  if (Status s = dyn_.observer_terms(q_prev_, qd_prev_, terms_); s != Status::ok) return s;
+  E_prev_ = terms_.T + terms_.U;
   return Status::ok;
 }
 

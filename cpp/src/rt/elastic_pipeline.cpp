@@ -62,6 +62,10 @@ ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, Elasti
   state_delay_.assign(config_.reaction_delay_ticks + 1, OperationState::normal);
 }
 
+Status ElasticPipeline::set_payload(const Payload& load) noexcept {
+  return frame_.switch_payload(clock_.joint_ticks(), load, residual_, controller_, gravity_, gravity_d_);
+}
+
 // ---- the tick --------------------------------------------------------------------------------
 
 void ElasticPipeline::derivatives(const ElasticInput& in) noexcept {

@@ -68,6 +68,10 @@ RigidPipeline::RigidPipeline(std::shared_ptr<const RobotModel> model, RigidPipel
   for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_, &q_d_, &qd_d_, &qdd_d_}) v->setZero(n_);
 }
 
+Status RigidPipeline::set_payload(const Payload& load) noexcept {
+  return frame_.switch_payload(tick_, load, residual_, energy_, controller_);
+}
+
 // ---- the tick --------------------------------------------------------------------------------
 
 Status RigidPipeline::start_observers(Map q, Map qd, Map tau) noexcept {

@@ -155,6 +155,12 @@ OperationState SafetyFrame::step(std::int64_t tick, Status input, const Detectio
   return state;
 }
 
+void SafetyFrame::log_payload(std::int64_t tick, const Payload& load) noexcept {
+  Event e{tick, state(), state(), EventCause::payload};
+  e.payload_mass = load.mass;
+  supervisor_.events().push(e);
+}
+
 bool SafetyFrame::limit(const double* rate_reference, OutVec tau) const noexcept {
   bool clamped = false;
   if (rate_reference != nullptr) clamped |= limit_rate(ConstVectorMap(rate_reference, n_), rate_step_, tau);

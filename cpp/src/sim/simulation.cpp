@@ -51,6 +51,35 @@ void check_profile(const char* in, const char* fin, const Eigen::VectorXd& q_in,
   detail::check_scalar("t_start", t_start, Bound::nonnegative, "[s]");
 }
 
+void check_payloads(const std::vector<PayloadSwitch>& payloads, const RobotModel& model) {
+  for (std::size_t i = 0; i < payloads.size(); ++i) {
+    const std::string at = "payloads[" + std::to_string(i) + "]";
+    const PayloadSwitch& p = payloads[i];
+    if (!std::isfinite(p.t) || p.t < 0.0)
+      throw ConfigError(at + ".t", at + ".t = " + detail::number(p.t) + ": expected finite and >= 0 [s]");
+    if (i > 0 && p.t < payloads[i - 1].t)
+      throw ConfigError(at + ".t", at + ".t = " + detail::number(p.t) + " s: expected >= payloads[" +
+                                       std::to_string(i - 1) + "].t = " + detail::number(payloads[i - 1].t) + " s (in time order)");
+    try {
+      (void)model.with_payload(p.load.mass, p.load.com, p.load.I_com);  // its checks and their message
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(at + ".load", at + ".load: " + e.what());
+    }
+  }
+}
+
+// The payload switches due at tick time t (to half a tick dt), from index `next` on: the plant
+// carries each load from t on, the pipeline is told when announced (validated: both accept it).
+template <class Plant, class Pipeline>
+void switch_payloads(const std::vector<PayloadSwitch>& payloads, std::size_t& next, double t, double dt, Plant& plant,
+                     Pipeline& pipe) {
+  for (; next < payloads.size() && payloads[next].t <= t + 0.5 * dt; ++next) {
+    if (plant.dynamics().set_payload(payloads[next].load) != Status::ok ||
+        (payloads[next].announced && pipe.set_payload(payloads[next].load) != Status::ok))
+      throw std::invalid_argument("payloads[" + std::to_string(next) + "].load: refused");
+  }
+}
+
 void check_run(double duration, double rate_hz, int record_every, int substeps, const std::vector<ContactSpec>& contacts,
                const RobotModel& model) {
   detail::check_scalar("duration", duration, detail::Bound::positive, "[s]");
@@ -90,6 +119,7 @@ void SimulationConfig::validate(const RobotModel& model) const {
   detail::nested("pipeline", [&] { pipeline.validate(model); });
   check_profile("theta_in", "theta_fin", theta_in, theta_fin, cruise_speed, acceleration, t_start, model.dof());
   check_run(duration, static_cast<double>(pipeline.joint_rate_hz), record_every, substeps, contacts, model);
+  check_payloads(payloads, model);
   sensors.validate(model);
 }
 
@@ -114,6 +144,7 @@ void RigidSimulationConfig::validate(const RobotModel& model) const {
     throw ConfigError("friction.velocity_scale", "friction.velocity_scale: expected " + std::to_string(n) +
                                                      " values > 0 [rad/s] with friction.coulomb, got none");
   check_run(duration, 1.0 / pipeline.dt, record_every, substeps, contacts, model);
+  check_payloads(payloads, model);
 }
 
 namespace {
@@ -208,11 +239,12 @@ std::int64_t tick_count(double duration, double rate_hz) {
   return static_cast<std::int64_t>(std::llround(duration * rate_hz));
 }
 
-// The plant at rest at the start of the reference (see the header).
+// The plant at rest at the start of the reference (see the header), with the load it carries.
 void start_at_rest(ElasticPlant& plant, std::shared_ptr<const RobotModel> model, const SimulationConfig& c) {
   if (c.pipeline.reference == ReferenceKind::link) return plant.set_static(c.theta_in);
   // q_bar(theta_in): K (theta_in - q_bar) = g(q_bar)
   ElasticGravity gravity(model, c.pipeline.gravity);
+  (void)gravity.set_payload(plant.dynamics().payload());
   Eigen::VectorXd q_bar(model->dof()), g_bar(model->dof());
   if (gravity.solve(c.theta_in, q_bar, g_bar) != Status::ok)
     throw std::invalid_argument("theta_in: the static link position q_bar(theta_in) did not converge (residual " +
@@ -235,6 +267,8 @@ SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const Simulati
   const int substeps = config.substeps > 0 ? config.substeps : ElasticPlant::substeps_for(*plant_model, dt);
   auto contacts = std::make_shared<ContactSet>(plant_model, config.contacts);
   ElasticPlant plant(plant_model, substeps, contacts);
+  std::size_t next_payload = 0;
+  switch_payloads(config.payloads, next_payload, 0.0, dt, plant, pipe);
   start_at_rest(plant, plant_model, config);
   Sensors sensors(plant_model, config.sensors);
   sensors.reset(plant.theta(), plant.tau_J());
@@ -262,6 +296,7 @@ SimulationTrace simulate(std::shared_ptr<const RobotModel> model, const Simulati
     Eigen::Map<Eigen::VectorXd>(in.tau_J, n) = tau_J_meas;
     // 3. pipeline
     pipe.tick(in, out);
+    switch_payloads(config.payloads, next_payload, t, dt, plant, pipe);  // a grasp from t_k on
     while (pipe.events().pop(e)) tr.events.push_back(e);
     tau = Eigen::Map<const Eigen::VectorXd>(out.tau_cmd, n);
     (void)sensors.saturate(tau);
@@ -316,6 +351,8 @@ SimulationTrace simulate_rigid(std::shared_ptr<const RobotModel> model, const Ri
   auto contacts = std::make_shared<ContactSet>(plant_model, config.contacts);
   RigidPlant plant(plant_model, substeps, contacts);
   plant.set_state(config.q_in, Eigen::VectorXd::Zero(n));
+  std::size_t next_payload = 0;
+  switch_payloads(config.payloads, next_payload, 0.0, dt, plant, pipe);
   const TrapezoidProfile profile(config.q_in, config.q_fin, config.cruise_speed, config.acceleration, config.t_start);
   GaussianNoise noise(config.seed);
   // the unmodelled friction -tau_f(qd), at every RK4 stage
@@ -334,9 +371,10 @@ SimulationTrace simulate_rigid(std::shared_ptr<const RobotModel> model, const Ri
   RigidInput in;
   in.n = n;
   RigidOutput out;
-  // tau_applied of the first tick: g(q_in) of the pipeline's model
+  // tau_applied of the first tick: g(q_in) of the pipeline's model, with the load it knows of
   {
     Dynamics dyn(model);
+    (void)dyn.set_payload(pipe.payload());
     Eigen::VectorXd g(n);
     if (dyn.gravity(config.q_in, g) != Status::ok) throw std::invalid_argument("q_in: g(q_in) failed");
     Eigen::Map<Eigen::VectorXd>(in.tau_applied, n) = g;
@@ -355,6 +393,7 @@ SimulationTrace simulate_rigid(std::shared_ptr<const RobotModel> model, const Ri
     add_noise(noise, config.velocity_noise, in.qd, n);
     // 3. pipeline; its command acts over the next period and is the next tick's tau_applied
     pipe.tick(in, out);
+    switch_payloads(config.payloads, next_payload, t, dt, plant, pipe);  // a grasp from t_k on
     while (pipe.events().pop(e)) tr.events.push_back(e);
     tau = Eigen::Map<const Eigen::VectorXd>(out.tau_cmd, n);
     Eigen::Map<Eigen::VectorXd>(in.tau_applied, n) = tau;

@@ -35,6 +35,7 @@ const char* to_string(EventCause c) noexcept {
     case EventCause::escalated: return "escalated";
     case EventCause::released: return "released";
     case EventCause::declared_contact: return "declared_contact";
+    case EventCause::payload: return "payload";
   }
   return "unknown";
 }

@@ -6,6 +6,7 @@
     cfg.simulation_config()       # a fresh SimulationConfig (elastic) ...
     cfg.rigid_pipeline_config()   # ... or RigidPipelineConfig (rigid); cfg.contact_specs()
     cfg.declared_contacts()       # the [[declared]] tables as DeclaredContact (in both configs' declared)
+    cfg.payload_switches()        # the [[payloads]] tables as PayloadSwitch (in both simulation configs' payloads)
     cfg.to_toml()                 # the effective configuration; load_config() of it gives cfg again
 
 One table, FIELDS, declares every key: its path, type, unit, default, allowed range and meaning.
@@ -47,6 +48,7 @@ from .schema import (  # noqa: F401
 from .mapping import (  # noqa: F401
     _CPP_KEYS, _cpp_key, _cpp_error, _arr, _detection, _supervisor, _section, _set_if, _elastic_config,
     _read_back_elastic, _rigid_config, _rigid_simulation_config, _read_back_rigid, _contact_spec, _declared_contact,
+    _payload_switch,
 )
 from .loading import (  # noqa: F401
     Config, _require_mode, _version, load_config, loads_config, _Loader, dumps_toml, _refuse_nan, _toml,

@@ -105,6 +105,12 @@ SECTION_DOCS = {
                 "explained by a force at its point, within its cone and bound, is intended and the arm stays in "
                 "NORMAL; any other contact, or this one beyond its bound, is a collision. Both modes (the "
                 "pipeline's `declared`).",
+    "payloads": "Any number of `[[payloads]]` tables, in time order: loads the arm picks up, puts down or changes "
+                "during the run (a grasp, a tool change; sim/simulation.hpp). From the first tick at or after `t` the "
+                "plant carries the load on its tip link and, when `announced`, the pipeline is told in the same tick "
+                "(its set_payload, logged as a `payload` event): its residual, thresholds and reactions then use "
+                "the loaded model. An unannounced load is one the pipeline does not know of. A table at t = 0 is "
+                "the load from the start. Both modes.",
     "output": "What is written into the output folder.",
     "tune": "Monte Carlo threshold tuning (`safereflex tune CONFIG`, [docs/tuning.md](tuning.md)): the run "
             "variations, the target and its confidence. `safereflex simulate` ignores this table. The "

@@ -21,8 +21,8 @@ from .schema import (
     KINDS, KNOWN, OPTIONAL, R, REQUIRED, SECTIONS, SPHERES, TABLES, TYPE_TEXT, _applies, _expected, _show, _table_order,
     _tuple,
 )
-from .mapping import (_contact_spec, _cpp_error, _declared_contact, _elastic_config, _read_back_elastic, _read_back_rigid,
-                      _rigid_config, _rigid_simulation_config)
+from .mapping import (_contact_spec, _cpp_error, _declared_contact, _elastic_config, _payload_switch, _read_back_elastic,
+                      _read_back_rigid, _rigid_config, _rigid_simulation_config)
 
 try:  # Python >= 3.11
     import tomllib as _toml
@@ -42,6 +42,7 @@ class Config:
     contacts: tuple[Mapping[str, Any], ...]  # one mapping per [[contacts]] table, keys without prefix
     model: Any                               # the RobotModel (immutable)
     declared: tuple[Mapping[str, Any], ...] = ()  # one mapping per [[declared]] table, keys without prefix
+    payloads: tuple[Mapping[str, Any], ...] = ()  # one mapping per [[payloads]] table, keys without prefix
 
     def __getitem__(self, key):
         return self.values[key]
@@ -56,12 +57,13 @@ class Config:
             [dict(c) for c in getattr(self, a)] == [dict(c) for c in getattr(other, a)] for a in ARRAYS)
 
     def __reduce__(self):
-        """Pickled as its values, contacts and declared contacts (what the parent holds in memory,
+        """Pickled as its values, contacts, declared contacts and payloads (what the parent holds in memory,
         with_values changes included: safereflex tune's worker processes get exactly that); the
         immutable model is rebuilt from the robot.* values on the other side and checked against
         this one (model_fingerprint)."""
         return _unpickle_config, (self.source, dict(self.values), [dict(c) for c in self.contacts],
-                                  model_fingerprint(self.model), [dict(d) for d in self.declared])
+                                  model_fingerprint(self.model), [dict(d) for d in self.declared],
+                                  [dict(p) for p in self.payloads])
 
     def with_values(self, changes: Mapping[str, Any], contacts=None) -> "Config":
         """A copy with some resolved values (and, if given, the contacts) replaced, NOT validated
@@ -88,7 +90,8 @@ class Config:
     def simulation_config(self):
         """A new SimulationConfig (elastic mode)."""
         _require_mode(self, E)
-        return _elastic_config(self.model, self.values, self.contact_specs(), self.declared_contacts())
+        return _elastic_config(self.model, self.values, self.contact_specs(), self.declared_contacts(),
+                               self.payload_switches())
 
     def rigid_pipeline_config(self):
         """A new RigidPipelineConfig (rigid mode)."""
@@ -98,7 +101,8 @@ class Config:
     def rigid_simulation_config(self):
         """A new RigidSimulationConfig (rigid mode), for safereflex.simulate_rigid."""
         _require_mode(self, R)
-        return _rigid_simulation_config(self.model, self.values, self.contact_specs(), self.declared_contacts())
+        return _rigid_simulation_config(self.model, self.values, self.contact_specs(), self.declared_contacts(),
+                                        self.payload_switches())
 
     def contact_specs(self) -> list:
         """New ContactSpec objects, one per [[contacts]] table."""
@@ -107,6 +111,10 @@ class Config:
     def declared_contacts(self) -> list:
         """New DeclaredContact objects, one per [[declared]] table (the pipeline's declared)."""
         return [_declared_contact(d) for d in self.declared]
+
+    def payload_switches(self) -> list:
+        """New PayloadSwitch objects, one per [[payloads]] table (both simulation configs' payloads)."""
+        return [_payload_switch(p) for p in self.payloads]
 
     def trajectory(self):
         """(start [rad or m], end [rad or m], cruise speed [rad/s], acceleration [rad/s^2], t_start [s])."""
@@ -126,7 +134,7 @@ class Config:
             for t in tables:
                 node = node.setdefault(t, {})
             node[key] = list(value) if isinstance(value, tuple) else value
-        for array in ARRAYS:  # contacts, declared
+        for array in ARRAYS:  # contacts, declared, payloads
             if getattr(self, array):
                 out[array] = [{k: list(v) if isinstance(v, tuple) else v for k, v in t.items()}
                               for t in getattr(self, array)]
@@ -369,7 +377,8 @@ class _Loader:
         self.check_model(values)
         contacts = [self.contact(i, c, values) for i, c in enumerate(raw_arrays["contacts"])]
         declared = [self.declared(i, d) for i, d in enumerate(raw_arrays["declared"])]
-        self.check_meaning(values, contacts, given, declared)
+        payloads = [self.table("payloads", i, p) for i, p in enumerate(raw_arrays["payloads"])]
+        self.check_meaning(values, contacts, given, declared, payloads)
         # build the binding objects once: the C++ defaults fill what is still derived, then the
         # C++ checks run on exactly what a simulation will get
         specs = [_contact_spec(self.model, c) for c in contacts]
@@ -379,15 +388,16 @@ class _Loader:
                 if key not in c and _applies(BY_PATH[CONTACT_PREFIX + key], c["kind"]):
                     c[key] = getattr(s, key)
         declared_objs = [_declared_contact(d) for d in declared]
+        switches = [_payload_switch(p) for p in payloads]
         try:
             if mode == E:
-                obj = _elastic_config(self.model, values, specs, declared_objs)
+                obj = _elastic_config(self.model, values, specs, declared_objs, switches)
                 _read_back_elastic(obj, values)
                 obj.pipeline.validate(self.model)  # first: its fields relative to the pipeline, as in the rigid mode
                 obj.validate(self.model)
                 _core.ElasticPipeline(self.model, obj.pipeline)  # the constructor's checks too (r_stop ...)
             else:
-                obj = _rigid_simulation_config(self.model, values, specs, declared_objs)
+                obj = _rigid_simulation_config(self.model, values, specs, declared_objs, switches)
                 _read_back_rigid(obj.pipeline, values)
                 obj.pipeline.validate(self.model)  # first: its fields relative to the pipeline, as in the elastic mode
                 obj.validate(self.model)
@@ -398,7 +408,7 @@ class _Loader:
         freeze = lambda array, tables: tuple(types.MappingProxyType({k: t[k] for k in _table_order(array, t)})
                                              for t in tables)
         return Config(self.source, types.MappingProxyType(ordered), freeze("contacts", contacts), self.model,
-                      freeze("declared", declared))
+                      freeze("declared", declared), freeze("payloads", payloads))
 
     def load_model(self, given):
         builtin, urdf = given.get("robot.builtin"), given.get("robot.urdf")
@@ -482,7 +492,7 @@ class _Loader:
                                  f"trajectory of joint '{m.joint_names[i]}' spans [{a:g}, {b:g}] {units[i]} within its "
                                  f"limits [{lo:g}, {hi:g}] {units[i]})")
 
-    def check_meaning(self, v, contacts, given, declared=()):
+    def check_meaning(self, v, contacts, given, declared=(), payloads=()):
         """What is valid key by key but means nothing as a whole: an error (ConfigError naming the
         key) when the run could not show anything, a ConfigWarning when part of it is ignored."""
         T = v["simulation.duration"]
@@ -516,6 +526,13 @@ class _Loader:
                 if c["t1"] > T:
                     self.warn(f"{where}.t1 = {c['t1']:g} s is after the end of the run (simulation.duration = {T:g} s): "
                               "the push is cut off there")
+        for i, p in enumerate(payloads):
+            if i > 0 and p["t"] < payloads[i - 1]["t"]:
+                raise self.error(f"payloads[{i}].t", p["t"], f"a time >= payloads[{i - 1}].t = {payloads[i - 1]['t']:g} "
+                                 "[s] (the [[payloads]] tables in time order)")
+            if p["t"] >= T:
+                self.warn(f"payloads[{i}].t = {p['t']:g} s is not before the end of the run (simulation.duration = "
+                          f"{T:g} s): the load never comes")
         for i, d in enumerate(declared):
             if d["t_begin"] >= T:
                 self.warn(f"declared[{i}].t_begin = {d['t_begin']:g} s is not before the end of the run "
@@ -658,7 +675,7 @@ def model_fingerprint(model) -> tuple:
             tuple(np.asarray(a, float).tobytes() for a in arrays))
 
 
-def _unpickle_config(source, values, contacts, fingerprint, declared=()):
+def _unpickle_config(source, values, contacts, fingerprint, declared=(), payloads=()):
     """Config.__reduce__'s inverse: the model rebuilt from the robot.* values, checked against the
     sender's."""
     v = values
@@ -670,7 +687,8 @@ def _unpickle_config(source, values, contacts, fingerprint, declared=()):
                          "configuration was loaded with: a model file changed on disk since")
     return Config(source, types.MappingProxyType(dict(values)),
                   tuple(types.MappingProxyType(dict(c)) for c in contacts), model,
-                  tuple(types.MappingProxyType(dict(d)) for d in declared))
+                  tuple(types.MappingProxyType(dict(d)) for d in declared),
+                  tuple(types.MappingProxyType(dict(p)) for p in payloads))
 
 
 def dumps_toml(data: Mapping[str, Any]) -> str:

@@ -64,6 +64,8 @@ def _cpp_key(field: str | None) -> str | None:
     field = field.removeprefix("pipeline.")
     if field.startswith(("sensors.", "contacts[")):
         return field
+    if field.startswith("payloads["):  # "payloads[1].t", or "payloads[0].load": the table's mass and inertia
+        return field.removesuffix(".load")
     if field == "declared" or field.startswith("declared["):  # their number, or "declared[1].cone"
         table, _, attr = field.partition(".")
         return f"{table}.{_DECLARED_KEYS.get(attr, attr)}" if attr else table
@@ -144,7 +146,7 @@ def _set_if(obj, attr, v, key, convert=_arr):
         setattr(obj, attr, convert(v[key]))
 
 
-def _elastic_config(model, v, specs, declared=()):
+def _elastic_config(model, v, specs, declared=(), payloads=()):
     p = _core.ElasticPipelineConfig.defaults(model, v["reaction.strategy"])
     p.joint_rate_hz = v["simulation.joint_rate_hz"]
     p.divider = v["simulation.divider"]
@@ -180,12 +182,13 @@ def _elastic_config(model, v, specs, declared=()):
     s.seed = v["simulation.seed"]
     s.saturate = v["sensors.saturate"]
     c.sensors = s
-    return _set_run(c, v, specs)
+    return _set_run(c, v, specs, payloads)
 
 
-def _set_run(c, v, specs):
-    """The fields both simulation configurations share: the contacts and the run."""
+def _set_run(c, v, specs, payloads=()):
+    """The fields both simulation configurations share: the contacts, the payloads and the run."""
     c.contacts = list(specs)
+    c.payloads = list(payloads)
     c.duration = v["simulation.duration"]
     c.record_every = v["simulation.record_every"]
     c.substeps = v["simulation.substeps"]
@@ -222,7 +225,7 @@ def _rigid_config(model, v, declared=()):
     return c
 
 
-def _rigid_simulation_config(model, v, specs, declared=()):
+def _rigid_simulation_config(model, v, specs, declared=(), payloads=()):
     c = _core.RigidSimulationConfig()
     c.pipeline = _rigid_config(model, v, declared)
     c.q_in = _models.posture_to_si(model, v["trajectory.start_deg"])
@@ -236,7 +239,7 @@ def _rigid_simulation_config(model, v, specs, declared=()):
     c.friction_viscous = _arr(v["robot.friction.viscous"])
     c.friction_coulomb = _arr(v["robot.friction.coulomb"])
     c.friction_velocity_scale = _arr(v["robot.friction.velocity_scale"])
-    return _set_run(c, v, specs)
+    return _set_run(c, v, specs, payloads)
 
 
 def _read_back_rigid(c, v):
@@ -263,6 +266,14 @@ def _contact_spec(model, c: Mapping[str, Any]):
     if "label" in c:
         s.label = c["label"]
     return s
+
+
+def _payload_switch(p: Mapping[str, Any]):
+    """The PayloadSwitch of a [[payloads]] table (the inertia from its moments and products)."""
+    ixx, iyy, izz = p["inertia"]
+    ixy, ixz, iyz = p["inertia_products"]
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+    return _core.PayloadSwitch(p["t"], p["mass"], np.array(p["com"], dtype=float), inertia, announced=p["announced"])
 
 
 def _declared_contact(d: Mapping[str, Any]):

@@ -330,6 +330,17 @@ FIELDS: tuple[Field, ...] = (
     F("declared[].fit_tolerance", "float", "", _DECLARED.fit_tolerance, "how well a force at the point must explain "
       "the residual r: the norm of J^T F - r at most this fraction of the norm of r (a contact elsewhere on the arm "
       "fits worse)", FRACTION),
+    # ---- payloads ([[payloads]], any number, in time order; sim/simulation.hpp PayloadSwitch)
+    F("payloads[].t", "float", "s", 0.0, "when the arm picks the load up, puts it down or changes it: from the "
+      "first tick at or after t the plant carries it on its tip link (0: from the start)", NONNEGATIVE),
+    F("payloads[].mass", "float", "kg", REQUIRED, "the load from then on (0: none, a put-down)", NONNEGATIVE),
+    F("payloads[].com", "vec3", "m", (0.0, 0.0, 0.0), "its centre of mass in the tip link's URDF frame"),
+    F("payloads[].inertia", "vec3", "kg m^2", (0.0, 0.0, 0.0), "its moments of inertia Ixx, Iyy, Izz about the "
+      "centre of mass, tip link axes (all 0 with inertia_products 0: a point mass)"),
+    F("payloads[].inertia_products", "vec3", "kg m^2", (0.0, 0.0, 0.0), "its products of inertia Ixy, Ixz, Iyz "
+      "(URDF's ixy, ixz, iyz)"),
+    F("payloads[].announced", "bool", "", True, "the pipeline is told (set_payload) in the same tick; false: the "
+      "plant only, a load the pipeline does not know of"),
     # ---- output
     F("output.dir", "dir", "", DERIVED, "output folder (the command line's --out overrides it)",
       derived="results/simulate/<config file name without .toml>"),
@@ -365,14 +376,14 @@ FIELDS: tuple[Field, ...] = (
 del F
 
 BY_PATH: dict[str, Field] = {f.path: f for f in FIELDS}
-# The arrays of tables ([[contacts]], [[declared]]) and the most tables each may have, with why
+# The arrays of tables ([[contacts]], [[declared]], [[payloads]]) and the most tables each may have, with why
 # (None: any number). Their keys are "<array>[].<key>"; in messages "<array>[<i>].<key>".
 MAX_DECLARED = 4  # the declared-contact slots of a pipeline (C++ kMaxDeclaredContacts)
-ARRAYS = {"contacts": None, "declared": (MAX_DECLARED, "the declared-contact slots of a pipeline")}
+ARRAYS = {"contacts": None, "declared": (MAX_DECLARED, "the declared-contact slots of a pipeline"), "payloads": None}
 ARRAY_PREFIXES = tuple(f"{a}[]." for a in ARRAYS)
 CONTACT_PREFIX = ARRAY_PREFIXES[0]
 SECTIONS = ("robot", "simulation", "observer", "thresholds", "supervisor", "input", "classification", "localization", "guidance", "reaction", "control", "trajectory",
-            "sensors", "contacts", "declared", "output", "tune")
+            "sensors", "contacts", "declared", "payloads", "output", "tune")
 # Tables that hold keys (a dotted prefix of some field), and every known name for suggestions.
 TABLES = sorted({f.path.rsplit(".", 1)[0] for f in FIELDS} | {"robot.friction"})
 KNOWN = sorted(set(BY_PATH) | set(TABLES))

@@ -167,6 +167,7 @@ class ElasticController {
 
   const RobotModel& model() const { return dyn_.model(); }
   int dof() const { return dyn_.dof(); }
+  Status set_payload(const Payload& load) noexcept { return dyn_.set_payload(load); }  // Dynamics::set_payload
 
   // From q_d [rad], qd_d [rad/s], qdd_d [rad/s^2], qddd_d [rad/s^3] (zeros if unknown): tau_J_d
   // [N m], tau_J_d_dot [N m/s], theta_d [rad], theta_d_dot [rad/s] as derived above. Status

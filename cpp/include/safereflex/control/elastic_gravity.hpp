@@ -108,6 +108,7 @@ class ElasticGravity {
   const Eigen::VectorXd& K() const { return K_; }  // joint stiffness [N m/rad]
   const RobotModel& model() const { return dyn_.model(); }
   int dof() const { return dyn_.dof(); }
+  Status set_payload(const Payload& load) noexcept { return dyn_.set_payload(load); }  // Dynamics::set_payload
 
  private:
   Dynamics dyn_;

@@ -63,6 +63,7 @@ class RigidController {
                         ConstVec K_D, OutVec tau_prime);
   // Dissipation (III-D) for a loop of period h [s], slope_max from M(q) as above.
   Status dissipation(ConstVec q, ConstVec qd, ConstVec g, ConstVec tau_max, ConstVec eps, double h, OutVec tau_prime);
+  Status set_payload(const Payload& load) noexcept { return dyn_.set_payload(load); }  // Dynamics::set_payload
 
  private:
   Dynamics dyn_;

@@ -96,14 +96,16 @@ class Dynamics {
 
   // --- a payload switched at run time (a grasp, a tool change), real-time safe ---
   // From the next call on, every term is that of the model carrying this load on its tip link,
-  // as RobotModel::with_payload gives it: mass [kg] >= 0, com [m] and the inertia about it
-  // [kg m^2] in the tip link's frame (zero: a point mass). It replaces the load set here before
-  // (not the model's own); the shared model does not change. not_finite / bad_value (a negative
-  // mass, an unsymmetric inertia, or no rigid body: pseudo-inertia not positive semidefinite)
-  // leave the previous load in force. O(1), no allocation.
-  Status set_payload(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& I_com);
-  void clear_payload();                                    // back to the model's own bodies
-  double payload_mass() const { return payload_mass_; }    // [kg] the load set here, 0 for none
+  // bit for bit as RobotModel::with_payload(load.mass, load.com, load.I_com) gives it: mass [kg]
+  // >= 0, com [m] and the inertia about it [kg m^2] in the tip link's frame (inertial_parameters.hpp;
+  // zero: a point mass). It replaces the load set here before (not the model's own); the shared
+  // model does not change; a load of mass 0 and no inertia (Payload{}) is clear_payload().
+  // not_finite / bad_value (a negative mass, an unsymmetric inertia, or no rigid body:
+  // pseudo-inertia not positive semidefinite) leave the previous load in force. O(1), no allocation.
+  Status set_payload(const Payload& load);
+  void clear_payload();                                 // back to the model's own bodies
+  const Payload& payload() const { return payload_; }   // the load set here (mass 0: none)
+  double payload_mass() const { return payload_.mass; } // [kg]
 
   // --- all below: real-time safe ---
   // {p, C^T qd, g, T, U} in one O(N) pass; out must be sized dof() (ObserverTerms(dof())).
@@ -195,7 +197,7 @@ class Dynamics {
   std::vector<JointShape> shapes_;
   // the bodies' inertias every pass reads (body frame): the model's, the last with the payload merged
   std::vector<RigidBodyInertia> inertia_;
-  double payload_mass_ = 0.0;
+  Payload payload_;
   // per body, world frame
   std::vector<Eigen::Matrix3d> R_;  // body rotation
   std::vector<Eigen::Vector3d> o_;  // body origin

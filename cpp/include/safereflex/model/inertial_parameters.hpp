@@ -43,6 +43,12 @@ RigidBodyInertia rigid_body_inertia(const InertialVector& pi);
 // (RobotModel::with_payload, Dynamics::set_payload). Real-time safe (fixed-size work).
 RigidBodyInertia merged(const RigidBodyInertia& body, double m, const Eigen::Vector3d& c, const Eigen::Matrix3d& Ic);
 
+// A load fixed to the tip link (a tool, a grasped object): its mass, centre of mass and inertia
+// about it, in the tip link's frame (the URDF frame of the chain's last link); I_com zero is a
+// point mass, Payload{} (mass 0) none. What RobotModel::with_payload loads into a model and
+// Dynamics::set_payload / the pipelines' set_payload switch at run time.
+using Payload = RigidBodyInertia;
+
 Eigen::Matrix4d pseudo_inertia(const InertialVector& pi);
 // The smallest eigenvalue of the pseudo-inertia [kg m^2]: > 0 exactly for a real body.
 double consistency_margin(const InertialVector& pi);

@@ -59,6 +59,12 @@ class ElasticResidual {
   const ObserverTerms& terms() const { return terms_; }       // {p, C^T qd, g, T, U} at the centre
   const Eigen::VectorXd& K_I() const { return K_I_; }
   int window() const { return diff_.window(); }
+  // The load on the tip link from the next sample on (Dynamics::set_payload; real-time safe). The
+  // load is taken to move with the tip from here: the last sample's momentum (at the centre sample) is re-evaluated
+  // with it, so the switch itself puts no step into r (an impulse that set the load moving, a
+  // grasp of a still object by a moving hand, is a real external torque and shows before it).
+  Status set_payload(const Payload& load) noexcept;
+  const Payload& payload() const { return dyn_.payload(); }
 
  private:
   Status start(In theta, In tau_J, const In* theta_dot);

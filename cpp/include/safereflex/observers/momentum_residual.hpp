@@ -61,6 +61,12 @@ class MomentumResidual {
   const Eigen::VectorXd& r() const { return r_; }  // residual, estimate of tau_K [N m]
   const Eigen::VectorXd& K_I() const { return K_I_; }
   TorqueMode mode() const { return mode_; }
+  // The load on the tip link from the next sample on (Dynamics::set_payload; real-time safe). The
+  // load is taken to move with the tip from here: the last sample's momentum is re-evaluated
+  // with it, so the switch itself puts no step into r (an impulse that set the load moving, a
+  // grasp of a still object by a moving hand, is a real external torque and shows before it).
+  Status set_payload(const Payload& load) noexcept;
+  const Payload& payload() const { return dyn_.payload(); }
   Dynamics& dynamics() { return dyn_; }  // the workspace, e.g. to read the last observer terms
   const ObserverTerms& terms() const { return terms_; }  // at the last sample
 
@@ -71,7 +77,7 @@ class MomentumResidual {
   Eigen::VectorXd K_I_;
   TorqueMode mode_;
   ObserverTerms terms_;
-  Eigen::VectorXd r_, b_, b_prev_, p_prev_, tau_prev_, tau_f_, dz_;
+  Eigen::VectorXd r_, b_, b_prev_, p_prev_, q_prev_, qd_prev_, tau_prev_, tau_f_, dz_;
   bool started_ = false;
 };
 
@@ -91,6 +97,11 @@ class EnergySignal {
   double sigma() const { return sigma_; }  // [W], estimate of qd^T tau_K
   double k_D() const { return k_D_; }
   TorqueMode mode() const { return mode_; }
+  // The load on the tip link from the next sample on (Dynamics::set_payload; real-time safe). The
+  // load is taken to move with the tip from here: the last sample's energy is re-evaluated
+  // with it, so the switch itself puts no step into sigma (an impulse that set the load moving, a
+  // grasp of a still object by a moving hand, is a real external torque and shows before it).
+  Status set_payload(const Payload& load) noexcept;
 
  private:
   void energy_of(const ObserverTerms& terms, In qd, double& E, double& friction_power);  // E = T + U, qd . tau_f
@@ -99,7 +110,7 @@ class EnergySignal {
   double k_D_;
   TorqueMode mode_;
   ObserverTerms terms_;
-  Eigen::VectorXd q_prev_, tau_prev_, tau_f_;
+  Eigen::VectorXd q_prev_, qd_prev_, tau_prev_, tau_f_;
   double E_prev_ = 0.0, friction_power_prev_ = 0.0, sigma_ = 0.0;
   bool started_ = false;
 };

@@ -124,6 +124,18 @@ class ElasticPipeline {
   void clear_declared_contact(int slot) noexcept { frame_.declared().clear(slot); }
   const DeclaredContact& declared_contact(int slot) const noexcept { return frame_.declared().at(slot); }
 
+  // A payload on the tip link, set between ticks (a grasp, a tool change; Payload{}: none; in the
+  // tip link's frame, model/inertial_parameters.hpp): every model term the pipeline uses is then
+  // that of model.with_payload(...), in r_EJ (22), the
+  // feedforward (25) and g_bar of every strategy and of a motor reference. The observers take the load as on since the last tick's sample (re-based
+  // there, MomentumResidual::set_payload: the switch itself puts no step into the residual), the
+  // laws from the next tick's command on. Set before the first tick, the outputs are those of a
+  // pipeline on model.with_payload(...) bit for bit. It replaces the payload set before and is
+  // logged as a `payload` event at the next tick. not_finite / bad_value (Dynamics::set_payload)
+  // leave the previous one in force. Real-time safe.
+  Status set_payload(const Payload& load) noexcept;
+  const Payload& payload() const noexcept { return residual_.payload(); }
+
   EventLog& events() noexcept { return frame_.events(); }
   OperationState state() const noexcept { return frame_.state(); }
   const TickClock& clock() const noexcept { return clock_; }

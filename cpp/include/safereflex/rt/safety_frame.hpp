@@ -23,6 +23,8 @@
 //                the torque-rate limit around a reference (when there is one), then the torque
 //                limits (one clamp, whatever came before)
 //   report()     the fields every output shares (TickReport)
+// and, between ticks, switch_payload(): a load on the tip link into every model workspace the
+// pipeline gives, logged as a `payload` event.
 //
 // A new phase of the collision pipeline (classification, localisation, payload, speed limits)
 // is added here once and both pipelines have it.
@@ -46,6 +48,7 @@
 #include "safereflex/detection/contact_tracker.hpp"
 #include "safereflex/detection/declared_contact.hpp"
 #include "safereflex/detection/identification.hpp"
+#include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/model/robot_model.hpp"
 #include "safereflex/status.hpp"
 #include "safereflex/supervisor/input_monitor.hpp"
@@ -163,6 +166,23 @@ class SafetyFrame {
   void report(Status status, OperationState state, const Detection& d, bool brake, ConstVec r, ConstVec tau,
               TickReport& out) const noexcept;
 
+  // The payload switch both pipelines forward (a grasp, a tool change): `load` into every
+  // workspace given (each has set_payload(const Payload&): Dynamics::set_payload, the observers
+  // re-based on it), in order, all or none, and a `payload` event at `tick`, the tick it acts
+  // from. The pipeline gives every workspace that reads the inertias: its observers' (so the
+  // residual the thresholds judge) and its control laws' (the gravity compensation and
+  // feedforward of every state, the braking law's M). The localisation, the declared contacts
+  // and the tool wrench read only kinematics: a load changes nothing there. Returns the first
+  // workspace's status (not_finite, bad_value: nothing changed, no event; the others check the
+  // same load the same way).
+  template <class... Workspaces>
+  Status switch_payload(std::int64_t tick, const Payload& load, Workspaces&... workspaces) noexcept {
+    Status s = Status::ok;
+    ((s = s == Status::ok ? workspaces.set_payload(load) : s), ...);
+    if (s == Status::ok) log_payload(tick, load);
+    return s;
+  }
+
   // GUIDED's admittance and the return to the task (the pipelines drive it)
   Guidance& guidance() noexcept { return guidance_; }
   // The declared contacts, settable at any tick (declared_contact.hpp)
@@ -179,6 +199,7 @@ class SafetyFrame {
  private:
   SafetyFrame(const RobotModel& model, std::shared_ptr<const RobotModel> model_ptr, const SafetyFrameConfig& config,
               double dt);
+  void log_payload(std::int64_t tick, const Payload& load) noexcept;
   // the wrench the residual implies at the tool above a Cartesian collision level
   bool over_tool_level(ConstVec q, ConstVec r) noexcept;
 

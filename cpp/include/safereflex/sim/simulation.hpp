@@ -19,6 +19,14 @@
 //                  `substeps` RK4 sub-steps (0: ElasticPlant::substeps_for, lwr3: 8 at 3 kHz),
 //                  tau_K(t, q, qd, y) = sum_i J_v,i^T F_i from the contacts at every RK4 stage.
 //
+// Payloads: after step 3 of the first tick k at or after each PayloadSwitch's t (to half a tick),
+// the plant carries its load from t_k on (a grasp, a put-down, a tool change: step 5 with it) and,
+// when the switch is announced, the pipeline is told at once (set_payload: its observers take the
+// load as on since the sample of tick k, its laws from tick k + 1's command on), as a robot's
+// program would when the gripper has closed. An unannounced one is a load the pipeline does not
+// know of (its residual shows the load's weight and inertia). A switch at t = 0 is in force
+// before the first tick, the initial state included.
+//
 // Initial state, at rest: for reference = motor the plant starts where the motor sits at
 // theta_in with the links static, q = q_bar(theta_in) (ElasticGravity: K (theta_in - q_bar) =
 // g(q_bar)), then set_static(q_bar), so theta = theta_in to 1e-12 relative and tau_J = g(q_bar);
@@ -71,6 +79,13 @@
 
 namespace safereflex {
 
+// A load the arm picks up, puts down or changes during a run (see the header comment).
+struct PayloadSwitch {
+  double t = 0.0;          // when [s], >= 0, in time order across the list
+  Payload load;            // on the tip link from then on (model/inertial_parameters.hpp; Payload{}: none)
+  bool announced = true;   // the pipeline's set_payload too, in the same tick; false: the plant only
+};
+
 struct SimulationConfig {
   ElasticPipelineConfig pipeline;  // observer, detection, supervisor, strategy, gains
   // the reference: a TrapezoidProfile (trajectory/trapezoid.hpp)
@@ -80,6 +95,7 @@ struct SimulationConfig {
   double t_start = 0.1;                 // when the motion begins [s], >= 0
   SensorConfig sensors;
   std::vector<ContactSpec> contacts;
+  std::vector<PayloadSwitch> payloads;  // loads on the tip link over the run (none: the model's own)
   double duration = 3.0;                // simulated time [s], > 0
   int record_every = 1;                 // record every k-th joint tick, >= 1
   int substeps = 0;                     // RK4 sub-steps per joint tick; 0: ElasticPlant::substeps_for
@@ -89,7 +105,7 @@ struct SimulationConfig {
   // paper does not give it), t_start 0.1 s, 3 s; ElasticPipelineConfig::defaults(model,
   // strategy) with reference = motor; ideal sensors, no contact. Needs a 7-joint model.
   static SimulationConfig defaults(const RobotModel& model, Strategy strategy = Strategy::reflex_torque);
-  // Throws ConfigError with the field path (e.g. "cruise_speed", "contacts[0].radius",
+  // Throws ConfigError with the field path (e.g. "cruise_speed", "contacts[0].radius", "payloads[1].t",
   // "sensors.torque_noise" with index 2, the pipeline's fields under "pipeline.").
   void validate(const RobotModel& model) const;
 };
@@ -109,6 +125,7 @@ struct RigidSimulationConfig {
   // viscous, coulomb >= 0, velocity_scale > 0; all empty: none), on top of the plant model's own
   FrictionParameters friction;
   std::vector<ContactSpec> contacts;
+  std::vector<PayloadSwitch> payloads;  // loads on the tip link over the run (none: the model's own)
   double duration = 3.0;                // simulated time [s], > 0
   int record_every = 1;                 // record every k-th tick, >= 1
   int substeps = 0;                     // RK4 sub-steps per period; 0: 8
@@ -117,7 +134,7 @@ struct RigidSimulationConfig {
   // = theta_in, q_fin = theta_fin, 10 deg/s, 10 rad/s^2, from 0.1 s, 3 s) with
   // RigidPipelineConfig::defaults(model); no noise, no friction, no contact. Needs 7 joints.
   static RigidSimulationConfig defaults(const RobotModel& model);
-  // Throws std::invalid_argument naming the field (e.g. "q_in[2]", "position_noise[1]",
+  // Throws std::invalid_argument naming the field (e.g. "q_in[2]", "position_noise[1]", "payloads[0].load",
   // "friction.velocity_scale[0]", "contacts[0].radius", or the pipeline's own field).
   void validate(const RobotModel& model) const;
 };

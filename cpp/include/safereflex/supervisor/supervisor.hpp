@@ -72,6 +72,7 @@ enum class EventCause : std::uint8_t {
   escalated,       // GUIDED: an impact-like jump of the contact force, or the class no longer intended -> REFLEX
   released,        // GUIDED: the intended contact is over -> NORMAL, the task rejoined
   declared_contact,// NORMAL: the flag rose for a contact inside a declaration (detection/declared_contact.hpp): no reaction
+  payload,         // the payload switched (a grasp, a tool change; Event::payload_mass), from this tick on; no transition
 };
 
 const char* to_string(OperationState s) noexcept;
@@ -86,6 +87,7 @@ struct Event {
   int isolated_link = -1;      // (15), or -1
   double peak_residual = 0.0;  // largest |r_j| of the collision episode [N m]
   ContactClass kind = ContactClass::none;  // for `classified`: the class decided
+  double payload_mass = 0.0;   // for `payload`: the load's mass from this tick on [kg] (0: none)
 };
 
 class EventLog {
