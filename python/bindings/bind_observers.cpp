@@ -5,9 +5,11 @@
 #include <cstdio>
 
 #include "bind_common.hpp"
+#include "safereflex/defaults.hpp"
 #include "safereflex/dynamics/payload_estimator.hpp"
 #include "safereflex/observers/elastic_residual.hpp"
 #include "safereflex/observers/momentum_residual.hpp"
+#include "safereflex/observers/residual_payload.hpp"
 #include "safereflex/observers/residual_regressor.hpp"
 #include "safereflex/progress.hpp"
 
@@ -57,6 +59,47 @@ void run_batch(Observer& obs, const Trajectory& tr, SimulationProgress* progress
     store(k);
     if (progress) progress->step_done(k);
   }
+}
+
+// estimate_payload(method="motion"): MomentumResidual and ResidualPayloadEstimator over the log.
+py::dict estimate_payload_in_motion(const ModelPtr& model, const Trajectory& tr, TorqueMode mode, double K_I) {
+  if (!(std::isfinite(K_I) && K_I > 0.0)) throw py::value_error("K_I: expected a finite gain > 0 [1/s], got " + std::to_string(K_I));
+  const int n = model->dof();
+  const Eigen::VectorXd K = Eigen::VectorXd::Constant(n, K_I);
+  MomentumResidual observer(model, K, mode);
+  ResidualPayloadEstimator est(model, K);
+  PayloadEstimate out;
+  const Eigen::Index N = tr.q.rows();
+  if (N < 3) throw py::value_error("the log has " + std::to_string(N) + " samples: expected at least 3");
+  {
+    py::gil_scoped_release release;
+    const bool held = mode == TorqueMode::held;
+    const Eigen::VectorXd q0 = tr.q.row(0).transpose(), qd0 = tr.qd.row(0).transpose(), tau0 = tr.tau.row(0).transpose();
+    throw_on_error(observer.reset(q0, qd0, tau0), "reset");
+    throw_on_error(est.start(q0, qd0, observer.r()), "start");
+    Eigen::VectorXd qk(n), qdk(n), tauk(n);
+    for (Eigen::Index k = 1; k < N; ++k) {
+      qk = tr.q.row(k).transpose(), qdk = tr.qd.row(k).transpose(), tauk = tr.tau.row(held ? k - 1 : k).transpose();
+      throw_on_error(observer.update(tr.h[k - 1], qk, qdk, tauk), "update");
+      throw_on_error(est.add(tr.h[k - 1], qk, qdk, observer.r()), "add");
+    }
+    throw_on_error(est.estimate(out), "estimate");
+  }
+  if (!out.valid)
+    throw py::value_error("the log does not fix the mass and the centre of mass (normal matrix condition " +
+                          std::to_string(out.condition) + "): move the tip link through other tilts to gravity");
+  py::dict d;
+  d["mass"] = out.mass;
+  d["com"] = Eigen::VectorXd(out.com);
+  d["inertia"] = out.has_inertia ? py::object(py::cast(Eigen::MatrixXd(out.inertia))) : py::object(py::none());
+  d["mass_std"] = out.mass_std;
+  d["com_std"] = Eigen::VectorXd(out.com_std);
+  d["inertia_std"] = out.has_inertia ? py::object(py::cast(Eigen::MatrixXd(out.inertia_std))) : py::object(py::none());
+  d["poses"] = py::none();
+  d["samples"] = out.samples;
+  d["rms"] = out.rms;
+  d["condition"] = out.condition;
+  return d;
 }
 
 }  // namespace
@@ -173,10 +216,22 @@ its fraction), or None.)doc");
 
   m.def("estimate_payload",
         [](const ModelArg& model_, const py::object& q, const py::object& qd, const py::object& tau,
-           const py::object& dt, const py::object& t, const Arg<std::string>& torque, const Real& still_, const Real& settle_) {
+           const py::object& dt, const py::object& t, const Arg<std::string>& torque, const Real& still_, const Real& settle_,
+           const Arg<std::string>& method_, const Real& K_I_) {
           const ModelPtr model = model_arg(model_);
           const Trajectory tr = trajectory_arg(*model, q, qd, tau, dt, t);
-          const bool held = torque_mode_arg(object_arg(torque, "torque")) == TorqueMode::held;
+          const TorqueMode mode = torque_mode_arg(object_arg(torque, "torque"));
+          const bool held = mode == TorqueMode::held;
+          const std::string method = object_arg(method_, "method");
+          if (method != "still" && method != "motion")
+            throw py::value_error("method: expected \"still\" or \"motion\", got \"" + method + "\"");
+          const auto g3 = [](double x) {  // a number as %.3g
+            char buf[32];
+            std::snprintf(buf, sizeof buf, "%.3g", x);
+            return std::string(buf);
+          };
+          const double K_I = real_arg(K_I_, "K_I");
+          if (method == "motion") return estimate_payload_in_motion(model, tr, mode, K_I);
           const double still = real_arg(still_, "still_speed"), settle = real_arg(settle_, "settle");
           if (!(still > 0.0) || !std::isfinite(still))
             throw py::value_error("still_speed: expected a finite speed > 0 [rad/s], got " + std::to_string(still));
@@ -225,11 +280,6 @@ its fraction), or None.)doc");
             flush();
             throw_on_error(est.estimate(out), "estimate");
           }
-          const auto g3 = [](double x) {  // a number as %.3g
-            char buf[32];
-            std::snprintf(buf, sizeof buf, "%.3g", x);
-            return std::string(buf);
-          };
           if (poses == 0)
             throw py::value_error("no still pose: no run of samples with every |qd_j| <= still_speed = " + g3(still) +
                                   " rad/s lasts longer than settle = " + g3(settle) +
@@ -254,8 +304,9 @@ its fraction), or None.)doc");
         },
         py::arg("model"), py::arg("q"), py::arg("qd"), py::arg("tau"), py::arg("dt") = py::none(),
         py::arg("t") = py::none(), py::arg("torque") = "sampled", py::kw_only(), py::arg("still_speed") = 0.01,
-        py::arg("settle") = 0.05,
-        R"doc(The payload fixed to the tip link that the model lacks, from the poses where the arm is still.
+        py::arg("settle") = 0.05, py::arg("method") = "still", py::arg("K_I") = defaults::kResidualGain,
+        R"doc(The payload fixed to the tip link that the model lacks, from the poses where the arm is still
+(method "still") or from the whole log's momentum residual, moving or still (method "motion").
 
 q, qd, tau: (N, n) [rad, rad/s, N m], the measured joint torques of a log in which the arm holds
 a few poses with the load (dynamics/payload_estimator.hpp: at rest tau - g(q) is the load's
@@ -272,7 +323,15 @@ deviations "mass_std", "com_std" (3,) (from the spread of the poses about the fi
 unexplained [N m]), "condition" (of the normal equations). ValueError when no pose is still, or
 when the poses do not fix the mass and the centre of mass (the component of c along gravity shows
 only when the tip link meets gravity at another angle). The result goes to
-model.with_payload(mass, com).)doc");
+model.with_payload(mass, com).
+
+method "motion" (observers/residual_payload.hpp): the residual of the model (gains K_I [1/s], the
+torque mode as given) is linear in the load's 10 inertial parameters, so they are fitted by least
+squares over every sample, with no acceleration: a log of the arm moving with the load (a still
+log works too). "inertia" (3, 3) [kg m^2] about the com in the tip link frame, with
+"inertia_std" (3, 3), when the motion identifies it, else None (a point mass is fitted). "poses"
+is None; "samples" every sample after the first. The log must be a real motion (q, qd, tau
+consistent): the residual sees any mismatch as the load.)doc");
 
   m.def("energy_signal",
         [](const ModelArg& model_, const py::object& q, const py::object& qd, const py::object& tau,

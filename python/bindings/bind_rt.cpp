@@ -66,6 +66,9 @@ void def_report(py::class_<R>& c, const char* residual, const char* command) {
       .def_property_readonly("over_collision_level", [](const R& t) { return t.out.over_collision_level; },
                              "a residual above its collision level (GuidanceConfig.r_collision), or the tool wrench above "
                              "force_collision / moment_collision: the reflex whatever the class")
+      .def_property_readonly("estimating_payload", [](const R& t) { return t.out.estimating_payload; },
+                             "a payload of unknown mass is being estimated (estimate_payload): r is that of the model with "
+                             "the estimate so far")
       .def_property_readonly("rejoining", [](const R& t) { return t.out.rejoining; },
                              "NORMAL on its way back to the task after a guided contact (control/guidance.hpp)")
       .def_property_readonly("declared_slot", [](const R& t) { return t.out.declared_slot; },
@@ -115,6 +118,24 @@ void def_pipeline(py::class_<P>& c) {
           "inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point mass). Logged as a \"payload\" "
           "event; set before the first tick, the pipeline runs as one on model.with_payload bit for bit. ValueError "
           "for a load no rigid body is (the previous one stays).")
+      .def(
+          "estimate_payload",
+          [](P& p, const Real& duration_, const Real& mass_max_) {
+            const double duration = real_arg(duration_, "duration"), mass_max = real_arg(mass_max_, "mass_max");
+            if (!(std::isfinite(duration) && duration > 0.0))
+              throw py::value_error("duration: expected a finite time > 0 [s], got " + std::to_string(duration));
+            if (!(std::isfinite(mass_max) && mass_max > 0.0))
+              throw py::value_error("mass_max: expected a finite mass > 0 [kg], got " + std::to_string(mass_max));
+            throw_on_error(p.estimate_payload(duration, mass_max), "estimate_payload");
+          },
+          py::arg("duration"), py::arg("mass_max"),
+          "A load of unknown mass was just taken on (a grasp): for duration [s] the pipeline estimates it from its own "
+          "residual (observers/residual_payload.hpp) and judges the residual of the model with the estimate so far "
+          "(while its mass is within mass_max [kg]); then the estimate is added to its payload (a \"payload\" event). "
+          "Logged as a \"payload_estimation\" event. A contact during the window can be absorbed as far as a load on "
+          "the tip explains it.")
+      .def_property_readonly("estimating_payload", [](const P& p) { return p.estimating_payload(); },
+                             "an online payload estimate is running (estimate_payload)")
       .def_property_readonly("payload", [](const P& p) { return payload_dict(p.payload()); },
                              "the payload set by set_payload: {\"mass\" [kg], \"com\" (3,) [m], \"inertia\" (3, 3) [kg m^2]}")
       .def(

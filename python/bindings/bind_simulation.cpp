@@ -240,18 +240,25 @@ simulated run (sim/simulation.hpp): from the first tick at or after t, the plant
 and, when announced, the pipeline is told (set_payload) in the same tick; unannounced, the pipeline does not
 know of it. mass 0: no load (a put-down).)doc")
       .def(py::init([](const Real& t, const py::object& mass, const py::object& com, const py::object& inertia,
-                       const Bool& announced) {
+                       const Bool& announced, const Real& estimate_window, const Real& mass_max) {
              PayloadSwitch s;
              s.t = real_arg(t, "t");
              s.load = payload_arg(mass, com, inertia);
              s.announced = field_value<bool>(announced.value, "announced");
+             s.estimate_window = real_arg(estimate_window, "estimate_window");
+             s.mass_max = real_arg(mass_max, "mass_max");
              return s;
            }),
            py::arg("t"), py::arg("mass"), py::arg("com"), py::arg("inertia") = py::none(), py::arg("announced") = true,
+           py::arg("estimate_window") = 0.0, py::arg("mass_max") = 10.0,
            "t [s], mass [kg], com (3,) [m] and inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point "
-           "mass), announced: the pipeline is told")
+           "mass), announced: the pipeline is told; estimate_window [s] > 0 (not announced): the pipeline estimates "
+           "the load online over it (estimate_payload, bounded by mass_max [kg])")
       .def_property(SAFEREFLEX_FIELD(PayloadSwitch, t), "when [s]")
       .def_property(SAFEREFLEX_FIELD(PayloadSwitch, announced), "the pipeline is told (set_payload) in the same tick")
+      .def_property(SAFEREFLEX_FIELD(PayloadSwitch, estimate_window),
+                     "> 0: the pipeline estimates the load online over this window [s] (estimate_payload)")
+      .def_property(SAFEREFLEX_FIELD(PayloadSwitch, mass_max), "the online estimate's bound [kg]")
       .def_property_readonly("load", [](const PayloadSwitch& s) { return payload_dict(s.load); },
                              "{\"mass\" [kg], \"com\" (3,) [m], \"inertia\" (3, 3) [kg m^2]}, tip link frame")
       .def("__repr__", [](const PayloadSwitch& s) {

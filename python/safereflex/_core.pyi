@@ -1251,6 +1251,11 @@ class TickOutput:
         the declared contact (slot) the contact is inside, -1 when none
         """
     @property
+    def estimating_payload(self) -> bool:
+        """
+        a payload of unknown mass is being estimated (estimate_payload): r is that of the model with the estimate so far
+        """
+    @property
     def isolated_link(self) -> int:
         """
         0-based colliding link of the episode by (15), -1 when none
@@ -1354,6 +1359,10 @@ class RigidPipeline:
         """
         A copy of the declared contact in a slot (link = -1: empty).
         """
+    def estimate_payload(self, duration: typing.SupportsFloat | typing.SupportsIndex, mass_max: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        """
+        A load of unknown mass was just taken on (a grasp): for duration [s] the pipeline estimates it from its own residual (observers/residual_payload.hpp) and judges the residual of the model with the estimate so far (while its mass is within mass_max [kg]); then the estimate is added to its payload (a "payload" event). Logged as a "payload_estimation" event. A contact during the window can be absorbed as far as a load on the tip explains it.
+        """
     def events(self) -> list:
         """
         The events since the last call (oldest first), as dicts; drains the log.
@@ -1379,6 +1388,11 @@ class RigidPipeline:
     def dof(self) -> int:
         """
         number of joints n
+        """
+    @property
+    def estimating_payload(self) -> bool:
+        """
+        an online payload estimate is running (estimate_payload)
         """
     @property
     def events_dropped(self) -> int:
@@ -1611,6 +1625,11 @@ class ElasticTickOutput:
         the declared contact (slot) the contact is inside, -1 when none
         """
     @property
+    def estimating_payload(self) -> bool:
+        """
+        a payload of unknown mass is being estimated (estimate_payload): r is that of the model with the estimate so far
+        """
+    @property
     def gravity_iterations(self) -> int:
         """
         g_bar(theta) passes at this tick (0 when not needed)
@@ -1734,6 +1753,10 @@ class ElasticPipeline:
         """
         A copy of the declared contact in a slot (link = -1: empty).
         """
+    def estimate_payload(self, duration: typing.SupportsFloat | typing.SupportsIndex, mass_max: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        """
+        A load of unknown mass was just taken on (a grasp): for duration [s] the pipeline estimates it from its own residual (observers/residual_payload.hpp) and judges the residual of the model with the estimate so far (while its mass is within mass_max [kg]); then the estimate is added to its payload (a "payload" event). Logged as a "payload_estimation" event. A contact during the window can be absorbed as far as a load on the tip explains it.
+        """
     def events(self) -> list:
         """
         The events since the last call (oldest first), as dicts; drains the log.
@@ -1754,6 +1777,11 @@ class ElasticPipeline:
     def dof(self) -> int:
         """
         number of joints n
+        """
+    @property
+    def estimating_payload(self) -> bool:
+        """
+        an online payload estimate is running (estimate_payload)
         """
     @property
     def events_dropped(self) -> int:
@@ -2225,9 +2253,9 @@ class PayloadSwitch:
     and, when announced, the pipeline is told (set_payload) in the same tick; unannounced, the pipeline does not
     know of it. mass 0: no load (a put-down).
     """
-    def __init__(self, t: typing.SupportsFloat | typing.SupportsIndex, mass: typing.Any, com: typing.Any, inertia: typing.Any = None, announced: bool = True) -> None:
+    def __init__(self, t: typing.SupportsFloat | typing.SupportsIndex, mass: typing.Any, com: typing.Any, inertia: typing.Any = None, announced: bool = True, estimate_window: typing.SupportsFloat | typing.SupportsIndex = 0.0, mass_max: typing.SupportsFloat | typing.SupportsIndex = 10.0) -> None:
         """
-        t [s], mass [kg], com (3,) [m] and inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point mass), announced: the pipeline is told
+        t [s], mass [kg], com (3,) [m] and inertia (3, 3) about it [kg m^2] in the tip link frame (None: a point mass), announced: the pipeline is told; estimate_window [s] > 0 (not announced): the pipeline estimates the load online over it (estimate_payload, bounded by mass_max [kg])
         """
     def __repr__(self) -> str:
         ...
@@ -2240,10 +2268,26 @@ class PayloadSwitch:
     def announced(self, arg1: typing.Any) -> None:
         ...
     @property
+    def estimate_window(self) -> float:
+        """
+        > 0: the pipeline estimates the load online over this window [s] (estimate_payload)
+        """
+    @estimate_window.setter
+    def estimate_window(self, arg1: typing.Any) -> None:
+        ...
+    @property
     def load(self) -> dict:
         """
         {"mass" [kg], "com" (3,) [m], "inertia" (3, 3) [kg m^2]}, tip link frame
         """
+    @property
+    def mass_max(self) -> float:
+        """
+        the online estimate's bound [kg]
+        """
+    @mass_max.setter
+    def mass_max(self, arg1: typing.Any) -> None:
+        ...
     @property
     def t(self) -> float:
         """
@@ -2659,9 +2703,10 @@ def energy_signal(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing
     Arguments as momentum_residual (progress too); returns sigma of shape (N,) [W], sigma[0] = 0.
     Blind spots: sigma sees nothing when qd = 0 or when the contact velocity is orthogonal to the force.
     """
-def estimate_payload(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, torque: str = 'sampled', *, still_speed: typing.SupportsFloat | typing.SupportsIndex = 0.01, settle: typing.SupportsFloat | typing.SupportsIndex = 0.05) -> dict:
+def estimate_payload(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typing.ArrayLike, tau: numpy.typing.ArrayLike, dt: float | None = None, t: numpy.typing.ArrayLike | None = None, torque: str = 'sampled', *, still_speed: typing.SupportsFloat | typing.SupportsIndex = 0.01, settle: typing.SupportsFloat | typing.SupportsIndex = 0.05, method: str = 'still', K_I: typing.SupportsFloat | typing.SupportsIndex = 25.0) -> dict:
     """
-    The payload fixed to the tip link that the model lacks, from the poses where the arm is still.
+    The payload fixed to the tip link that the model lacks, from the poses where the arm is still
+    (method "still") or from the whole log's momentum residual, moving or still (method "motion").
     
     q, qd, tau: (N, n) [rad, rad/s, N m], the measured joint torques of a log in which the arm holds
     a few poses with the load (dynamics/payload_estimator.hpp: at rest tau - g(q) is the load's
@@ -2679,6 +2724,14 @@ def estimate_payload(model: RobotModel, q: numpy.typing.ArrayLike, qd: numpy.typ
     when the poses do not fix the mass and the centre of mass (the component of c along gravity shows
     only when the tip link meets gravity at another angle). The result goes to
     model.with_payload(mass, com).
+    
+    method "motion" (observers/residual_payload.hpp): the residual of the model (gains K_I [1/s], the
+    torque mode as given) is linear in the load's 10 inertial parameters, so they are fitted by least
+    squares over every sample, with no acceleration: a log of the arm moving with the load (a still
+    log works too). "inertia" (3, 3) [kg m^2] about the com in the tip link frame, with
+    "inertia_std" (3, 3), when the motion identifies it, else None (a point mass is fitted). "poses"
+    is None; "samples" every sample after the first. The log must be a real motion (q, qd, tau
+    consistent): the residual sees any mismatch as the load.
     """
 @typing.overload
 def friction_torque(model: RobotModel, qd: numpy.typing.ArrayLike) -> numpy.typing.NDArray[numpy.float64]:

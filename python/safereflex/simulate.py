@@ -255,8 +255,10 @@ def summarize(cfg, trace, wall_s=None) -> dict:
         "detections": len(detections),
         "declared_contacts": [{"t_s": float(e["t_s"]), "isolated_link": link(e["isolated_link"])} for e in declared],
         # the loads of [[payloads]] (an unannounced one is in no event: the pipeline never knew of it)
-        "payloads": [{"t_s": float(p["t"]), "mass_kg": float(p["mass"]), "announced": bool(p["announced"])}
-                     for p in cfg.payloads],
+        "payloads": [{"t_s": float(p["t"]), "mass_kg": float(p["mass"]), "announced": bool(p["announced"]),
+                      "estimate_window_s": float(p["estimate_window"])} for p in cfg.payloads],
+        # what the pipeline's online estimates gave (the `payload` events after a `payload_estimation`)
+        "payload_estimates": _payload_estimates(events),
         "contact_class": None if cls is None else {
             "kind": cls["kind"], "decided_s": float(cls["t_s"]),
             "after_detection_s": None if det is None else float(cls["t_s"] - det["t_s"])},
@@ -332,6 +334,26 @@ def _fmt(x, unit="", digits=3):
     return "–" if x is None else f"{x:.{digits}f}{unit}"
 
 
+def _payload_estimates(events) -> list:
+    """Each online payload estimate: when it began, and the load it gave (its `payload` event) or
+    None when it was dropped."""
+    out, begun = [], None
+    for e in events:
+        if e["cause"] == "payload_estimation" and e["status"] == "ok":
+            begun = e["t_s"]
+        elif begun is not None and e["cause"] in ("payload", "payload_estimation"):
+            out.append({"began_s": float(begun), "t_s": float(e["t_s"]),
+                        "mass_kg": float(e["payload_mass"]) if e["cause"] == "payload" else None})
+            begun = None
+    return out
+
+
+def _payload_text(p) -> str:
+    how = "told" if p["announced"] else (f"estimated online over {p['estimate_window_s']:g} s"
+                                         if p["estimate_window_s"] > 0 else "NOT told")
+    return f"{p['mass_kg']:g} kg at {p['t_s']:.3f} s ({how})"
+
+
 def print_summary(s, out=None):
     """The summary as a person reads it: joints and links numbered from 1, as in the paper (the
     JSON keeps the 0-based "index" beside the name)."""
@@ -360,9 +382,10 @@ def print_summary(s, out=None):
         ("declared contacts", "–" if not s["declared_contacts"] else
                               ", ".join(f"at {d['t_s']:.3f} s on {who(d['isolated_link'], 'link')}"
                                         for d in s["declared_contacts"]) + " (expected: the task went on)"),
-        ("payloads", "–" if not s["payloads"] else
-                     ", ".join(f"{p['mass_kg']:g} kg at {p['t_s']:.3f} s ({'told' if p['announced'] else 'NOT told'})"
-                               for p in s["payloads"])),
+        ("payloads", "–" if not s["payloads"] else ", ".join(_payload_text(p) for p in s["payloads"])),
+        ("payload estimates", "–" if not s["payload_estimates"] else
+                              ", ".join(f"{e['mass_kg']:.3f} kg at {e['t_s']:.3f} s" if e["mass_kg"] is not None
+                                        else f"dropped at {e['t_s']:.3f} s" for e in s["payload_estimates"])),
         ("class", "–" if s["contact_class"] is None else
                   f"{s['contact_class']['kind']}, decided at {s['contact_class']['decided_s']:.3f} s"
                   + ("" if s["contact_class"]["after_detection_s"] is None else
@@ -460,7 +483,9 @@ def plot(cfg, trace, summary, path):
     # the payload switches: the plant's load from then on (dashed: the pipeline was not told)
     for p in summary["payloads"]:
         ax_r.axvline(p["t_s"], color="0.35", ls="-" if p["announced"] else "--", lw=1)
-        ax_r.text(p["t_s"], 0.98, f" payload {p['mass_kg']:g} kg" + ("" if p["announced"] else " (not told)"),
+        ax_r.text(p["t_s"], 0.98, f" payload {p['mass_kg']:g} kg" + ("" if p["announced"] else
+                                                                       " (estimated)" if p["estimate_window_s"] > 0
+                                                                       else " (not told)"),
                   transform=ax_r.get_xaxis_transform(), fontsize=7, color="0.35", ha="left", va="top")
     # each contact's class at its decision (the `classified` events)
     for e in summary["events"]:

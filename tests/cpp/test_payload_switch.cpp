@@ -74,7 +74,7 @@ Pair run_pair(RigidPipeline& a, RigidPipeline& b, int ticks, int switch_at = -1)
   };
   plant.set_state(q0, VectorXd::Zero(n));
   VectorXd qr(n), qdr(n), qddr(n), tau(n);
-  Dynamics(loaded_lwr3()).gravity(q0, tau);
+  EXPECT_EQ(Dynamics(loaded_lwr3()).gravity(q0, tau), Status::ok);
   Pair run;
   RigidOutput oa, ob;
   for (int k = 0; k < ticks; ++k) {
@@ -291,6 +291,124 @@ TEST(PayloadSwitch, AGraspDuringMotionToldIsNoCollisionUntoldIsOne) {
   EXPECT_EQ(count(untold, EventCause::payload), 0);
   EXPECT_GE(count(untold, EventCause::collision), 1);
   EXPECT_GT(r_untold, 1.0);
+}
+
+// The same grasp of a load the pipeline is NOT told the mass of, estimated online over 0.4 s
+// (estimate_payload): the residual it judges is that of the model with the estimate so far, so
+// the grasp raises nothing; the estimate becomes its payload, and a push after it is detected on
+// the loaded model as without the load. With the noise of the MuJoCo tests too.
+TEST(PayloadSwitch, AGraspDuringMotionEstimatedOnlineIsAbsorbed) {
+  for (const double noise : {0.0, 1.0}) {
+    RigidSimulationConfig c = RigidSimulationConfig::defaults(*lwr3());
+    c.cruise_speed = 30.0 * M_PI / 180.0;
+    c.duration = 2.0;
+    c.position_noise = VectorXd::Constant(7, 1e-5 * noise);
+    c.velocity_noise = VectorXd::Constant(7, 1e-3 * noise);
+    const Payload load{4.0, Vector3d(0.0, 0.0, 0.06), Vector3d(0.01, 0.01, 0.006).asDiagonal()};
+    PayloadSwitch grasp{0.6, load, false};
+    grasp.estimate_window = 0.4;
+    c.payloads = {grasp};
+    c.contacts = {ContactSpec::push(Vector3d(0, 0, -60), 1.4, 1.6, 0.02, 3, Vector3d(0, 0, 0.2))};
+    const SimulationTrace tr = simulate_rigid(lwr3(), c);
+    // the same push on the arm without any load: when it is detected there
+    RigidSimulationConfig bare = c;
+    bare.payloads.clear();
+    double t_bare = -1.0;
+    for (const Event& e : simulate_rigid(lwr3(), bare).events)
+      if (e.cause == EventCause::collision && t_bare < 0.0) t_bare = e.tick * c.pipeline.dt;
+    std::vector<EventCause> causes;
+    double estimated = 0.0, t_estimated = 0.0, t_detected = -1.0;
+    for (const Event& e : tr.events) {
+      causes.push_back(e.cause);
+      if (e.cause == EventCause::payload) estimated = e.payload_mass, t_estimated = e.tick * c.pipeline.dt;
+      if (e.cause == EventCause::collision && t_detected < 0.0) t_detected = e.tick * c.pipeline.dt;
+    }
+    double before_push = 0.0;  // max |r| / threshold from the grasp to the push
+    for (int k = static_cast<int>(0.6 / c.pipeline.dt); k < static_cast<int>(1.4 / c.pipeline.dt); ++k)
+      before_push = std::max(before_push, (tr.r.row(k).cwiseAbs().array() / tr.threshold.row(k).array()).maxCoeff());
+    std::printf("grasp of 4 kg estimated online (noise x%.0f): %.4f kg at %.3f s, max |r|/threshold from the grasp to "
+                "the push %.3f, the push detected at %.3f s (%.3f s without the load)\n", noise, estimated, t_estimated,
+                before_push, t_detected, t_bare);
+    ASSERT_GE(causes.size(), 3u);
+    EXPECT_EQ(causes[0], EventCause::payload_estimation);
+    EXPECT_EQ(causes[1], EventCause::payload);
+    EXPECT_EQ(causes[2], EventCause::collision);
+    EXPECT_NEAR(estimated, 4.0, 0.02 * 4.0);
+    EXPECT_NEAR(t_estimated, 1.0, 2e-3);
+    EXPECT_LT(before_push, 0.5);
+    EXPECT_GT(t_detected, 1.4);
+    EXPECT_NEAR(t_detected, t_bare, 0.01);  // (the load moves the arm a little: another posture)
+  }
+}
+
+TEST(PayloadSwitch, TheOnlineEstimateAllocatesNothing) {
+  // the loaded arm swinging, a pipeline on the bare model told at tick 100 to estimate: every tick
+  // of the window and the switch at its end under the guard
+  const RigidPipelineConfig c = scenario_config(*loaded_lwr3());
+  RigidPipeline driver(loaded_lwr3(), c), estimating(lwr3(), c);
+  RigidPlant plant(loaded_lwr3(), 8);
+  const VectorXd q0 = (VectorXd(7) << 0.3, 0.6, -0.2, -1.0, 0.4, 0.5, -0.3).finished();
+  plant.set_state(q0, VectorXd::Zero(7));
+  VectorXd tau(7);
+  ASSERT_EQ(Dynamics(loaded_lwr3()).gravity(q0, tau), Status::ok);
+  RigidOutput oa, ob;
+  std::size_t allocations = 0;
+  bool judged_with_estimate = false;
+  for (int k = 0; k < 500; ++k) {
+    RigidInput in;
+    in.n = 7;
+    const double t = k * kDt, w = 2.0 * M_PI;
+    for (int j = 0; j < 7; ++j)
+      in.q[j] = plant.q()[j], in.qd[j] = plant.qd()[j], in.tau_applied[j] = tau[j], in.q_d[j] = q0[j] + 0.2 * std::sin(w * t),
+      in.qd_d[j] = 0.2 * w * std::cos(w * t);
+    testing::AllocationGuard guard;
+    if (k == 100) EXPECT_EQ(estimating.estimate_payload(0.25, 10.0), Status::ok);
+    driver.tick(in, oa);
+    estimating.tick(in, ob);
+    allocations += guard.count();
+    judged_with_estimate |= ob.estimating_payload;
+    tau = Eigen::Map<const VectorXd>(oa.tau_cmd, 7);
+    plant.step(kDt, tau);
+  }
+  std::printf("online estimate in the pipeline: %.4f kg (of %.1f), %zu allocations\n", estimating.payload().mass,
+              testing::kTestPayloadMass, allocations);
+  EXPECT_EQ(allocations, 0u);
+  EXPECT_TRUE(judged_with_estimate);
+  EXPECT_FALSE(estimating.estimating_payload());
+  EXPECT_NEAR(estimating.payload().mass, testing::kTestPayloadMass, 0.01 * testing::kTestPayloadMass);
+  EXPECT_EQ(estimating.estimate_payload(0.0, 10.0), Status::bad_value);
+  EXPECT_EQ(estimating.estimate_payload(0.2, NAN), Status::bad_value);
+}
+
+TEST(PayloadSwitch, TheElasticPipelineEstimatesAGraspOnlineToo) {
+  SimulationConfig c = SimulationConfig::defaults(*lwr3(), Strategy::reflex_torque);
+  c.duration = 1.6;
+  const Payload load{3.0, Vector3d(0.0, 0.0, 0.06), Eigen::Matrix3d::Zero()};
+  PayloadSwitch grasp{0.4, load, false};
+  grasp.estimate_window = 0.5;
+  c.payloads = {grasp};
+  const SimulationTrace tr = simulate(lwr3(), c);
+  double estimated = 0.0, worst = 0.0;
+  int collisions = 0;
+  for (const Event& e : tr.events) {
+    if (e.cause == EventCause::payload) estimated = e.payload_mass;
+    collisions += e.cause == EventCause::collision;
+  }
+  for (int k = 0; k < tr.samples(); ++k)
+    worst = std::max(worst, (tr.r.row(k).cwiseAbs().array() / tr.threshold.row(k).array()).maxCoeff());
+  std::printf("elastic: grasp of 3 kg estimated %.4f kg, max |r|/threshold %.3f, %d collision(s)\n", estimated, worst,
+              collisions);
+  EXPECT_EQ(collisions, 0);
+  EXPECT_NEAR(estimated, 3.0, 0.02 * 3.0);
+  EXPECT_LT(worst, 0.5);
+  // untold and not estimated, the same load is what the residual reads
+  c.payloads[0].estimate_window = 0.0;
+  const SimulationTrace untold = simulate(lwr3(), c);
+  double worst_untold = 0.0;
+  for (int k = 0; k < untold.samples(); ++k)
+    worst_untold = std::max(worst_untold, (untold.r.row(k).cwiseAbs().array() / untold.threshold.row(k).array()).maxCoeff());
+  std::printf("  untold: max |r|/threshold %.3f\n", worst_untold);
+  EXPECT_GT(worst_untold, 20.0 * worst);
 }
 
 TEST(PayloadSwitch, BadScheduleNamesTheSwitch) {

@@ -107,33 +107,36 @@ def test_rigid_push_is_detected_after_onset_on_the_pushed_link(tmp_path):
     assert not s["detected"] and s["events"] == [] and s["final_state"] == "normal" and ratio < 0.7
 
 
-def test_a_grasp_during_motion_told_raises_nothing_untold_is_a_false_collision(tmp_path, capsys):
+def test_a_grasp_during_motion_told_or_estimated_raises_nothing_untold_is_a_false_collision(tmp_path, capsys):
     """examples/configs/lwr3_rigid_grasp.toml: a 3 kg load taken on at 0.5 s while the arm swings,
-    a push on link 4 at 1.0 s. Told ([[payloads]] announced), the residual stays at the noise floor
-    of an exact model through the grasp and the push is the only detection; untold, the load's
-    weight is a collision flagged at the grasp, before any contact."""
+    a push on link 4 at 1.0 s. Told ([[payloads]] announced), or not told but estimated online
+    (estimate_window), the residual stays near the floor of an exact model through the grasp and
+    the push is the only detection; untold, the load's weight is a collision flagged at the grasp."""
     path = ROOT / "examples" / "configs" / "lwr3_rigid_grasp.toml"
+    variants = {"told": "announced = true", "untold": "announced = false",
+                "estimated": "announced = false\nestimate_window = 0.3"}
     out = {}
-    for told in (True, False):
-        text = path.read_text().replace("announced = true", f"announced = {str(told).lower()}")
-        cfg = C.loads_config(text, source=str(path))
+    for name, keys in variants.items():
+        cfg = C.loads_config(path.read_text().replace("announced = true", keys), source=str(path))
         trace = S.simulate(cfg)
         s = S.summarize(cfg, trace)
         t = np.asarray(trace["t"])
         grasp = (t >= 0.5) & (t < 1.0)  # after the grasp, before the push
         ratio = float(np.max(np.abs(np.asarray(trace["r"])[grasp]) / np.asarray(trace["threshold"])[grasp]))
-        moving = float(np.abs(np.asarray(trace["qd"])[np.searchsorted(t, 0.5)]).max())
-        out[told] = (s, ratio)
-        print(f"grasp {'told' if told else 'untold'}: max |r|/threshold between grasp and push {ratio:.3f}, "
-              f"detection at {s['detection_time_s']} s, |qd| at the grasp {moving:.2f} rad/s")
-        assert moving > 0.2
-    told, untold = out[True][0], out[False][0]
-    assert out[True][1] < 0.3 and told["false_alarms"] == 0
-    assert told["detections"] == 1 and 1.0 < told["detection_time_s"] < 1.05  # the push, on the loaded model
-    assert told["isolated_link_episode"]["index"] == 3
+        assert float(np.abs(np.asarray(trace["qd"])[np.searchsorted(t, 0.5)]).max()) > 0.2  # during motion
+        out[name] = (s, ratio)
+    for name in ("told", "estimated"):
+        s, ratio = out[name]
+        assert ratio < 0.3 and s["false_alarms"] == 0, name
+        assert s["detections"] == 1 and 1.0 < s["detection_time_s"] < 1.05, name  # the push, on the loaded model
+        assert s["isolated_link_episode"]["index"] == 3, name
+    told, estimated, untold = out["told"][0], out["estimated"][0], out["untold"][0]
     assert told["events"][0]["cause"] == "payload" and told["events"][0]["payload_mass"] == 3.0
-    assert told["payloads"] == [{"t_s": 0.5, "mass_kg": 3.0, "announced": True}]
-    assert out[False][1] > 1.0 and untold["false_alarms"] >= 1 and 0.5 <= untold["detection_time_s"] < 1.0
+    assert told["payloads"] == [{"t_s": 0.5, "mass_kg": 3.0, "announced": True, "estimate_window_s": 0.0}]
+    (e,) = estimated["payload_estimates"]
+    assert e["began_s"] == pytest.approx(0.5, abs=2e-3) and e["t_s"] == pytest.approx(0.8, abs=2e-3) and e["mass_kg"] == pytest.approx(3.0, rel=0.02)
+    assert out["untold"][1] > 1.0 and untold["false_alarms"] >= 1 and 0.5 <= untold["detection_time_s"] < 1.0
+    assert untold["payload_estimates"] == []
     # the command line prints the load
     cli.main(["simulate", str(path), "--out", str(tmp_path / "cli")])
     assert "3 kg at 0.500 s (told)" in capsys.readouterr().out

@@ -206,3 +206,49 @@ def test_the_pipelines_switch_a_payload_and_log_it():
     cfg.payloads = [safereflex.PayloadSwitch(0.6, 1.0, COM), safereflex.PayloadSwitch(0.2, 0.0, COM)]
     with pytest.raises(ValueError, match=r"payloads\[1\]\.t"):
         safereflex.simulate_rigid(model, cfg)
+
+
+def motion_log(name, seconds, q_noise=0.0, qd_noise=0.0, tau_noise=0.0, seed=5):
+    """A 1 kHz log of the arm with the payload moving along sums of sines (amplitude 0.3 rad
+    about the middle of each joint's range, periods 1.3 to 4 s): q, qd exact, tau from
+    Pinocchio's RNEA of the loaded model at each sample ("sampled" torques), plus noise."""
+    model = load(name)
+    pm, pd = pinocchio_with_payload(name, MASS, COM, INERTIA)
+    n = model.dof
+    mid = 0.5 * (model.q_min + model.q_max)
+    t = np.arange(0.0, seconds, 1e-3)[:, None]
+    om = 2 * np.pi / np.linspace(1.3, 4.0, n)[None, :]
+    q = mid + 0.3 * np.sin(om * t + np.arange(n))
+    qd = 0.3 * om * np.cos(om * t + np.arange(n))
+    qdd = -0.3 * om ** 2 * np.sin(om * t + np.arange(n))
+    tau = np.array([pin.rnea(pm, pd, q[k], qd[k], qdd[k]) for k in range(len(t))])
+    rng = np.random.default_rng(seed)
+    return (model, q + q_noise * rng.normal(size=q.shape), qd + qd_noise * rng.normal(size=q.shape),
+            tau + tau_noise * rng.normal(size=q.shape))
+
+
+@pytest.mark.parametrize("name", ["panda", "lwr3"])
+def test_a_moving_arm_gives_pinocchios_payload_with_its_inertia(name):
+    """estimate_payload(method="motion"): the residual of the bare model over a motion of the
+    loaded arm (torques from Pinocchio, an independent implementation) gives the load's mass,
+    centre of mass and inertia; exact data to the residual's discretisation error."""
+    model, q, qd, tau = motion_log(name, 6.0)
+    est = safereflex.estimate_payload(model, q, qd, tau, dt=1e-3, method="motion")
+    print(name, est["mass"], est["com"], np.abs(est["inertia"] - INERTIA).max() if est["inertia"] is not None else None)
+    assert est["mass"] == pytest.approx(MASS, rel=1e-5)
+    assert np.linalg.norm(est["com"] - COM) < 1e-5
+    assert est["inertia"] is not None and np.abs(est["inertia"] - INERTIA).max() < 0.02 * np.abs(INERTIA).max()
+    assert est["poses"] is None and est["samples"] == len(q) - 1
+
+
+def test_a_moving_arm_with_sensor_noise_gives_the_payload_to_2_percent_and_5_mm():
+    """Realistic noise: 1e-5 rad, 1e-3 rad/s (the MuJoCo tests'), 0.05 N m of torque noise."""
+    model, q, qd, tau = motion_log("panda", 6.0, 1e-5, 1e-3, 0.05)
+    est = safereflex.estimate_payload(model, q, qd, tau, dt=1e-3, method="motion")
+    dm, dc = est["mass"] - MASS, est["com"] - COM
+    print(f"noisy motion: mass error {100 * dm / MASS:.2f} % (std {est['mass_std']:.4f} kg), com error "
+          f"{1e3 * np.linalg.norm(dc):.2f} mm, inertia {'estimated' if est['inertia'] is not None else 'not identified'}")
+    assert abs(dm) < 0.02 * MASS and np.linalg.norm(dc) < 5e-3
+    assert abs(dm) < 5 * est["mass_std"]
+    with pytest.raises(ValueError, match="method"):
+        safereflex.estimate_payload(model, q, qd, tau, dt=1e-3, method="moving")

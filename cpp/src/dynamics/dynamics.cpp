@@ -263,44 +263,56 @@ Status Dynamics::observer_regressor(In q, In qd, Eigen::Ref<Eigen::MatrixXd> Y_p
     return Status::wrong_size;
   kinematics(q);
   velocities(qd);
+  for (int k = 0; k < n_; ++k) body_columns(k, Y_p.middleCols<10>(10 * k), Y_h.middleCols<10>(10 * k));
+  return Status::ok;
+}
+
+Status Dynamics::body_regressor(In q, In qd, int body, Eigen::Ref<Eigen::MatrixXd> Y_p, Eigen::Ref<Eigen::MatrixXd> Y_h) {
+  if (Status s = check(q, qd); s != Status::ok) return s;
+  if (body < 0 || body >= n_ || Y_p.rows() != n_ || Y_p.cols() != 10 || Y_h.rows() != n_ || Y_h.cols() != 10)
+    return Status::wrong_size;
+  kinematics(q);
+  velocities(qd);
+  body_columns(body, Y_p, Y_h);
+  return Status::ok;
+}
+
+void Dynamics::body_columns(int k, Eigen::Ref<Eigen::MatrixXd> Y_p, Eigen::Ref<Eigen::MatrixXd> Y_h) const {
   Y_p.setZero();
   Y_h.setZero();
   // A world motion vector (a, l at the world origin) in body k's frame at its origin o:
   // (R^T a, R^T (l + a x o)). A force f on body k paired with it is then the body-frame pairing,
   // so every row below is (motion in body frame)^T (6 x 10 body-frame matrix).
-  for (int k = 0; k < n_; ++k) {
-    const Eigen::Matrix3d Rt = R_[k].transpose();
-    const Vec3& o = o_[k];
-    const Vec3 w = Rt * v_[k].a;                         // body angular velocity
-    const Vec3 u = Rt * (v_[k].l + v_[k].a.cross(o));    // velocity of the body origin
-    const Vec3 gb = Rt * model_->gravity();
-    // h_k = K pi_k in the body frame at its origin: angular (I_o w + mc x u), linear (m u + w x mc)
-    Eigen::Matrix<double, 6, 10> K = Eigen::Matrix<double, 6, 10>::Zero();
-    K.block<3, 1>(3, 0) = u;
-    K.block<3, 3>(0, 1) = -skew(u);
-    K.block<3, 3>(3, 1) = skew(w);
-    K(0, 4) = w.x();                   // I_xx
-    K(0, 5) = w.y(), K(1, 5) = w.x();  // I_xy
-    K(0, 6) = w.z(), K(2, 6) = w.x();  // I_xz
-    K(1, 7) = w.y();                   // I_yy
-    K(1, 8) = w.z(), K(2, 8) = w.y();  // I_yz
-    K(2, 9) = w.z();                   // I_zz
-    for (int i = 0; i <= k; ++i) {
-      const Vec6& S = S_[i];
-      Eigen::Matrix<double, 1, 6> s, d;  // S_i and dS_i/dt = v_i x S_i in body k's frame
-      s << (Rt * S.a).transpose(), (Rt * (S.l + S.a.cross(o))).transpose();
-      const Vec3 da = v_[i].a.cross(S.a);
-      const Vec3 dl = v_[i].a.cross(S.l) + v_[i].l.cross(S.a);
-      d << (Rt * da).transpose(), (Rt * (dl + da.cross(o))).transpose();
-      Y_p.block<1, 10>(i, 10 * k).noalias() = s * K;
-      Y_h.block<1, 10>(i, 10 * k).noalias() = d * K;
-      // -g_i share: g_i = -S_i . W_k with the gravity wrench W_k = (mc x g, m g) at the origin,
-      // so -g_i gets m s_l . g + mc . (g x s_a)
-      Y_h(i, 10 * k) += s.tail<3>().dot(gb.transpose());
-      Y_h.block<1, 3>(i, 10 * k + 1) += gb.cross(s.head<3>().transpose()).transpose();
-    }
+  const Eigen::Matrix3d Rt = R_[k].transpose();
+  const Vec3& o = o_[k];
+  const Vec3 w = Rt * v_[k].a;                         // body angular velocity
+  const Vec3 u = Rt * (v_[k].l + v_[k].a.cross(o));    // velocity of the body origin
+  const Vec3 gb = Rt * model_->gravity();
+  // h_k = K pi_k in the body frame at its origin: angular (I_o w + mc x u), linear (m u + w x mc)
+  Eigen::Matrix<double, 6, 10> K = Eigen::Matrix<double, 6, 10>::Zero();
+  K.block<3, 1>(3, 0) = u;
+  K.block<3, 3>(0, 1) = -skew(u);
+  K.block<3, 3>(3, 1) = skew(w);
+  K(0, 4) = w.x();                   // I_xx
+  K(0, 5) = w.y(), K(1, 5) = w.x();  // I_xy
+  K(0, 6) = w.z(), K(2, 6) = w.x();  // I_xz
+  K(1, 7) = w.y();                   // I_yy
+  K(1, 8) = w.z(), K(2, 8) = w.y();  // I_yz
+  K(2, 9) = w.z();                   // I_zz
+  for (int i = 0; i <= k; ++i) {
+    const Vec6& S = S_[i];
+    Eigen::Matrix<double, 1, 6> s, d;  // S_i and dS_i/dt = v_i x S_i in body k's frame
+    s << (Rt * S.a).transpose(), (Rt * (S.l + S.a.cross(o))).transpose();
+    const Vec3 da = v_[i].a.cross(S.a);
+    const Vec3 dl = v_[i].a.cross(S.l) + v_[i].l.cross(S.a);
+    d << (Rt * da).transpose(), (Rt * (dl + da.cross(o))).transpose();
+    Y_p.row(i).noalias() = s * K;
+    Y_h.row(i).noalias() = d * K;
+    // -g_i share: g_i = -S_i . W_k with the gravity wrench W_k = (mc x g, m g) at the origin,
+    // so -g_i gets m s_l . g + mc . (g x s_a)
+    Y_h(i, 0) += s.tail<3>().dot(gb.transpose());
+    Y_h.block<1, 3>(i, 1) += gb.cross(s.head<3>().transpose()).transpose();
   }
-  return Status::ok;
 }
 
 Status Dynamics::mass_matrix(In q, Eigen::Ref<Eigen::MatrixXd> M) {

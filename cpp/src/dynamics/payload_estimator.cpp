@@ -75,12 +75,15 @@ Status PayloadEstimator::estimate(PayloadEstimate& out) const {
     return Status::ok;
   }
   out.com = theta.tail<3>() / theta[0];
-  // c = (m c) / m: dc / d theta = [-c / m, I / m]
-  Eigen::Matrix<double, 3, 4> G;
-  G.col(0) = -out.com / theta[0];
-  G.rightCols<3>() = Eigen::Matrix3d::Identity() / theta[0];
-  out.com_std = (G * cov * G.transpose()).diagonal().cwiseMax(0.0).cwiseSqrt();
+  out.com_std = com_std(theta[0], out.com, cov);
   return Status::ok;
+}
+
+Eigen::Vector3d com_std(double mass, const Eigen::Vector3d& com, const Eigen::Matrix4d& cov) {
+  Eigen::Matrix<double, 3, 4> G;
+  G.col(0) = -com / mass;
+  G.rightCols<3>() = Eigen::Matrix3d::Identity() / mass;
+  return (G * cov * G.transpose()).diagonal().cwiseMax(0.0).cwiseSqrt();
 }
 
 }  // namespace safereflex

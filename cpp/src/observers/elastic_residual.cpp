@@ -121,6 +121,12 @@ Status ElasticResidual::step_at_centre() {
   return Status::ok;
 }
 
+Status ElasticResidual::shift(In dr) noexcept {
+  if (Status s = check(dr, r_.size()); s != Status::ok) return s;
+  r_ += dr;
+  return Status::ok;
+}
+
 Status ElasticResidual::set_payload(const Payload& load) noexcept {
   if (Status s = dyn_.set_payload(load); s != Status::ok) return s;
   if (!have_centre_) return Status::ok;

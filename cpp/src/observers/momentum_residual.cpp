@@ -76,6 +76,12 @@ Status MomentumResidual::update(double h, In q, In qd, In tau) {
   return Status::ok;
 }
 
+Status MomentumResidual::shift(In dr) noexcept {
+  if (Status s = check_vector(dr, dyn_.dof()); s != Status::ok) return s;
+  r_ += dr;
+  return Status::ok;
+}
+
 Status MomentumResidual::set_payload(const Payload& load) noexcept {
   if (Status s = dyn_.set_payload(load); s != Status::ok) return s;
   if (!started_) return Status::ok;

@@ -56,7 +56,7 @@ ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, Elasti
       hold_(ElasticTorqueGains::from(*model_, config_.hold_gains)) {
   for (Eigen::VectorXd* v : {&theta_prev_, &tau_J_prev_, &theta_dot_, &tau_J_dot_, &tau_J_d_, &tau_J_d_dot_,
                              &theta_d_, &theta_d_dot_, &q_bar_, &g_bar_, &tau_, &qd_link_, &theta_hold_, &r_acting_,
-                             &tau_prev_, &q_task_, &qd_task_, &qdd_task_, &qddd_task_, &q_now_})
+                             &tau_prev_, &q_task_, &qd_task_, &qdd_task_, &qddd_task_, &q_now_, &shift_})
     v->setZero(n_);
   r_delay_.setZero(n_, config_.reaction_delay_ticks + 1);
   state_delay_.assign(config_.reaction_delay_ticks + 1, OperationState::normal);
@@ -64,6 +64,13 @@ ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, Elasti
 
 Status ElasticPipeline::set_payload(const Payload& load) noexcept {
   return frame_.switch_payload(clock_.joint_ticks(), load, residual_, controller_, gravity_, gravity_d_);
+}
+
+void ElasticPipeline::adopt_payload_estimate() noexcept {
+  Payload next;
+  if (!frame_.payload_estimated(clock_.joint_ticks(), payload(), next, shift_)) return;
+  (void)residual_.shift(shift_);
+  (void)set_payload(next);
 }
 
 // ---- the tick --------------------------------------------------------------------------------
@@ -104,7 +111,11 @@ Status ElasticPipeline::high_level(const ElasticInput& in, bool restart, Detecti
     // h spans any bad samples since the last good high-level one
     const double h = static_cast<double>(clock_.joint_ticks() - last_good_high_tick_) / static_cast<double>(clock_.joint_rate_hz());
     s = in.has_theta_dot ? residual_.update(h, theta, tau_J, theta_dot) : residual_.update(h, theta, tau_J);
-    if (s == Status::ok) s = frame_.detect(clock_.joint_ticks(), h, residual_.q(), residual_.r(), residual_.qd(), qdd_d, tau_J, d);
+    if (s == Status::ok) {
+      frame_.judge(h, residual_.q(), residual_.qd(), residual_.r());
+      s = frame_.detect(clock_.joint_ticks(), h, residual_.q(), frame_.residual(), residual_.qd(), qdd_d, tau_J, d);
+    }
+    if (s == Status::ok) adopt_payload_estimate();
   }
   if (s == Status::ok) last_good_high_tick_ = clock_.joint_ticks();
   return s;
@@ -147,7 +158,7 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
   // what the joint level acts on: the high level's state and r_EJ, reaction_delay_ticks old
   const int slots = static_cast<int>(state_delay_.size());
   state_delay_[delay_head_] = state;
-  r_delay_.col(delay_head_) = residual_.r();
+  r_delay_.col(delay_head_) = frame_.residual();
   const int oldest = (delay_head_ + 1) % slots;
   const OperationState acting = state == OperationState::fault ? state : state_delay_[oldest];
   r_acting_ = r_delay_.col(oldest);
@@ -164,7 +175,7 @@ void ElasticPipeline::tick(const ElasticInput& in, ElasticOutput& out) noexcept 
   // the brake goes with the hold the joint level is doing (strategy 0 never holds), or a fault
   const bool brake = state == OperationState::fault ||
                      (acting == OperationState::stopped && config_.strategy != Strategy::none);
-  frame_.report(s, state, d, brake, residual_.r(), tau_, out);
+  frame_.report(s, state, d, brake, frame_.residual(), tau_, out);
   out.trajectory_stopped = frozen_;
   for (int j = 0; j < n_; ++j) {
     out.theta_d[j] = theta_d_[j];

@@ -65,11 +65,19 @@ RigidPipeline::RigidPipeline(std::shared_ptr<const RobotModel> model, RigidPipel
       residual_(model_, config_.K_I, TorqueMode::held),
       energy_(model_, config_.k_D, TorqueMode::held),
       controller_(model_) {
-  for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_, &q_d_, &qd_d_, &qdd_d_}) v->setZero(n_);
+  for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_, &q_d_, &qd_d_, &qdd_d_, &shift_}) v->setZero(n_);
 }
 
 Status RigidPipeline::set_payload(const Payload& load) noexcept {
   return frame_.switch_payload(tick_, load, residual_, energy_, controller_);
+}
+
+void RigidPipeline::adopt_payload_estimate() noexcept {
+  Payload next;
+  if (!frame_.payload_estimated(tick_, payload(), next, shift_)) return;
+  // the observer's residual becomes the loaded model's (what was judged), then the load is switched
+  (void)residual_.shift(shift_);
+  (void)set_payload(next);
 }
 
 // ---- the tick --------------------------------------------------------------------------------
@@ -88,7 +96,8 @@ Status RigidPipeline::observe(Map q, Map qd, Map tau, Map qdd_d, Detection& d) n
   const double h = static_cast<double>(steps) * config_.dt;
   if (Status s = residual_.update(h, q, qd, tau); s != Status::ok) return s;
   if (Status s = energy_.update(h, q, qd, tau, residual_.terms()); s != Status::ok) return s;
-  return frame_.detect(tick_, h, q, residual_.r(), qd, qdd_d, tau, d);
+  frame_.judge(h, q, qd, residual_.r());
+  return frame_.detect(tick_, h, q, frame_.residual(), qd, qdd_d, tau, d);
 }
 
 void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
@@ -103,7 +112,7 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
   if (s == Status::ok) {
     const Map q(in.q, n_), qd(in.qd, n_), tau(in.tau_applied, n_), qdd_d(in.qdd_d, n_);
     s = restart ? start_observers(q, qd, tau) : observe(q, qd, tau, qdd_d, d);
-    if (s == Status::ok) frame_.accept(sample);
+    if (s == Status::ok) frame_.accept(sample), adopt_payload_estimate();
   }
   const double qd_abs_max = s == Status::ok ? Map(in.qd, n_).cwiseAbs().maxCoeff() : 0.0;
   const OperationState state = frame_.step(tick_, s, d, qd_abs_max, in.request);
@@ -118,7 +127,7 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
   out.saturated = frame_.limit(applied_known ? in.tau_applied : nullptr, tau_);
   previous_state_ = acting;
   const bool brake = acting == OperationState::stopped || acting == OperationState::fault;
-  frame_.report(s, acting, d, brake, residual_.r(), tau_, out);
+  frame_.report(s, acting, d, brake, frame_.residual(), tau_, out);
   out.sigma = energy_.sigma();
   ++tick_;
 }
@@ -141,13 +150,13 @@ Status RigidPipeline::command(OperationState state, const RigidInput& in) noexce
       break;
     }
     case OperationState::reflex:
-      reflex_torque(config_.K_R, residual_.r(), tau_prime_);
+      reflex_torque(config_.K_R, frame_.residual(), tau_prime_);
       tau_prime_.noalias() -= config_.D_reflex.cwiseProduct(qd);
       break;
     case OperationState::guided:
       // the admittance reference from where the arm was when GUIDED began, tracked by (17)
       if (previous_state_ != OperationState::guided) guidance.start(q);
-      guidance.step(config_.dt, residual_.r());
+      guidance.step(config_.dt, frame_.residual());
       qdd_d_.setZero();
       if (Status s = controller_.pd_feedforward(q, qd, guidance.q_ref(), guidance.v_ref(), qdd_d_, config_.K_P,
                                                 config_.K_D, tau_prime_);

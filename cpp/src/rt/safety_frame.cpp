@@ -54,6 +54,8 @@ SafetyFrame::SafetyFrame(const RobotModel& model, std::shared_ptr<const RobotMod
       declared_(model_ptr, config.declared),
       tracker_(model_ptr, config.localization),
       r_low_(config.detection.r_low),
+      payload_(model_ptr, config.K_I),
+      r_judged_(Eigen::VectorXd::Zero(model.dof())),
       tau_max_(model.tau_max()),
       rate_step_(config.tau_rate_max * dt) {
   if (config.guidance.cartesian()) tool_.emplace(std::move(model_ptr));
@@ -88,6 +90,58 @@ void SafetyFrame::reset_detector() noexcept {
   declared_tick_ = -1;
   declared_kind_ = ContactClass::none;
   tracker_.reset();
+  // the observers start again at r = 0: a running payload estimate has lost its data
+  estimate_phase_ = EstimatePhase::off;
+  r_judged_.setZero();
+}
+
+Status SafetyFrame::start_payload_estimate(std::int64_t tick, double duration, double mass_max) noexcept {
+  if (!(std::isfinite(duration) && duration > 0.0) || !(std::isfinite(mass_max) && mass_max > 0.0))
+    return Status::bad_value;
+  estimate_window_ = duration, mass_max_ = mass_max, estimate_elapsed_ = 0.0;
+  estimate_phase_ = EstimatePhase::pending;
+  estimate_pi_.setZero();
+  supervisor_.events().push(Event{tick, state(), state(), EventCause::payload_estimation});
+  return Status::ok;
+}
+
+void SafetyFrame::judge(double h, ConstVec q, ConstVec qd, ConstVec r) noexcept {
+  r_judged_ = r;
+  estimating_ = false;
+  if (estimate_phase_ == EstimatePhase::off || estimate_phase_ == EstimatePhase::done) return;
+  const Status s = estimate_phase_ == EstimatePhase::pending ? payload_.start(q, qd, r) : payload_.add(h, q, qd, r);
+  if (s != Status::ok) {
+    estimate_phase_ = EstimatePhase::off;
+    return;
+  }
+  if (estimate_phase_ == EstimatePhase::running) estimate_elapsed_ += h;
+  estimate_phase_ = estimate_elapsed_ >= estimate_window_ - 1e-9 * estimate_window_ ? EstimatePhase::done
+                                                                                      : EstimatePhase::running;
+  payload_.current(estimate_pi_);
+  if (std::abs(estimate_pi_[0]) <= mass_max_) {
+    payload_.corrected(estimate_pi_, r_judged_);
+    estimating_ = true;
+  }
+}
+
+bool SafetyFrame::payload_estimated(std::int64_t tick, const Payload& current, Payload& next, OutVec shift) noexcept {
+  if (estimate_phase_ != EstimatePhase::done) return false;
+  estimate_phase_ = EstimatePhase::off;
+  PayloadEstimate est;
+  (void)payload_.estimate(est);
+  if (!est.valid || !(est.mass > -current.mass) || std::abs(est.mass) > mass_max_) {
+    Event e{tick, state(), state(), EventCause::payload_estimation, Status::bad_value};
+    e.payload_mass = est.mass;
+    supervisor_.events().push(e);
+    return false;
+  }
+  const Eigen::Matrix3d I = est.has_inertia ? est.inertia : Eigen::Matrix3d::Zero();
+  // the residual of the model with this load (tip frame pi), and the load added to the current one
+  estimate_pi_ = inertial_parameters(est.mass, est.com, I);
+  shift.noalias() = payload_.Phi() * estimate_pi_;
+  payload_.corrected(estimate_pi_, r_judged_);  // what the shifted observer will give
+  next = current.mass > 0.0 ? merged(current, est.mass, est.com, I) : Payload{est.mass, est.com, I};
+  return true;
 }
 
 Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, ConstVec qd, ConstVec qdd_d,
@@ -185,6 +239,7 @@ void SafetyFrame::report(Status status, OperationState state, const Detection& d
   out.over_collision_level = over_level_;
   out.rejoining = guidance_.rejoining();
   out.declared_slot = class_.rule == ClassRule::declared ? match_.slot : -1;
+  out.estimating_payload = estimating_;
   out.contact = tracker_.report();
   const Eigen::VectorXd& th = detector_.threshold();
   for (int j = 0; j < n_; ++j) {

@@ -60,6 +60,14 @@ void check_payloads(const std::vector<PayloadSwitch>& payloads, const RobotModel
     if (i > 0 && p.t < payloads[i - 1].t)
       throw ConfigError(at + ".t", at + ".t = " + detail::number(p.t) + " s: expected >= payloads[" +
                                        std::to_string(i - 1) + "].t = " + detail::number(payloads[i - 1].t) + " s (in time order)");
+    if (!std::isfinite(p.estimate_window) || p.estimate_window < 0.0)
+      throw ConfigError(at + ".estimate_window", at + ".estimate_window = " + detail::number(p.estimate_window) +
+                                                     ": expected finite and >= 0 [s] (0: no estimate)");
+    if (p.estimate_window > 0.0 && p.announced)
+      throw ConfigError(at + ".estimate_window", at + ".estimate_window = " + detail::number(p.estimate_window) +
+                                                     " s with announced = true: a load the pipeline is told of needs no estimate");
+    if (!(std::isfinite(p.mass_max) && p.mass_max > 0.0))
+      throw ConfigError(at + ".mass_max", at + ".mass_max = " + detail::number(p.mass_max) + ": expected finite and > 0 [kg]");
     try {
       (void)model.with_payload(p.load.mass, p.load.com, p.load.I_com);  // its checks and their message
     } catch (const std::invalid_argument& e) {
@@ -74,8 +82,9 @@ template <class Plant, class Pipeline>
 void switch_payloads(const std::vector<PayloadSwitch>& payloads, std::size_t& next, double t, double dt, Plant& plant,
                      Pipeline& pipe) {
   for (; next < payloads.size() && payloads[next].t <= t + 0.5 * dt; ++next) {
-    if (plant.dynamics().set_payload(payloads[next].load) != Status::ok ||
-        (payloads[next].announced && pipe.set_payload(payloads[next].load) != Status::ok))
+    const PayloadSwitch& p = payloads[next];
+    if (plant.dynamics().set_payload(p.load) != Status::ok || (p.announced && pipe.set_payload(p.load) != Status::ok) ||
+        (p.estimate_window > 0.0 && pipe.estimate_payload(p.estimate_window, p.mass_max) != Status::ok))
       throw std::invalid_argument("payloads[" + std::to_string(next) + "].load: refused");
   }
 }

@@ -36,6 +36,7 @@ const char* to_string(EventCause c) noexcept {
     case EventCause::released: return "released";
     case EventCause::declared_contact: return "declared_contact";
     case EventCause::payload: return "payload";
+    case EventCause::payload_estimation: return "payload_estimation";
   }
   return "unknown";
 }

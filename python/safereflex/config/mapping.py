@@ -273,7 +273,8 @@ def _payload_switch(p: Mapping[str, Any]):
     ixx, iyy, izz = p["inertia"]
     ixy, ixz, iyz = p["inertia_products"]
     inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
-    return _core.PayloadSwitch(p["t"], p["mass"], np.array(p["com"], dtype=float), inertia, announced=p["announced"])
+    return _core.PayloadSwitch(p["t"], p["mass"], np.array(p["com"], dtype=float), inertia, announced=p["announced"],
+                               estimate_window=p["estimate_window"], mass_max=p["mass_max"])
 
 
 def _declared_contact(d: Mapping[str, Any]):

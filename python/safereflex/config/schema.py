@@ -341,6 +341,11 @@ FIELDS: tuple[Field, ...] = (
       "(URDF's ixy, ixz, iyz)"),
     F("payloads[].announced", "bool", "", True, "the pipeline is told (set_payload) in the same tick; false: the "
       "plant only, a load the pipeline does not know of"),
+    F("payloads[].estimate_window", "float", "s", 0.0, "with announced = false: the pipeline is told that a load of "
+      "unknown mass came and estimates it online from its residual over this window, then takes it on "
+      "(estimate_payload; 0: no estimate)", NONNEGATIVE),
+    F("payloads[].mass_max", "float", "kg", 10.0, "the online estimate's bound: a larger load is no payload (the "
+      "raw residual is judged, and flags it)", POSITIVE),
     # ---- output
     F("output.dir", "dir", "", DERIVED, "output folder (the command line's --out overrides it)",
       derived="results/simulate/<config file name without .toml>"),

@@ -132,6 +132,9 @@ class Dynamics {
   // frame: no acceleration is needed, which is what the momentum-based fit (residual_regressor.hpp)
   // rests on. O(N^2) work, real-time safe; wrong_size for a wrong output size.
   Status observer_regressor(In q, In qd, Eigen::Ref<Eigen::MatrixXd> Y_p, Eigen::Ref<Eigen::MatrixXd> Y_h);
+  // The 10 columns of one body (0-based) of both, each dof() x 10: what a payload on that body
+  // adds (residual_payload.hpp). O(N) work; wrong_size for a bad body or output size.
+  Status body_regressor(In q, In qd, int body, Eigen::Ref<Eigen::MatrixXd> Y_p, Eigen::Ref<Eigen::MatrixXd> Y_h);
 
   // Kinematics of a point fixed on a moving body, for tau_K = J_K^T(q) F_K (9), (10).
   // body: 0-based index into model().bodies(), the body moved by joint `body`; point: the
@@ -191,6 +194,8 @@ class Dynamics {
   Status checked_rnea(In q, In qd, In qdd, bool with_gravity, Out tau);  // checks, kinematics, rnea
   void observer_pass(ObserverTerms& out);          // after kinematics() and velocities()
   void crba(Eigen::Ref<Eigen::MatrixXd> M);
+  // body k's 10 columns of observer_regressor's Y_p and Y_h, after kinematics() and velocities()
+  void body_columns(int k, Eigen::Ref<Eigen::MatrixXd> Y_p, Eigen::Ref<Eigen::MatrixXd> Y_h) const;
 
   std::shared_ptr<const RobotModel> model_;
   int n_;

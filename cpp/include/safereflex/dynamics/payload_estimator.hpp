@@ -45,7 +45,16 @@ struct PayloadEstimate {
   double rms = 0.0;        // RMS of y - A theta over the samples' joint torques [N m]
   double condition = 0.0;  // of the 4 x 4 normal matrix (inf when singular)
   int samples = 0;
+  // the inertia about the centre of mass, tip link frame [kg m^2], when the motion identifies it
+  // (ResidualPayloadEstimator only; else has_inertia false: a point mass)
+  bool has_inertia = false;
+  Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d inertia_std = Eigen::Matrix3d::Zero();  // per entry [kg m^2]
 };
+
+// The standard deviation per axis of c = h / m from the covariance of (m, h) (4 x 4), to first
+// order (the delta method: dc / d(m, h) = [-c / m, 1 / m]). Both estimators report it so.
+Eigen::Vector3d com_std(double mass, const Eigen::Vector3d& com, const Eigen::Matrix4d& cov);
 
 class PayloadEstimator {
  public:

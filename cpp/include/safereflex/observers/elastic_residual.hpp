@@ -65,6 +65,7 @@ class ElasticResidual {
   // grasp of a still object by a moving hand, is a real external torque and shows before it).
   Status set_payload(const Payload& load) noexcept;
   const Payload& payload() const { return dyn_.payload(); }
+  Status shift(In dr) noexcept;  // add dr to r (MomentumResidual::shift)
 
  private:
   Status start(In theta, In tau_J, const In* theta_dot);

@@ -67,6 +67,9 @@ class MomentumResidual {
   // grasp of a still object by a moving hand, is a real external torque and shows before it).
   Status set_payload(const Payload& load) noexcept;
   const Payload& payload() const { return dyn_.payload(); }
+  // Add dr to r: the residual another model would have had (e.g. with a load Phi pi added:
+  // residual_payload.hpp), before switching to it. Real-time safe; wrong_size / not_finite.
+  Status shift(In dr) noexcept;
   Dynamics& dynamics() { return dyn_; }  // the workspace, e.g. to read the last observer terms
   const ObserverTerms& terms() const { return terms_; }  // at the last sample
 

@@ -136,6 +136,18 @@ class ElasticPipeline {
   Status set_payload(const Payload& load) noexcept;
   const Payload& payload() const noexcept { return residual_.payload(); }
 
+  // A load of unknown mass was just taken on (a grasp): for `duration` [s] from the next high-level tick
+  // the pipeline estimates it from its own residual (observers/residual_payload.hpp), and what it judges
+  // (detection, reactions, the output's r) is the residual of the model with the estimate so far,
+  // while that stays within mass_max [kg]; then it adds the estimate to its payload (set_payload,
+  // a `payload` event; SafetyFrame::start_payload_estimate). A contact during the window can be
+  // absorbed into the estimate as far as a load on the tip explains it: grasp, then move.
+  // bad_value for a duration or mass_max not finite and > 0. Real-time safe.
+  Status estimate_payload(double duration, double mass_max) noexcept {
+    return frame_.start_payload_estimate(clock_.joint_ticks(), duration, mass_max);
+  }
+  bool estimating_payload() const noexcept { return frame_.estimating_payload(); }
+
   EventLog& events() noexcept { return frame_.events(); }
   OperationState state() const noexcept { return frame_.state(); }
   const TickClock& clock() const noexcept { return clock_; }
@@ -148,6 +160,7 @@ class ElasticPipeline {
   void derivatives(const ElasticInput& in) noexcept;
   Status command(OperationState state, const ElasticInput& in, ElasticOutput& out) noexcept;
   void safe_command(const ElasticInput& in, ElasticOutput& out) noexcept;
+  void adopt_payload_estimate() noexcept;  // a finished online estimate: the residual shifted, the load switched
 
   std::shared_ptr<const RobotModel> model_;
   ElasticPipelineConfig config_;
@@ -163,7 +176,7 @@ class ElasticPipeline {
   std::int64_t accepted_tick_ = -1;                  // joint tick of the last accepted sample
   bool theta_dot_fresh_ = false;                     // theta_dot_ comes from this tick's data
   Eigen::VectorXd tau_J_d_, tau_J_d_dot_, theta_d_, theta_d_dot_, q_bar_, g_bar_, tau_, qd_link_;
-  Eigen::VectorXd theta_hold_, r_acting_, tau_prev_;
+  Eigen::VectorXd theta_hold_, r_acting_, tau_prev_, shift_;
   Eigen::VectorXd q_task_, qd_task_, qdd_task_, qddd_task_, q_now_;  // the reference NORMAL tracks, where the arm is
   bool has_previous_command_ = false;
   Eigen::MatrixXd r_delay_;                      // ring of the high level's r_EJ, one column per joint tick

@@ -115,6 +115,18 @@ class RigidPipeline {
   Status set_payload(const Payload& load) noexcept;
   const Payload& payload() const noexcept { return residual_.payload(); }
 
+  // A load of unknown mass was just taken on (a grasp): for `duration` [s] from the next tick the
+  // pipeline estimates it from its own residual (observers/residual_payload.hpp), and what it judges
+  // (detection, reactions, the output's r) is the residual of the model with the estimate so far,
+  // while that stays within mass_max [kg]; then it adds the estimate to its payload (set_payload,
+  // a `payload` event; SafetyFrame::start_payload_estimate). A contact during the window can be
+  // absorbed into the estimate as far as a load on the tip explains it: grasp, then move.
+  // bad_value for a duration or mass_max not finite and > 0. Real-time safe.
+  Status estimate_payload(double duration, double mass_max) noexcept {
+    return frame_.start_payload_estimate(tick_, duration, mass_max);
+  }
+  bool estimating_payload() const noexcept { return frame_.estimating_payload(); }
+
   EventLog& events() noexcept { return frame_.events(); }
   OperationState state() const noexcept { return frame_.state(); }
   std::int64_t ticks() const noexcept { return tick_; }  // ticks done
@@ -128,6 +140,7 @@ class RigidPipeline {
   Status observe(Map q, Map qd, Map tau, Map qdd_d, Detection& d) noexcept;
   Status command(OperationState state, const RigidInput& in) noexcept;  // tau_ before the limits; not ok: FAULT
   void safe_command(const RigidInput& in) noexcept;                     // tau_ of FAULT, before the limits
+  void adopt_payload_estimate() noexcept;  // a finished online estimate: the residual shifted, the load switched
 
   std::shared_ptr<const RobotModel> model_;
   RigidPipelineConfig config_;
@@ -136,7 +149,7 @@ class RigidPipeline {
   MomentumResidual residual_;
   EnergySignal energy_;
   RigidController controller_;
-  Eigen::VectorXd tau_, tau_prime_, g_safe_, q_hold_;
+  Eigen::VectorXd tau_, tau_prime_, g_safe_, q_hold_, shift_;
   Eigen::VectorXd q_d_, qd_d_, qdd_d_;  // the reference NORMAL tracks (the task's, or on its way back to it)
   std::int64_t tick_ = 0, last_good_tick_ = -1;
   bool started_ = false;

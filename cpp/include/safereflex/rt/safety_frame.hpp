@@ -5,6 +5,9 @@
 //   admit()      the sample's shape (sizes, NaN/Inf: the pipeline's check), its plausibility
 //                and the loop's timing (supervisor/input_monitor.hpp) -> the tick's input status
 //   accept()     the sample was used: the next plausibility check compares with it
+//   judge()      the residual the rest of the tick judges: the observer's, or while a payload
+//                of unknown mass is being estimated (a grasp), the residual of the model with
+//                the estimate so far (observers/residual_payload.hpp); residual() holds it
 //   detect()     the collision detector on the residual (detection/collision_detector.hpp),
 //                when the pipeline's observers ran (reset() on a restart), then the contact's
 //                class (detection/contact_classifier.hpp: collision or intended; while a
@@ -24,7 +27,8 @@
 //                limits (one clamp, whatever came before)
 //   report()     the fields every output shares (TickReport)
 // and, between ticks, switch_payload(): a load on the tip link into every model workspace the
-// pipeline gives, logged as a `payload` event.
+// pipeline gives, logged as a `payload` event; or start_payload_estimate(): a load of unknown mass
+// estimated online over a window, then switched to (payload_estimated()).
 //
 // A new phase of the collision pipeline (classification, localisation, payload, speed limits)
 // is added here once and both pipelines have it.
@@ -50,6 +54,7 @@
 #include "safereflex/detection/identification.hpp"
 #include "safereflex/dynamics/dynamics.hpp"
 #include "safereflex/model/robot_model.hpp"
+#include "safereflex/observers/residual_payload.hpp"
 #include "safereflex/status.hpp"
 #include "safereflex/supervisor/input_monitor.hpp"
 #include "safereflex/supervisor/supervisor.hpp"
@@ -75,6 +80,7 @@ struct TickReport {
   bool over_collision_level = false; // a residual above its collision level, or the tool wrench above its own (guidance.hpp)
   bool rejoining = false;            // NORMAL on the way back to the task after a guided contact
   int declared_slot = -1;            // the declared contact (slot) the contact is inside, or -1
+  bool estimating_payload = false;   // a payload of unknown mass is being estimated: r is that of the model with the estimate so far
   ContactReport contact;             // where the current or last contact is, and its force (localisation on)
   double tau_cmd[kMaxDof] = {};      // torque command for the next period [N m] (elastic: motor torque)
   double r[kMaxDof] = {};            // the residual (rigid r (13), elastic r_EJ (22)) [N m]
@@ -183,6 +189,27 @@ class SafetyFrame {
     return s;
   }
 
+  // ---- a payload of unknown mass, estimated online (a grasp) ----
+  // From the next observer sample on, for `duration` [s], judge() feeds the pipeline's residual to
+  // a ResidualPayloadEstimator and the residual judged (detection, reactions, output) is that of
+  // the model with the estimate so far, r + Phi pi, as long as its mass stays within mass_max [kg]
+  // (a larger one is no payload: the raw residual is judged, and flags it). Logged as a
+  // `payload_estimation` event at `tick`. bad_value for a duration or mass_max not finite and > 0;
+  // a running estimate starts again. The load is added to whatever payload the pipeline has.
+  Status start_payload_estimate(std::int64_t tick, double duration, double mass_max) noexcept;
+  bool estimating_payload() const noexcept { return estimate_phase_ != EstimatePhase::off; }
+  // Every observer sample, before detect(): the residual r of the pipeline's observer at the
+  // sample (q, qd the link position and velocity it belongs to, h since the last one [s]) into
+  // residual(). An estimate failing its input's checks ends and the raw residual is judged.
+  void judge(double h, ConstVec q, ConstVec qd, ConstVec r) noexcept;
+  const Eigen::VectorXd& residual() const noexcept { return r_judged_; }
+  // Once the window is over (true once): the payload to switch to, `current` (the pipeline's) with
+  // the estimate added, and the shift Phi pi that makes the observer's residual that of the loaded
+  // model (MomentumResidual / ElasticResidual::shift). The pipeline shifts and calls set_payload.
+  // An estimate that is not valid or beyond mass_max is dropped instead (a `payload_estimation`
+  // event with status bad_value) and false is returned.
+  bool payload_estimated(std::int64_t tick, const Payload& current, Payload& next, OutVec shift) noexcept;
+
   // GUIDED's admittance and the return to the task (the pipelines drive it)
   Guidance& guidance() noexcept { return guidance_; }
   // The declared contacts, settable at any tick (declared_contact.hpp)
@@ -217,11 +244,17 @@ class SafetyFrame {
   bool over_level_ = false;     // a residual above its collision level at the last detect()
   std::optional<ContactIdentifier> tool_;  // the wrench at the tool, when a Cartesian level is set
   DeclaredMatch match_;         // the declared contacts' test at the last detect()
+  ResidualPayloadEstimator payload_;  // the online payload estimate
+  enum class EstimatePhase : std::uint8_t { off, pending, running, done } estimate_phase_ = EstimatePhase::off;
+  double estimate_window_ = 0.0, estimate_elapsed_ = 0.0, mass_max_ = 0.0;
+  InertialVector estimate_pi_ = InertialVector::Zero();
+  Eigen::VectorXd r_judged_;
   std::int64_t declared_tick_ = -1;  // when the declared test last changed the class, -1: it did not decide
   ContactClass declared_kind_ = ContactClass::none;
   Eigen::VectorXd tau_max_, rate_step_;
   bool usable_ = false;
   bool class_event_ = false;  // a class decided, its event not yet logged
+  bool estimating_ = false;   // (TickReport) judged with a payload estimate at the last sample
 };
 
 }  // namespace safereflex

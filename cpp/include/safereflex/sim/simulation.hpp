@@ -24,8 +24,9 @@
 // when the switch is announced, the pipeline is told at once (set_payload: its observers take the
 // load as on since the sample of tick k, its laws from tick k + 1's command on), as a robot's
 // program would when the gripper has closed. An unannounced one is a load the pipeline does not
-// know of (its residual shows the load's weight and inertia). A switch at t = 0 is in force
-// before the first tick, the initial state included.
+// know of (its residual shows the load's weight and inertia), unless its estimate_window is set:
+// then the pipeline estimates the load online (estimate_payload) from that tick. A switch at t = 0
+// is in force before the first tick, the initial state included.
 //
 // Initial state, at rest: for reference = motor the plant starts where the motor sits at
 // theta_in with the links static, q = q_bar(theta_in) (ElasticGravity: K (theta_in - q_bar) =
@@ -84,6 +85,10 @@ struct PayloadSwitch {
   double t = 0.0;          // when [s], >= 0, in time order across the list
   Payload load;            // on the tip link from then on (model/inertial_parameters.hpp; Payload{}: none)
   bool announced = true;   // the pipeline's set_payload too, in the same tick; false: the plant only
+  // > 0 and not announced: the pipeline is told that a load of unknown mass came, and estimates it
+  // online over this window [s] (estimate_payload(estimate_window, mass_max)), in the same tick
+  double estimate_window = 0.0;
+  double mass_max = 10.0;  // [kg] the estimate's bound (estimate_payload)
 };
 
 struct SimulationConfig {
