@@ -132,6 +132,7 @@ _PLUGGED = {
     "replay": "replay a recorded joint log: residual, sigma, detected events, floor report",
     "tune": "Monte Carlo threshold tuning: false alarms against detection delay",
     "fit": "fit inertial parameters, friction and torque offsets to a no-contact log; write URDF + drive file",
+    "payload": "estimate the payload on the tip link from a log (still poses or motion); write payload.json",
     "tune-classifier": "fit the contact classifier's parameters from labelled logs (held-out accuracy, delay)",
     "bench": "loop-latency and throughput benchmarks",
 }

@@ -466,6 +466,9 @@ def add_model_arguments(p):
     m.add_argument("--drive", "--friction", dest="drive", metavar="FILE",
                    help="a drive-parameter TOML (docs/drive-parameters.md): its friction enters the rigid "
                         "residual, its K and D the elastic one")
+    m.add_argument("--payload", metavar="SPEC",
+                   help="a load on the tip link the model lacks: MASS,CX,CY,CZ [kg, m in the tip link frame; a point "
+                        "mass] or the payload.json of `safereflex payload` (mass, com, inertia)")
 
 
 def add_log_arguments(p):
@@ -538,7 +541,39 @@ def load_model(args):
             raise FileNotFoundError(f"--drive/--friction: no such file {args.drive}")
         model = model.with_drive_file(args.drive)
         source["drive_file"] = str(Path(args.drive).resolve())
+    if getattr(args, "payload", None):
+        load = parse_payload(args.payload)
+        model = model.with_payload(load["mass"], np.array(load["com"]), load["inertia"])
+        source["payload"] = {k: (None if v is None else np.asarray(v, float).tolist()) for k, v in load.items()}
     return model, source
+
+
+def parse_payload(spec: str) -> dict:
+    """--payload: "MASS,CX,CY,CZ" (a point mass) or a JSON file with mass, com and inertia (None or
+    3 x 3), as `safereflex payload` writes it; ValueError naming what is wrong."""
+    path = Path(spec)
+    if path.suffix == ".json" or path.is_file():
+        if not path.is_file():
+            raise FileNotFoundError(f"--payload: no such file {spec}")
+        import json
+
+        data = json.loads(path.read_text(encoding="utf-8"))
+        missing = [k for k in ("mass", "com") if k not in data]
+        if missing:
+            raise ValueError(f"--payload {spec}: expected the keys mass, com (and inertia) of `safereflex payload`; "
+                             f"missing {', '.join(missing)}")
+        inertia = data.get("inertia")
+        return {"mass": float(data["mass"]), "com": np.asarray(data["com"], float),
+                "inertia": None if inertia is None else np.asarray(inertia, float)}
+    parts = [p.strip() for p in spec.split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 4:
+        raise ValueError(f"--payload {spec!r}: expected MASS,CX,CY,CZ (4 numbers: kg, then m in the tip link frame) "
+                         "or a payload.json file")
+    return {"mass": values[0], "com": np.array(values[1:]), "inertia": None}
 
 
 def run(args) -> int:

@@ -335,8 +335,8 @@ def _fmt(x, unit="", digits=3):
 
 
 def _payload_estimates(events) -> list:
-    """Each online payload estimate: when it began, and the load it gave (its `payload` event) or
-    None when it was dropped."""
+    """Each online payload estimate: when it began, and the payload's mass after it (its `payload`
+    event) or None when it was dropped or cut short."""
     out, begun = [], None
     for e in events:
         if e["cause"] == "payload_estimation" and e["status"] == "ok":

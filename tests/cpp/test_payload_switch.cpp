@@ -380,6 +380,59 @@ TEST(PayloadSwitch, TheOnlineEstimateAllocatesNothing) {
   EXPECT_EQ(estimating.estimate_payload(0.2, NAN), Status::bad_value);
 }
 
+// The estimate adds to the payload the pipeline has: a second load on top of a known one, a
+// put-down (a negative estimate), one from the start; a switch or a restart cuts one short.
+TEST(PayloadSwitch, TheOnlineEstimateAddsToThePayloadAndIsCutShortByASwitch) {
+  RigidSimulationConfig c = RigidSimulationConfig::defaults(*lwr3());
+  c.cruise_speed = 30.0 * M_PI / 180.0;
+  c.duration = 1.6;
+  const Payload first{1.5, Vector3d(0.0, 0.0, 0.05), Eigen::Matrix3d::Zero()};
+  const Payload both{4.0, Vector3d(0.0, 0.01, 0.07), Eigen::Matrix3d::Zero()};  // the plant's load after a second grasp
+  const auto events = [&](std::vector<PayloadSwitch> payloads) {
+    c.payloads = std::move(payloads);
+    return simulate_rigid(lwr3(), c).events;
+  };
+  const auto last_payload = [](const std::vector<Event>& ev) {
+    double m = -1.0;
+    for (const Event& e : ev)
+      if (e.cause == EventCause::payload) m = e.payload_mass;
+    return m;
+  };
+  const auto collisions = [](const std::vector<Event>& ev) {
+    int k = 0;
+    for (const Event& e : ev) k += e.cause == EventCause::collision;
+    return k;
+  };
+  PayloadSwitch second{0.8, both, false};
+  second.estimate_window = 0.4;
+  // 1.5 kg told at 0.3 s, then 2.5 kg more, estimated: the pipeline ends at 4 kg
+  const std::vector<Event> more = events({PayloadSwitch{0.3, first, true}, second});
+  std::printf("on top of 1.5 kg: %.4f kg (the plant: 4 kg), %d collision(s)\n", last_payload(more), collisions(more));
+  EXPECT_NEAR(last_payload(more), 4.0, 0.02 * 4.0);
+  EXPECT_EQ(collisions(more), 0);
+  // a put-down not told, estimated: the load goes (a negative estimate)
+  PayloadSwitch down{0.8, Payload{}, false};
+  down.estimate_window = 0.4;
+  const std::vector<Event> put = events({PayloadSwitch{0.3, first, true}, down});
+  std::printf("put-down estimated: %.4f kg left, %d collision(s)\n", last_payload(put), collisions(put));
+  EXPECT_LT(std::abs(last_payload(put)), 0.03);
+  EXPECT_EQ(collisions(put), 0);
+  // from the start: estimated from the first observer step
+  PayloadSwitch start{0.0, both, false};
+  start.estimate_window = 0.3;
+  const std::vector<Event> from0 = events({start});
+  std::printf("from the start: %.4f kg, %d collision(s)\n", last_payload(from0), collisions(from0));
+  EXPECT_NEAR(last_payload(from0), 4.0, 0.02 * 4.0);
+  EXPECT_EQ(collisions(from0), 0);
+  // a told switch during the window cuts the estimate short, logged
+  PayloadSwitch told{1.0, both, true};
+  const std::vector<Event> cut = events({PayloadSwitch{0.8, both, false, 0.4, 10.0}, told});
+  int cut_short = 0;
+  for (const Event& e : cut) cut_short += e.cause == EventCause::payload_estimation && e.status == Status::not_converged;
+  EXPECT_EQ(cut_short, 1);
+  EXPECT_EQ(last_payload(cut), 4.0);  // the told load, exactly
+}
+
 TEST(PayloadSwitch, TheElasticPipelineEstimatesAGraspOnlineToo) {
   SimulationConfig c = SimulationConfig::defaults(*lwr3(), Strategy::reflex_torque);
   c.duration = 1.6;

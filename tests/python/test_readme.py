@@ -33,7 +33,7 @@ PANDA_LOG = SHARED / "data" / "panda-exciting-trajectory"
 PANDA = ("tests/data/robots/panda.urdf", "panda_link0", "panda_link8")
 FRICTION = ROOT / "tests" / "data" / "robots" / "panda_friction.drive.toml"
 
-RUN = {"model", "replay", "simulate", "fit"}  # subcommands cheap enough to run here (< 5 s each)
+RUN = {"model", "replay", "simulate", "fit", "payload"}  # subcommands cheap enough to run here (< 5 s each)
 NOT_RUN = {  # every other shell command in the two pages, and why it is not run here
     "bash scripts/quickstart.sh main": "the quick start itself: sets up the machine and runs the main job",
     "bash scripts/quickstart.sh test": "the quick start itself: runs every test, this one included",
@@ -47,6 +47,7 @@ EXPECT = {  # a command (by a part of it) -> what its output must contain
     "replay ../shared": "residual floor",
     "model tests/data": "moving mass 16.062 kg",
     "fit ../shared": "58 % lower on average",
+    "payload ../shared": "mass   0.0451 ± 0.0059 kg",
 }
 
 

@@ -82,6 +82,7 @@ Status ElasticResidual::sample(double t, In theta, In tau_J, const In* theta_dot
   if (theta_dot)
     if (Status s = check(*theta_dot, n); s != Status::ok) return s;
   t_ = t;
+  stepped_ = false;
   x_.head(n) = theta;
   x_.tail(n) = tau_J;
   bool full = diff_.push(t, x_);
@@ -112,6 +113,7 @@ Status ElasticResidual::step_at_centre() {
           0.5 * h * (terms_.ct_qd - terms_.g + b_prev_);
     // exact first-order step: r = e^{-K h} r + (1 - e^{-K h}) dz / h
     for (Eigen::Index i = 0; i < n; ++i) r_[i] += -std::expm1(-K_I_[i] * h) * (dz_[i] / h - r_[i]);
+    stepped_ = true, step_ = h;
   }
   p_prev_ = terms_.p;
   b_prev_ = terms_.ct_qd - terms_.g;

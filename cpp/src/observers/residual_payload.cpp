@@ -148,8 +148,9 @@ void ResidualPayloadEstimator::corrected(const InertialVector& pi, Out r_c) cons
   r_c.noalias() += Phi_ * pi;  // (no temporary)
 }
 
-Status ResidualPayloadEstimator::estimate(PayloadEstimate& out) const {
+Status ResidualPayloadEstimator::estimate(PayloadEstimate& out, InertialVector* chosen) const {
   out = PayloadEstimate{};
+  if (chosen) chosen->setZero();
   out.samples = samples_;
   const int n = dyn_.dof();
   const int equations = samples_ * n;
@@ -186,6 +187,7 @@ Status ResidualPayloadEstimator::estimate(PayloadEstimate& out) const {
       out.com_std = com_std(body.mass, body.com, cov);
       out.rms = std::sqrt(rss_of(pi) / equations);
       out.condition = lambda[kInertialParameters - 1] / lambda[0];
+      if (chosen) *chosen = pi;
       return Status::ok;
     }
   }
@@ -226,6 +228,7 @@ Status ResidualPayloadEstimator::estimate(PayloadEstimate& out) const {
   out.mass = x[0];
   out.mass_std = std::sqrt(std::max(0.0, cov(0, 0)));
   out.rms = std::sqrt(rss_of(pi) / equations);
+  if (chosen) *chosen = pi;
   if (!(x[0] > 0.0)) {
     out.com.setConstant(nan);
     out.com_std.setConstant(nan);

@@ -56,7 +56,7 @@ ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, Elasti
       hold_(ElasticTorqueGains::from(*model_, config_.hold_gains)) {
   for (Eigen::VectorXd* v : {&theta_prev_, &tau_J_prev_, &theta_dot_, &tau_J_dot_, &tau_J_d_, &tau_J_d_dot_,
                              &theta_d_, &theta_d_dot_, &q_bar_, &g_bar_, &tau_, &qd_link_, &theta_hold_, &r_acting_,
-                             &tau_prev_, &q_task_, &qd_task_, &qdd_task_, &qddd_task_, &q_now_, &shift_})
+                             &tau_prev_, &q_task_, &qd_task_, &qdd_task_, &qddd_task_, &q_now_})
     v->setZero(n_);
   r_delay_.setZero(n_, config_.reaction_delay_ticks + 1);
   state_delay_.assign(config_.reaction_delay_ticks + 1, OperationState::normal);
@@ -64,13 +64,6 @@ ElasticPipeline::ElasticPipeline(std::shared_ptr<const RobotModel> model, Elasti
 
 Status ElasticPipeline::set_payload(const Payload& load) noexcept {
   return frame_.switch_payload(clock_.joint_ticks(), load, residual_, controller_, gravity_, gravity_d_);
-}
-
-void ElasticPipeline::adopt_payload_estimate() noexcept {
-  Payload next;
-  if (!frame_.payload_estimated(clock_.joint_ticks(), payload(), next, shift_)) return;
-  (void)residual_.shift(shift_);
-  (void)set_payload(next);
 }
 
 // ---- the tick --------------------------------------------------------------------------------
@@ -112,10 +105,11 @@ Status ElasticPipeline::high_level(const ElasticInput& in, bool restart, Detecti
     const double h = static_cast<double>(clock_.joint_ticks() - last_good_high_tick_) / static_cast<double>(clock_.joint_rate_hz());
     s = in.has_theta_dot ? residual_.update(h, theta, tau_J, theta_dot) : residual_.update(h, theta, tau_J);
     if (s == Status::ok) {
-      frame_.judge(h, residual_.q(), residual_.qd(), residual_.r());
+      // the residual steps at its centre samples, by their own interval
+      if (residual_.stepped()) frame_.judge(residual_.step(), residual_.q(), residual_.qd(), residual_.r());
       s = frame_.detect(clock_.joint_ticks(), h, residual_.q(), frame_.residual(), residual_.qd(), qdd_d, tau_J, d);
     }
-    if (s == Status::ok) adopt_payload_estimate();
+    if (s == Status::ok) frame_.adopt_payload_estimate(clock_.joint_ticks(), residual_, controller_, gravity_, gravity_d_);
   }
   if (s == Status::ok) last_good_high_tick_ = clock_.joint_ticks();
   return s;

@@ -65,19 +65,11 @@ RigidPipeline::RigidPipeline(std::shared_ptr<const RobotModel> model, RigidPipel
       residual_(model_, config_.K_I, TorqueMode::held),
       energy_(model_, config_.k_D, TorqueMode::held),
       controller_(model_) {
-  for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_, &q_d_, &qd_d_, &qdd_d_, &shift_}) v->setZero(n_);
+  for (Eigen::VectorXd* v : {&tau_, &tau_prime_, &g_safe_, &q_hold_, &q_d_, &qd_d_, &qdd_d_}) v->setZero(n_);
 }
 
 Status RigidPipeline::set_payload(const Payload& load) noexcept {
   return frame_.switch_payload(tick_, load, residual_, energy_, controller_);
-}
-
-void RigidPipeline::adopt_payload_estimate() noexcept {
-  Payload next;
-  if (!frame_.payload_estimated(tick_, payload(), next, shift_)) return;
-  // the observer's residual becomes the loaded model's (what was judged), then the load is switched
-  (void)residual_.shift(shift_);
-  (void)set_payload(next);
 }
 
 // ---- the tick --------------------------------------------------------------------------------
@@ -112,7 +104,7 @@ void RigidPipeline::tick(const RigidInput& in, RigidOutput& out) noexcept {
   if (s == Status::ok) {
     const Map q(in.q, n_), qd(in.qd, n_), tau(in.tau_applied, n_), qdd_d(in.qdd_d, n_);
     s = restart ? start_observers(q, qd, tau) : observe(q, qd, tau, qdd_d, d);
-    if (s == Status::ok) frame_.accept(sample), adopt_payload_estimate();
+    if (s == Status::ok) frame_.accept(sample), frame_.adopt_payload_estimate(tick_, residual_, energy_, controller_);
   }
   const double qd_abs_max = s == Status::ok ? Map(in.qd, n_).cwiseAbs().maxCoeff() : 0.0;
   const OperationState state = frame_.step(tick_, s, d, qd_abs_max, in.request);

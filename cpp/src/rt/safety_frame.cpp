@@ -1,5 +1,6 @@
 #include "safereflex/rt/safety_frame.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -56,6 +57,7 @@ SafetyFrame::SafetyFrame(const RobotModel& model, std::shared_ptr<const RobotMod
       r_low_(config.detection.r_low),
       payload_(model_ptr, config.K_I),
       r_judged_(Eigen::VectorXd::Zero(model.dof())),
+      shift_(Eigen::VectorXd::Zero(model.dof())),
       tau_max_(model.tau_max()),
       rate_step_(config.tau_rate_max * dt) {
   if (config.guidance.cartesian()) tool_.emplace(std::move(model_ptr));
@@ -90,9 +92,25 @@ void SafetyFrame::reset_detector() noexcept {
   declared_tick_ = -1;
   declared_kind_ = ContactClass::none;
   tracker_.reset();
-  // the observers start again at r = 0: a running payload estimate has lost its data
-  estimate_phase_ = EstimatePhase::off;
+  // the observers start again at r = 0: a running payload estimate has lost its data (one not
+  // begun yet begins with the new observers)
+  if (estimate_phase_ == EstimatePhase::running || estimate_phase_ == EstimatePhase::done) {
+    estimate_phase_ = EstimatePhase::off;
+    log_estimate_end(last_tick_, Status::not_converged, 0.0);
+  }
   r_judged_.setZero();
+}
+
+void SafetyFrame::log_estimate_end(std::int64_t tick, Status why, double mass) noexcept {
+  Event e{tick, state(), state(), EventCause::payload_estimation, why};
+  e.payload_mass = mass;
+  supervisor_.events().push(e);
+}
+
+void SafetyFrame::cancel_payload_estimate(std::int64_t tick) noexcept {
+  if (estimate_phase_ == EstimatePhase::off) return;
+  estimate_phase_ = EstimatePhase::off;
+  log_estimate_end(tick, Status::not_converged, 0.0);
 }
 
 Status SafetyFrame::start_payload_estimate(std::int64_t tick, double duration, double mass_max) noexcept {
@@ -110,10 +128,7 @@ void SafetyFrame::judge(double h, ConstVec q, ConstVec qd, ConstVec r) noexcept 
   estimating_ = false;
   if (estimate_phase_ == EstimatePhase::off || estimate_phase_ == EstimatePhase::done) return;
   const Status s = estimate_phase_ == EstimatePhase::pending ? payload_.start(q, qd, r) : payload_.add(h, q, qd, r);
-  if (s != Status::ok) {
-    estimate_phase_ = EstimatePhase::off;
-    return;
-  }
+  if (s != Status::ok) return cancel_payload_estimate(last_tick_);
   if (estimate_phase_ == EstimatePhase::running) estimate_elapsed_ += h;
   estimate_phase_ = estimate_elapsed_ >= estimate_window_ - 1e-9 * estimate_window_ ? EstimatePhase::done
                                                                                       : EstimatePhase::running;
@@ -124,28 +139,37 @@ void SafetyFrame::judge(double h, ConstVec q, ConstVec qd, ConstVec r) noexcept 
   }
 }
 
-bool SafetyFrame::payload_estimated(std::int64_t tick, const Payload& current, Payload& next, OutVec shift) noexcept {
+bool SafetyFrame::payload_estimated(std::int64_t tick, const Payload& current, Payload& next) noexcept {
   if (estimate_phase_ != EstimatePhase::done) return false;
   estimate_phase_ = EstimatePhase::off;
   PayloadEstimate est;
-  (void)payload_.estimate(est);
-  if (!est.valid || !(est.mass > -current.mass) || std::abs(est.mass) > mass_max_) {
-    Event e{tick, state(), state(), EventCause::payload_estimation, Status::bad_value};
-    e.payload_mass = est.mass;
-    supervisor_.events().push(e);
+  InertialVector added;
+  const bool fitted = payload_.estimate(est, &added) == Status::ok && est.valid && added.allFinite();
+  // the load after it: the current one plus the estimate, in inertial-parameter space (a negative
+  // estimate takes mass off: a put-down). A total within the estimate's noise of no mass (3
+  // standard deviations, or 1 % of the estimate) is none; a total that is no real body (what a
+  // put-down of part of a load leaves of the inertia) is taken as a point mass at its centre.
+  const InertialVector total = inertial_parameters(current.mass, current.com, current.I_com) + added;
+  const bool none = total[0] <= std::max({3.0 * est.mass_std, 0.01 * std::abs(est.mass), 1e-6});
+  if (!fitted || std::abs(est.mass) > mass_max_ || (total[0] < 0.0 && !none)) {
+    log_estimate_end(tick, Status::bad_value, est.mass);
     return false;
   }
-  const Eigen::Matrix3d I = est.has_inertia ? est.inertia : Eigen::Matrix3d::Zero();
-  // the residual of the model with this load (tip frame pi), and the load added to the current one
-  estimate_pi_ = inertial_parameters(est.mass, est.com, I);
-  shift.noalias() = payload_.Phi() * estimate_pi_;
-  payload_.corrected(estimate_pi_, r_judged_);  // what the shifted observer will give
-  next = current.mass > 0.0 ? merged(current, est.mass, est.com, I) : Payload{est.mass, est.com, I};
+  if (none) {
+    next = Payload{};
+  } else if (consistency_margin(total) > 0.0) {
+    const RigidBodyInertia b = rigid_body_inertia(total);
+    next = Payload{b.mass, b.com, 0.5 * (b.I_com + b.I_com.transpose())};
+  } else {
+    next = Payload{total[0], total.segment<3>(1) / total[0], Eigen::Matrix3d::Zero()};
+  }
+  shift_.noalias() = payload_.Phi() * added;  // the observer's residual becomes that of the loaded model
   return true;
 }
 
 Status SafetyFrame::detect(std::int64_t tick, double h, ConstVec q, ConstVec r, ConstVec qd, ConstVec qdd_d,
                            ConstVec tau, Detection& d) noexcept {
+  last_tick_ = tick;
   const Status s = detector_.update(h, r, qd, qdd_d, tau, d);
   if (s != Status::ok) return s;
   const std::int64_t decided_before = class_.decided_tick;

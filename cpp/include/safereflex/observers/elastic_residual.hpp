@@ -66,6 +66,8 @@ class ElasticResidual {
   Status set_payload(const Payload& load) noexcept;
   const Payload& payload() const { return dyn_.payload(); }
   Status shift(In dr) noexcept;  // add dr to r (MomentumResidual::shift)
+  bool stepped() const { return stepped_; }  // r stepped at the last sample (a centre sample after the first)
+  double step() const { return step_; }      // that step's interval between centre samples [s]
 
  private:
   Status start(In theta, In tau_J, const In* theta_dot);
@@ -80,8 +82,8 @@ class ElasticResidual {
   Eigen::VectorXd q_c_, qd_c_, tau_J_c_, tau_J_dot_c_;
   ObserverTerms terms_;
   Eigen::VectorXd r_, b_prev_, p_prev_, tau_J_prev_, dz_;
-  double t_ = 0.0, t_c_prev_ = 0.0, lag_ = 0.0;
-  bool started_ = false, have_centre_ = false, with_theta_dot_ = false;
+  double t_ = 0.0, t_c_prev_ = 0.0, lag_ = 0.0, step_ = 0.0;
+  bool started_ = false, have_centre_ = false, with_theta_dot_ = false, stepped_ = false;
 };
 
 }  // namespace safereflex

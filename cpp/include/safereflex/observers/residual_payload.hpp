@@ -65,7 +65,9 @@ class ResidualPayloadEstimator {
   // r + Phi pi: the residual at the last sample of the model with the load pi added.
   void corrected(const InertialVector& pi, Out r_c) const;
   // The estimate over every sample since start() (see above); valid false before enough samples.
-  Status estimate(PayloadEstimate& out) const;
+  // pi (optional): the tip-frame parameters it chose (the full fit, or the point mass; with a
+  // mass <= 0, the linear fit of m, m c with no inertia), what corrected() and Phi take.
+  Status estimate(PayloadEstimate& out, InertialVector* pi = nullptr) const;
   int samples() const { return samples_; }
   const Eigen::MatrixXd& Phi() const { return Phi_; }  // N x 10, tip frame
 

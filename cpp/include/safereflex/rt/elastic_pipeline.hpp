@@ -126,10 +126,12 @@ class ElasticPipeline {
 
   // A payload on the tip link, set between ticks (a grasp, a tool change; Payload{}: none; in the
   // tip link's frame, model/inertial_parameters.hpp): every model term the pipeline uses is then
-  // that of model.with_payload(...), in r_EJ (22), the
-  // feedforward (25) and g_bar of every strategy and of a motor reference. The observers take the load as on since the last tick's sample (re-based
-  // there, MomentumResidual::set_payload: the switch itself puts no step into the residual), the
-  // laws from the next tick's command on. Set before the first tick, the outputs are those of a
+  // that of model.with_payload(...), in r_EJ (22), the feedforward (25) and g_bar of every
+  // strategy and of a motor reference. r_EJ takes the load as on since its last centre sample,
+  // (differentiator_window - 1) / 2 joint ticks back (re-based there, ElasticResidual::set_payload:
+  // no step from the switch itself; the intervals since are integrated with the load, a transient
+  // of about (1 - e^{-K_I h}) x the load's torque per interval), the laws from the next tick on.
+  // A running online estimate (estimate_payload) is cut short. Set before the first tick, the outputs are those of a
   // pipeline on model.with_payload(...) bit for bit. It replaces the payload set before and is
   // logged as a `payload` event at the next tick. not_finite / bad_value (Dynamics::set_payload)
   // leave the previous one in force. Real-time safe.
@@ -160,7 +162,6 @@ class ElasticPipeline {
   void derivatives(const ElasticInput& in) noexcept;
   Status command(OperationState state, const ElasticInput& in, ElasticOutput& out) noexcept;
   void safe_command(const ElasticInput& in, ElasticOutput& out) noexcept;
-  void adopt_payload_estimate() noexcept;  // a finished online estimate: the residual shifted, the load switched
 
   std::shared_ptr<const RobotModel> model_;
   ElasticPipelineConfig config_;
@@ -176,7 +177,7 @@ class ElasticPipeline {
   std::int64_t accepted_tick_ = -1;                  // joint tick of the last accepted sample
   bool theta_dot_fresh_ = false;                     // theta_dot_ comes from this tick's data
   Eigen::VectorXd tau_J_d_, tau_J_d_dot_, theta_d_, theta_d_dot_, q_bar_, g_bar_, tau_, qd_link_;
-  Eigen::VectorXd theta_hold_, r_acting_, tau_prev_, shift_;
+  Eigen::VectorXd theta_hold_, r_acting_, tau_prev_;
   Eigen::VectorXd q_task_, qd_task_, qdd_task_, qddd_task_, q_now_;  // the reference NORMAL tracks, where the arm is
   bool has_previous_command_ = false;
   Eigen::MatrixXd r_delay_;                      // ring of the high level's r_EJ, one column per joint tick

@@ -108,7 +108,8 @@ class RigidPipeline {
   // that of model.with_payload(...), in the observers (the residual the
   // thresholds judge, sigma) and in every state's law (g, the feedforward of (17), the braking law's M). The observers take the load as on since the last tick's sample (re-based
   // there, MomentumResidual::set_payload: the switch itself puts no step into the residual), the
-  // laws from the next tick's command on. Set before the first tick, the outputs are those of a
+  // laws from the next tick's command on; a running online estimate (estimate_payload) is cut
+  // short. Set before the first tick, the outputs are those of a
   // pipeline on model.with_payload(...) bit for bit. It replaces the payload set before and is
   // logged as a `payload` event at the next tick. not_finite / bad_value (Dynamics::set_payload)
   // leave the previous one in force. Real-time safe.
@@ -140,7 +141,6 @@ class RigidPipeline {
   Status observe(Map q, Map qd, Map tau, Map qdd_d, Detection& d) noexcept;
   Status command(OperationState state, const RigidInput& in) noexcept;  // tau_ before the limits; not ok: FAULT
   void safe_command(const RigidInput& in) noexcept;                     // tau_ of FAULT, before the limits
-  void adopt_payload_estimate() noexcept;  // a finished online estimate: the residual shifted, the load switched
 
   std::shared_ptr<const RobotModel> model_;
   RigidPipelineConfig config_;
@@ -149,7 +149,7 @@ class RigidPipeline {
   MomentumResidual residual_;
   EnergySignal energy_;
   RigidController controller_;
-  Eigen::VectorXd tau_, tau_prime_, g_safe_, q_hold_, shift_;
+  Eigen::VectorXd tau_, tau_prime_, g_safe_, q_hold_;
   Eigen::VectorXd q_d_, qd_d_, qdd_d_;  // the reference NORMAL tracks (the task's, or on its way back to it)
   std::int64_t tick_ = 0, last_good_tick_ = -1;
   bool started_ = false;

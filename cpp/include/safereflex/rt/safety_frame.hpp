@@ -180,35 +180,49 @@ class SafetyFrame {
   // feedforward of every state, the braking law's M). The localisation, the declared contacts
   // and the tool wrench read only kinematics: a load changes nothing there. Returns the first
   // workspace's status (not_finite, bad_value: nothing changed, no event; the others check the
-  // same load the same way).
+  // same load the same way). A running online estimate (below) is cancelled: its data belong to
+  // the model before the switch.
   template <class... Workspaces>
   Status switch_payload(std::int64_t tick, const Payload& load, Workspaces&... workspaces) noexcept {
     Status s = Status::ok;
     ((s = s == Status::ok ? workspaces.set_payload(load) : s), ...);
-    if (s == Status::ok) log_payload(tick, load);
+    if (s != Status::ok) return s;
+    cancel_payload_estimate(tick);
+    log_payload(tick, load);
     return s;
   }
 
   // ---- a payload of unknown mass, estimated online (a grasp) ----
-  // From the next observer sample on, for `duration` [s], judge() feeds the pipeline's residual to
+  // From the next observer step on, for `duration` [s], judge() feeds the pipeline's residual to
   // a ResidualPayloadEstimator and the residual judged (detection, reactions, output) is that of
   // the model with the estimate so far, r + Phi pi, as long as its mass stays within mass_max [kg]
   // (a larger one is no payload: the raw residual is judged, and flags it). Logged as a
-  // `payload_estimation` event at `tick`. bad_value for a duration or mass_max not finite and > 0;
-  // a running estimate starts again. The load is added to whatever payload the pipeline has.
+  // `payload_estimation` event (status ok) at `tick`. bad_value for a duration or mass_max not
+  // finite and > 0; a running estimate starts again. The load is added to whatever payload the
+  // pipeline has (a negative one takes some off: a put-down). Set before the first tick, it
+  // begins with the first observer step; a restart of the observers (a reset) cuts a running one
+  // short (a `payload_estimation` event with status not_converged), as does switch_payload.
   Status start_payload_estimate(std::int64_t tick, double duration, double mass_max) noexcept;
   bool estimating_payload() const noexcept { return estimate_phase_ != EstimatePhase::off; }
-  // Every observer sample, before detect(): the residual r of the pipeline's observer at the
-  // sample (q, qd the link position and velocity it belongs to, h since the last one [s]) into
-  // residual(). An estimate failing its input's checks ends and the raw residual is judged.
+  // Every observer step, before detect(): the residual r of the pipeline's observer after the step
+  // (q, qd the link position and velocity it belongs to, h the step [s]) into residual(). Call it
+  // only when the residual stepped (the elastic one steps at its centre samples). An estimate
+  // whose input fails its checks is cut short.
   void judge(double h, ConstVec q, ConstVec qd, ConstVec r) noexcept;
   const Eigen::VectorXd& residual() const noexcept { return r_judged_; }
-  // Once the window is over (true once): the payload to switch to, `current` (the pipeline's) with
-  // the estimate added, and the shift Phi pi that makes the observer's residual that of the loaded
-  // model (MomentumResidual / ElasticResidual::shift). The pipeline shifts and calls set_payload.
-  // An estimate that is not valid or beyond mass_max is dropped instead (a `payload_estimation`
-  // event with status bad_value) and false is returned.
-  bool payload_estimated(std::int64_t tick, const Payload& current, Payload& next, OutVec shift) noexcept;
+  // Once the window is over: the estimate added to the pipeline's payload (residual.payload())
+  // in inertial-parameter space, switched to by switch_payload(tick, next, residual,
+  // workspaces...), and the observer shifted by Phi pi (residual.shift) so that its residual is
+  // the loaded model's, the one judged. An estimate that is not valid, beyond mass_max or leaves
+  // no real body is dropped instead: a `payload_estimation` event with status bad_value.
+  template <class Residual, class... Workspaces>
+  void adopt_payload_estimate(std::int64_t tick, Residual& residual, Workspaces&... workspaces) noexcept {
+    Payload next;
+    if (!payload_estimated(tick, residual.payload(), next)) return;
+    if (switch_payload(tick, next, residual, workspaces...) != Status::ok || residual.shift(shift_) != Status::ok)
+      return log_estimate_end(tick, Status::bad_value, next.mass);
+    r_judged_ = residual.r();
+  }
 
   // GUIDED's admittance and the return to the task (the pipelines drive it)
   Guidance& guidance() noexcept { return guidance_; }
@@ -227,6 +241,11 @@ class SafetyFrame {
   SafetyFrame(const RobotModel& model, std::shared_ptr<const RobotModel> model_ptr, const SafetyFrameConfig& config,
               double dt);
   void log_payload(std::int64_t tick, const Payload& load) noexcept;
+  // the online estimate: its end (true once, next = current + estimate, shift_ = Phi pi), an
+  // event for an estimate that ends without a load (bad_value) or is cut short (not_converged)
+  bool payload_estimated(std::int64_t tick, const Payload& current, Payload& next) noexcept;
+  void log_estimate_end(std::int64_t tick, Status why, double mass) noexcept;
+  void cancel_payload_estimate(std::int64_t tick) noexcept;
   // the wrench the residual implies at the tool above a Cartesian collision level
   bool over_tool_level(ConstVec q, ConstVec r) noexcept;
 
@@ -248,7 +267,8 @@ class SafetyFrame {
   enum class EstimatePhase : std::uint8_t { off, pending, running, done } estimate_phase_ = EstimatePhase::off;
   double estimate_window_ = 0.0, estimate_elapsed_ = 0.0, mass_max_ = 0.0;
   InertialVector estimate_pi_ = InertialVector::Zero();
-  Eigen::VectorXd r_judged_;
+  Eigen::VectorXd r_judged_, shift_;
+  std::int64_t last_tick_ = 0;  // of the last detect(): when an estimate cut short by a restart is logged
   std::int64_t declared_tick_ = -1;  // when the declared test last changed the class, -1: it did not decide
   ContactClass declared_kind_ = ContactClass::none;
   Eigen::VectorXd tau_max_, rate_step_;

@@ -73,7 +73,8 @@ enum class EventCause : std::uint8_t {
   released,        // GUIDED: the intended contact is over -> NORMAL, the task rejoined
   declared_contact,// NORMAL: the flag rose for a contact inside a declaration (detection/declared_contact.hpp): no reaction
   payload,         // the payload switched (a grasp, a tool change; Event::payload_mass), from this tick on; no transition
-  payload_estimation, // an online estimate of a payload began (status ok), or ended without one (bad_value; payload_mass: what it gave)
+  payload_estimation, // an online payload estimate began (status ok), ended without a load (bad_value; payload_mass:
+                      // the mass it gave), or was cut short by a reset or a switch (not_converged)
 };
 
 const char* to_string(OperationState s) noexcept;
