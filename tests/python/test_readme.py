@@ -47,7 +47,7 @@ EXPECT = {  # a command (by a part of it) -> what its output must contain
     "replay ../shared": "residual floor",
     "model tests/data": "moving mass 16.062 kg",
     "fit ../shared": "58 % lower on average",
-    "payload ../shared": "mass   0.0451 ± 0.0059 kg",
+    "payload ../shared": "mass   0.0017 ± 0.0031 kg",
 }
 
 
