@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "bind_common.hpp"
+#include "safereflex/safety/effective_mass.hpp"
 #include "safereflex/detection/collision_detector.hpp"
 #include "safereflex/detection/identification.hpp"
 #include "safereflex/detection/localization.hpp"
@@ -111,6 +112,36 @@ unit joint velocity; columns after the link are zero.)doc");
         },
         py::arg("model"), py::arg("q"), py::arg("link"), py::arg("point") = Eigen::Vector3d::Zero(),
         "World position (3,) [m] of a point (3,) fixed on a link (in its URDF link frame), at q (n,) [rad].");
+
+  m.def("effective_mass",
+        [](const ModelArg& model_, const py::object& q, const py::object& link, const py::object& point,
+           const py::object& direction) -> py::object {
+          const ModelPtr model = model_arg(model_);
+          const int n = model->dof(), body = link_arg(*model, link);
+          const Eigen::Vector3d p = vector_arg(point, "point", 3), u = vector_arg(direction, "direction", 3);
+          if (!(u.norm() > 0.0)) throw py::value_error("direction: expected a non-zero vector (3,), got zeros");
+          const bool batch = float_array(q, "q", "(n,) or (N, n)").ndim() == 2;
+          const Eigen::MatrixXd Q = batch ? Eigen::MatrixXd(matrix_arg(q, "q", -1, n))
+                                          : Eigen::MatrixXd(vector_arg(q, "q", n).transpose());
+          EffectiveMass em(model);
+          Eigen::VectorXd out(Q.rows());
+          for (Eigen::Index k = 0; k < Q.rows(); ++k) {
+            const Eigen::VectorXd qk = Q.row(k).transpose();
+            const Status s = em.compute(qk, body, p, u, out[k]);
+            if (s == Status::singular)
+              throw py::value_error("q" + (batch ? "[" + std::to_string(k) + "]" : std::string()) +
+                                    ": M(q) is singular to working precision");
+            throw_on_error(s, "effective_mass");
+          }
+          if (!batch) return py::float_(out[0]);
+          return py::cast(out);
+        },
+        py::arg("model"), py::arg("q"), py::arg("link"), py::arg("point"), py::arg("direction"),
+        R"doc(The robot's effective mass [kg] at a point of a link along a direction (ISO/TS 15066; C++
+EffectiveMass, safety/effective_mass.hpp): m_R = (u^T J_p M^-1 J_p^T u)^-1, the mass a body hitting the
+point along u feels. link as point_jacobian counts it (index or name), point (3,) in its URDF frame [m],
+direction (3,) in the world frame (any length > 0). q (n,) gives a float, (N, n) an array (N,); +inf where
+the point cannot move along u.)doc");
 
   m.def("localize_contact",
         [](const ModelArg& model_, const py::object& q, const py::object& r, const py::object& link,

@@ -53,6 +53,7 @@ from ._core import (
     consistency_margin,
     detect,
     elastic_gravity,
+    effective_mass,
     elastic_residual,
     energy_signal,
     estimate_payload,

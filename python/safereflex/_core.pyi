@@ -8,7 +8,7 @@ import numpy
 import numpy.typing
 import os
 import typing
-__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactReport', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'LocalizationOptions', 'OperationState', 'PayloadSwitch', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrackingConfig', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'consistency_margin', 'defaults', 'detect', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'estimate_payload', 'friction_torque', 'identify_contact', 'inertial_parameters', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'pseudo_inertia', 'residual_parameters', 'residual_regression', 'rigid_body_inertia', 'simulate_elastic', 'simulate_rigid']
+__all__: list[str] = ['ClassifierConfig', 'CollisionDetector', 'ConfigError', 'ContactKind', 'ContactReport', 'ContactSpec', 'DeclaredContact', 'Detection', 'DetectionConfig', 'Dynamics', 'ElasticGains', 'ElasticPipeline', 'ElasticPipelineConfig', 'ElasticPlant', 'ElasticTickOutput', 'GuidanceConfig', 'InputMonitorConfig', 'LocalizationOptions', 'OperationState', 'PayloadSwitch', 'ReferenceKind', 'RigidPipeline', 'RigidPipelineConfig', 'RigidPlant', 'RigidSimulationConfig', 'RobotModel', 'SafetyFrameConfig', 'SensorConfig', 'SimulationConfig', 'SimulationProgress', 'Strategy', 'SupervisorConfig', 'TickOutput', 'TorqueMode', 'TrackingConfig', 'TrapezoidProfile', 'builtin_model', 'builtin_model_names', 'consistency_margin', 'defaults', 'detect', 'effective_mass', 'elastic_gravity', 'elastic_residual', 'energy_signal', 'estimate_payload', 'friction_torque', 'identify_contact', 'inertial_parameters', 'localize_contact', 'momentum_residual', 'point_jacobian', 'point_position', 'pseudo_inertia', 'residual_parameters', 'residual_regression', 'rigid_body_inertia', 'simulate_elastic', 'simulate_rigid']
 class ConfigError(ValueError):
     """
     A configuration value a C++ validate() rejected (a ValueError).
@@ -2671,6 +2671,14 @@ def detect(t: numpy.typing.ArrayLike, r: numpy.typing.ArrayLike, config: Detecti
     [m], force (3,) on the arm, world [N], contact_residual [N m], contact_ambiguous, t_contact [s] (None
     where no estimate), candidate_links (a tuple of the links that fit as well; the answer is the most
     proximal, docs/localization.md).
+    """
+def effective_mass(model: RobotModel, q: numpy.typing.ArrayLike, link: int | str, point: numpy.typing.ArrayLike, direction: typing.Any) -> typing.Any:
+    """
+    The robot's effective mass [kg] at a point of a link along a direction (ISO/TS 15066; C++
+    EffectiveMass, safety/effective_mass.hpp): m_R = (u^T J_p M^-1 J_p^T u)^-1, the mass a body hitting the
+    point along u feels. link as point_jacobian counts it (index or name), point (3,) in its URDF frame [m],
+    direction (3,) in the world frame (any length > 0). q (n,) gives a float, (N, n) an array (N,); +inf where
+    the point cannot move along u.
     """
 def elastic_gravity(model: RobotModel, theta: numpy.typing.ArrayLike, *, max_iterations: typing.SupportsInt | typing.SupportsIndex = 16, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], int, float]:
     """
