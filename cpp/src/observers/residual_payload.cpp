@@ -201,23 +201,24 @@ Status ResidualPayloadEstimator::estimate(PayloadEstimate& out, InertialVector* 
   Vector4 x = eig4.eigenvectors() * l4.cwiseInverse().asDiagonal() * eig4.eigenvectors().transpose() * b_.head<4>();
   Eigen::Matrix<double, 10, 4> J;
   Eigen::Matrix4d N = A4;
+  InertialVector pi;  // with a mass <= 0, the linear fit itself: no inertia about the origin
+  pi << x, Eigen::Matrix<double, 6, 1>::Zero();
   if (x[0] > 0.0) {
+    Eigen::Matrix<double, 10, 4> J_trial;
     for (int step = 0; step < 20; ++step) {
-      const InertialVector pi = point_mass(x, J);
+      pi = point_mass(x, J);
       N = J.transpose() * A_ * J;
-      const Vector4 g = J.transpose() * (b_ - A_ * pi);
-      const Vector4 dx = N.ldlt().solve(g);
+      const Vector4 dx = N.ldlt().solve(J.transpose() * (b_ - A_ * pi));
       // halve a step that would make the mass non-positive or raise the error
       double t = 1.0;
-      while (t > 1e-3 && (x[0] + t * dx[0] <= 0.0 || rss_of(point_mass(x + t * dx, J)) > rss_of(pi))) t *= 0.5;
+      while (t > 1e-3 && (x[0] + t * dx[0] <= 0.0 || rss_of(point_mass(x + t * dx, J_trial)) > rss_of(pi))) t *= 0.5;
       if (t <= 1e-3) break;
       x += t * dx;
       if ((t * dx).cwiseAbs().maxCoeff() < 1e-12 * (1.0 + x.cwiseAbs().maxCoeff())) break;
     }
-    (void)point_mass(x, J);
+    pi = point_mass(x, J);  // pi, J and N at the x reached
     N = J.transpose() * A_ * J;
   }
-  const InertialVector pi = x[0] > 0.0 ? point_mass(x, J) : (InertialVector() << x, Eigen::Matrix<double, 6, 1>::Zero()).finished();
   const double s2 = rss_of(pi) / (equations - 4) * inflation;
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eigN(N);
   const Vector4 lN = eigN.eigenvalues();

@@ -94,10 +94,7 @@ void SafetyFrame::reset_detector() noexcept {
   tracker_.reset();
   // the observers start again at r = 0: a running payload estimate has lost its data (one not
   // begun yet begins with the new observers)
-  if (estimate_phase_ == EstimatePhase::running || estimate_phase_ == EstimatePhase::done) {
-    estimate_phase_ = EstimatePhase::off;
-    log_estimate_end(last_tick_, Status::not_converged, 0.0);
-  }
+  if (estimate_phase_ != EstimatePhase::pending) cancel_payload_estimate(last_tick_);
   r_judged_.setZero();
 }
 
